@@ -1,0 +1,1 @@
+"""The `burnout` command-line tool: thin subcommands over sim, telemetry and replay."""

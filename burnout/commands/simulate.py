@@ -1,0 +1,112 @@
+"""`burnout simulate`: run a scenario as fast as possible and write or plot the result."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from burnout.commands.common import assignment, positive_float
+from sim.analysis import oscillation_frequency_hz
+from sim.errors import InputError
+from sim.scenario import Scenario, load_scenario
+from sim.simulation import simulate
+from sim.vehicle import load_vehicle
+from telemetry.csv_log import write_csv
+from telemetry.npz_log import write_npz
+from telemetry.trace import Trace
+
+WRITERS = {".csv": write_csv, ".npz": write_npz}
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="run a scenario as fast as possible (no pacing)",
+        description="Integrate a scenario from burnout and write its samples. "
+        "Defaults: scenario 'normal', its duration (6 s) and rate (1000 Hz).",
+    )
+    p.add_argument(
+        "scenario",
+        nargs="?",
+        default="normal",
+        help="packaged scenario name (see 'burnout scenarios') or a scenario .toml file",
+    )
+    p.add_argument("--vehicle", metavar="FILE", help="vehicle .toml file instead of the scenario's")
+    p.add_argument("--duration", type=positive_float("a duration in seconds"), metavar="S")
+    p.add_argument("--rate", type=positive_float("a sample rate in Hz"), metavar="HZ")
+    p.add_argument("--rigid", action="store_true", help="switch the elastic part off")
+    p.add_argument(
+        "--set",
+        type=assignment,
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        dest="overrides",
+        help="override a scenario field (repeatable)",
+    )
+    p.add_argument("--out", metavar="FILE", help="write samples to FILE (.csv or .npz)")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the yaw trace to a PNG")
+    p.set_defaults(run=run)
+
+
+def resolve_scenario(args: argparse.Namespace) -> Scenario:
+    """The scenario the arguments describe, overrides applied and validated."""
+    sc = load_scenario(args.scenario)
+    overrides: dict[str, str | float | bool] = dict(args.overrides)
+    if args.duration is not None:
+        overrides["duration_s"] = args.duration
+    if args.rate is not None:
+        overrides["rate_hz"] = args.rate
+    if args.rigid:
+        overrides["rigid"] = True
+    return sc.with_overrides(overrides) if overrides else sc
+
+
+def run(args: argparse.Namespace) -> int:
+    for flag, value, suffixes in (("--out", args.out, WRITERS), ("--plot", args.plot, (".png",))):
+        if value is not None and Path(value).suffix.lower() not in suffixes:
+            raise InputError(
+                f"{flag}: expected a file name ending in {' or '.join(suffixes)}, got {value!r}"
+            )
+    sc = resolve_scenario(args)
+    vehicle = load_vehicle(args.vehicle or sc.vehicle)
+    result = simulate(sc, vehicle=vehicle)
+    obs = result.observation
+    metadata = {
+        "scenario": json.dumps(dataclasses.asdict(sc), sort_keys=True),
+        "vehicle": vehicle.name,
+        "vehicle_file": vehicle.source_file,
+        "generator": "burnout simulate",
+    }
+    trace = Trace.from_columns(obs.columns(), metadata)
+    i_peak = int(np.argmax(obs.total_angle_deg))
+    print(
+        f"scenario {sc.name} ({sc.figure or 'custom'}): {sc.duration_s:g} s at {sc.rate_hz:g} Hz, "
+        f"{len(trace)} samples"
+    )
+    print(
+        f"peak total angle {obs.total_angle_deg[i_peak]:.3f} deg at {obs.t_s[i_peak]:.3f} s; "
+        f"final {obs.total_angle_deg[-1]:.3f} deg"
+    )
+    if sc.duration_s >= 2.5:
+        f = oscillation_frequency_hz(obs.t_s, obs.yaw_rad, 2.0)
+        print(f"yaw oscillation frequency at 2.0 s: {f:.3f} Hz")
+    if args.out:
+        try:
+            WRITERS[Path(args.out).suffix.lower()](trace, args.out)
+        except OSError as exc:
+            raise InputError(f"--out: cannot write {args.out}: {exc.strerror}") from None
+        print(f"wrote {args.out}")
+    if args.plot:
+        from replay.figures import yaw_trace_figure
+
+        try:
+            yaw_trace_figure({sc.name: trace}, args.plot, f"{sc.name} ({sc.figure or 'custom'})")
+        except OSError as exc:
+            raise InputError(f"--plot: cannot write {args.plot}: {exc.strerror}") from None
+        print(f"wrote {args.plot}")
+    return 0

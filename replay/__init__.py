@@ -1,0 +1,1 @@
+"""Replay: read recorded traces, align them with simulation, compare and overlay."""

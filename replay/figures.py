@@ -1,0 +1,54 @@
+"""Static figures (matplotlib, rendered off-screen to PNG).
+
+`yaw_trace_figure` draws a trace the way the paper's Figs. 5-7 show simulated yaw
+data: the yaw angle against time since burnout, with the total (coning) angle and
+the +-5 deg flight specification below it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from telemetry.trace import Trace
+
+SPEC_LIMIT_DEG = 5.0  # Nitehawk 9 flight specification: coning within +-5 deg (paper)
+
+
+def _pyplot():  # imported on use: matplotlib is an optional extra
+    try:
+        import matplotlib
+    except ImportError as exc:
+        raise RuntimeError("plotting needs matplotlib: pip install 'burnout[plot]'") from exc
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def yaw_trace_figure(traces: dict[str, Trace], path: str | Path, title: str = "") -> None:
+    """Write a PNG of yaw angle and total angle (deg) against time for each labelled trace."""
+    plt = _pyplot()
+    fig, (ax1, ax2) = plt.subplots(
+        2, 1, figsize=(9, 6), sharex=True, gridspec_kw={"height_ratios": [3, 2]}
+    )
+    for label, tr in traces.items():
+        ax1.plot(tr.t_s, np.degrees(tr.channels["yaw_rad"]), lw=0.9, label=label)
+        ax2.plot(tr.t_s, tr.channels["total_angle_deg"], lw=0.9, label=label)
+    ax1.axhline(0.0, color="0.6", lw=0.5)
+    ax1.set_ylabel("yaw angle r3 (deg)")
+    ax2.axhline(SPEC_LIMIT_DEG, color="tab:red", lw=0.8, ls="--", label="spec +-5 deg")
+    ax2.set_ylabel("total angle (deg)")
+    ax2.set_xlabel("time since burnout (s)")
+    ax2.set_ylim(bottom=0.0)
+    for ax in (ax1, ax2):
+        ax.grid(True, lw=0.3)
+    if len(traces) > 1:
+        ax1.legend(loc="upper right", fontsize=8)
+    ax2.legend(loc="upper right", fontsize=8)
+    if title:
+        ax1.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,306 @@
+"""The equations of motion, Eqs. (2)-(5) of the paper, as a linear time-varying system.
+
+State (SI): the aeroballistic pitch and yaw angles r2, r3 (rad), their rates (rad/s),
+then optional elastic modal coordinates and their rates (the hook for Eq. 6). With
+I = Iyy = Izz (the model keeps them apart) and p = r1' the roll rate:
+
+    Iyy r2'' + Ixx p r3' = M2 = -k(t) r2 - c(t) r2' + sum of perturbing M2
+    Izz r3'' - Ixx p r2' = M3 = -k(t) r3 - c(t) r3' + sum of perturbing M3
+
+k(t) = -57.3 f1(t) (restoring stiffness, N m/rad), c(t) = f2(t) = jet + aerodynamic
+damping (N m s/rad). The roll rate is an input (the paper has no roll equation), so
+the roll angle r1 is its integral and every term is linear in the state: the model is
+x' = A(t) x + b(t), which the integrators in `sim.integrate` exploit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from sim.moments import (
+    BodyFixedMoment,
+    Coefficients,
+    FixedMoment,
+    MomentTerm,
+    ThrustMisalignmentMoment,
+    VibratoryMoment,
+)
+from sim.profiles import Profile
+from sim.scenario import Scenario
+from sim.units import N_M_PER_LBF_FT
+from sim.vehicle import Vehicle
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each quantity lives in the state vector. Only the model and integrators use it."""
+
+    n_modes: int = 0
+    pitch: int = 0
+    yaw: int = 1
+    pitch_rate: int = 2
+    yaw_rate: int = 3
+
+    @property
+    def modal(self) -> slice:
+        return slice(4, 4 + self.n_modes)
+
+    @property
+    def modal_rate(self) -> slice:
+        return slice(4 + self.n_modes, 4 + 2 * self.n_modes)
+
+    @property
+    def dim(self) -> int:
+        return 4 + 2 * self.n_modes
+
+
+class ElasticCoupling(Protocol):
+    """Hook for the elastic modal equations (6): adds modal states and their coupling.
+
+    `n_modes` modal coordinates are appended to the state (then their rates). The
+    coupling adds its terms in place to A (n, d, d) and b (n, d) on the times of `c`:
+    the modal equations themselves and their effect on the rigid rows (the elastic
+    part of f1 through Eq. 5).
+    """
+
+    n_modes: int
+
+    def contribute(self, c: Coefficients, A: Array, b: Array, layout: Layout) -> None: ...
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the model yields at each time: arrays of shape (n,), or numpy scalars for one sample.
+
+    Angles in rad, rates in rad/s, angular accelerations in rad/s^2. Body rates are in
+    the rolling body frame (x forward along the axis). Specific force (what an
+    accelerometer at the mass center senses: gravity excluded) is in m/s^2 in the
+    aeroballistic frame (x along the axis, y and z the non-rolling axes).
+    """
+
+    t_s: Array
+    pitch_rad: Array
+    yaw_rad: Array
+    pitch_rate_rad_s: Array
+    yaw_rate_rad_s: Array
+    pitch_accel_rad_s2: Array
+    yaw_accel_rad_s2: Array
+    roll_rate_rad_s: Array
+    roll_angle_rad: Array
+    total_angle_deg: Array
+    body_rate_x_rad_s: Array
+    body_rate_y_rad_s: Array
+    body_rate_z_rad_s: Array
+    specific_force_x_m_s2: Array
+    specific_force_y_m_s2: Array
+    specific_force_z_m_s2: Array
+    stiffness_n_m_rad: Array
+    damping_n_m_s_rad: Array
+
+    @staticmethod
+    def names() -> tuple[str, ...]:
+        """Field names in output order (they carry their units)."""
+        return tuple(f.name for f in fields(Observation))
+
+    def take(self, i: int) -> Observation:
+        """The i-th sample as an Observation of numpy scalars."""
+        return Observation(**{n: getattr(self, n)[i] for n in self.names()})
+
+    def columns(self) -> dict[str, Array]:
+        """Field name -> array, in output order."""
+        return {n: np.asarray(getattr(self, n)) for n in self.names()}
+
+
+@dataclass(frozen=True)
+class AttitudeModel:
+    """The assembled model of one vehicle in one scenario.
+
+    Build with `build_model`. `matrices(t)` gives A(t), b(t) on an array of times;
+    `observe(t, x)` turns states into named quantities.
+    """
+
+    vehicle: Vehicle
+    scenario: Scenario
+    roll_rate: Profile
+    terms: tuple[MomentTerm, ...]
+    elastic: ElasticCoupling | None
+    layout: Layout
+
+    def coefficients(self, t_s: ArrayLike) -> Coefficients:
+        """Coefficients of Eqs. (3)-(5) on the times `t_s` (s)."""
+        t = np.atleast_1d(np.asarray(t_s, dtype=float))
+        v, s = self.vehicle, self.scenario
+        jet = s.damping_scale * v.jet_damping_n_m_s_rad(t)
+        return Coefficients(
+            t_s=t,
+            stiffness_n_m_rad=s.restoring_scale * v.restoring_n_m_rad(t),
+            damping_n_m_s_rad=s.damping_scale * v.aero_damping_n_m_s_rad(t) + jet,
+            jet_damping_n_m_s_rad=jet,
+            roll_rate_rad_s=self.roll_rate(t),
+            roll_angle_rad=s.roll_angle_rad + self.roll_rate.integral(t),
+            thrust_n=v.thrust_n(t),
+        )
+
+    def matrices(self, t_s: ArrayLike) -> tuple[Array, Array]:
+        """A (n, d, d) and b (n, d) of x' = A x + b at the times `t_s`."""
+        return self._assemble(self.coefficients(t_s))
+
+    def _assemble(self, c: Coefficients) -> tuple[Array, Array]:
+        lay, v = self.layout, self.vehicle
+        n, d = c.t_s.size, lay.dim
+        A = np.zeros((n, d, d))
+        b = np.zeros((n, d))
+        i2, i3, w2, w3 = lay.pitch, lay.yaw, lay.pitch_rate, lay.yaw_rate
+        k2 = -c.stiffness_n_m_rad
+        k3 = -c.stiffness_n_m_rad
+        m2 = np.zeros(n)
+        m3 = np.zeros(n)
+        for term in self.terms:
+            extra = term.stiffness(c)
+            if extra is not None:
+                k2 = k2 + extra[0]
+                k3 = k3 + extra[1]
+            mm2, mm3 = term.moment(c)
+            m2 = m2 + mm2
+            m3 = m3 + mm3
+        gyro = v.ixx_kg_m2 * c.roll_rate_rad_s
+        A[:, i2, w2] = 1.0
+        A[:, i3, w3] = 1.0
+        A[:, w2, i2] = k2 / v.iyy_kg_m2
+        A[:, w2, w2] = -c.damping_n_m_s_rad / v.iyy_kg_m2
+        A[:, w2, w3] = -gyro / v.iyy_kg_m2
+        A[:, w3, i3] = k3 / v.izz_kg_m2
+        A[:, w3, w3] = -c.damping_n_m_s_rad / v.izz_kg_m2
+        A[:, w3, w2] = gyro / v.izz_kg_m2
+        b[:, w2] = m2 / v.iyy_kg_m2
+        b[:, w3] = m3 / v.izz_kg_m2
+        if self.elastic is not None:
+            self.elastic.contribute(c, A, b, lay)
+        return A, b
+
+    def derivative(self, t_s: float, x: ArrayLike) -> Array:
+        """x' at one time: the right-hand side for general-purpose ODE solvers."""
+        A, b = self.matrices(np.array([t_s]))
+        return A[0] @ np.asarray(x, dtype=float) + b[0]
+
+    def initial_state(self) -> Array:
+        """The scenario's initial state (modal coordinates at rest)."""
+        x = np.zeros(self.layout.dim)
+        s, lay = self.scenario, self.layout
+        x[lay.pitch] = s.pitch_rad
+        x[lay.yaw] = s.yaw_rad
+        x[lay.pitch_rate] = s.pitch_rate_rad_s
+        x[lay.yaw_rate] = s.yaw_rate_rad_s
+        return x
+
+    def observe(self, t_s: ArrayLike, states: ArrayLike) -> Observation:
+        """Named quantities from states (shape (n, d)) at times `t_s` (shape (n,))."""
+        t = np.atleast_1d(np.asarray(t_s, dtype=float))
+        x = np.atleast_2d(np.asarray(states, dtype=float))
+        c = self.coefficients(t)
+        A, b = self._assemble(c)
+        xdot = np.einsum("nij,nj->ni", A, x) + b
+        lay, v = self.layout, self.vehicle
+        r2, r3 = x[:, lay.pitch], x[:, lay.yaw]
+        w2, w3 = x[:, lay.pitch_rate], x[:, lay.yaw_rate]
+        phi = c.roll_angle_rad
+        cp, sp = np.cos(phi), np.sin(phi)
+        # Eq. (2) at the mass center. The normal force is the restoring moment's force
+        # at the centre of pressure, a static margin aft; the jet-damping force is the
+        # jet-damping moment's force at the nozzle. Unscaled stiffness: the scales are
+        # uncertainty on the moment coefficients, not on the force.
+        k0 = v.restoring_n_m_rad(t)
+        normal = k0 / v.static_margin_m
+        jet_force = c.jet_damping_n_m_s_rad / v.nozzle_arm_m
+        q_area = k0 / (v.normal_force_slope_per_rad * v.static_margin_m)
+        drag = v.axial_force_coefficient * q_area
+        return Observation(
+            t_s=t,
+            pitch_rad=r2,
+            yaw_rad=r3,
+            pitch_rate_rad_s=w2,
+            yaw_rate_rad_s=w3,
+            pitch_accel_rad_s2=xdot[:, lay.pitch_rate],
+            yaw_accel_rad_s2=xdot[:, lay.yaw_rate],
+            roll_rate_rad_s=c.roll_rate_rad_s,
+            roll_angle_rad=phi,
+            total_angle_deg=np.degrees(np.hypot(r2, r3)),
+            body_rate_x_rad_s=c.roll_rate_rad_s,
+            body_rate_y_rad_s=w2 * cp + w3 * sp,
+            body_rate_z_rad_s=-w2 * sp + w3 * cp,
+            specific_force_x_m_s2=(c.thrust_n - drag) / v.mass_kg,
+            specific_force_y_m_s2=(normal * r3 + jet_force * w3) / v.mass_kg,
+            specific_force_z_m_s2=(-normal * r2 - jet_force * w2) / v.mass_kg,
+            stiffness_n_m_rad=c.stiffness_n_m_rad,
+            damping_n_m_s_rad=c.damping_n_m_s_rad,
+        )
+
+    def retuned(self, **overrides: str | float | int | bool) -> AttitudeModel:
+        """The same vehicle with scenario fields replaced (live parameter changes)."""
+        return build_model(self.vehicle, self.scenario.with_overrides(overrides), self.elastic)
+
+
+def resonant_roll_profile(vehicle: Vehicle, scenario: Scenario) -> Profile:
+    """Roll rate equal to the pitch natural frequency, p = sqrt(k(t) / (Iyy - Ixx)) (rad/s).
+
+    A body-fixed moment at roll rate p forces the response M / |k - (Iyy - Ixx) p^2|
+    (roll-pitch resonance); holding p there is the paper's lock-in (Fig. 5b). The paper
+    has no roll equation, so lock-in is prescribed, not captured.
+    """
+    t_end = max(scenario.duration_s, vehicle.restoring_n_m_rad.time_s[-1]) + 1.0
+    t = np.linspace(0.0, t_end, int(np.ceil(t_end / 0.02)) + 1)
+    k = scenario.restoring_scale * vehicle.restoring_n_m_rad(t)
+    p = scenario.roll_rate_scale * np.sqrt(k / (vehicle.iyy_kg_m2 - vehicle.ixx_kg_m2))
+    return Profile(tuple(t), tuple(p), "hold")
+
+
+def build_model(
+    vehicle: Vehicle, scenario: Scenario, elastic: ElasticCoupling | None = None
+) -> AttitudeModel:
+    """Assemble the model: the scenario selects the vehicle's perturbing moments and scales.
+
+    `elastic` is ignored when the scenario is rigid.
+    """
+    if scenario.roll_profile == "resonant":
+        roll = resonant_roll_profile(vehicle, scenario)
+    else:
+        roll = vehicle.roll_rate_rad_s.scaled(scenario.roll_rate_scale)
+    terms: list[MomentTerm] = []
+    if scenario.bent_payload:
+        terms.append(
+            BodyFixedMoment(vehicle.bent_payload_moment_n_m, vehicle.bent_payload_body_angle_rad)
+        )
+    if scenario.arbitrary_moment:
+        terms.append(FixedMoment(vehicle.arbitrary_moment_n_m, vehicle.arbitrary_direction_rad))
+    if scenario.vibratory != "none":
+        vib = vehicle.vibratory
+        omega = (
+            vib.omega_continuous_rad_s
+            if scenario.vibratory == "continuous"
+            else vib.omega_loose_joint_rad_s
+        )
+        terms.append(
+            VibratoryMoment(
+                bias=vib.bias,
+                amplitude=vib.amplitude * scenario.vibratory_scale,
+                omega_rad_s=omega,
+                coupling=scenario.vibratory_coupling,
+                frame=scenario.vibratory_frame,
+                # As printed, f4 multiplies r2 in the paper's moment unit (lb-ft per rad).
+                as_printed_unit_n_m_rad=N_M_PER_LBF_FT,
+            )
+        )
+    if scenario.thrust_misalignment_rad:
+        terms.append(
+            ThrustMisalignmentMoment(scenario.thrust_misalignment_rad, vehicle.nozzle_arm_m)
+        )
+    if scenario.rigid:
+        elastic = None
+    layout = Layout(n_modes=elastic.n_modes if elastic is not None else 0)
+    return AttitudeModel(vehicle, scenario, roll, tuple(terms), elastic, layout)

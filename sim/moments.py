@@ -1,0 +1,163 @@
+"""Perturbing moments as composable terms (the paper's Cases 1-7).
+
+Each term returns its moment about the aeroballistic y (pitch, M2) and z (yaw, M3)
+axes in N m, evaluated on arrays of times, plus an optional extra stiffness
+multiplying the angles (N m/rad) for terms that, like the paper's printed f4 r2,
+scale with the attitude. The non-rolling aeroballistic frame turns relative to the
+body by the roll angle phi: a moment fixed in the body at body angle theta shows in
+it as M (cos(phi + theta), sin(phi + theta)), i.e. it rotates at the roll rate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Coefficients:
+    """The time-varying coefficients of Eqs. (3)-(5) on an array of times.
+
+    stiffness_n_m_rad: -57.3 f1(t) (scaled), damping_n_m_s_rad: f2(t) (scaled),
+    jet_damping_n_m_s_rad: the jet part of f2 alone, roll_rate_rad_s: p = r1',
+    roll_angle_rad: r1, thrust_n: tailoff thrust.
+    """
+
+    t_s: Array
+    stiffness_n_m_rad: Array
+    damping_n_m_s_rad: Array
+    jet_damping_n_m_s_rad: Array
+    roll_rate_rad_s: Array
+    roll_angle_rad: Array
+    thrust_n: Array
+
+
+class MomentTerm(Protocol):
+    """A perturbing moment. `moment` gives (M2, M3) in N m on the times of `c`."""
+
+    name: str
+
+    def moment(self, c: Coefficients) -> tuple[Array, Array]: ...
+
+    def stiffness(self, c: Coefficients) -> tuple[Array, Array] | None:
+        """Extra (pitch, yaw) stiffness in N m/rad added to the angle terms, or None."""
+        ...
+
+
+@dataclass(frozen=True)
+class BodyFixedMoment:
+    """A constant moment fixed in the rolling body (the bent payload, Case 1).
+
+    magnitude_n_m about the body axis at `body_angle_rad` in the body's y-z plane.
+    """
+
+    magnitude_n_m: float
+    body_angle_rad: float = 0.0
+    name: str = "bent_payload"
+
+    def moment(self, c: Coefficients) -> tuple[Array, Array]:
+        a = c.roll_angle_rad + self.body_angle_rad
+        return self.magnitude_n_m * np.cos(a), self.magnitude_n_m * np.sin(a)
+
+    def stiffness(self, c: Coefficients) -> None:
+        return None
+
+
+@dataclass(frozen=True)
+class FixedMoment:
+    """A constant moment fixed in the non-rolling aeroballistic frame (Case 2).
+
+    magnitude_n_m about the axis at `direction_rad` from y toward z (0: pitch axis y,
+    pi/2: yaw axis z). A stand-in for magnus or lee-side vorticity moments.
+    """
+
+    magnitude_n_m: float
+    direction_rad: float
+    name: str = "arbitrary"
+
+    def moment(self, c: Coefficients) -> tuple[Array, Array]:
+        one = np.ones_like(c.t_s)
+        return (
+            self.magnitude_n_m * np.cos(self.direction_rad) * one,
+            self.magnitude_n_m * np.sin(self.direction_rad) * one,
+        )
+
+    def stiffness(self, c: Coefficients) -> None:
+        return None
+
+
+@dataclass(frozen=True)
+class VibratoryMoment:
+    """The paper's vibratory functions f4 = b + a sin(w t), f5 = b + a cos(w t).
+
+    As printed, Eq. (4) adds r2 f4 and r3 f5 to the moments; with r in rad that makes
+    them about 1e-7 of the restoring term, so they cannot matter. Two readings:
+
+    - ``"restoring-angle"`` (default): f4, f5 are the vibratory angular displacement
+      (rad) the paper says SHOCK computed, and act as an angle offset inside the
+      restoring term: M2 = -k(t) f4, M3 = -k(t) f5. The moment then falls with the
+      restoring moment as the vehicle leaves the atmosphere.
+    - ``"as-printed"``: M2 = r2 f4 * unit, M3 = r3 f5 * unit, with `unit` the paper's
+      moment unit per rad (lb-ft/rad in N m/rad).
+
+    `frame` ``"body"`` takes (f4, f5) as fixed in the rolling body and rotates them by the
+    roll angle; ``"aeroballistic"`` uses them as printed, in the non-rolling frame.
+    """
+
+    bias: float
+    amplitude: float
+    omega_rad_s: float
+    coupling: Literal["restoring-angle", "as-printed"] = "restoring-angle"
+    frame: Literal["aeroballistic", "body"] = "aeroballistic"
+    as_printed_unit_n_m_rad: float = 1.0
+    name: str = "vibratory"
+
+    def angles(self, c: Coefficients) -> tuple[Array, Array]:
+        """(f4, f5) on the times of `c`, in the aeroballistic frame."""
+        wt = self.omega_rad_s * c.t_s
+        f4 = self.bias + self.amplitude * np.sin(wt)
+        f5 = self.bias + self.amplitude * np.cos(wt)
+        if self.frame == "body":
+            cp, sp = np.cos(c.roll_angle_rad), np.sin(c.roll_angle_rad)
+            f4, f5 = f4 * cp - f5 * sp, f4 * sp + f5 * cp
+        return f4, f5
+
+    def moment(self, c: Coefficients) -> tuple[Array, Array]:
+        if self.coupling == "as-printed":
+            z = np.zeros_like(c.t_s)
+            return z, z
+        f4, f5 = self.angles(c)
+        return -c.stiffness_n_m_rad * f4, -c.stiffness_n_m_rad * f5
+
+    def stiffness(self, c: Coefficients) -> tuple[Array, Array] | None:
+        if self.coupling != "as-printed":
+            return None
+        f4, f5 = self.angles(c)
+        return f4 * self.as_printed_unit_n_m_rad, f5 * self.as_printed_unit_n_m_rad
+
+
+@dataclass(frozen=True)
+class ThrustMisalignmentMoment:
+    """Tailoff thrust acting at `misalignment_rad` to the axis at the nozzle arm (body-fixed).
+
+    The paper assumes thrust misalignment negligible (assumption 8): the default
+    scenarios use 0. M = T(t) sin(delta) l1, fixed in the body at `body_angle_rad`.
+    """
+
+    misalignment_rad: float
+    arm_m: float
+    body_angle_rad: float = 0.0
+    name: str = "thrust_misalignment"
+
+    def moment(self, c: Coefficients) -> tuple[Array, Array]:
+        m = c.thrust_n * np.sin(self.misalignment_rad) * self.arm_m
+        a = c.roll_angle_rad + self.body_angle_rad
+        return m * np.cos(a), m * np.sin(a)
+
+    def stiffness(self, c: Coefficients) -> None:
+        return None

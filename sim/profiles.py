@@ -1,0 +1,116 @@
+"""Tabulated functions of time: the paper's coefficient curves (Table 1, f1, roll rate).
+
+Inside the table, values are interpolated by a monotone cubic (PCHIP): it keeps the
+shape of the tabulated data (no overshoot) and is continuously differentiable, so a
+fourth-order integrator keeps close to its order across breakpoints. Positive decaying
+quantities are interpolated in log space and, past the last point, extrapolated
+exponentially: air density, which drives them, falls exponentially with altitude.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import PchipInterpolator
+
+Extrapolation = Literal["hold", "zero", "exponential"]
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A function of time given by a table.
+
+    `time_s` ascending; `values` in SI units. `extrapolate` says what happens after the
+    last point: hold the last value, drop to zero, or continue the last segment's
+    exponential decay (only for strictly positive or strictly negative values).
+    Before the first point the first value is held.
+    """
+
+    time_s: tuple[float, ...]
+    values: tuple[float, ...]
+    extrapolate: Extrapolation = "hold"
+    _interp: PchipInterpolator | None = field(default=None, repr=False, compare=False)
+    _log_sign: float = field(default=0.0, repr=False, compare=False)
+    _anti: PchipInterpolator | None = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.time_s, dtype=float)
+        v = np.asarray(self.values, dtype=float)
+        if t.ndim != 1 or t.shape != v.shape or t.size < 1:
+            raise ValueError("profile needs equal-length, non-empty time and value lists")
+        if t.size > 1 and np.any(np.diff(t) <= 0):
+            raise ValueError("profile times must be strictly ascending")
+        if self.extrapolate == "exponential":
+            if not (np.all(v > 0) or np.all(v < 0)) or t.size < 2:
+                raise ValueError("exponential extrapolation needs >= 2 values of one sign")
+            sign = float(np.sign(v[0]))
+            object.__setattr__(self, "_log_sign", sign)
+            interp = PchipInterpolator(t, np.log(sign * v), extrapolate=True)
+        elif t.size > 1:
+            interp = PchipInterpolator(t, v, extrapolate=True)
+        else:
+            interp = None
+        object.__setattr__(self, "_interp", interp)
+        if interp is not None and self.extrapolate != "exponential":
+            object.__setattr__(self, "_anti", interp.antiderivative())
+
+    @classmethod
+    def constant(cls, value: float) -> Profile:
+        """A profile equal to `value` at all times."""
+        return cls((0.0,), (float(value),), "hold")
+
+    def scaled(self, factor: float) -> Profile:
+        """The same profile multiplied by `factor` (factor may not be zero for exponential)."""
+        return Profile(self.time_s, tuple(factor * v for v in self.values), self.extrapolate)
+
+    def __call__(self, t_s: ArrayLike) -> NDArray[np.float64]:
+        """Evaluate at times `t_s` (s); returns an array of the same shape."""
+        t = np.asarray(t_s, dtype=float)
+        t0, t1 = self.time_s[0], self.time_s[-1]
+        if self._interp is None:
+            out = np.full_like(t, self.values[0])
+            if self.extrapolate == "zero":
+                out = np.where(t > t1, 0.0, out)
+            return out
+        tc = np.clip(t, t0, t1)
+        if self.extrapolate == "exponential":
+            # Past the end, continue the log-linear trend of the last segment.
+            ts, vs = self.time_s, self.values
+            slope = (np.log(abs(vs[-1])) - np.log(abs(vs[-2]))) / (ts[-1] - ts[-2])
+            logv = self._interp(tc) + np.where(t > t1, slope * (t - t1), 0.0)
+            return self._log_sign * np.exp(logv)
+        out = self._interp(tc)
+        if self.extrapolate == "zero":
+            out = np.where(t > t1, 0.0, out)
+        return np.asarray(out, dtype=float)
+
+    def integral(self, t_s: ArrayLike) -> NDArray[np.float64]:
+        """The integral of the profile from 0 to `t_s` (profile units times s).
+
+        Exact for the interpolant inside the table (PCHIP antiderivative); outside it,
+        the held or zero value integrates exactly. Not available for exponential profiles.
+        """
+        if self.extrapolate == "exponential":
+            raise ValueError("integral of an exponential profile is not provided")
+        t = np.asarray(t_s, dtype=float)
+        if self._interp is None:
+            v = self.values[0]
+            if self.extrapolate == "zero":
+                return v * np.clip(t, None, self.time_s[-1])
+            return v * t
+        anti = self._anti
+        assert anti is not None
+        t0, t1 = self.time_s[0], self.time_s[-1]
+
+        def prim(x: NDArray[np.float64]) -> NDArray[np.float64]:
+            xc = np.clip(x, t0, t1)
+            inner = anti(xc) - anti(t0)
+            before = np.where(x < t0, (x - t0) * self.values[0], 0.0)
+            after_value = 0.0 if self.extrapolate == "zero" else self.values[-1]
+            after = np.where(x > t1, (x - t1) * after_value, 0.0)
+            return inner + before + after
+
+        return prim(t) - prim(np.zeros(1))[0]

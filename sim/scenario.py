@@ -1,0 +1,206 @@
+"""Scenarios: which vehicle, which perturbing moments, which scales and initial state.
+
+A scenario file is flat TOML whose keys are the fields of `Scenario` (plus ``format``).
+Values are SI or dimensionless: imperial data belong in vehicle files. The packaged
+catalogue (``sim/data/scenarios``) holds one file per case of the paper.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal, get_args
+
+from sim.errors import InputError
+
+SCENARIO_FORMAT = "burnout-scenario/1"
+
+RollProfileKind = Literal["vehicle", "resonant"]
+VibratoryKind = Literal["none", "continuous", "loose-joint"]
+VibratoryCoupling = Literal["restoring-angle", "as-printed"]
+VibratoryFrame = Literal["aeroballistic", "body"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One simulated flight. Angles in rad, rates in rad/s, times in s.
+
+    The initial state defaults to the paper's, from Tomahawk coning flight 152-45:
+    r2(0) = 0, r3'(0) = 0, r3(0) = 0.035 rad, r2'(0) = 0.882 rad/s.
+    """
+
+    name: str = "custom"
+    figure: str = ""
+    description: str = ""
+    vehicle: str = "nitehawk9"
+    duration_s: float = 6.0
+    rate_hz: float = 1000.0
+    restoring_scale: float = 1.0
+    damping_scale: float = 1.0
+    # "vehicle": the vehicle file's roll-rate table; "resonant": the roll rate follows
+    # the pitch natural frequency sqrt(k(t) / (Iyy - Ixx)) (roll-pitch lock-in).
+    roll_profile: RollProfileKind = "vehicle"
+    roll_rate_scale: float = 1.0
+    bent_payload: bool = False
+    arbitrary_moment: bool = False
+    vibratory: VibratoryKind = "none"
+    vibratory_scale: float = 1.0
+    vibratory_coupling: VibratoryCoupling = "restoring-angle"
+    vibratory_frame: VibratoryFrame = "aeroballistic"
+    thrust_misalignment_rad: float = 0.0
+    rigid: bool = False
+    pitch_rad: float = 0.0
+    yaw_rad: float = 0.035
+    pitch_rate_rad_s: float = 0.882
+    yaw_rate_rad_s: float = 0.0
+    roll_angle_rad: float = 0.0
+    seed: int = 0
+
+    def with_overrides(
+        self, overrides: dict[str, str | float | int | bool], origin: str = "--set"
+    ) -> Scenario:
+        """A copy with fields replaced; string values are parsed by the field's type."""
+        known = {f.name: f for f in fields(self)}
+        changes: dict[str, Any] = {}
+        for key, raw in overrides.items():
+            if key not in known:
+                raise InputError(
+                    f"{origin}: unknown scenario field '{key}' (known: {', '.join(sorted(known))})"
+                )
+            changes[key] = _coerce(known[key], raw, origin)
+        out = dataclasses.replace(self, **changes)
+        out.validate(origin)
+        return out
+
+    def validate(self, origin: str) -> None:
+        """Raise InputError naming `origin` and the field when a value is out of range."""
+        positive = ("duration_s", "rate_hz")
+        for name in positive:
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise InputError(f"{origin}: field '{name}': expected a positive number, got {v}")
+        nonneg = ("restoring_scale", "damping_scale", "roll_rate_scale", "vibratory_scale")
+        for name in nonneg:
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise InputError(f"{origin}: field '{name}': expected a number >= 0, got {v}")
+        if self.restoring_scale == 0:
+            raise InputError(
+                f"{origin}: field 'restoring_scale': expected > 0 (no restoring moment)"
+            )
+        for f in fields(self):
+            if f.type in ("float",) and not math.isfinite(getattr(self, f.name)):
+                raise InputError(f"{origin}: field '{f.name}': expected a finite number")
+
+
+_LITERALS: dict[str, tuple[str, ...]] = {
+    "RollProfileKind": get_args(RollProfileKind),
+    "VibratoryKind": get_args(VibratoryKind),
+    "VibratoryCoupling": get_args(VibratoryCoupling),
+    "VibratoryFrame": get_args(VibratoryFrame),
+}
+
+
+def _coerce(f: dataclasses.Field[Any], raw: object, origin: str) -> Any:
+    """Convert `raw` (a TOML value or a command-line string) to the type of field `f`."""
+    typ = str(f.type)
+
+    def bad(expected: str) -> InputError:
+        return InputError(f"{origin}: field '{f.name}': expected {expected}, got {raw!r}")
+
+    if typ == "bool":
+        if isinstance(raw, bool):
+            return raw
+        if isinstance(raw, str) and raw.lower() in ("true", "false", "1", "0", "yes", "no"):
+            return raw.lower() in ("true", "1", "yes")
+        raise bad("true or false")
+    if typ == "float":
+        if isinstance(raw, bool):
+            raise bad("a number")
+        try:
+            v = float(raw)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            raise bad("a number") from None
+        if not math.isfinite(v):
+            raise bad("a finite number")
+        return v
+    if typ == "int":
+        if isinstance(raw, bool):
+            raise bad("an integer")
+        if isinstance(raw, int):
+            return raw
+        try:
+            return int(str(raw), 0)
+        except ValueError:
+            raise bad("an integer") from None
+    if typ in _LITERALS:
+        choices = _LITERALS[typ]
+        if raw in choices:
+            return raw
+        raise bad("one of " + ", ".join(choices))
+    if typ == "str":
+        if isinstance(raw, str):
+            return raw
+        raise bad("a string")
+    raise AssertionError(f"unhandled field type {typ}")  # a programming error, not input
+
+
+def parse_scenario(text: str, file: str) -> Scenario:
+    """Parse scenario TOML text; `file` names it in error messages."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{file}: not valid TOML: {exc}") from None
+    if doc.pop("format", None) != SCENARIO_FORMAT:
+        raise InputError(f"{file}: field 'format': expected '{SCENARIO_FORMAT}'")
+    return Scenario().with_overrides(doc, origin=file)
+
+
+def packaged_scenario_names() -> list[str]:
+    """Names of the packaged scenarios, in catalogue order (the paper's order)."""
+    folder = resources.files("sim").joinpath("data/scenarios")
+    names = [p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")]
+    return sorted(names, key=_catalogue_key)
+
+
+_ORDER = [
+    "normal",
+    "lock-in",
+    "case1",
+    "case2",
+    "case3",
+    "case4",
+    "case5",
+    "case6",
+    "case7",
+    "case8-f1",
+    "case8-f2",
+    "rigid-normal",
+    "rigid-bent",
+    "rigid-arbitrary",
+]
+
+
+def _catalogue_key(name: str) -> tuple[int, str]:
+    return (_ORDER.index(name) if name in _ORDER else len(_ORDER), name)
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a packaged scenario by name (``"normal"``) or a scenario file by path."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise InputError(f"{path}: cannot read scenario file: {exc.strerror}") from None
+        return parse_scenario(text, str(path))
+    name = str(name_or_path)
+    res = resources.files("sim").joinpath(f"data/scenarios/{name}.toml")
+    if not res.is_file():
+        known = ", ".join(packaged_scenario_names())
+        raise InputError(f"scenario '{name}': no such scenario (known: {known})")
+    return parse_scenario(res.read_text(encoding="utf-8"), f"{name}.toml")

@@ -1,0 +1,1 @@
+"""Telemetry: pacing, transports and recording of simulated samples."""

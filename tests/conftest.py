@@ -1,0 +1,33 @@
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from sim.profiles import Profile
+from sim.scenario import Scenario
+from sim.vehicle import Vehicle, load_vehicle
+
+
+@pytest.fixture(scope="session")
+def nitehawk() -> Vehicle:
+    return load_vehicle("nitehawk9")
+
+
+def constant_vehicle(
+    base: Vehicle, *, stiffness: float, damping: float, roll_rate: float, thrust: float = 0.0
+) -> Vehicle:
+    """`base` with constant coefficients (SI): the setting of the analytic solutions."""
+    return dataclasses.replace(
+        base,
+        restoring_n_m_rad=Profile.constant(stiffness),
+        aero_damping_n_m_s_rad=Profile.constant(damping),
+        jet_damping_n_m_s_rad=Profile.constant(0.0),
+        thrust_n=Profile.constant(thrust),
+        roll_rate_rad_s=Profile.constant(roll_rate),
+    )
+
+
+def quiet(**fields: object) -> Scenario:
+    """A scenario with no perturbation and the given fields."""
+    return dataclasses.replace(Scenario(), **fields)  # type: ignore[arg-type]
