@@ -11,10 +11,10 @@ import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, fields
-from importlib import resources
 from pathlib import Path
 from typing import Any, Literal, get_args
 
+from sim.datafiles import packaged_names, read_data_file
 from sim.errors import InputError
 
 SCENARIO_FORMAT = "burnout-scenario/1"
@@ -162,9 +162,7 @@ def parse_scenario(text: str, file: str) -> Scenario:
 
 def packaged_scenario_names() -> list[str]:
     """Names of the packaged scenarios, in catalogue order (the paper's order)."""
-    folder = resources.files("sim").joinpath("data/scenarios")
-    names = [p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")]
-    return sorted(names, key=_catalogue_key)
+    return sorted(packaged_names("scenarios"), key=_catalogue_key)
 
 
 _ORDER = [
@@ -191,16 +189,6 @@ def _catalogue_key(name: str) -> tuple[int, str]:
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a packaged scenario by name (``"normal"``) or a scenario file by path."""
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise InputError(f"{path}: cannot read scenario file: {exc.strerror}") from None
-        return parse_scenario(text, str(path))
-    name = str(name_or_path)
-    res = resources.files("sim").joinpath(f"data/scenarios/{name}.toml")
-    if not res.is_file():
-        known = ", ".join(packaged_scenario_names())
-        raise InputError(f"scenario '{name}': no such scenario (known: {known})")
-    return parse_scenario(res.read_text(encoding="utf-8"), f"{name}.toml")
+    text, label = read_data_file(name_or_path, folder="scenarios", kind="scenario",
+                                 known=packaged_scenario_names)
+    return parse_scenario(text, label)

@@ -11,11 +11,11 @@ from __future__ import annotations
 import itertools
 import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from sim import units as u
+from sim.datafiles import packaged_names, read_data_file
 from sim.errors import InputError
 from sim.profiles import Extrapolation, Profile
 
@@ -148,11 +148,8 @@ class _Reader:
 
 
 def packaged_vehicle_names() -> list[str]:
-    """Names of the vehicles shipped with the package."""
-    folder = resources.files("sim").joinpath("data/vehicles")
-    return sorted(
-        p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml") and "-" not in p.name
-    )
+    """Names of the vehicles shipped with the package (structure tables excluded)."""
+    return [n for n in packaged_names("vehicles") if "-" not in n]
 
 
 def _read_toml(text: str, file: str) -> dict[str, Any]:
@@ -164,19 +161,9 @@ def _read_toml(text: str, file: str) -> dict[str, Any]:
 
 def load_vehicle(name_or_path: str | Path) -> Vehicle:
     """Load a packaged vehicle by name (``"nitehawk9"``) or a vehicle file by path."""
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise InputError(f"{path}: cannot read vehicle file: {exc.strerror}") from None
-        return parse_vehicle(text, str(path))
-    name = str(name_or_path)
-    res = resources.files("sim").joinpath(f"data/vehicles/{name}.toml")
-    if not res.is_file():
-        known = ", ".join(packaged_vehicle_names())
-        raise InputError(f"vehicle '{name}': no such packaged vehicle (known: {known})")
-    return parse_vehicle(res.read_text(encoding="utf-8"), f"{name}.toml")
+    text, label = read_data_file(name_or_path, folder="vehicles", kind="vehicle",
+                                 known=packaged_vehicle_names)
+    return parse_vehicle(text, label)
 
 
 def parse_vehicle(text: str, file: str) -> Vehicle:

@@ -139,7 +139,7 @@ def test_malformed_vehicle_file(pattern, replacement, field):
 
 
 def test_unknown_vehicle_name():
-    with pytest.raises(InputError, match=r"no such packaged vehicle.*nitehawk9"):
+    with pytest.raises(InputError, match=r"no such vehicle.*nitehawk9"):
         load_vehicle("saturn5")
 
 
