@@ -1,0 +1,174 @@
+"""Three-axis rate gyroscope: body angular rate in, imperfect rate reading out (rad/s)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.sensors.base import InertialSensor, resolve_aliases
+from sim.sensors.spec import DEFAULT_FILTER_ORDER, GyroSpec, Matrix, Vector
+
+
+class Gyroscope(InertialSensor):
+    """A rate gyroscope sampled at ``rate_hz`` (signal chain: see `sim.sensors.base`).
+
+    Args:
+        rate_hz: output data rate, Hz. Inputs to `measure` must be sampled at it.
+        measurement_range: full scale, rad/s (output clipped to +-range).
+        resolution: output step, rad/s (0 = no quantisation).
+        noise_density: white rate noise N, rad/s/sqrt(Hz); per-sample sigma is
+            ``N * sqrt(rate_hz)`` and the Allan deviation ``N / sqrt(tau)``.
+        random_walk: rate random walk K of the bias, rad/s/sqrt(s) (bias variance
+            ``K^2 t``). ``bias_instability`` is an alias for it.
+        constant_bias: fixed rate offset, rad/s (scalar or x, y, z).
+        scale_factor_error: fractional gain error (0.01 = +1 %), scalar or per axis.
+        misalignment: three small angles in rad (sensor frame rotated from body frame)
+            or a zero-diagonal 3x3 cross-coupling matrix; see `SensorSpec`.
+        g_sensitivity: rad/s per m/s^2 of specific force (scalar, diagonal or 3x3).
+            When nonzero, `measure`/`step` need ``specific_force``.
+        band_hz: (low, high) -3 dB edges in Hz, None for an absent edge.
+        bandwidth: shorthand for ``band_hz=(None, bandwidth)``.
+        filter_order: Butterworth order per band edge.
+        rng: numpy Generator; required when noise_density or random_walk is nonzero.
+
+    Example:
+        >>> gyro = Gyroscope(1000.0, noise_density=1e-4, rng=np.random.default_rng(1))
+        >>> gyro.step(np.array([0.0, 0.0, 1.0])).shape
+        (3,)
+    """
+
+    kind = "Gyroscope"
+    spec: GyroSpec
+
+    def __init__(
+        self,
+        rate_hz: float,
+        *,
+        measurement_range: Vector = math.inf,
+        resolution: Vector = 0.0,
+        noise_density: Vector = 0.0,
+        random_walk: Vector = 0.0,
+        bias_instability: Vector | None = None,
+        constant_bias: Vector = (0.0, 0.0, 0.0),
+        scale_factor_error: Vector = 0.0,
+        misalignment: Vector | Matrix = (0.0, 0.0, 0.0),
+        g_sensitivity: Vector | Matrix = 0.0,
+        band_hz: tuple[float | None, float | None] | None = (None, None),
+        bandwidth: float | None = None,
+        filter_order: int = DEFAULT_FILTER_ORDER,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        random_walk, band = resolve_aliases(
+            self.kind, random_walk, bias_instability, band_hz, bandwidth
+        )
+        spec = GyroSpec(
+            measurement_range=measurement_range,
+            resolution=resolution,
+            noise_density=noise_density,
+            random_walk=random_walk,
+            constant_bias=constant_bias,
+            scale_factor_error=scale_factor_error,
+            misalignment=misalignment,
+            band_hz=band,
+            filter_order=filter_order,
+            g_sensitivity=g_sensitivity,
+        )
+        super().__init__(spec, rate_hz, rng)
+
+    @classmethod
+    def from_spec(
+        cls, spec: GyroSpec, rate_hz: float, rng: np.random.Generator | None = None
+    ) -> Gyroscope:
+        """Build a gyroscope from a `GyroSpec` (e.g. one read from a preset file)."""
+        if not isinstance(spec, GyroSpec):
+            raise TypeError(f"Gyroscope.from_spec needs a GyroSpec, got {type(spec).__name__}")
+        return cls._from_spec(spec, rate_hz, rng)  # type: ignore[return-value]
+
+    @classmethod
+    def from_preset(
+        cls,
+        name: str,
+        rate_hz: float | None = None,
+        rng: np.random.Generator | None = None,
+        *,
+        noise: bool = True,
+    ) -> Gyroscope:
+        """The gyroscope of a named preset (`sim.sensors.presets`).
+
+        Args:
+            name: preset name (e.g. ``"mems-typical"``) or path to a preset file.
+            rate_hz: output rate in Hz; default the preset's nominal rate.
+            rng: numpy Generator, required if the preset has noise and ``noise`` is True.
+            noise: False turns white noise and random walk off (no rng needed).
+        """
+        from sim.sensors.presets import load_preset  # presets import this module
+
+        preset = load_preset(name)
+        spec = preset.gyroscope if noise else preset.gyroscope.without_noise()
+        return cls.from_spec(spec, preset.rate_hz if rate_hz is None else rate_hz, rng)
+
+    # -----------------------------------------------------------------------------------
+
+    def _check_specific_force(self, f: np.ndarray | None, n: int) -> np.ndarray | None:
+        if not np.any(self._g_matrix != 0.0):
+            return None
+        if f is None:
+            raise ValueError(
+                "Gyroscope: g_sensitivity is nonzero, so specific_force (m/s^2) is required"
+            )
+        f = np.asarray(f, dtype=float)
+        if f.shape != (n, 3):
+            raise ValueError(f"Gyroscope: specific_force must have shape ({n}, 3), got {f.shape}")
+        return f
+
+    def _configure(self) -> None:
+        self._g_matrix = self.spec.g_sensitivity_matrix()
+
+    def _sensing_element(self, x: np.ndarray, **extra: np.ndarray | None) -> np.ndarray:
+        y = super()._sensing_element(x)
+        f = extra.get("specific_force")
+        if f is not None:
+            y = y + f @ self._g_matrix.T
+        return y
+
+    def measure(
+        self,
+        t_s: np.ndarray,
+        true_values: np.ndarray,
+        *,
+        specific_force: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Readings for a uniformly sampled record, continuing the sensor's state.
+
+        Args:
+            t_s: sample times, s, shape (n,), spaced 1/rate_hz.
+            true_values: true body angular rate, rad/s, shape (n, 3).
+            specific_force: specific force at the gyro, m/s^2, shape (n, 3); needed
+                only when g_sensitivity is nonzero.
+
+        Returns:
+            Gyro output, rad/s, shape (n, 3).
+        """
+        x = self._block(true_values, "true_values", self.kind)
+        self._check_times(t_s, x.shape[0])
+        f = self._check_specific_force(specific_force, x.shape[0])
+        return self._process(x, specific_force=f)
+
+    def step(
+        self, true_value: np.ndarray, *, specific_force: np.ndarray | None = None
+    ) -> np.ndarray:
+        """One reading: true rate (3,) in rad/s -> output (3,) in rad/s.
+
+        Args:
+            true_value: true body angular rate, rad/s, shape (3,).
+            specific_force: specific force, m/s^2, shape (3,) (if g_sensitivity != 0).
+        """
+        x = np.asarray(true_value, dtype=float)
+        if x.shape != (3,):
+            raise ValueError(f"Gyroscope: true_value must have shape (3,), got {x.shape}")
+        f = None if specific_force is None else np.asarray(specific_force, dtype=float)
+        if f is not None and f.shape != (3,):
+            raise ValueError(f"Gyroscope: specific_force must have shape (3,), got {f.shape}")
+        f = self._check_specific_force(None if f is None else f[None, :], 1)
+        return self._process(x[None, :], specific_force=f)[0]
