@@ -52,3 +52,29 @@ def yaw_trace_figure(traces: dict[str, Trace], path: str | Path, title: str = ""
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def spectrum_figure(
+    series: dict[str, tuple[np.ndarray, np.ndarray]],
+    path: str | Path,
+    title: str = "",
+    ylabel: str = "PSD",
+    marks_hz: tuple[float, ...] = (),
+) -> None:
+    """Write a PNG of power spectral densities, one (frequencies Hz, PSD) pair per label."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    for label, (f, p) in series.items():
+        ax.semilogy(f[1:], p[1:], lw=0.9, label=label)
+    for m in marks_hz:
+        ax.axvline(m, color="0.4", lw=0.8, ls="--")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel(ylabel)
+    ax.set_xscale("log")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -36,21 +36,12 @@ _TAYLOR_THETA = 0.5  # 1-norm bound after scaling; the degree then follows from 
 DEFAULT_MAX_STEP_S = 1e-3
 
 
-def _augmented(A: Array, b: Array) -> Array:
-    n, d, _ = A.shape
-    X = np.zeros((n, d + 1, d + 1))
-    X[:, :d, :d] = A
-    X[:, :d, d] = b
-    return X
-
-
 def magnus_exponents(model: AttitudeModel, t0_s: Array, h_s: float) -> Array:
     """Omega for steps of length `h_s` starting at each time in `t0_s`: (n, d+1, d+1)."""
     t0 = np.asarray(t0_s, dtype=float)
-    A, b = model.matrices(np.concatenate([t0 + _C1 * h_s, t0 + _C2 * h_s]))
+    X = model.augmented_matrices(np.concatenate([t0 + _C1 * h_s, t0 + _C2 * h_s]))
     n = t0.size
-    X1 = _augmented(A[:n], b[:n])
-    X2 = _augmented(A[n:], b[n:])
+    X1, X2 = X[:n], X[n:]
     return 0.5 * h_s * (X1 + X2) + _COMM * h_s**2 * (X2 @ X1 - X1 @ X2)
 
 
@@ -64,10 +55,40 @@ def _taylor_degree(norm: float) -> int:
     return 30
 
 
+def _taylor_paterson_stockmeyer(Y: Array, degree: int) -> Array:
+    """sum_k Y^k / k! for k <= degree, with about 2 sqrt(degree) matrix products.
+
+    Paterson and Stockmeyer (SIAM J. Comput. 2 (1973) 60-66): with the powers Y..Y^s
+    at hand, the polynomial is a Horner scheme in Y^s whose coefficients are linear
+    combinations of those powers.
+    """
+    s = max(1, math.isqrt(degree))
+    eye = np.broadcast_to(np.eye(Y.shape[-1]), Y.shape)
+    powers = [eye, Y]
+    for _ in range(2, s + 1):
+        powers.append(powers[-1] @ Y)
+    coeff = [1.0 / math.factorial(k) for k in range(degree + 1)]
+
+    def block(j: int) -> Array:
+        # sum over i < s of coeff[j s + i] Y^i
+        out = np.zeros(Y.shape)
+        for i in range(s):
+            if j * s + i <= degree:
+                out += coeff[j * s + i] * powers[i]
+        return out
+
+    n_blocks = degree // s
+    E = block(n_blocks)
+    top = powers[s]
+    for j in range(n_blocks - 1, -1, -1):
+        E = block(j) + top @ E
+    return E
+
+
 def expm_batch(X: Array) -> Array:
     """exp of each matrix in X (n, m, m): balanced Taylor series with scaling and squaring.
 
-    One diagonal similarity D (Parlett-Reinsch balancing of the batch's summed |X|)
+    One diagonal similarity D (Parlett-Reinsch balancing of the batch's largest |X|)
     evens out rows and columns with different units (angles against rates), which
     shrinks the norm by orders of magnitude; exp(D^-1 X D) = D^-1 exp(X) D. One scaling
     and one degree for the whole batch keep it vectorised: the exponents of one run
@@ -75,19 +96,18 @@ def expm_batch(X: Array) -> Array:
     """
     if X.size == 0:
         return X.copy()
-    _, (scale, _) = matrix_balance(np.sum(np.abs(X), axis=0), permute=False, separate=True)
-    Y = X * (scale[None, None, :] / scale[None, :, None])
-    norm = float(np.max(np.sum(np.abs(Y), axis=-2)))
+    # |X_k| <= M elementwise for every k, so the balanced M bounds every balanced norm.
+    M = np.max(np.abs(X), axis=0)
+    _, (scale, _) = matrix_balance(M, permute=False, separate=True)
+    ratio = scale[None, :] / scale[:, None]
+    norm = float(np.max(np.sum(M * ratio, axis=0)))
     s = max(0, math.ceil(math.log2(norm / _TAYLOR_THETA))) if norm > _TAYLOR_THETA else 0
-    Y = Y / 2.0**s
+    Y = X * (ratio / 2.0**s)
     degree = _taylor_degree(min(norm, _TAYLOR_THETA))
-    eye = np.eye(X.shape[-1])
-    E = eye + Y / degree
-    for j in range(degree - 1, 0, -1):  # Horner: I + Y/1 (I + Y/2 (...))
-        E = eye + (Y @ E) / j
+    E = _taylor_paterson_stockmeyer(Y, degree)
     for _ in range(s):
         E = E @ E
-    return E * (scale[None, :, None] / scale[None, None, :])
+    return E * ratio.T
 
 
 def step_maps(model: AttitudeModel, t0_s: Array, h_s: float) -> Array:
@@ -147,15 +167,26 @@ class Stepper:
         """The current sample."""
         return self.model.observe(np.array([self.t_s]), self._z[None, :-1]).take(0)
 
+    def _extend(self, count: int) -> None:
+        """Compute `count` more samples past the last one computed ahead."""
+        z0 = self._ahead[0][0] if self._ahead else self._z
+        first = self.index + len(self._ahead)
+        zs = _propagate(self.model, z0, first, count, self.dt_s, self.substeps)
+        t = (first + 1 + np.arange(count)) * self.dt_s
+        obs = self.model.observe(t, zs[:, :-1])
+        # The list is consumed from its end: newest samples go in front.
+        self._ahead[:0] = [(zs[i], obs.take(i)) for i in range(count - 1, -1, -1)]
+
+    def peek(self, n: int) -> list[Observation]:
+        """The next `n` samples, in order, without advancing (a retune discards them)."""
+        if len(self._ahead) < n:
+            self._extend(max(self.lookahead, n - len(self._ahead)))
+        return [self._ahead[-1 - i][1] for i in range(n)]
+
     def advance(self) -> Observation:
         """Integrate to the next sample and return it."""
         if not self._ahead:
-            zs = _propagate(
-                self.model, self._z, self.index, self.lookahead, self.dt_s, self.substeps
-            )
-            t = (self.index + 1 + np.arange(self.lookahead)) * self.dt_s
-            obs = self.model.observe(t, zs[:, :-1])
-            self._ahead = [(zs[i], obs.take(i)) for i in range(self.lookahead - 1, -1, -1)]
+            self._extend(self.lookahead)
         z, sample = self._ahead.pop()
         self._z = z
         self.index += 1
@@ -195,7 +226,7 @@ def _propagate(
     return chain(maps, z0)[1:]
 
 
-def chain(maps: Array, z0: Array, block: int = 64) -> Array:
+def chain(maps: Array, z0: Array, block: int = 32) -> Array:
     """States z_k = maps[k-1] ... maps[0] z0 for k = 0..n: (n+1, m).
 
     Within blocks of `block` steps the prefix products are formed for all blocks at

@@ -92,6 +92,7 @@ class Observation:
     pitch_accel_rad_s2: Array
     yaw_accel_rad_s2: Array
     roll_rate_rad_s: Array
+    roll_accel_rad_s2: Array
     roll_angle_rad: Array
     total_angle_deg: Array
     body_rate_x_rad_s: Array
@@ -149,13 +150,20 @@ class AttitudeModel:
 
     def matrices(self, t_s: ArrayLike) -> tuple[Array, Array]:
         """A (n, d, d) and b (n, d) of x' = A x + b at the times `t_s`."""
+        X = self.augmented_matrices(t_s)
+        d = self.layout.dim
+        return X[:, :d, :d], X[:, :d, d]
+
+    def augmented_matrices(self, t_s: ArrayLike) -> Array:
+        """[[A, b], [0, 0]] (n, d+1, d+1): the system on the augmented state (x, 1)."""
         return self._assemble(self.coefficients(t_s))
 
-    def _assemble(self, c: Coefficients) -> tuple[Array, Array]:
+    def _assemble(self, c: Coefficients) -> Array:
         lay, v = self.layout, self.vehicle
         n, d = c.t_s.size, lay.dim
-        A = np.zeros((n, d, d))
-        b = np.zeros((n, d))
+        X = np.zeros((n, d + 1, d + 1))
+        A = X[:, :d, :d]  # views: filling them fills X
+        b = X[:, :d, d]
         i2, i3, w2, w3 = lay.pitch, lay.yaw, lay.pitch_rate, lay.yaw_rate
         k2 = -c.stiffness_n_m_rad
         k3 = -c.stiffness_n_m_rad
@@ -182,7 +190,7 @@ class AttitudeModel:
         b[:, w3] = m3 / v.izz_kg_m2
         if self.elastic is not None:
             self.elastic.contribute(c, A, b, lay)
-        return A, b
+        return X
 
     def derivative(self, t_s: float, x: ArrayLike) -> Array:
         """x' at one time: the right-hand side for general-purpose ODE solvers."""
@@ -204,8 +212,9 @@ class AttitudeModel:
         t = np.atleast_1d(np.asarray(t_s, dtype=float))
         x = np.atleast_2d(np.asarray(states, dtype=float))
         c = self.coefficients(t)
-        A, b = self._assemble(c)
-        xdot = np.einsum("nij,nj->ni", A, x) + b
+        X = self._assemble(c)
+        d = self.layout.dim
+        xdot = np.einsum("nij,nj->ni", X[:, :d, :d], x) + X[:, :d, d]
         lay, v = self.layout, self.vehicle
         r2, r3 = x[:, lay.pitch], x[:, lay.yaw]
         w2, w3 = x[:, lay.pitch_rate], x[:, lay.yaw_rate]
@@ -229,6 +238,7 @@ class AttitudeModel:
             pitch_accel_rad_s2=xdot[:, lay.pitch_rate],
             yaw_accel_rad_s2=xdot[:, lay.yaw_rate],
             roll_rate_rad_s=c.roll_rate_rad_s,
+            roll_accel_rad_s2=self.roll_rate.derivative(t),
             roll_angle_rad=phi,
             total_angle_deg=np.degrees(np.hypot(r2, r3)),
             body_rate_x_rad_s=c.roll_rate_rad_s,

@@ -87,6 +87,18 @@ class Profile:
             out = np.where(t > t1, 0.0, out)
         return np.asarray(out, dtype=float)
 
+    def derivative(self, t_s: ArrayLike) -> NDArray[np.float64]:
+        """The time derivative (profile units per s): zero where the profile is held."""
+        t = np.asarray(t_s, dtype=float)
+        if self._interp is None:
+            return np.zeros_like(t)
+        inside = (t >= self.time_s[0]) & (t <= self.time_s[-1])
+        tc = np.clip(t, self.time_s[0], self.time_s[-1])
+        d = self._interp.derivative()(tc)
+        if self.extrapolate == "exponential":
+            return np.where(inside, d * self(t), 0.0)  # interpolated in log space
+        return np.where(inside, d, 0.0)
+
     def integral(self, t_s: ArrayLike) -> NDArray[np.float64]:
         """The integral of the profile from 0 to `t_s` (profile units times s).
 

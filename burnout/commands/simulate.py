@@ -12,6 +12,7 @@ import numpy as np
 from burnout.commands.common import assignment, positive_float
 from sim.analysis import oscillation_frequency_hz
 from sim.errors import InputError
+from sim.instruments import InstrumentSuite
 from sim.scenario import Scenario, load_scenario
 from sim.simulation import simulate
 from sim.vehicle import load_vehicle
@@ -48,6 +49,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         dest="overrides",
         help="override a scenario field (repeatable)",
     )
+    p.add_argument("--sensors", metavar="PRESET",
+                   help="add instrument columns from a sensor preset (paper-1970s, mems-typical, "
+                        "or a preset .toml file)")
+    p.add_argument("--seed", type=int, metavar="N",
+                   help="seed of the sensor noise (default: the scenario's seed)")
+    p.add_argument("--accel-offset", type=float, default=0.0, metavar="M",
+                   help="accelerometer position: metres forward of the mass center (default 0)")
     p.add_argument("--out", metavar="FILE", help="write samples to FILE (.csv or .npz)")
     p.add_argument("--plot", metavar="FILE.png", help="draw the yaw trace to a PNG")
     p.set_defaults(run=run)
@@ -63,6 +71,8 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
         overrides["rate_hz"] = args.rate
     if args.rigid:
         overrides["rigid"] = True
+    if args.seed is not None:
+        overrides["seed"] = args.seed
     return sc.with_overrides(overrides) if overrides else sc
 
 
@@ -82,7 +92,16 @@ def run(args: argparse.Namespace) -> int:
         "vehicle_file": vehicle.source_file,
         "generator": "burnout simulate",
     }
-    trace = Trace.from_columns(obs.columns(), metadata)
+    columns = obs.columns()
+    if args.sensors:
+        suite = InstrumentSuite.from_preset(
+            args.sensors, sc.rate_hz, np.random.default_rng(sc.seed),
+            accel_position_m=(args.accel_offset, 0.0, 0.0),
+            initial_roll_rad=sc.roll_angle_rad, initial_yaw_rad=sc.yaw_rad)
+        columns.update(suite.measure(obs).columns())
+        metadata.update(sensors=args.sensors, seed=str(sc.seed),
+                        accel_position_m=json.dumps([args.accel_offset, 0.0, 0.0]))
+    trace = Trace.from_columns(columns, metadata)
     i_peak = int(np.argmax(obs.total_angle_deg))
     print(
         f"scenario {sc.name} ({sc.figure or 'custom'}): {sc.duration_s:g} s at {sc.rate_hz:g} Hz, "

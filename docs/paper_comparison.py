@@ -1,0 +1,403 @@
+"""Regenerate docs/paper-comparison.md and its figures: each claim of the paper against the model.
+
+    python docs/paper_comparison.py            # write the markdown and docs/figures/*.png
+    python docs/paper_comparison.py --check    # exit 1 if the markdown is out of date
+
+Runs last 10 s: the paper's window is burnout to exit from the atmosphere (Table 1
+covers 0-6 s); past 6 s the restoring and damping curves continue their exponential
+decay (see the vehicle file), which is where "as the vehicle leaves the atmosphere"
+is read. Nothing here tunes a parameter: the numbers are what the model gives.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.signal import welch
+
+from sim.analysis import mean_over, oscillation_frequency_hz, running_max
+from sim.instruments import specific_force_at
+from sim.model import Observation
+from sim.scenario import load_scenario, packaged_scenario_names
+from sim.sensors import Accelerometer
+from sim.sensors.presets import load_preset
+from sim.simulation import simulate
+from sim.vehicle import load_vehicle
+
+DOCS = Path(__file__).resolve().parent
+OUT = DOCS / "paper-comparison.md"
+FIGURES = DOCS / "figures"
+DURATION_S = 10.0
+ENVELOPE_WINDOW_S = 0.8  # two periods of the slowest pitch oscillation in the window
+
+
+@dataclass(frozen=True)
+class Row:
+    claim: str
+    where: str
+    ours: str
+    verdict: str
+    why: str
+
+
+def run(name: str, **overrides: object) -> Observation:
+    sc = load_scenario(name).with_overrides({"duration_s": DURATION_S, **overrides})
+    return simulate(sc).observation
+
+
+def envelope(o: Observation) -> np.ndarray:
+    return running_max(o.t_s, o.total_angle_deg, ENVELOPE_WINDOW_S)
+
+
+def at(o: Observation, values: np.ndarray, t_s: float) -> float:
+    return float(values[int(np.searchsorted(o.t_s, t_s))])
+
+
+def measure() -> tuple[list[Row], dict[str, Observation]]:
+    runs = {n: run(n) for n in packaged_scenario_names()}
+    rows: list[Row] = []
+    normal = runs["normal"]
+    e_n = envelope(normal)
+    i_min = int(np.argmin(e_n))
+    rows.append(
+        Row(
+            "Normal flight: slight oscillation at burnout; it damps slightly, then diverges "
+            "slightly as the vehicle leaves the atmosphere",
+            "Fig. 5a",
+            f"total-angle envelope {e_n[0]:.2f} deg at 0 s, minimum {e_n[i_min]:.3f} deg at "
+            f"{normal.t_s[i_min]:.1f} s, {e_n[-1]:.3f} deg at 10 s",
+            "partly",
+            "The shape is there (decay, then growth once the falling stiffness outpaces the "
+            "damping, (1/4)|k'/k| > c/2I), but the decay is not slight: a factor "
+            f"{e_n[0] / e_n[i_min]:.0f}. Table 1 read as lb-ft per rad/s gives a damping ratio of "
+            "4-6 %, i.e. strong decay over the 15 cycles of the window.",
+        )
+    )
+    lock = runs["lock-in"]
+    e_l = envelope(lock)
+    rows.append(
+        Row(
+            "Roll-pitch lock-in: highly divergent when the roll rate coincides with the pitch "
+            "frequency (bent payload moment as the disturbance)",
+            "Fig. 5b",
+            f"envelope {at(lock, e_l, 2.0):.2f} deg at 2 s, {at(lock, e_l, 6.0):.2f} deg at 6 s, "
+            f"{e_l[-1]:.1f} deg at 10 s",
+            "matches",
+            "Resonant forcing of the body-fixed moment, steady amplitude M / (c p), grows as "
+            "the damping falls. The roll rate is prescribed at the pitch frequency: the paper "
+            "has no roll equation, so the lock-in itself is an input, not a result.",
+        )
+    )
+    d1 = np.abs(runs["case1"].total_angle_deg - normal.total_angle_deg)[normal.t_s <= 6.0]
+    rows.append(
+        Row(
+            "Case 1: the bent payload has very little effect on the motion",
+            "Fig. 5c",
+            f"largest change of the total angle over 0-6 s: {d1.max():.2f} deg "
+            f"(normal flight starts at {e_n[0]:.2f} deg)",
+            "matches",
+            "The body-fixed 195 lb-ft moment at 27.7 rad/s is far from resonance: "
+            "M / |k - (I - Ixx) p^2| is about 0.06 deg.",
+        )
+    )
+    c2 = runs["case2"]
+    e2 = envelope(c2)
+    trim6 = np.degrees(mean_over(c2.t_s, c2.yaw_rad, 5.5, 6.5))
+    rows.append(
+        Row(
+            "Case 2: with the arbitrary moment the oscillation drifts off the line of flight, "
+            "with little increase in coning",
+            "Fig. 5d",
+            f"mean yaw {trim6:.2f} deg at 6 s, {np.degrees(c2.yaw_rad[-1]):.2f} deg at 10 s; "
+            f"oscillation about it {at(c2, e2, 6.0) - trim6:.2f} deg at 6 s",
+            "matches",
+            "Quasi-static trim M / k(t) growing as k falls (the axis is reconstructed: yaw).",
+        )
+    )
+    d3 = np.abs(runs["case3"].total_angle_deg - c2.total_angle_deg)[c2.t_s <= 6.0]
+    rows.append(
+        Row(
+            "Case 3: bent payload and arbitrary moment together: little or no effect (beyond "
+            "Case 2's)",
+            "Fig. 6a",
+            f"largest difference from Case 2 over 0-6 s: {d3.max():.2f} deg",
+            "matches",
+            "Superposition of Cases 1 and 2; the model is linear.",
+        )
+    )
+    d4 = np.abs(runs["case4"].total_angle_deg - normal.total_angle_deg)[normal.t_s <= 6.0]
+    rows.append(
+        Row(
+            "Case 4: the vibratory moment of the continuous vehicle makes no noticeable difference",
+            "text",
+            f"largest change over 0-6 s: {d4.max():.2f} deg",
+            "matches",
+            "At 188 rad/s, far above the pitch frequency, the oscillating part is filtered "
+            "out; the 0.0015 bias shifts the trim by 0.09 deg per axis.",
+        )
+    )
+    for name, claim, target in (
+        (
+            "case5",
+            "Case 5: loose-joint vibration with the mass offset couples with the roll "
+            "and the yaw angle grows to 10-15 deg as the vehicle leaves the atmosphere",
+            "10-15 deg",
+        ),
+        (
+            "case6",
+            "Case 6: Cases 2 and 5 combined drift off the line of flight and grow to 10-15 deg",
+            "10-15 deg",
+        ),
+        (
+            "case7",
+            "Case 7: four times the loose-joint vibratory input gives the ~30 deg "
+            "coning of the large-angle flights",
+            "~30 deg",
+        ),
+    ):
+        o = runs[name]
+        rows.append(
+            Row(
+                claim,
+                {"case5": "Fig. 6b", "case6": "Fig. 6c", "case7": "Fig. 6d"}[name],
+                f"peak total angle {o.total_angle_deg.max():.2f} deg, {o.total_angle_deg[-1]:.2f} "
+                f"deg at 10 s (paper: {target})",
+                "not reproduced",
+                "A forced vibration of a stable, damped linear system gives a bounded response "
+                "of the order of the forcing angle (f4 = 0.005-0.02 rad = 0.3-1.1 deg) far from "
+                "resonance; the 4.3 Hz vibration is above the 1-3.5 Hz pitch frequency. Growth "
+                "needs a coupling the rigid equations do not have: the elastic modal equations "
+                "(6) are the open candidate (structural-model issue).",
+            )
+        )
+    f_n = oscillation_frequency_hz(normal.t_s, normal.yaw_rad, 2.0)
+    f1 = runs["case8-f1"]
+    f_f1 = oscillation_frequency_hz(f1.t_s, f1.yaw_rad, 2.0)
+    e_f1 = envelope(f1)
+    rows.append(
+        Row(
+            "Case 8: 20 % less restoring moment (f1) does not increase the oscillation but "
+            "lowers the frequency slightly",
+            "text",
+            f"frequency at 2 s {f_f1:.2f} Hz vs {f_n:.2f} Hz (ratio {f_f1 / f_n:.3f}; "
+            f"sqrt(0.8) = 0.894); envelope at 6 s {at(f1, e_f1, 6.0):.3f} vs "
+            f"{at(normal, e_n, 6.0):.3f} deg",
+            "matches (frequency); amplitude +"
+            f"{100 * (at(f1, e_f1, 6.0) / at(normal, e_n, 6.0) - 1):.0f} %",
+            "Frequency scales with sqrt(k). The slightly larger amplitude is the adiabatic "
+            "(k I)^(-1/4) growth of a softer spring; the paper saw none.",
+        )
+    )
+    f2 = runs["case8-f2"]
+    e_f2 = envelope(f2)
+    j = int(np.argmin(e_f2))
+    rows.append(
+        Row(
+            "Case 8: 20 % less damping (f2) makes the system diverge without any disturbing moment",
+            "text",
+            f"envelope minimum {e_f2[j]:.3f} deg at {f2.t_s[j]:.1f} s (normal: "
+            f"{normal.t_s[i_min]:.1f} s), {e_f2[-1]:.3f} deg at 10 s (normal {e_n[-1]:.3f})",
+            "not reproduced",
+            "Less damping moves the onset of growth earlier and doubles the final amplitude, "
+            "but the motion stays far below its initial amplitude: with Table 1 positive "
+            "(damping), 0.8 f2 still exceeds the adiabatic growth term over the window. "
+            "Divergence would need f2 near zero, i.e. a destabilising part (jet damping with "
+            "the other sign, or a smaller Table 1) the text does not give.",
+        )
+    )
+    rigid = runs["rigid-normal"]
+    f_r = oscillation_frequency_hz(rigid.t_s, rigid.yaw_rad, 2.0)
+    rows.append(
+        Row(
+            "Rigid-body frequency 2.5 Hz at 2.0 s after burnout",
+            "Fig. 7 text",
+            f"{f_r:.3f} Hz (instantaneous, zero crossings of the yaw trace)",
+            "calibrated",
+            "The reconstructed f1(t) is scaled to give sqrt(k/I) = 2.5 Hz at 2 s: not "
+            "evidence. The measured frequency is a little lower: damping and the falling k.",
+        )
+    )
+    rows.append(
+        Row(
+            "Elastic-body frequency 2.75 Hz at 2.0 s; rigid motion almost identical to the "
+            "elastic one, its final amplitude slightly smaller",
+            "Fig. 7 text",
+            f"elastic = rigid until the modal equations land: {f_n:.3f} Hz both",
+            "not yet modelled",
+            "Needs the structural model and Eq. (6) coupling (its own issue).",
+        )
+    )
+    vehicle = load_vehicle("nitehawk9")
+    printed = run("case7", vibratory_coupling="as-printed")
+    d_pr = np.abs(printed.total_angle_deg - runs["case3"].total_angle_deg).max()
+    body = run("case7", vibratory_frame="body")
+    rows.append(
+        Row(
+            "f4, f5 as printed (multiplying r2, r3 in rad) are negligible (paper-model.md)",
+            "Eq. (4)",
+            f"Case 7 with f4 r2 as printed differs from Case 3 by {d_pr:.1e} deg at most; "
+            "with the vibration fixed in the rolling body, peak "
+            f"{body.total_angle_deg.max():.2f} deg",
+            "confirmed",
+            "Why the default reads f4, f5 as a vibratory angle inside the restoring term "
+            "(-k f4); neither reading of the frame makes it grow.",
+        )
+    )
+    p = float(vehicle.roll_rate_rad_s(np.array([0.0]))[0])
+    rows.append(
+        Row(
+            "Bent payload: 0.143 in offset gives 35.5 lb and, with a 5.5 ft arm, 195 lb-ft",
+            "Application",
+            f"35.5 lb = m e p^2 at p = {p:.1f} rad/s; 35.5 lb x 5.5 ft = 195.3 lb-ft",
+            "used",
+            "Consistent; the roll rate is reconstructed from it, so not independent evidence.",
+        )
+    )
+    rows.append(instrumentation_row())
+    return rows, runs
+
+
+def case5_spectra() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Welch PSDs behind the instrumentation row (2 kHz, the paper preset's nominal rate)."""
+    rate = 2000.0
+    spec = load_preset("paper-1970s").accelerometer
+    acc = Accelerometer(rate, band_hz=spec.band_hz, filter_order=spec.filter_order)
+    out = {}
+    for name in ("normal", "case5"):
+        o = simulate(load_scenario(name).with_overrides({"rate_hz": rate})).observation
+        keep = o.t_s > 0.5  # past the filter's and the initial transient
+        truth = specific_force_at(o)[:, 1]
+        measured = acc.measure(o.t_s, specific_force_at(o))[:, 1]
+        out[f"{name}: yaw rate (non-rolling), (rad/s)^2/Hz"] = welch(
+            o.yaw_rate_rad_s[keep], fs=rate, nperseg=4096
+        )
+        if name == "case5":
+            out["case5: lateral specific force, true, (m/s^2)^2/Hz"] = welch(
+                truth[keep], fs=rate, nperseg=4096
+            )
+            out["case5: paper-1970s accelerometer (noise off), (m/s^2)^2/Hz"] = welch(
+                measured[keep], fs=rate, nperseg=4096
+            )
+        acc.reset()
+    return out
+
+
+def instrumentation_row() -> Row:
+    sp = case5_spectra()
+    f, p5 = sp["case5: yaw rate (non-rolling), (rad/s)^2/Hz"]
+    _, pn = sp["normal: yaw rate (non-rolling), (rad/s)^2/Hz"]
+    band = np.abs(f - 4.3) < 0.3
+    _, pt = sp["case5: lateral specific force, true, (m/s^2)^2/Hz"]
+    _, pm = sp["case5: paper-1970s accelerometer (noise off), (m/s^2)^2/Hz"]
+    below = (f < 50.0).astype(float)
+    return Row(
+        "The accelerometers flown in most small rockets do not measure below 50 Hz, so the "
+        "low-frequency (loose-joint) vibration could not be confirmed from flight data",
+        "Case 7 text",
+        f"Case 5: yaw-rate PSD at 4.3 Hz {p5[band].max() / pn[band].max():.0f}x the normal "
+        f"flight's (the gyro sees it); {100 * np.sum(pt * below) / np.sum(pt):.1f} % of the "
+        f"true lateral specific force lies below 50 Hz, and the paper-1970s accelerometer "
+        f"passes {100 * np.sqrt(np.sum(pm) / np.sum(pt)):.1e} % of its RMS (figure: "
+        "case5-spectra.png)",
+        "matches",
+        "The preset's 10th-order 50 Hz high-pass (sim/data/sensors/paper-1970s.toml) is a "
+        "real filter; the rigid motion has nothing above 50 Hz for it to pass.",
+    )
+
+
+HEADER = """# The paper against the model
+
+Generated by `python docs/paper_comparison.py` (do not edit by hand; `--check` tells
+whether this file is current). Paper: *Dynamics of Sounding Rockets at Burnout*
+(Nitehawk 9 second stage). Runs: the packaged scenarios, 10 s at 1 kHz, rigid
+equations (3)-(5); past 6 s the Table 1 and f1 curves continue their exponential decay.
+
+Verdicts: **matches** (the model gives what the paper says), **partly**, **not
+reproduced** (with the reason), **calibrated** (a reconstructed parameter was chosen
+to give this number, so it is not evidence), **used** (an input, not a result), **not
+yet modelled**.
+
+Readings of the paper's ambiguities that every number below depends on (each is in
+the vehicle file's `source` strings):
+- Table 1 (labelled lb-ft) is the coefficient of r' in Eq. (4), lb-ft per rad/s.
+- f1(t) is reconstructed: shaped like Table 1, scaled to 2.5 Hz at 2 s.
+- "w = 188 rad/sec or 27 Hz": 188 rad/s (30 Hz) for the continuous beam (Case 4),
+  27 rad/s (4.3 Hz) for the loose joint (Cases 5-7).
+- f4, f5 act as a vibratory angle in the restoring term, M = -k f4 (as printed they
+  are negligible: see the last rows).
+- The arbitrary moment acts about the non-rolling yaw axis; the roll rate is 27.7 rad/s
+  (the rate at which the bent payload's 35.5 lb is centrifugal).
+
+"""
+
+
+def render(rows: list[Row]) -> str:
+    lines = [
+        HEADER,
+        "| # | claim (paper) | where | the model gives | verdict | why |",
+        "|---|---|---|---|---|---|",
+    ]
+    for i, r in enumerate(rows, 1):
+        cells = [str(i), r.claim, r.where, r.ours, f"**{r.verdict}**", r.why]
+        lines.append("| " + " | ".join(c.replace("|", "/") for c in cells) + " |")
+    lines.append("")
+    lines.append("## Figures")
+    lines.append("")
+    lines.append(
+        "Yaw angle and total angle against time for each scenario, as in the "
+        "paper's Figs. 5-7 (`docs/figures/`)."
+    )
+    lines.append("")
+    for name in packaged_scenario_names():
+        lines.append(f"- `{name}`: ![{name}](figures/{name}.png)")
+    lines.append(
+        "- Case 5 spectra (instrumentation row): ![case5 spectra](figures/case5-spectra.png)"
+    )
+    lines.append("")
+    return "\n".join(lines)
+
+
+def write_figures(runs: dict[str, Observation]) -> None:
+    from replay.figures import spectrum_figure, yaw_trace_figure
+    from telemetry.trace import Trace
+
+    FIGURES.mkdir(exist_ok=True)
+    spectrum_figure(
+        case5_spectra(),
+        FIGURES / "case5-spectra.png",
+        "Case 5: the vibration is in the gyro's band, not the accelerometer's",
+        marks_hz=(4.3, 50.0),
+    )
+    for name, o in runs.items():
+        sc = load_scenario(name)
+        yaw_trace_figure(
+            {name: Trace.from_columns(o.columns())},
+            FIGURES / f"{name}.png",
+            f"{name} ({sc.figure}): {sc.description}"[:90],
+        )
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="exit 1 if the markdown is stale")
+    args = ap.parse_args(argv)
+    rows, runs = measure()
+    text = render(rows)
+    if args.check:
+        current = OUT.read_text(encoding="utf-8") if OUT.exists() else ""
+        if current != text:
+            print(f"{OUT} is out of date: run python docs/paper_comparison.py", file=sys.stderr)
+            return 1
+        return 0
+    OUT.write_text(text, encoding="utf-8")
+    write_figures(runs)
+    print(f"wrote {OUT} and {len(runs)} figures")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
