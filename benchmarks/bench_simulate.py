@@ -1,4 +1,4 @@
-"""Benchmark: a 10 s `normal` flight at 1 kHz output, batch path, against solve_ivp.
+"""Benchmark: a 10 s normal flight at 1 kHz output, batch path, against solve_ivp.
 
     python benchmarks/bench_simulate.py [--repeats N]
 
@@ -45,9 +45,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
     args = ap.parse_args()
+    # The issue's targets are for the rigid equations (3)-(5): `rigid-normal`. The elastic
+    # model is timed below, against the rigid one in the same run.
     model = build_model(
         load_vehicle("nitehawk9"),
-        load_scenario("normal").with_overrides({"duration_s": DURATION_S}),
+        load_scenario("rigid-normal").with_overrides({"duration_s": DURATION_S}),
     )
     t_ours, run = timed(lambda: integrate(model, DURATION_S, RATE_HZ), args.repeats)
     grid = run.t_s
@@ -77,6 +79,20 @@ def main() -> None:
             stepper.advance()
 
     t_step, _ = timed(step_all, 3)
+
+    # Elastic against rigid (issue: the elastic case5 10 s flight >= 100x real time).
+    vehicle = model.vehicle
+    case5 = load_scenario("case5").with_overrides({"duration_s": DURATION_S})
+    normal_el = build_model(
+        vehicle, load_scenario("normal").with_overrides({"duration_s": DURATION_S})
+    )
+    elastic = build_model(vehicle, case5)
+    rigid = build_model(vehicle, case5.with_overrides({"rigid": True}))
+    integrate(elastic, 0.1, RATE_HZ)  # modes computed and cached outside the timing
+    t_el, _ = timed(lambda: integrate(elastic, DURATION_S, RATE_HZ), args.repeats)
+    t_rg, _ = timed(lambda: integrate(rigid, DURATION_S, RATE_HZ), args.repeats)
+    integrate(normal_el, 0.1, RATE_HZ)
+    t_nel, _ = timed(lambda: integrate(normal_el, DURATION_S, RATE_HZ), args.repeats)
     print(
         f"machine: {platform.machine()} {platform.processor() or ''} {os.cpu_count()} cores, "
         f"python {platform.python_version()}, numpy {np.__version__}"
@@ -101,6 +117,12 @@ def main() -> None:
         f"stepper: {t_step / n_steps * 1e6:.1f} us per sample (median of 3 x {n_steps}), "
         f"{t_step / n_steps * RATE_HZ * 100:.1f} % of one core at {RATE_HZ:g} Hz"
     )
+    print(
+        f"case5 elastic ({elastic.layout.dim} states): median {t_el * 1e3:.1f} ms, "
+        f"{DURATION_S / t_el:.0f}x real time; rigid ({rigid.layout.dim} states) "
+        f"{t_rg * 1e3:.1f} ms, {DURATION_S / t_rg:.0f}x; elastic / rigid {t_el / t_rg:.1f}"
+    )
+    print(f"normal elastic: median {t_nel * 1e3:.1f} ms, {DURATION_S / t_nel:.0f}x real time")
 
 
 if __name__ == "__main__":

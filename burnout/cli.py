@@ -12,10 +12,10 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from burnout.commands import scenarios, simulate
+from burnout.commands import modes, scenarios, simulate
 from sim.errors import InputError
 
-COMMANDS = (scenarios, simulate)
+COMMANDS = (scenarios, simulate, modes)
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -49,6 +49,10 @@ def run(name: str, **overrides: object) -> Observation:
     return simulate(sc).observation
 
 
+def _yaw(o: Observation) -> tuple[np.ndarray, np.ndarray]:
+    return o.t_s, o.yaw_rad
+
+
 def envelope(o: Observation) -> np.ndarray:
     return running_max(o.t_s, o.total_angle_deg, ENVELOPE_WINDOW_S)
 
@@ -160,18 +164,22 @@ def measure() -> tuple[list[Row], dict[str, Observation]]:
         ),
     ):
         o = runs[name]
+        pr = run(name, vibratory_source="printed")
         rows.append(
             Row(
                 claim,
                 {"case5": "Fig. 6b", "case6": "Fig. 6c", "case7": "Fig. 6d"}[name],
-                f"peak total angle {o.total_angle_deg.max():.2f} deg, {o.total_angle_deg[-1]:.2f} "
-                f"deg at 10 s (paper: {target})",
+                f"modal model (default): peak total angle {o.total_angle_deg.max():.2f} deg, "
+                f"{o.total_angle_deg[-1]:.2f} deg at 10 s; printed f4, f5: peak "
+                f"{pr.total_angle_deg.max():.2f} deg, {pr.total_angle_deg[-1]:.2f} deg at 10 s "
+                f"(paper: {target})",
                 "not reproduced",
-                "A forced vibration of a stable, damped linear system gives a bounded response "
-                "of the order of the forcing angle (f4 = 0.005-0.02 rad = 0.3-1.1 deg) far from "
-                "resonance; the 4.3 Hz vibration is above the 1-3.5 Hz pitch frequency. Growth "
-                "needs a coupling the rigid equations do not have: the elastic modal equations "
-                "(6) are the open candidate (structural-model issue).",
+                "Modal model: Eq. (5) couples the modes to f1 through the thrust alone, which "
+                "is gone after 0.94 s, so no later growth can come from the modes; the loose "
+                "joint is a 14.2 Hz mode here, not 4.3 Hz. Printed f4, f5: a forced "
+                "vibration of a stable, damped linear system stays of the order of the forcing "
+                "angle (0.3-1.1 deg). The large angles (Cases 6-7) are the arbitrary moment's "
+                "trim as k falls, not coning.",
             )
         )
     f_n = oscillation_frequency_hz(normal.t_s, normal.yaw_rad, 2.0)
@@ -221,25 +229,82 @@ def measure() -> tuple[list[Row], dict[str, Observation]]:
             "evidence. The measured frequency is a little lower: damping and the falling k.",
         )
     )
+    f_full = oscillation_frequency_hz(*_yaw(run("normal", aeroelastic="full")), 2.0)
+    d_er = np.abs(normal.total_angle_deg - rigid.total_angle_deg)[normal.t_s <= 6.0].max()
     rows.append(
         Row(
-            "Elastic-body frequency 2.75 Hz at 2.0 s; rigid motion almost identical to the "
-            "elastic one, its final amplitude slightly smaller",
+            "Elastic-body frequency 2.75 Hz at 2.0 s against the rigid 2.5 Hz",
             "Fig. 7 text",
-            f"elastic = rigid until the modal equations land: {f_n:.3f} Hz both",
-            "not yet modelled",
-            "Needs the structural model and Eq. (6) coupling (its own issue).",
+            f"elastic (paper coupling) {f_n:.3f} Hz, rigid {f_r:.3f} Hz; with the full "
+            f"aeroelastic coupling {f_full:.3f} Hz",
+            "not reproduced",
+            "With Eqs. (5)-(6) as written the modes reach the rigid motion only through the "
+            "thrust, which is zero at 2 s, so the frequency cannot change. Letting the elastic "
+            "incidence load the body (aeroelastic = full) lowers it: static aeroelasticity of "
+            "a stable rocket destabilises, the opposite of the paper's rise. The paper's f1 "
+            "already holds the static aeroelastic deflection (AEROMOD), so 'full' counts it "
+            "twice with this vehicle file.",
+        )
+    )
+    rows.append(
+        Row(
+            "Rigid-body motion almost identical to the normal elastic flight",
+            "Fig. 7 text",
+            f"largest difference of the total angle over 0-6 s: {d_er:.3f} deg",
+            "matches",
+            "The thrust tailoff couples the modes for 0.94 s; they then ring on their own.",
+        )
+    )
+    table = load_vehicle("nitehawk9")
+    cont = table.modes(None, 2).frequencies_hz
+    joint_k = table.structure.joint_stiffness_n_m_rad
+    loose = table.modes(joint_k, 2).frequencies_hz
+    rows.append(
+        Row(
+            "Continuous beam: motion near 30 Hz, fundamental bending measured at 32 Hz (Witte)",
+            "mechanical models",
+            f"first free-free modes {cont[0]:.1f} and {cont[1]:.1f} Hz",
+            "calibrated",
+            "The reconstructed EI is scaled to 32 Hz (docs/structure-notes.md): not evidence.",
+        )
+    )
+    rows.append(
+        Row(
+            "Loose payload joint, 1e6 lb-in/rad: primary motion about 4.3 Hz (SHOCK); measured "
+            "2-32 Hz with a loose joint",
+            "mechanical models",
+            f"joint mode {loose[0]:.1f} Hz at 1e6 lb-in/rad; this model needs about 7.6e4 "
+            "lb-in/rad for 4.3 Hz",
+            "not reproduced (inside the measured 2-32 Hz)",
+            "Two rigid bodies on that spring give 15.7 Hz and bending lowers it to 14.2 Hz; "
+            "SHOCK's model must have had more flexibility than the text states. Nothing is "
+            "tuned to 4.3 Hz by default.",
+        )
+    )
+    tuned = run("case5", joint_stiffness_scale=0.076)
+    rows.append(
+        Row(
+            "Sensitivity (tuned, not evidence): Case 5 with the joint softened to the paper's "
+            "4.3 Hz, next to the 4.4 rev/s roll (whirl resonance of the mass offset)",
+            "-",
+            f"peak total angle {tuned.total_angle_deg.max():.2f} deg; bending rate at the "
+            f"payload gyro up to {np.abs(tuned.elastic_yaw_rate_rad_s).max():.1f} rad/s",
+            "not reproduced",
+            "The payload whirls (the gyro would see it), but the rigid axes cannot follow: "
+            "through Eq. (5) the whirl has no path to f1 once the thrust is gone, and the "
+            "linear model's static deflection under the tailoff thrust is beyond small angles.",
         )
     )
     vehicle = load_vehicle("nitehawk9")
-    printed = run("case7", vibratory_coupling="as-printed")
-    d_pr = np.abs(printed.total_angle_deg - runs["case3"].total_angle_deg).max()
-    body = run("case7", vibratory_frame="body")
+    printed = run("case7", vibratory_source="printed", vibratory_coupling="as-printed",
+                  rigid=True)
+    d_pr = np.abs(printed.total_angle_deg - run("case3", rigid=True).total_angle_deg).max()
+    body = run("case7", vibratory_source="printed", vibratory_frame="body", rigid=True)
     rows.append(
         Row(
             "f4, f5 as printed (multiplying r2, r3 in rad) are negligible (paper-model.md)",
             "Eq. (4)",
-            f"Case 7 with f4 r2 as printed differs from Case 3 by {d_pr:.1e} deg at most; "
+            f"Case 7 (rigid) with f4 r2 as printed differs from Case 3 by {d_pr:.1e} deg at most; "
             "with the vibration fixed in the rolling body, peak "
             f"{body.total_angle_deg.max():.2f} deg",
             "confirmed",
@@ -268,7 +333,10 @@ def case5_spectra() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     acc = Accelerometer(rate, band_hz=spec.band_hz, filter_order=spec.filter_order)
     out = {}
     for name in ("normal", "case5"):
-        o = simulate(load_scenario(name).with_overrides({"rate_hz": rate})).observation
+        # The paper's own input (printed f4, f5 at 4.3 Hz) on the rigid body.
+        sc = load_scenario(name).with_overrides(
+            {"rate_hz": rate, "vibratory_source": "printed", "rigid": True})
+        o = simulate(sc).observation
         keep = o.t_s > 0.5  # past the filter's and the initial transient
         truth = specific_force_at(o)[:, 1]
         measured = acc.measure(o.t_s, specific_force_at(o))[:, 1]
@@ -313,8 +381,11 @@ HEADER = """# The paper against the model
 
 Generated by `python docs/paper_comparison.py` (do not edit by hand; `--check` tells
 whether this file is current). Paper: *Dynamics of Sounding Rockets at Burnout*
-(Nitehawk 9 second stage). Runs: the packaged scenarios, 10 s at 1 kHz, rigid
-equations (3)-(5); past 6 s the Table 1 and f1 curves continue their exponential decay.
+(Nitehawk 9 second stage). Runs: the packaged scenarios, 10 s at 1 kHz: the elastic
+vehicle (two bending modes per plane, Eqs. (5)-(6) as the paper writes them) except the
+rigid-* scenarios; Cases 4-7 take their vibration from the modal model (the paper's
+printed f4, f5 are shown beside them). Past 6 s the Table 1 and f1 curves continue
+their exponential decay.
 
 Verdicts: **matches** (the model gives what the paper says), **partly**, **not
 reproduced** (with the reason), **calibrated** (a reconstructed parameter was chosen
@@ -329,6 +400,10 @@ the vehicle file's `source` strings):
   27 rad/s (4.3 Hz) for the loose joint (Cases 5-7).
 - f4, f5 act as a vibratory angle in the restoring term, M = -k f4 (as printed they
   are negligible: see the last rows).
+- The elastic model's aerodynamic loads follow the rigid angle (Eq. 6 as written), on two
+  load stations (nose and fins); the modes start in static equilibrium under the burnout
+  loads, so the thrust tailoff releases them. The structural table is reconstructed and
+  calibrated to 32 Hz (docs/structure-notes.md).
 - The arbitrary moment acts about the non-rolling yaw axis; the roll rate is 27.7 rad/s
   (the rate at which the bent payload's 35.5 lb is centrifugal).
 

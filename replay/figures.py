@@ -78,3 +78,24 @@ def spectrum_figure(
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def mode_shapes_figure(cases: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]],
+                       path: str | Path, title: str = "") -> None:
+    """Write a PNG of mode shapes: per case (stations m, shapes (n, stations), freqs Hz)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(cases), 1, figsize=(9, 3.2 * len(cases)), sharex=True,
+                             squeeze=False)
+    for ax, (label, (x, shapes, freqs)) in zip(axes[:, 0], cases.items(), strict=True):
+        for shape, f in zip(shapes, freqs, strict=True):
+            ax.plot(x / 0.0254, shape / np.max(np.abs(shape)), lw=1.0, label=f"{f:.1f} Hz")
+        ax.axhline(0.0, color="0.6", lw=0.5)
+        ax.set_ylabel(f"{label}\n(normalised)")
+        ax.grid(True, lw=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    axes[-1, 0].set_xlabel("station from the nose (in)")
+    if title:
+        axes[0, 0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,9 +1,10 @@
 """What the instruments see: the model's motion turned into sensor inputs and readings.
 
 The gyroscope senses the body rates in the rolling body frame (x forward along the
-axis). The accelerometer at position r (body frame, m from the mass center) senses the
-specific force there: the mass-center specific force of Eq. (2) plus the rigid-body
-terms alpha x r + omega x (omega x r). The yaw-gyro trace is what a rate-integrating
+axis), plus the local bending rate at its station on an elastic vehicle. The
+accelerometer at position r (body frame, m from the mass center) senses the specific
+force there: the mass-center specific force of Eq. (2) plus the rigid-body terms
+alpha x r + omega x (omega x r), plus the bending acceleration at its station. The yaw-gyro trace is what a rate-integrating
 yaw gyro in the non-rolling frame reports, as the paper's flight traces show: the
 measured body rates, turned back into the non-rolling frame by the roll angle
 integrated from the measured roll rate, integrated from the known attitude at burnout.
@@ -27,8 +28,20 @@ Array = NDArray[np.float64]
 
 
 def body_rates(o: Observation) -> Array:
-    """Angular velocity in the rolling body frame, (n, 3) rad/s."""
+    """Angular velocity of the rigid (mean) axes in the rolling body frame, (n, 3) rad/s."""
     return np.column_stack([o.body_rate_x_rad_s, o.body_rate_y_rad_s, o.body_rate_z_rad_s])
+
+
+def _to_body(o: Observation, y: Array, z: Array) -> Array:
+    """(0, y, z) in the aeroballistic frame, in the rolling body frame: (n, 3)."""
+    c, s = np.cos(o.roll_angle_rad), np.sin(o.roll_angle_rad)
+    return np.column_stack([np.zeros_like(y), y * c + z * s, -y * s + z * c])
+
+
+def gyro_truth(o: Observation) -> Array:
+    """What a gyro at the vehicle's gyro station turns at, body frame (n, 3) rad/s: the
+    rigid body rates plus the local bending rate there (zero when rigid)."""
+    return body_rates(o) + _to_body(o, o.elastic_pitch_rate_rad_s, o.elastic_yaw_rate_rad_s)
 
 
 def body_angular_accel(o: Observation) -> Array:
@@ -47,13 +60,14 @@ def body_angular_accel(o: Observation) -> Array:
 
 def specific_force_at(o: Observation, position_m: ArrayLike = (0.0, 0.0, 0.0)) -> Array:
     """Specific force (n, 3) m/s^2 in the body frame at `position_m` (body frame, from the
-    mass center): f_cm + alpha x r + omega x (omega x r). Gravity is not sensed."""
-    c, s = np.cos(o.roll_angle_rad), np.sin(o.roll_angle_rad)
-    fy, fz = o.specific_force_y_m_s2, o.specific_force_z_m_s2
-    f_cm = np.column_stack([o.specific_force_x_m_s2, fy * c + fz * s, -fy * s + fz * c])
+    mass center): f_cm + alpha x r + omega x (omega x r), plus the bending acceleration the
+    model reports at its accelerometer station (zero when rigid). Gravity is not sensed."""
+    f_cm = _to_body(o, o.specific_force_y_m_s2, o.specific_force_z_m_s2)
+    f_cm[:, 0] = o.specific_force_x_m_s2
     r = np.broadcast_to(np.asarray(position_m, dtype=float), f_cm.shape)
     w = body_rates(o)
-    return f_cm + np.cross(body_angular_accel(o), r) + np.cross(w, np.cross(w, r))
+    rigid = f_cm + np.cross(body_angular_accel(o), r) + np.cross(w, np.cross(w, r))
+    return rigid + _to_body(o, o.elastic_accel_y_m_s2, o.elastic_accel_z_m_s2)
 
 
 @dataclass(frozen=True)
@@ -127,7 +141,7 @@ class InstrumentSuite:
     def measure(self, o: Observation) -> Readings:
         """Readings for the samples of `o` (consecutive samples at the sensors' rate)."""
         accel_true = specific_force_at(o, self.accel_position_m)
-        gyro = self.gyroscope.measure(o.t_s, body_rates(o), specific_force=accel_true)
+        gyro = self.gyroscope.measure(o.t_s, gyro_truth(o), specific_force=accel_true)
         accel = self.accelerometer.measure(o.t_s, accel_true)
         return Readings(np.asarray(o.t_s, dtype=float), gyro, accel, self._yaw_trace(gyro))
 

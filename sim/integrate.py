@@ -63,25 +63,19 @@ def _taylor_paterson_stockmeyer(Y: Array, degree: int) -> Array:
     combinations of those powers.
     """
     s = max(1, math.isqrt(degree))
-    eye = np.broadcast_to(np.eye(Y.shape[-1]), Y.shape)
-    powers = [eye, Y]
-    for _ in range(2, s + 1):
-        powers.append(powers[-1] @ Y)
-    coeff = [1.0 / math.factorial(k) for k in range(degree + 1)]
-
-    def block(j: int) -> Array:
-        # sum over i < s of coeff[j s + i] Y^i
-        out = np.zeros(Y.shape)
-        for i in range(s):
-            if j * s + i <= degree:
-                out += coeff[j * s + i] * powers[i]
-        return out
-
+    powers = np.empty((s + 1, *Y.shape))
+    powers[0] = np.eye(Y.shape[-1])
+    powers[1] = Y
+    for i in range(2, s + 1):
+        np.matmul(powers[i - 1], Y, out=powers[i])
+    coeff = np.array([1.0 / math.factorial(k) for k in range(degree + 1)])
     n_blocks = degree // s
-    E = block(n_blocks)
-    top = powers[s]
+    padded = np.zeros((n_blocks + 1) * s)
+    padded[: degree + 1] = coeff[: (n_blocks + 1) * s]
+    blocks = padded.reshape(n_blocks + 1, s)  # blocks[j, i] = coeff[j s + i]
+    E = np.tensordot(blocks[n_blocks], powers[:s], axes=1)
     for j in range(n_blocks - 1, -1, -1):
-        E = block(j) + top @ E
+        E = np.tensordot(blocks[j], powers[:s], axes=1) + powers[s] @ E
     return E
 
 
@@ -275,6 +269,9 @@ def integrate(
     states = np.empty((n_samples + 1, z.size - 1))
     states[0] = z[:-1]
     done = 0
+    if chunk_steps is None:
+        m = model.layout.dim + 1
+        chunk_steps = max(1000, 2_000_000 // (8 * m * m))
     per_chunk = max(1, chunk_steps // sub)
     while done < n_samples:
         count = min(per_chunk, n_samples - done)

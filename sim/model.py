@@ -21,6 +21,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sim.elastic import modal_coupling
 from sim.moments import (
     BodyFixedMoment,
     Coefficients,
@@ -73,6 +74,10 @@ class ElasticCoupling(Protocol):
 
     def contribute(self, c: Coefficients, A: Array, b: Array, layout: Layout) -> None: ...
 
+    def station_motion(self, x: Array, xdot: Array, layout: Layout) -> dict[str, Array]:
+        """Observation's elastic_* fields from states and their derivatives (n, d)."""
+        ...
+
 
 @dataclass(frozen=True)
 class Observation:
@@ -81,7 +86,9 @@ class Observation:
     Angles in rad, rates in rad/s, angular accelerations in rad/s^2. Body rates are in
     the rolling body frame (x forward along the axis). Specific force (what an
     accelerometer at the mass center senses: gravity excluded) is in m/s^2 in the
-    aeroballistic frame (x along the axis, y and z the non-rolling axes).
+    aeroballistic frame (x along the axis, y and z the non-rolling axes). The elastic_*
+    fields are what bending adds at the instrument stations (gyro: local pitch and yaw
+    rate; accelerometer: lateral acceleration), aeroballistic frame; zero when rigid.
     """
 
     t_s: Array
@@ -103,6 +110,10 @@ class Observation:
     specific_force_z_m_s2: Array
     stiffness_n_m_rad: Array
     damping_n_m_s_rad: Array
+    elastic_pitch_rate_rad_s: Array
+    elastic_yaw_rate_rad_s: Array
+    elastic_accel_y_m_s2: Array
+    elastic_accel_z_m_s2: Array
 
     @staticmethod
     def names() -> tuple[str, ...]:
@@ -198,13 +209,26 @@ class AttitudeModel:
         return A[0] @ np.asarray(x, dtype=float) + b[0]
 
     def initial_state(self) -> Array:
-        """The scenario's initial state (modal coordinates at rest)."""
+        """The scenario's initial state.
+
+        Modal coordinates start at rest, or (``initial = "static"`` on the elastic model)
+        in static equilibrium under the loads at t = 0 with the initial angles: the rows
+        q'' = 0 of x' = A x + b solved for q (then scaled by the model's initial_scale).
+        """
         x = np.zeros(self.layout.dim)
         s, lay = self.scenario, self.layout
         x[lay.pitch] = s.pitch_rad
         x[lay.yaw] = s.yaw_rad
         x[lay.pitch_rate] = s.pitch_rate_rad_s
         x[lay.yaw_rate] = s.yaw_rate_rad_s
+        el = self.elastic
+        if el is not None and getattr(el, "initial", "rest") == "static":
+            A, b = self.matrices(np.array([0.0]))
+            rows = np.arange(lay.modal_rate.start, lay.modal_rate.stop)
+            cols = np.arange(lay.modal.start, lay.modal.stop)
+            rhs = -(A[0][rows] @ x + b[0][rows])
+            x[lay.modal] = np.linalg.solve(A[0][np.ix_(rows, cols)], rhs) * getattr(
+                el, "initial_scale", 1.0)
         return x
 
     def observe(self, t_s: ArrayLike, states: ArrayLike) -> Observation:
@@ -229,6 +253,12 @@ class AttitudeModel:
         jet_force = c.jet_damping_n_m_s_rad / v.nozzle_arm_m
         q_area = k0 / (v.normal_force_slope_per_rad * v.static_margin_m)
         drag = v.axial_force_coefficient * q_area
+        n = t.size
+        if self.elastic is not None:
+            el = self.elastic.station_motion(x, xdot, lay)
+        else:
+            el = dict.fromkeys(("elastic_pitch_rate_rad_s", "elastic_yaw_rate_rad_s",
+                                "elastic_accel_y_m_s2", "elastic_accel_z_m_s2"), np.zeros(n))
         return Observation(
             t_s=t,
             pitch_rad=r2,
@@ -249,6 +279,7 @@ class AttitudeModel:
             specific_force_z_m_s2=(-normal * r2 - jet_force * w2) / v.mass_kg,
             stiffness_n_m_rad=c.stiffness_n_m_rad,
             damping_n_m_s_rad=c.damping_n_m_s_rad,
+            **el,
         )
 
     def retuned(self, **overrides: str | float | int | bool) -> AttitudeModel:
@@ -288,7 +319,8 @@ def build_model(
         )
     if scenario.arbitrary_moment:
         terms.append(FixedMoment(vehicle.arbitrary_moment_n_m, vehicle.arbitrary_direction_rad))
-    if scenario.vibratory != "none":
+    # With the modal source the vibration comes out of the modes alone (none when rigid).
+    if scenario.vibratory != "none" and scenario.vibratory_source == "printed":
         vib = vehicle.vibratory
         omega = (
             vib.omega_continuous_rad_s
@@ -312,5 +344,7 @@ def build_model(
         )
     if scenario.rigid:
         elastic = None
+    elif elastic is None:
+        elastic = modal_coupling(vehicle, scenario)
     layout = Layout(n_modes=elastic.n_modes if elastic is not None else 0)
     return AttitudeModel(vehicle, scenario, roll, tuple(terms), elastic, layout)

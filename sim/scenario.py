@@ -23,6 +23,9 @@ RollProfileKind = Literal["vehicle", "resonant"]
 VibratoryKind = Literal["none", "continuous", "loose-joint"]
 VibratoryCoupling = Literal["restoring-angle", "as-printed"]
 VibratoryFrame = Literal["aeroballistic", "body"]
+VibratorySource = Literal["printed", "modal"]
+ModalInitial = Literal["static", "rest"]
+Aeroelastic = Literal["paper", "full"]
 
 
 @dataclass(frozen=True)
@@ -51,8 +54,18 @@ class Scenario:
     vibratory_scale: float = 1.0
     vibratory_coupling: VibratoryCoupling = "restoring-angle"
     vibratory_frame: VibratoryFrame = "aeroballistic"
+    # "printed": the paper's typed f4, f5 (with the elastic body); "modal": the vibration
+    # comes out of the modal equations (6), with the loose joint for "loose-joint".
+    vibratory_source: VibratorySource = "printed"
     thrust_misalignment_rad: float = 0.0
     rigid: bool = False
+    n_modes: int = 2  # bending modes per plane in the elastic model
+    structural_damping_ratio: float = 0.0  # the paper neglects it (assumption 5)
+    joint_stiffness_scale: float = 1.0  # times the vehicle's loose-joint spring
+    modal_initial: ModalInitial = "static"
+    # "paper": Eqs. (5)-(6) as written (loads follow the rigid angle; feedback through the
+    # thrust); "full": the elastic incidence loads the body too (see sim.elastic).
+    aeroelastic: Aeroelastic = "paper"
     pitch_rad: float = 0.0
     yaw_rad: float = 0.035
     pitch_rate_rad_s: float = 0.882
@@ -83,11 +96,17 @@ class Scenario:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"{origin}: field '{name}': expected a positive number, got {v}")
-        nonneg = ("restoring_scale", "damping_scale", "roll_rate_scale", "vibratory_scale")
+        nonneg = ("restoring_scale", "damping_scale", "roll_rate_scale", "vibratory_scale",
+                  "structural_damping_ratio")
         for name in nonneg:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(f"{origin}: field '{name}': expected a number >= 0, got {v}")
+        if not 1 <= self.n_modes <= 8:
+            raise InputError(f"{origin}: field 'n_modes': expected 1 to 8, got {self.n_modes}")
+        if not (math.isfinite(self.joint_stiffness_scale) and self.joint_stiffness_scale > 0):
+            raise InputError(f"{origin}: field 'joint_stiffness_scale': expected a number > 0, "
+                             f"got {self.joint_stiffness_scale}")
         if self.restoring_scale == 0:
             raise InputError(
                 f"{origin}: field 'restoring_scale': expected > 0 (no restoring moment)"
@@ -102,6 +121,9 @@ _LITERALS: dict[str, tuple[str, ...]] = {
     "VibratoryKind": get_args(VibratoryKind),
     "VibratoryCoupling": get_args(VibratoryCoupling),
     "VibratoryFrame": get_args(VibratoryFrame),
+    "VibratorySource": get_args(VibratorySource),
+    "ModalInitial": get_args(ModalInitial),
+    "Aeroelastic": get_args(Aeroelastic),
 }
 
 

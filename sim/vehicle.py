@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import itertools
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ from sim import units as u
 from sim.datafiles import packaged_names, read_data_file
 from sim.errors import InputError
 from sim.profiles import Extrapolation, Profile
+from sim.structure import Modes, StructureTable, load_structure_table
 
 VEHICLE_FORMAT = "burnout-vehicle/1"
 
@@ -70,8 +72,26 @@ class Vehicle:
     arbitrary_moment_n_m: float
     arbitrary_direction_rad: float
     vibratory: VibratoryData
+    payload_cg_station_m: float
+    gyro_station_m: float
+    accel_station_m: float
+    load_stations_m: tuple[float, ...]
+    structure: StructureTable | None
     sources: dict[str, str]
     raw: dict[str, Any]
+    _modes_cache: dict[tuple[float | None, int], Modes] = field(
+        default_factory=dict, repr=False, compare=False)
+
+    def modes(self, joint_stiffness_n_m_rad: float | None, n_modes: int) -> Modes:
+        """Free-free bending modes (continuous vehicle when the joint stiffness is None),
+        computed once per (stiffness, count) and cached: parameter changes at run time
+        rebuild the model, not the eigenproblem."""
+        if self.structure is None:
+            raise InputError(f"{self.source_file}: no structure table, so no elastic modes")
+        key = (joint_stiffness_n_m_rad, n_modes)
+        if key not in self._modes_cache:
+            self._modes_cache[key] = self.structure.modes(joint_stiffness_n_m_rad, n_modes=n_modes)
+        return self._modes_cache[key]
 
     @property
     def nozzle_arm_m(self) -> float:
@@ -122,6 +142,30 @@ class _Reader:
             raise self.fail(dotted + ".value", f"a positive number, got {v}")
         return float(v) * factor
 
+    def has(self, dotted: str) -> bool:
+        node: Any = self.doc
+        for part in dotted.split("."):
+            if not isinstance(node, dict) or part not in node:
+                return False
+            node = node[part]
+        return True
+
+    def text(self, dotted: str) -> str:
+        node = self._entry(dotted)
+        v = node.get("value")
+        if not isinstance(v, str) or not v:
+            raise self.fail(dotted + ".value", "a non-empty string")
+        return v
+
+    def vector(self, dotted: str, factor: float, length: int) -> tuple[float, ...]:
+        node = self._entry(dotted)
+        v = node.get("value")
+        if not isinstance(v, list) or len(v) != length or not all(
+            isinstance(x, int | float) and not isinstance(x, bool) for x in v
+        ):
+            raise self.fail(dotted + ".value", f"a list of {length} numbers")
+        return tuple(float(x) * factor for x in v)
+
     def profile(self, dotted: str, factor: float, extrapolate: Extrapolation) -> Profile:
         node = self._entry(dotted)
         t, v = node.get("time_s"), node.get("value")
@@ -160,14 +204,33 @@ def _read_toml(text: str, file: str) -> dict[str, Any]:
 
 
 def load_vehicle(name_or_path: str | Path) -> Vehicle:
-    """Load a packaged vehicle by name (``"nitehawk9"``) or a vehicle file by path."""
+    """Load a packaged vehicle by name (``"nitehawk9"``) or a vehicle file by path.
+
+    A structure table named by the file is read from beside it.
+    """
     text, label = read_data_file(name_or_path, folder="vehicles", kind="vehicle",
                                  known=packaged_vehicle_names)
-    return parse_vehicle(text, label)
+    path = Path(name_or_path)
+    folder = (path.parent if (path.suffix == ".toml" or path.exists())
+              else Path(str(resources.files("sim").joinpath("data/vehicles"))))
+    return parse_vehicle(text, label, folder)
 
 
-def parse_vehicle(text: str, file: str) -> Vehicle:
-    """Parse vehicle TOML text; `file` names it in error messages."""
+def _structure(r: _Reader, folder: Path | None) -> StructureTable | None:
+    if not r.has("structure.table_file"):
+        return None
+    name = r.text("structure.table_file")
+    if folder is None:  # text without a file: the packaged tables
+        folder = Path(str(resources.files("sim").joinpath("data/vehicles")))
+    try:
+        return load_structure_table(folder / name)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+
+
+def parse_vehicle(text: str, file: str, folder: Path | None = None) -> Vehicle:
+    """Parse vehicle TOML text; `file` names it in error messages, `folder` is where a
+    structure table it names is looked for."""
     doc = _read_toml(text, file)
     r = _Reader(doc, file)
     if doc.get("format") != VEHICLE_FORMAT:
@@ -191,6 +254,7 @@ def parse_vehicle(text: str, file: str) -> Vehicle:
             "perturbations.vibratory.omega_loose_joint_rad_s", positive=True
         ),
     )
+    cg = r.scalar("geometry.cg_station_in", u.M_PER_IN, positive=True)
     vehicle = Vehicle(
         name=name,
         description=str(doc.get("description", "")),
@@ -220,11 +284,21 @@ def parse_vehicle(text: str, file: str) -> Vehicle:
         arbitrary_moment_n_m=r.scalar("perturbations.arbitrary.moment_lb_ft", lbft),
         arbitrary_direction_rad=r.scalar("perturbations.arbitrary.direction_deg", u.RAD_PER_DEG),
         vibratory=vib,
+        payload_cg_station_m=r.scalar("perturbations.bent_payload.station_in", u.M_PER_IN),
+        gyro_station_m=(r.scalar("instruments.gyro_station_in", u.M_PER_IN)
+                        if r.has("instruments.gyro_station_in") else cg),
+        accel_station_m=(r.scalar("instruments.accel_station_in", u.M_PER_IN)
+                         if r.has("instruments.accel_station_in") else cg),
+        load_stations_m=(r.vector("aero.load_stations_in", u.M_PER_IN, 2)
+                         if r.has("aero.load_stations_in") else ()),
+        structure=_structure(r, folder),
         sources=r.sources,
         raw=doc,
     )
     if not 0 < vehicle.cg_from_nose_m < vehicle.length_m:
         raise r.fail("geometry.cg_station_in.value", "a station between the nose and the tail")
+    if vehicle.structure is not None and len(vehicle.load_stations_m) != 2:
+        raise r.fail("aero.load_stations_in", "two load stations (nose, fins) for the elastic model")
     if vehicle.ixx_kg_m2 >= vehicle.iyy_kg_m2:
         raise r.fail(
             "mass.ixx_slug_ft2.value", "a roll inertia below the pitch inertia (slender body)"

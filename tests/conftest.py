@@ -29,5 +29,6 @@ def constant_vehicle(
 
 
 def quiet(**fields: object) -> Scenario:
-    """A scenario with no perturbation and the given fields."""
-    return dataclasses.replace(Scenario(), **fields)  # type: ignore[arg-type]
+    """A rigid scenario with no perturbation and the given fields (the setting of the
+    analytic solutions of the rigid equations (3)-(4))."""
+    return dataclasses.replace(Scenario(rigid=True), **fields)  # type: ignore[arg-type]

@@ -191,3 +191,35 @@ def test_read_csv_reports_line_and_column(tmp_path):
     bad.write_text("t_s,yaw_rad\n0.0,0.1\n0.001,oops\n")
     with pytest.raises(ValueError, match=r"bad\.csv: line 3, column 'yaw_rad': expected a number"):
         read_csv(bad)
+
+
+def test_modes_command(tmp_path, capsys):
+    """burnout modes: the continuous vehicle at its calibration target (the paper's measured
+    32 Hz, within 0.5 %), the loose joint lower, a softer joint lower still (a spring in
+    series can only lower the frequency); the plot is a non-blank PNG."""
+    assert main(["modes", "--json", "--count", "2"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    cont = out["continuous"]["frequencies_hz"]
+    loose = out["loose joint"]["frequencies_hz"]
+    assert cont[0] == pytest.approx(32.0, rel=0.005)
+    assert loose[0] < cont[0]
+    assert out["loose joint"]["joint_stiffness_lb_in_rad"] == pytest.approx(1e6)
+    assert main(["modes", "--json", "--joint-stiffness", "1e5"]) == 0
+    softer = json.loads(capsys.readouterr().out)["loose joint"]["frequencies_hz"]
+    assert softer[0] < loose[0]
+    png = tmp_path / "modes.png"
+    assert main(["modes", "--plot", str(png)]) == 0
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(png)
+    assert img.std() > 0.05
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (["modes", "--joint-stiffness", "0"], "argument --joint-stiffness: expected a joint"),
+    (["modes", "--count", "99"], "--count: expected 1 to 12"),
+    (["modes", "--plot", "m.jpg"], "--plot: expected a file name ending in .png"),
+])
+def test_modes_bad_input(args, needle):
+    res = _run(*args)
+    assert res.returncode == 2 and needle in res.stderr and len(res.stderr.splitlines()) == 1

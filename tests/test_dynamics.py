@@ -174,30 +174,40 @@ def test_model_assembly_matches_hand_written_equations(nitehawk):
 
 @pytest.mark.parametrize("name", packaged_scenario_names())
 def test_agrees_with_solve_ivp(nitehawk, name):
-    """Every packaged scenario: the Magnus batch path at 1 kHz against scipy's DOP853
-    (rtol 1e-11, atol 1e-13) on the same right-hand side, over 6 s. Tolerance 1e-7 rad on
-    the angles (the benchmark target is 1e-6; measured ~1e-9)."""
-    sc = load_scenario(name)
+    """Every packaged scenario's rigid equations: the Magnus batch path at 1 kHz against
+    scipy's DOP853 (rtol 1e-11, atol 1e-13) on the same right-hand side, over 6 s.
+    Tolerance 1e-7 rad on the angles (the benchmark target is 1e-6; measured ~1e-10)."""
+    sc = load_scenario(name).with_overrides({"rigid": True})
     model = build_model(nitehawk, sc)
     run = integrate(model, 6.0, 1000.0)
-    sol = solve_ivp(
-        model.derivative,
-        (0.0, 6.0),
-        model.initial_state(),
-        method="DOP853",
-        rtol=1e-11,
-        atol=1e-13,
-        t_eval=run.t_s[::10],
-    )
+    sol = solve_ivp(model.derivative, (0.0, 6.0), model.initial_state(), method="DOP853",
+                    rtol=1e-11, atol=1e-13, t_eval=run.t_s[::10])
     assert sol.success
     diff = np.abs(sol.y[:2].T - run.states[::10, :2])
     assert diff.max() < 1e-7
 
 
+@pytest.mark.parametrize("name", ["normal", "case5"])
+def test_elastic_agrees_with_solve_ivp(nitehawk, name):
+    """The elastic model (continuous vehicle; loose joint with the mass offset), bending
+    modes up to 100 Hz included: Magnus at 1 kHz against DOP853 (rtol 1e-10) over the
+    first 1.5 s, which hold the thrust tailoff through which the modes act on the rigid
+    body. Tolerance 1e-9 rad on the angles, 1e-6 on every state (modal coordinates in
+    kg^1/2 m)."""
+    model = build_model(nitehawk, load_scenario(name))
+    assert model.layout.n_modes == 4
+    run = integrate(model, 1.5, 1000.0)
+    sol = solve_ivp(model.derivative, (0.0, 1.5), model.initial_state(), method="DOP853",
+                    rtol=1e-10, atol=1e-13, t_eval=run.t_s[::10])
+    assert sol.success
+    assert np.abs(sol.y[:2].T - run.states[::10, :2]).max() < 1e-9
+    assert np.abs(sol.y.T - run.states[::10]).max() < 1e-6
+
+
 def test_independent_solver_on_hand_written_equations(nitehawk):
     """End to end against the hand-written equations (not sim.model's RHS): Case 3 over 4 s
     with DOP853. Tolerance 1e-7 rad."""
-    sc = load_scenario("case3")
+    sc = load_scenario("case3").with_overrides({"rigid": True})
     run = integrate(build_model(nitehawk, sc), 4.0, 1000.0)
     sol = solve_ivp(
         _paper_rhs(nitehawk, sc),

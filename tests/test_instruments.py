@@ -3,6 +3,8 @@ instrumented real-time stepper, and the paper's point about its accelerometers."
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.signal import welch
@@ -13,6 +15,7 @@ from sim.instruments import (
     InstrumentSuite,
     body_angular_accel,
     body_rates,
+    gyro_truth,
     specific_force_at,
 )
 from sim.integrate import Stepper
@@ -30,7 +33,10 @@ def ideal_suite(rate_hz: float, **kw: object) -> InstrumentSuite:
 
 @pytest.fixture(scope="module")
 def case5():
-    return simulate("case5").observation
+    """Case 5 as the paper ran it (the printed f4, f5), rigid: the geometry checks below
+    are about the rigid axes; the elastic additions have their own test."""
+    sc = load_scenario("case5").with_overrides({"vibratory_source": "printed", "rigid": True})
+    return simulate(sc).observation
 
 
 def test_body_rates_are_the_aeroballistic_rates_rotated_by_roll(case5):
@@ -85,6 +91,29 @@ def test_yaw_gyro_drifts_with_a_gyro_bias(case5):
     assert np.max(np.abs(err)) > 0.3 * b / p  # and the bias is visible
 
 
+def test_elastic_motion_reaches_the_instruments():
+    """On the elastic vehicle the gyro turns with the local bending rate at its station and
+    the accelerometer adds the bending acceleration there, rotated into the body frame
+    (the rotation keeps magnitudes: checked against the aeroballistic components)."""
+    o = simulate(load_scenario("case5").with_overrides({"duration_s": 1.0})).observation
+    extra_w = gyro_truth(o) - body_rates(o)
+    assert np.max(np.abs(o.elastic_yaw_rate_rad_s)) > 1e-3  # bending is there to see
+    assert np.allclose(np.hypot(extra_w[:, 1], extra_w[:, 2]),
+                       np.hypot(o.elastic_pitch_rate_rad_s, o.elastic_yaw_rate_rad_s))
+    rigid_only = simulate(load_scenario("case5").with_overrides(
+        {"duration_s": 1.0, "rigid": True})).observation
+    assert np.max(np.abs(gyro_truth(rigid_only) - body_rates(rigid_only))) == 0.0
+    zero = np.zeros_like(o.t_s)
+    no_bending = dataclasses.replace(o, elastic_accel_y_m_s2=zero, elastic_accel_z_m_s2=zero)
+    extra_a = specific_force_at(o) - specific_force_at(no_bending)
+    assert np.max(np.abs(o.elastic_accel_y_m_s2)) > 1e-3
+    assert np.allclose(np.hypot(extra_a[:, 1], extra_a[:, 2]),
+                       np.hypot(o.elastic_accel_y_m_s2, o.elastic_accel_z_m_s2))
+    assert np.max(np.abs(extra_a[:, 0])) == 0.0
+    r = ideal_suite(1000.0, initial_yaw_rad=o.yaw_rad[0]).measure(o)
+    assert np.array_equal(r.gyro_rad_s, gyro_truth(o))
+
+
 def test_instrumented_stepper_equals_batch_and_survives_retune():
     """The real-time path's readings equal the batch measurement bit for bit; a retune to the
     same parameters mid-chunk changes nothing; a real retune changes what follows."""
@@ -121,7 +150,7 @@ def test_paper_instrumentation_point(case5):
     accelerometer (noise and quantisation off) passes under 1 % of the true lateral
     specific force, whose content is all below 50 Hz."""
     spec = load_preset("paper-1970s").accelerometer
-    normal = simulate("normal").observation
+    normal = simulate(load_scenario("normal").with_overrides({"rigid": True})).observation
 
     def psd_at(o, f0):
         f, p = welch(o.yaw_rate_rad_s[1000:], fs=1000.0, nperseg=4096)

@@ -54,8 +54,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "or a preset .toml file)")
     p.add_argument("--seed", type=int, metavar="N",
                    help="seed of the sensor noise (default: the scenario's seed)")
-    p.add_argument("--accel-offset", type=float, default=0.0, metavar="M",
-                   help="accelerometer position: metres forward of the mass center (default 0)")
     p.add_argument("--out", metavar="FILE", help="write samples to FILE (.csv or .npz)")
     p.add_argument("--plot", metavar="FILE.png", help="draw the yaw trace to a PNG")
     p.set_defaults(run=run)
@@ -94,13 +92,14 @@ def run(args: argparse.Namespace) -> int:
     }
     columns = obs.columns()
     if args.sensors:
+        # The instruments sit where the vehicle file puts them (accelerometer lever arm).
+        position = (vehicle.cg_from_nose_m - vehicle.accel_station_m, 0.0, 0.0)
         suite = InstrumentSuite.from_preset(
-            args.sensors, sc.rate_hz, np.random.default_rng(sc.seed),
-            accel_position_m=(args.accel_offset, 0.0, 0.0),
+            args.sensors, sc.rate_hz, np.random.default_rng(sc.seed), accel_position_m=position,
             initial_roll_rad=sc.roll_angle_rad, initial_yaw_rad=sc.yaw_rad)
         columns.update(suite.measure(obs).columns())
         metadata.update(sensors=args.sensors, seed=str(sc.seed),
-                        accel_position_m=json.dumps([args.accel_offset, 0.0, 0.0]))
+                        accel_position_m=json.dumps(position))
     trace = Trace.from_columns(columns, metadata)
     i_peak = int(np.argmax(obs.total_angle_deg))
     print(
