@@ -4,10 +4,11 @@ The gyroscope senses the body rates in the rolling body frame (x forward along t
 axis), plus the local bending rate at its station on an elastic vehicle. The
 accelerometer at position r (body frame, m from the mass center) senses the specific
 force there: the mass-center specific force of Eq. (2) plus the rigid-body terms
-alpha x r + omega x (omega x r), plus the bending acceleration at its station. The yaw-gyro trace is what a rate-integrating
-yaw gyro in the non-rolling frame reports, as the paper's flight traces show: the
-measured body rates, turned back into the non-rolling frame by the roll angle
-integrated from the measured roll rate, integrated from the known attitude at burnout.
+alpha x r + omega x (omega x r), plus the bending acceleration at its station. The
+yaw-gyro trace is what a rate-integrating yaw gyro in the non-rolling frame reports, as
+the paper's flight traces show: the measured body rates, turned back into the
+non-rolling frame by the roll angle integrated from the measured roll rate, integrated
+from the known attitude at burnout.
 Sensor errors therefore show in it as drift, as they would in flight.
 """
 
@@ -72,7 +73,10 @@ def specific_force_at(o: Observation, position_m: ArrayLike = (0.0, 0.0, 0.0)) -
 
 @dataclass(frozen=True)
 class Readings:
-    """Instrument outputs on n samples: gyro (n, 3) rad/s, accel (n, 3) m/s^2, yaw trace (n,) rad."""
+    """Instrument outputs on n samples.
+
+    gyro (n, 3) rad/s, accel (n, 3) m/s^2 (body frame), yaw-gyro trace (n,) rad.
+    """
 
     t_s: Array
     gyro_rad_s: Array

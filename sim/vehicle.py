@@ -298,7 +298,8 @@ def parse_vehicle(text: str, file: str, folder: Path | None = None) -> Vehicle:
     if not 0 < vehicle.cg_from_nose_m < vehicle.length_m:
         raise r.fail("geometry.cg_station_in.value", "a station between the nose and the tail")
     if vehicle.structure is not None and len(vehicle.load_stations_m) != 2:
-        raise r.fail("aero.load_stations_in", "two load stations (nose, fins) for the elastic model")
+        raise r.fail("aero.load_stations_in",
+                     "two load stations (nose, fins) for the elastic model")
     if vehicle.ixx_kg_m2 >= vehicle.iyy_kg_m2:
         raise r.fail(
             "mass.ixx_slug_ft2.value", "a roll inertia below the pitch inertia (slender body)"
