@@ -19,6 +19,7 @@ chains them. Both give the same numbers up to rounding.
 from __future__ import annotations
 
 import math
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -123,6 +124,12 @@ class Stepper:
     with new parameters and drops the samples computed ahead, so the change takes
     effect from the next sample, continuing from the current state. `lookahead=1`
     computes each sample only when asked for; the numbers are the same either way.
+
+    `prefetch=True` computes the next chunk on a worker thread once half the samples
+    ahead are used, so the real-time loop does not pay a chunk's cost (about 1-2 ms for
+    the elastic model, more than a 1 kHz period) at one sample's deadline: numpy and
+    the pacer's sleeps release the GIL. The worker only reads (model, state, index) and
+    returns new samples; a retune discards a chunk started before it.
     """
 
     def __init__(
@@ -133,6 +140,7 @@ class Stepper:
         substeps: int | None = None,
         state: Array | None = None,
         lookahead: int = 32,
+        prefetch: bool = False,
     ) -> None:
         if not dt_s > 0:
             raise ValueError(f"dt_s must be positive, got {dt_s}")
@@ -146,6 +154,8 @@ class Stepper:
         x = model.initial_state() if state is None else np.asarray(state, dtype=float)
         self._z = np.append(x, 1.0)
         self._ahead: list[tuple[Array, Observation]] = []
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="stepper") if prefetch else None
+        self._pending: Future[list[tuple[Array, Observation]]] | None = None
 
     @property
     def t_s(self) -> float:
@@ -161,18 +171,36 @@ class Stepper:
         """The current sample."""
         return self.model.observe(np.array([self.t_s]), self._z[None, :-1]).take(0)
 
+    def _chunk(self, model: AttitudeModel, z0: Array, first: int,
+               count: int) -> list[tuple[Array, Observation]]:
+        """Samples first+1 .. first+count from augmented state z0, newest first. Pure."""
+        zs = _propagate(model, z0, first, count, self.dt_s, self.substeps)
+        t = (first + 1 + np.arange(count)) * self.dt_s
+        obs = model.observe(t, zs[:, :-1])
+        return [(zs[i], obs.take(i)) for i in range(count - 1, -1, -1)]
+
+    def _tail(self) -> tuple[Array, int]:
+        """Augmented state and index of the last sample computed so far."""
+        if self._ahead:
+            return self._ahead[0][0], self.index + len(self._ahead)
+        return self._z, self.index
+
+    def _collect(self) -> None:
+        """Take in the chunk the worker computed (waiting for it if need be)."""
+        if self._pending is not None:
+            chunk = self._pending.result()
+            self._pending = None
+            self._ahead[:0] = chunk  # consumed from the end: newest samples in front
+
     def _extend(self, count: int) -> None:
         """Compute `count` more samples past the last one computed ahead."""
-        z0 = self._ahead[0][0] if self._ahead else self._z
-        first = self.index + len(self._ahead)
-        zs = _propagate(self.model, z0, first, count, self.dt_s, self.substeps)
-        t = (first + 1 + np.arange(count)) * self.dt_s
-        obs = self.model.observe(t, zs[:, :-1])
-        # The list is consumed from its end: newest samples go in front.
-        self._ahead[:0] = [(zs[i], obs.take(i)) for i in range(count - 1, -1, -1)]
+        z0, first = self._tail()
+        self._ahead[:0] = self._chunk(self.model, z0, first, count)
 
     def peek(self, n: int) -> list[Observation]:
         """The next `n` samples, in order, without advancing (a retune discards them)."""
+        if len(self._ahead) < n:
+            self._collect()
         if len(self._ahead) < n:
             self._extend(max(self.lookahead, n - len(self._ahead)))
         return [self._ahead[-1 - i][1] for i in range(n)]
@@ -180,10 +208,17 @@ class Stepper:
     def advance(self) -> Observation:
         """Integrate to the next sample and return it."""
         if not self._ahead:
+            self._collect()
+        if not self._ahead:
             self._extend(self.lookahead)
         z, sample = self._ahead.pop()
         self._z = z
         self.index += 1
+        if (self._pool is not None and self._pending is None
+                and len(self._ahead) <= self.lookahead // 2):
+            z0, first = self._tail()
+            self._pending = self._pool.submit(self._chunk, self.model, z0, first,
+                                              self.lookahead)
         return sample
 
     def retune(self, model: AttitudeModel) -> None:
@@ -192,6 +227,16 @@ class Stepper:
             raise ValueError("retune needs a model with the same state layout")
         self.model = model
         self._ahead.clear()
+        if self._pending is not None:  # computed with the old model: dropped
+            self._pending.cancel()
+            self._pending = None
+
+    def close(self) -> None:
+        """Stop the prefetch worker (a no-op without prefetch)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+            self._pending = None
 
 
 @dataclass(frozen=True)

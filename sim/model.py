@@ -118,15 +118,19 @@ class Observation:
     @staticmethod
     def names() -> tuple[str, ...]:
         """Field names in output order (they carry their units)."""
-        return tuple(f.name for f in fields(Observation))
+        return _OBSERVATION_NAMES
 
     def take(self, i: int) -> Observation:
         """The i-th sample as an Observation of numpy scalars."""
-        return Observation(**{n: getattr(self, n)[i] for n in self.names()})
+        # Positional, from the cached names: the real-time path calls this per sample.
+        return Observation(*[getattr(self, n)[i] for n in _OBSERVATION_NAMES])
 
     def columns(self) -> dict[str, Array]:
         """Field name -> array, in output order."""
         return {n: np.asarray(getattr(self, n)) for n in self.names()}
+
+
+_OBSERVATION_NAMES = tuple(f.name for f in fields(Observation))
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,7 @@ import re
 import subprocess
 import sys
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +18,8 @@ from sim.scenario import load_scenario
 from sim.simulation import simulate
 from telemetry.csv_log import read_csv
 from telemetry.npz_log import read_npz
+
+ROOT = Path(__file__).resolve().parent.parent
 
 REQUIRED = [
     "t_s",
@@ -173,17 +176,19 @@ def test_malformed_scenario_and_vehicle_files_on_the_command_line(tmp_path):
     )
 
 
-def test_readme_main_job_command_runs(tmp_path):
-    """The README's first command (after install): default scenario, 6 s at 1 kHz."""
-    res = subprocess.run(
-        [sys.executable, "-m", "burnout", "simulate", "normal", "--out", "normal.csv"],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        timeout=120,
-    )
-    assert res.returncode == 0, res.stderr
-    assert len(read_csv(tmp_path / "normal.csv")) == 6001
+def _readme_commands() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    return re.findall(r"```sh\n(.+?)\n```", text)
+
+
+def test_readme_commands_and_ci_agree():
+    """The README opens with the two commands (install + main job, install + tests); the
+    main job is `burnout run` on its defaults (tests/test_run_cli.py runs that path), and
+    .ci/run calls the README's test command exactly."""
+    first, second = _readme_commands()[:2]
+    assert first.endswith("&& .venv/bin/burnout run")
+    assert "pip install -e '.[test]'" in second and "pytest" in second
+    assert second in (ROOT / ".ci" / "run").read_text()
 
 
 def test_read_csv_reports_line_and_column(tmp_path):

@@ -260,17 +260,24 @@ def test_convergence_order_four(nitehawk):
 
 def test_stepper_equals_batch_and_retune_takes_effect(nitehawk):
     """The sample-by-sample path gives the batch path's numbers (to rounding, 1e-13),
-    whatever the lookahead; a retune changes every later sample and no earlier one."""
+    whatever the lookahead and with the prefetch worker; a retune changes every later
+    sample and no earlier one, with or without prefetch."""
     model = build_model(nitehawk, load_scenario("case6"))
     run = integrate(model, 1.0, 1000.0)
-    for lookahead in (1, 7, 32):
-        st = Stepper(model, 1e-3, lookahead=lookahead)
+    for lookahead, prefetch in ((1, False), (7, False), (32, False), (32, True), (5, True)):
+        st = Stepper(model, 1e-3, lookahead=lookahead, prefetch=prefetch)
         ys = [st.advance().yaw_rad for _ in range(1000)]
+        st.close()
         assert np.max(np.abs(np.array(ys) - run.observation.yaw_rad[1:])) < 1e-13
-    st = Stepper(model, 1e-3)
-    before = [st.advance().yaw_rad for _ in range(500)]
-    st.retune(model.retuned(damping_scale=0.5))
-    after = np.array([st.advance().yaw_rad for _ in range(500)])
+    afters = []
+    for prefetch in (False, True):
+        st = Stepper(model, 1e-3, prefetch=prefetch)
+        before = [st.advance().yaw_rad for _ in range(500)]
+        st.retune(model.retuned(damping_scale=0.5))
+        afters.append(np.array([st.advance().yaw_rad for _ in range(500)]))
+        st.close()
+    assert np.array_equal(afters[0], afters[1])  # the prefetch worker changes no number
+    after = afters[0]
     assert np.max(np.abs(np.array(before) - run.observation.yaw_rad[1:501])) < 1e-13
     assert abs(after[0] - run.observation.yaw_rad[501]) < 1e-4  # continuous at the switch
     assert np.max(np.abs(after - run.observation.yaw_rad[501:])) > 1e-4  # and it took effect

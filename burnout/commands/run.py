@@ -1,0 +1,127 @@
+"""`burnout run`: the emulator in real time (MAVLink, plain UDP, MCAP recording).
+
+Argument parsing only; the loop is `telemetry.runner`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from burnout.commands.common import assignment, positive_float
+from burnout.commands.simulate import resolve_scenario
+from sim.errors import InputError
+from telemetry.pacing import parse_speed
+from telemetry.runner import DEFAULT_MAVLINK, RunConfig, Runner, default_mcap_path, describe
+
+
+def _speed(text: str) -> float | None:
+    try:
+        return parse_speed(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a speed factor > 0 or 'max', got {text!r}"
+        ) from None
+
+
+def _rate(text: str) -> tuple[str, float]:
+    name, value = assignment(text)
+    try:
+        hz = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected MESSAGE=HZ, got {text!r}") from None
+    if not hz >= 0:
+        raise argparse.ArgumentTypeError(f"expected a rate >= 0 Hz, got {text!r}")
+    return name.upper(), hz
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "run",
+        help="run a scenario in real time as a MAVLink vehicle",
+        description="Run a scenario in real time: MAVLink to ground stations, optional "
+        "plain UDP, and an MCAP recording. Defaults: scenario 'normal' (6 s at 1000 Hz), "
+        f"real time, {DEFAULT_MAVLINK}, recording under runs/.",
+    )
+    p.add_argument("scenario", nargs="?", default="normal",
+                   help="packaged scenario name or a scenario .toml file")
+    p.add_argument("--vehicle", metavar="FILE", help="vehicle .toml file instead of the scenario's")
+    p.add_argument("--duration", type=positive_float("a duration in seconds"), metavar="S")
+    p.add_argument("--rate", type=positive_float("a sample rate in Hz"), metavar="HZ")
+    p.add_argument("--speed", type=_speed, default=1.0, metavar="X|max",
+                   help="simulated seconds per wall second (default 1), or max")
+    p.add_argument("--mavlink", action="append", metavar="URL",
+                   help=f"MAVLink endpoint, repeatable (default {DEFAULT_MAVLINK}): udpout:, "
+                   "udpin:, tcpin:, tcp:HOST:PORT, serial:DEVICE:BAUD")
+    p.add_argument("--no-mavlink", action="store_true", help="no MAVLink endpoint at all")
+    p.add_argument("--mavlink-version", type=int, choices=(1, 2), default=2)
+    p.add_argument("--stream", type=_rate, action="append", default=[], metavar="MESSAGE=HZ",
+                   help="rate of one stream, e.g. ATTITUDE=100 (0 = off), repeatable")
+    p.add_argument("--udp", metavar="HOST:PORT", help="also send plain UDP datagrams")
+    p.add_argument("--udp-format", choices=("binary", "json"), default="binary")
+    rec = p.add_mutually_exclusive_group()
+    rec.add_argument("--mcap", metavar="FILE",
+                     help="recording file (default runs/DATE-SCENARIO.mcap)")
+    rec.add_argument("--no-mcap", action="store_true", help="do not record")
+    p.add_argument("--sensors", metavar="PRESET", help="sensor preset (default: ideal sensors)")
+    p.add_argument("--hil", action="store_true",
+                   help="also send HIL_SENSOR and HIL_STATE_QUATERNION")
+    p.add_argument("--sysid", type=int, default=1, metavar="N", help="MAVLink system id (1..255)")
+    p.add_argument("--seed", type=int, metavar="N", help="random seed (default: the scenario's)")
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="32-byte MAVLink 2 signing key: sign frames, refuse unsigned writes")
+    p.add_argument("--linger", type=positive_float("a time in seconds"), metavar="S",
+                   help="keep answering ground stations for S seconds after the end")
+    p.add_argument("--set", type=assignment, action="append", default=[], metavar="FIELD=VALUE",
+                   dest="overrides", help="override a scenario field (repeatable)")
+    p.set_defaults(run=run, rigid=False)
+
+
+def _signing_key(path: str | None) -> bytes | None:
+    if path is None:
+        return None
+    try:
+        key = Path(path).read_bytes()
+    except OSError as exc:
+        raise InputError(f"--signing-key: cannot read {path}: {exc.strerror}") from None
+    if len(key) != 32:
+        raise InputError(f"--signing-key: expected a file of exactly 32 bytes, {path} has "
+                         f"{len(key)}")
+    return key
+
+
+def config_from_args(args: argparse.Namespace) -> RunConfig:
+    """The RunConfig the command line describes (raises InputError on bad values)."""
+    if args.seed is not None:
+        args.overrides = [*args.overrides, ("seed", str(args.seed))]
+    sc = resolve_scenario(args)
+    if args.no_mavlink:
+        mavlink: tuple[str, ...] = ()
+    else:
+        mavlink = tuple(args.mavlink or (DEFAULT_MAVLINK,))
+    mcap = None if args.no_mcap else (args.mcap or default_mcap_path(sc))
+    return RunConfig(
+        scenario=sc, vehicle_file=args.vehicle, speed=args.speed, mavlink=mavlink,
+        mavlink_version=args.mavlink_version, sysid=args.sysid, hil=args.hil,
+        stream_rates=tuple(args.stream), signing_key=_signing_key(args.signing_key),
+        udp=args.udp, udp_format=args.udp_format, mcap=mcap, sensors=args.sensors,
+        linger_s=args.linger or 0.0,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    config = config_from_args(args)
+    runner = Runner(config)
+    stop = threading.Event()
+    # SIGTERM ends the run like the end of the scenario: the MCAP file is finalised.
+    previous = signal.signal(signal.SIGTERM, lambda _sig, _frame: stop.set())
+    try:
+        summary = runner.run(stop)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    for line in describe(summary):
+        print(f"burnout: {line}", file=sys.stderr)
+    return 0

@@ -1,0 +1,409 @@
+"""The real-time run loop behind `burnout run`: step, pace, send, record.
+
+Per sample k: the Stepper computes the sample (ahead of its deadline, in the slack
+of the previous period), the pacer releases it at t0 + k / (rate * speed), then the
+MAVLink vehicle sends whatever streams are due, the plain-UDP sender sends one
+datagram, the recorder queues it, and the vehicle answers whatever arrived. A
+PARAM_SET retunes the Stepper at once, so the change shows from the next sample.
+
+Time in every sink is simulated time since boot (sample k is at k / rate).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import gc
+import json
+import platform
+import socket
+import sys
+import threading
+import time
+from array import array
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import TextIO
+
+from sim.errors import InputError
+from sim.integrate import Stepper
+from sim.model import build_model
+from sim.scenario import Scenario
+from sim.vehicle import load_vehicle
+from telemetry import udp_plain
+from telemetry.links import Link, open_link, parse_endpoint
+from telemetry.pacing import Pacer, PacerStats
+from telemetry.sensors import accel_position_m, attitude_of, make_instruments
+
+DEFAULT_MAVLINK = "udpout:127.0.0.1:14550"
+GCS_TIMEOUT_S = 5.0
+SWITCH_INTERVAL_S = 2e-4
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything a run needs. Times in s, rates in Hz; speed None = as fast as possible."""
+
+    scenario: Scenario
+    vehicle_file: str | None = None
+    speed: float | None = 1.0
+    mavlink: tuple[str, ...] = (DEFAULT_MAVLINK,)
+    mavlink_version: int = 2
+    sysid: int = 1
+    hil: bool = False
+    stream_rates: tuple[tuple[str, float], ...] = ()
+    signing_key: bytes | None = None
+    udp: str | None = None
+    udp_format: str = "binary"  # or "json"
+    mcap: str | None = None  # path; None = no recording
+    sensors: str | None = None
+    linger_s: float = 0.0  # keep answering (in STANDBY) after the end
+    status: str = "auto"  # "auto" (tty line or periodic lines), "lines", "off"
+    record_lateness: bool = False
+    prefetch: bool = True  # compute the next chunk of samples on a worker thread
+
+
+@dataclass
+class RunSummary:
+    """What happened. `lateness_s` is per sample when RunConfig.record_lateness."""
+
+    samples: int
+    pacer: PacerStats
+    interrupted: bool
+    sim_time_s: float
+    frames: dict[str, int]
+    parse_errors: int
+    refused: int
+    udp_sent: int
+    mcap: object | None
+    notes: list[str] = field(default_factory=list)
+    lateness_s: array | None = None
+
+
+def default_mcap_path(scenario: Scenario, now: datetime | None = None) -> str:
+    """runs/YYYYMMDD-HHMMSS-<scenario>.mcap (UTC)."""
+    now = now or datetime.now(UTC)
+    safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in scenario.name)
+    return str(Path("runs") / f"{now:%Y%m%d-%H%M%S}-{safe}.mcap")
+
+
+def software_versions() -> dict[str, str]:
+    """Versions of the package and the libraries the recording depends on."""
+    out = {"python": platform.python_version()}
+    for dist in ("burnout", "numpy", "scipy", "pymavlink", "mcap"):
+        try:
+            out[dist] = importlib_metadata.version(dist)
+        except importlib_metadata.PackageNotFoundError:
+            out[dist] = "unknown"
+    return out
+
+
+class _UdpSender:
+    def __init__(self, target: str, fmt: str) -> None:
+        try:
+            self.addr = udp_plain.parse_hostport(target)
+        except ValueError as exc:
+            raise InputError(f"--udp: {exc}") from None
+        if fmt not in ("binary", "json"):
+            raise InputError(f"--udp-format: expected binary or json, got {fmt!r}")
+        self.encode = udp_plain.encode_binary if fmt == "binary" else udp_plain.encode_json
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setblocking(False)
+        local = "127.0.0.1" if self.addr[0].startswith("127.") else "0.0.0.0"
+        self.sock.bind((local, 0))
+        self.seq = 0
+        self.sent = 0
+        self.dropped = 0
+
+    def send(self, s: udp_plain.UdpSample) -> None:
+        try:
+            self.sock.sendto(self.encode(s), self.addr)
+            self.sent += 1
+        except OSError:  # nobody listening (ICMP) or a full buffer: counted, not fatal
+            self.dropped += 1
+        self.seq += 1
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class Runner:
+    """A configured run: links are open after construction (so their ports are known)."""
+
+    def __init__(self, config: RunConfig, *, status_stream: TextIO | None = None) -> None:
+        from telemetry.mavlink_vehicle import MavlinkVehicle, VehicleConfig
+
+        self.config = config
+        self.status_stream = status_stream if status_stream is not None else sys.stderr
+        sc = config.scenario
+        self.vehicle_model = load_vehicle(config.vehicle_file or sc.vehicle)
+        self.model = build_model(self.vehicle_model, sc)
+        # Prefetch: the next chunk of samples is computed on a worker thread while the
+        # pacer sleeps, so no sample's deadline pays a whole chunk (1-2 ms elastic).
+        self.stepper = Stepper(self.model, 1.0 / sc.rate_hz, prefetch=config.prefetch)
+        self.instruments = make_instruments(self.stepper, self.vehicle_model, sc, config.sensors)
+        if config.mavlink_version not in (1, 2):
+            raise InputError(f"--mavlink-version: expected 1 or 2, got {config.mavlink_version}")
+        if config.signing_key is not None and config.mavlink_version != 2:
+            raise InputError("--signing-key: signing needs MAVLink 2 (drop --mavlink-version 1)")
+        if not 1 <= config.sysid <= 255:
+            raise InputError(f"--sysid: expected 1..255, got {config.sysid}")
+        endpoints = []
+        for url in config.mavlink:
+            try:
+                endpoints.append(parse_endpoint(url))
+            except ValueError as exc:
+                raise InputError(f"--mavlink: {exc}") from None
+        self.links: list[Link] = []
+        try:
+            for ep in endpoints:
+                try:
+                    self.links.append(open_link(ep))
+                except ValueError as exc:
+                    raise InputError(f"--mavlink: {exc}") from None
+            self.udp = _UdpSender(config.udp, config.udp_format) if config.udp else None
+            self.recorder = None
+            self._log_lines: list[str] = []
+            scenario_values = {
+                "restoring_scale": sc.restoring_scale, "damping_scale": sc.damping_scale,
+                "roll_rate_scale": sc.roll_rate_scale, "bent_payload": sc.bent_payload,
+                "arbitrary_moment": sc.arbitrary_moment, "vibratory_scale": sc.vibratory_scale,
+            }
+            try:
+                self.vehicle = MavlinkVehicle(
+                    self.links,
+                    VehicleConfig(sysid=config.sysid, mavlink_version=config.mavlink_version,
+                                  hil=config.hil, rates_hz=config.stream_rates,
+                                  signing_key=config.signing_key),
+                    scenario_values,
+                    on_param=self._retune,
+                    log=self.log,
+                )
+            except ValueError as exc:
+                raise InputError(f"--stream: {exc}") from None
+            # Last, once every input is known good: no stray file for a bad flag.
+            if config.mcap:
+                from telemetry.mcap_recorder import McapRecorder
+
+                try:
+                    self.recorder = McapRecorder(config.mcap, self._metadata())
+                except OSError as exc:
+                    raise InputError(f"--mcap: cannot write {config.mcap}: {exc}") from None
+                self.vehicle.on_frame = self.recorder.frame
+                for line in self._log_lines:  # e.g. bandwidth notes from the vehicle
+                    self.recorder.log(0.0, line)
+        except BaseException:
+            self._close_links()
+            if getattr(self, "udp", None) is not None:
+                self.udp.close()
+            raise
+        self._tty = config.status == "auto" and self.status_stream.isatty()
+        self.pacer = Pacer(sc.rate_hz, config.speed)
+
+    def _metadata(self) -> dict[str, dict[str, str]]:
+        c, sc = self.config, self.config.scenario
+        return {
+            "scenario": {"name": sc.name, "figure": sc.figure,
+                         "json": json.dumps(dataclasses.asdict(sc), sort_keys=True)},
+            "vehicle": {"name": self.vehicle_model.name,
+                        "file": str(self.vehicle_model.source_file)},
+            "sensors": {"preset": c.sensors or "ideal", "seed": str(sc.seed),
+                        "accel_position_m": json.dumps(accel_position_m(self.vehicle_model))},
+            "software": software_versions(),
+            "run": {"rate_hz": repr(sc.rate_hz), "duration_s": repr(sc.duration_s),
+                    "speed": "max" if c.speed is None else repr(c.speed),
+                    "mavlink": " ".join(c.mavlink), "mavlink_version": str(c.mavlink_version),
+                    "udp": c.udp or "", "hil": str(c.hil), "sysid": str(c.sysid),
+                    "started_utc": datetime.now(UTC).isoformat(timespec="seconds")},
+        }
+
+    # ----- callbacks --------------------------------------------------------------
+
+    def _retune(self, name: str, value: float | bool) -> bool:
+        try:
+            model = self.stepper.model.retuned(**{name: value})
+        except (InputError, ValueError):
+            return False
+        self.instruments.retune(model)
+        return True
+
+    def log(self, text: str) -> None:
+        """An event: to stderr (one line) and to the recording."""
+        t = self.stepper.t_s
+        self._log_lines.append(text)
+        if self.recorder is not None:
+            self.recorder.log(t, text)
+        if self.config.status != "off":
+            prefix = "\r\x1b[K" if self._tty_active() else ""
+            print(f"{prefix}burnout: t={t:.3f} s: {text}", file=self.status_stream, flush=True)
+
+    def _tty_active(self) -> bool:
+        return getattr(self, "_tty", False)
+
+    # ----- status -----------------------------------------------------------------
+
+    def _link_state(self) -> str:
+        parts = [lk.state for lk in self.links]
+        seen = self.vehicle.gcs_last_seen
+        if seen is not None and time.monotonic() - seen < GCS_TIMEOUT_S:
+            parts.append("GCS heartbeat")
+        return "; ".join(parts) or "no MAVLink"
+
+    def _status(self, k: int, final: bool = False) -> None:
+        if self.config.status == "off":
+            return
+        st = self.pacer.stats()
+        line = (f"t={self.stepper.t_s:7.3f} s  samples={st.samples}  late={st.late}  "
+                f"max late={st.max_lateness_s * 1e3:.2f} ms  links: {self._link_state()}")
+        if self._tty:
+            end = "\n" if final else ""
+            print(f"\r\x1b[K{line}", end=end, file=self.status_stream, flush=True)
+        else:
+            print(f"burnout: {line}", file=self.status_stream, flush=True)
+
+    # ----- the loop ---------------------------------------------------------------
+
+    def run(self, stop: threading.Event | None = None) -> RunSummary:
+        """Run to the end of the scenario (or until `stop` is set / Ctrl-C); finalise."""
+        from telemetry.mavlink_vehicle import mav
+
+        stop = stop or threading.Event()
+        sc = self.config.scenario
+        n = round(sc.duration_s * sc.rate_hz)
+        lateness = array("d") if self.config.record_lateness else None
+        interrupted = False
+        status_every = 0.2 if self._tty else 5.0
+        next_status = time.monotonic() + status_every
+        k = 0
+        v = self.vehicle
+        # Objects alive now (model, tables, modules) never need collecting: freezing them
+        # keeps the collector's full passes short during the run.
+        gc.freeze()
+        switch = sys.getswitchinterval()
+        if self.config.speed is not None:
+            # The recorder thread may hold the GIL for a whole switch interval (5 ms by
+            # default) when the loop wakes up: a short interval bounds that wait.
+            sys.setswitchinterval(SWITCH_INTERVAL_S)
+        try:
+            v.heartbeat()  # MAV_STATE_BOOT: the vehicle is there, the flight not yet
+            v.service()
+            v.set_state(mav.MAV_STATE_ACTIVE)
+            obs, rd = self.instruments.first()  # before t0: sample 0 is not late
+            self.pacer.start()
+            for k in range(n + 1):
+                if k:
+                    obs, rd = self.instruments.advance()
+                att = attitude_of(obs)
+                late = self.pacer.wait(k)
+                if lateness is not None:
+                    lateness.append(late)
+                t = float(obs.t_s)
+                v.on_sample(t, obs, rd, att)
+                if self.udp is not None:
+                    self.udp.send(udp_plain.UdpSample(
+                        self.udp.seq, t, rd.gyro_rad_s, rd.yaw_gyro_rad, rd.accel_m_s2,
+                        (att.roll_rad, att.pitch_rad, att.yaw_rad),
+                        udp_plain.FLAG_IDEAL if self.config.sensors is None else 0,
+                    ))
+                if self.recorder is not None:
+                    self.recorder.sample(k, obs, rd, att)
+                v.service()
+                if stop.is_set():
+                    interrupted = True
+                    break
+                now = time.monotonic()
+                if now >= next_status:
+                    next_status = now + status_every
+                    self._status(k)
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            sys.setswitchinterval(switch)
+            gc.unfreeze()
+        samples = self.pacer.samples
+        try:
+            v.set_state(mav.MAV_STATE_STANDBY)
+            self._linger(stop)
+        except KeyboardInterrupt:
+            interrupted = True
+        self._status(k, final=True)
+        return self._finish(samples, interrupted, lateness)
+
+    def _linger(self, stop: threading.Event) -> None:
+        """Keep answering in STANDBY for linger_s (wall time), heartbeats at 1 Hz."""
+        if self.config.linger_s <= 0:
+            return
+        end = time.monotonic() + self.config.linger_s
+        next_hb = time.monotonic() + 1.0
+        while not stop.is_set() and time.monotonic() < end:
+            self.vehicle.service()
+            if time.monotonic() >= next_hb:
+                next_hb += 1.0
+                self.vehicle.heartbeat()
+            time.sleep(0.002)
+
+    def _close_links(self) -> None:
+        for lk in self.links:
+            lk.close()
+
+    def _finish(self, samples: int, interrupted: bool, lateness: array | None) -> RunSummary:
+        self.stepper.close()
+        mcap_stats = self.recorder.close() if self.recorder is not None else None
+        if self.udp is not None:
+            self.udp.close()
+        self._close_links()
+        notes = list(self.vehicle.bandwidth_notes)
+        dropped = {lk.endpoint.url: lk.dropped_frames for lk in self.links if lk.dropped_frames}
+        if dropped and any(lk.bytes_per_s for lk in self.links):
+            notes.append(f"frames dropped on full links: {dropped}")
+        if mcap_stats is not None and mcap_stats.dropped:
+            notes.append(f"MCAP: {mcap_stats.dropped} samples not recorded (writer queue full)")
+        if mcap_stats is not None and mcap_stats.error:
+            notes.append(f"MCAP writer failed: {mcap_stats.error}")
+        return RunSummary(
+            samples=samples,
+            pacer=self.pacer.stats(),
+            interrupted=interrupted,
+            sim_time_s=self.stepper.t_s,
+            frames=dict(self.vehicle.counts),
+            parse_errors=self.vehicle.parse_errors,
+            refused=self.vehicle.refused,
+            udp_sent=self.udp.sent if self.udp else 0,
+            mcap=mcap_stats,
+            notes=notes,
+            lateness_s=lateness,
+        )
+
+
+def run(config: RunConfig, stop: threading.Event | None = None,
+        status_stream: TextIO | None = None,
+        on_ready: Callable[[Runner], None] | None = None) -> RunSummary:
+    """Build a Runner and run it."""
+    runner = Runner(config, status_stream=status_stream)
+    if on_ready is not None:
+        on_ready(runner)
+    return runner.run(stop)
+
+
+def describe(summary: RunSummary) -> list[str]:
+    """Final summary lines for stderr."""
+    p = summary.pacer
+    lines = [
+        f"{'interrupted' if summary.interrupted else 'done'}: {summary.samples} samples, "
+        f"simulated {summary.sim_time_s:.3f} s in {p.elapsed_s:.3f} s wall, "
+        f"{p.late} late (max {p.max_lateness_s * 1e3:.2f} ms)",
+        "MAVLink frames sent: " + (", ".join(f"{k} {v}" for k, v in sorted(summary.frames.items()))
+                                   or "none"),
+    ]
+    if summary.parse_errors:
+        lines.append(f"MAVLink input ignored: {summary.parse_errors} bad frames")
+    if summary.udp_sent:
+        lines.append(f"plain UDP datagrams sent: {summary.udp_sent}")
+    if summary.mcap is not None:
+        m = summary.mcap
+        lines.append(f"MCAP: {m.path} ({sum(m.messages.values())} messages)")
+    lines += summary.notes
+    return lines
+

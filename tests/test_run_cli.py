@@ -1,0 +1,114 @@
+"""`burnout run` from the command line: the default path, --speed max, bad input."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import common as m2
+
+from burnout.cli import main
+from telemetry.mcap_recorder import read_messages, read_summary
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _burnout(args: list[str], cwd: Path, timeout: float = 30) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "burnout", *args], cwd=cwd, env=env,
+                          capture_output=True, timeout=timeout)
+
+
+def test_default_run_sends_mavlink_records_and_summarises(tmp_path):
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        rx.bind(("127.0.0.1", 14550))  # the default endpoint, if this machine has it free
+        extra: list[str] = []
+    except OSError:
+        rx.bind(("127.0.0.1", 0))
+        extra = ["--mavlink", f"udpout:127.0.0.1:{rx.getsockname()[1]}"]
+    rx.settimeout(0.1)
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "burnout", "run", "--duration", "0.5", *extra],
+                            cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    frames = []
+    end = time.monotonic() + 20
+    drain_until = None
+    while time.monotonic() < end:
+        with contextlib.suppress(TimeoutError):
+            frames.append(rx.recvfrom(65536)[0])
+        if drain_until is None and proc.poll() is not None:
+            drain_until = time.monotonic() + 0.3  # what is still in the socket buffer
+        if drain_until is not None and time.monotonic() > drain_until:
+            break
+    _out, err = proc.communicate(timeout=10)
+    rx.close()
+    assert proc.returncode == 0, err.decode()
+    msgs = [m for f in frames for m in m2.MAVLink(None).parse_buffer(f) or []]
+    hb = [m for m in msgs if m.get_type() == "HEARTBEAT"]
+    assert hb and hb[0].type == m2.MAV_TYPE_ROCKET
+    assert {"ATTITUDE", "HIGHRES_IMU"} <= {m.get_type() for m in msgs}
+    # a recording under runs/, named by date and scenario, finalised
+    files = list((tmp_path / "runs").glob("*-normal.mcap"))
+    assert len(files) == 1 and re.match(r"\d{8}-\d{6}-normal\.mcap", files[0].name)
+    assert len(read_messages(files[0], ["/truth"])) == 501
+    assert read_summary(files[0])["metadata"]["run"]["speed"] == "1.0"
+    # not a tty: plain summary lines, no carriage-return status line
+    text = err.decode()
+    assert "\r" not in text and "done: 501 samples" in text and "late" in text
+
+
+def test_speed_max_runs_faster_than_real_time(tmp_path):
+    r = _burnout(["run", "--duration", "3", "--speed", "max", "--no-mavlink",
+                  "--mcap", "max.mcap"], tmp_path)
+    assert r.returncode == 0, r.stderr.decode()
+    wall = float(re.search(rb"simulated 3\.000 s in ([0-9.]+) s wall", r.stderr).group(1))
+    assert wall < 3.0  # 3 s of simulation without pacing
+    assert b"0 late" in r.stderr
+    assert len(read_messages(tmp_path / "max.mcap", ["/truth"])) == 3001
+
+
+def test_sensor_preset_and_seed_recorded(tmp_path):
+    r = _burnout(["run", "--duration", "0.2", "--speed", "max", "--no-mavlink", "--mcap",
+                  "s.mcap", "--sensors", "mems-typical", "--seed", "7"], tmp_path)
+    assert r.returncode == 0, r.stderr.decode()
+    meta = read_summary(tmp_path / "s.mcap")["metadata"]
+    assert (meta["sensors"]["preset"], meta["sensors"]["seed"]) == ("mems-typical", "7")
+    assert '"seed": 7' in meta["scenario"]["json"]
+
+
+@pytest.mark.parametrize(
+    ("args", "flag"),
+    [
+        (["--mavlink", "udp:1.2.3.4"], "--mavlink"),
+        (["--mavlink", "udpout:127.0.0.1:notaport"], "--mavlink"),
+        (["--udp", "127.0.0.1"], "--udp"),
+        (["--speed", "0"], "--speed"),
+        (["--sensors", "no-such-preset"], "--sensors"),
+        (["--stream", "NOPE=3"], "--stream"),
+        (["--set", "nosuchfield=1"], "--set"),
+        (["--sysid", "0"], "--sysid"),
+        (["--signing-key", "short.key"], "--signing-key"),
+        (["--mavlink-version", "1", "--signing-key", "good.key"], "--signing-key"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(tmp_path, monkeypatch, capsys, args, flag):
+    (tmp_path / "short.key").write_bytes(b"x" * 5)
+    (tmp_path / "good.key").write_bytes(b"k" * 32)
+    monkeypatch.chdir(tmp_path)
+    try:
+        code = main(["run", "--duration", "0.1", *args])  # a recording would be made
+    except SystemExit as exc:  # argparse-level errors exit from the parser
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and flag in err and "error" in err
+    assert not (tmp_path / "runs").exists()
+
