@@ -12,10 +12,10 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from burnout.commands import modes, run, scenarios, simulate
+from burnout.commands import modes, run, scenarios, simulate, sweep
 from sim.errors import InputError
 
-COMMANDS = (scenarios, simulate, run, modes)
+COMMANDS = (scenarios, simulate, run, modes, sweep)
 
 
 class OneLineParser(argparse.ArgumentParser):

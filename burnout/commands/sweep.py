@@ -1,0 +1,113 @@
+"""`burnout sweep`: Monte Carlo dispersion of a scenario; how many runs cone past 5 deg."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from burnout.commands.common import positive_float
+from replay.dispersion_report import SUFFIXES, summary_table, sweep_figure
+from replay.sweep_cluster import DEFAULT_CHUNK_RUNS, run_sweep
+from sim.dispersion import make_spec, summarize
+from sim.errors import InputError
+from sim.scenario import load_scenario
+from sim.vehicle import load_vehicle
+
+
+def _int(what: str, minimum: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected {what} (an integer), got {text!r}") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"expected {what} >= {minimum}, got {text!r}")
+        return v
+
+    return parse
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="Monte Carlo dispersion: the fraction of runs above the 5 deg coning spec",
+        description="Run a scenario N times with fields drawn from distributions "
+        "(--vary FIELD=normal(m,sd)|uniform(lo,hi)|lognormal(mu,sigma)|[a,b,...]|bernoulli(p)) "
+        "and summarise the peak coning angle against the +-5 deg specification. "
+        "See docs/sweep.md.",
+    )
+    p.add_argument("scenario", help="packaged scenario name or a scenario .toml file")
+    p.add_argument("--n", type=_int("a number of runs", 1), required=True, metavar="N",
+                   help="number of runs")
+    p.add_argument("--vary", action="append", default=[], metavar="FIELD=DIST",
+                   help="distribution of a scenario field (repeatable)")
+    p.add_argument("--correlate", action="append", default=[], metavar="A,B=RHO",
+                   help="correlate two varied fields (Gaussian copula; repeatable)")
+    p.add_argument("--seed", type=_int("a seed", 0), metavar="N",
+                   help="seed of the draws (default: the scenario's seed)")
+    p.add_argument("--duration", type=positive_float("a duration in seconds"), metavar="S")
+    p.add_argument("--rate", type=positive_float("a sample rate in Hz"), metavar="HZ",
+                   help="sample rate (default 200 Hz: the metrics need no more)")
+    p.add_argument("--out", metavar="FILE",
+                   help="results .csv or .parquet (resumed if it holds the same sweep; "
+                        "default: a temporary file, removed at the end)")
+    p.add_argument("--plot", metavar="FILE.png", help="histogram and top-parameter scatter")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="dask scheduler (tcp://HOST:8786); default: a local thread cluster")
+    where.add_argument("--in-process", action="store_true", help="run without dask")
+    p.add_argument("--chunk", type=_int("a number of runs per task", 1), metavar="RUNS",
+                   default=DEFAULT_CHUNK_RUNS,
+                   help=f"runs per task (default {DEFAULT_CHUNK_RUNS})")
+    p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
+    p.set_defaults(run=run)
+
+
+DEFAULT_RATE_HZ = 200.0
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.out is not None and Path(args.out).suffix.lower() not in SUFFIXES:
+        raise InputError(f"--out: expected a file name ending in .csv or .parquet, "
+                         f"got {args.out!r}")
+    if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
+        raise InputError(f"--plot: expected a file name ending in .png, got {args.plot!r}")
+    sc = load_scenario(args.scenario)
+    overrides: dict[str, float] = {"rate_hz": args.rate or DEFAULT_RATE_HZ}
+    if args.duration is not None:
+        overrides["duration_s"] = args.duration
+    base = sc.with_overrides(overrides)
+    seed = sc.seed if args.seed is None else args.seed
+    spec = make_spec(base, args.vary, args.n, seed, args.scenario, args.correlate)
+    vehicle = load_vehicle(base.vehicle)
+    tmpdir = None
+    out = args.out
+    if out is None:
+        tmpdir = tempfile.TemporaryDirectory(prefix="burnout-sweep-")
+        out = os.path.join(tmpdir.name, "results.csv")
+    try:
+        outcome = run_sweep(spec, vehicle, out, chunk=args.chunk, scheduler=args.scheduler,
+                            in_process=args.in_process,
+                            progress=None if args.quiet else sys.stderr)
+    finally:
+        if tmpdir is not None:
+            tmpdir.cleanup()
+    summary = summarize(outcome.results)
+    if outcome.skipped:
+        print(f"resumed {args.out}: {outcome.skipped} runs already there, "
+              f"{outcome.computed} computed")
+    print(summary_table(spec.definition(), summary))
+    if args.out:
+        print(f"wrote {args.out}")
+    if args.plot:
+        try:
+            sweep_figure(outcome.results, summary, args.plot,
+                         f"{args.scenario}: {summary.n} runs")
+        except OSError as exc:
+            raise InputError(f"--plot: cannot write {args.plot}: {exc.strerror}") from None
+        print(f"wrote {args.plot}")
+    return 0
