@@ -99,3 +99,48 @@ def mode_shapes_figure(cases: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def overlay_figure(t_s: np.ndarray, recorded: dict[str, np.ndarray],
+                   simulated: dict[str, np.ndarray] | None, envelope: tuple[np.ndarray,
+                   np.ndarray | None, str, float], spectrum: dict[str, tuple[np.ndarray,
+                   np.ndarray]], phases: list[tuple[float, str]], path: str | Path,
+                   title: str = "") -> None:
+    """Write a PNG of the replay overlay: one panel per gyro axis (recorded, simulated,
+    residual, rad/s), the coning envelope with its threshold, the dominant frequency (Hz);
+    phases as vertical lines. `envelope` is (recorded, simulated or None, unit, threshold)."""
+    plt = _pyplot()
+    axes_names = [a for a in ("x", "y", "z") if a in recorded]
+    fig, axs = plt.subplots(len(axes_names) + 2, 1, figsize=(10, 2.2 * (len(axes_names) + 2)),
+                            sharex=True)
+    for ax, name in zip(axs, axes_names, strict=False):
+        ax.plot(t_s, recorded[name], lw=0.7, label="recorded")
+        if simulated is not None and name in simulated:
+            ax.plot(t_s, simulated[name], lw=0.7, label="simulated")
+            ax.plot(t_s, recorded[name] - simulated[name], lw=0.5, color="0.5", label="residual")
+        ax.set_ylabel(f"gyro {name} (rad/s)")
+    env_r, env_s, unit, thr = envelope
+    ax = axs[len(axes_names)]
+    ax.plot(t_s, env_r, lw=0.8, label="recorded")
+    if env_s is not None:
+        ax.plot(t_s, env_s, lw=0.8, label="simulated")
+    ax.axhline(thr, color="tab:red", lw=0.8, ls="--", label=f"threshold {thr:.3g} {unit}")
+    ax.set_ylabel(f"envelope ({unit})")
+    ax = axs[-1]
+    for key, (ts, hz) in spectrum.items():
+        ax.plot(ts, hz, marker=".", lw=0.6, label=key)
+    ax.set_ylabel("dominant f (Hz)")
+    ax.set_xlabel("time, simulation time base (s)")
+    for a in axs:
+        a.grid(True, lw=0.3)
+        for t, _name in phases:
+            a.axvline(t, color="0.3", lw=0.6, ls=":")
+        a.legend(loc="upper right", fontsize=7)
+    for t, name in phases:
+        axs[0].annotate(name, (t, 1.0), xycoords=("data", "axes fraction"), fontsize=7,
+                        va="bottom")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

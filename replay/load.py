@@ -1,0 +1,201 @@
+"""One entry point for recorded files (format by flag or file name) and simulated traces."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from sim.errors import InputError
+from telemetry.trace import Trace
+
+FORMATS = ("csv", "cats", "altus", "tlog", "bin", "ulog", "mcap")
+
+
+def guess_format(path: str | Path) -> str:
+    """The format of `path` from its suffix (and, for .csv, its header line)."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".csv":
+        from replay.csv_reader import sniff
+
+        return sniff(path)
+    table = {".tlog": "tlog", ".bin": "bin", ".ulg": "ulog", ".mcap": "mcap"}
+    if suffix not in table:
+        raise InputError(f"{path}: unknown file type {suffix!r} (give --format "
+                         f"{'|'.join(FORMATS)})")
+    return table[suffix]
+
+
+def load_recording(path: str | Path, fmt: str | None = None, columns: str | None = None,
+                   imu: str | None = None) -> Trace:
+    """The gyro trace of a recorded file. `imu` picks a CATS IMU id, a MAVLink message,
+    a ULog topic or an MCAP topic; the default is the first (CATS) or best source."""
+    if not Path(path).is_file():
+        raise InputError(f"{path}: no such file")
+    fmt = fmt or ("csv" if columns else guess_format(path))
+    if fmt not in FORMATS:
+        raise InputError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
+    if fmt == "cats":
+        from replay.csv_reader import read_cats
+
+        traces = read_cats(path)
+        key = imu or next(iter(traces))
+        if key not in traces:
+            raise InputError(f"{path}: no IMU {key!r} (IMUs: {', '.join(traces)})")
+        return traces[key]
+    if fmt == "altus":
+        from replay.csv_reader import read_altus
+
+        return read_altus(path)
+    if fmt == "csv":
+        from replay.csv_reader import read_generic
+
+        return read_generic(path, columns)
+    if fmt == "tlog":
+        from replay.mavlink_reader import read_tlog
+
+        return read_tlog(path, imu)
+    if fmt == "bin":
+        from replay.mavlink_reader import read_dataflash
+
+        return read_dataflash(path, imu)
+    if fmt == "ulog":
+        from replay.ulog_reader import read_ulog
+
+        return read_ulog(path, imu)
+    from replay.mcap_reader import read_mcap
+
+    traces = read_mcap(path)
+    key = imu or ("/imu/gyro" if "/imu/gyro" in traces else next(
+        (k for k, v in traces.items() if "gyro_x_rad_s" in v.channels), next(iter(traces))))
+    if key not in traces:
+        raise InputError(f"{path}: no topic {key!r} (topics: {', '.join(traces)})")
+    tr = traces[key]
+    if "/imu/accel" in traces and key == "/imu/gyro":  # burnout's recorder: merge the accel
+        from replay.align import resample
+
+        acc = resample(traces["/imu/accel"], tr.t_s)
+        tr.channels.update({k: v for k, v in acc.channels.items() if k.startswith("accel_")})
+    return tr
+
+
+def remap_axes(trace: Trace, spec: str) -> Trace:
+    """Gyro and accel axes renamed into the simulation's body frame (x along the thrust):
+    `spec` like ``x=-y,y=x,z=z`` says which recorded axis (with sign) feeds each one."""
+    mapping: dict[str, tuple[str, float]] = {}
+    for item in filter(None, (s.strip() for s in spec.split(","))):
+        dst, sep, src = item.partition("=")
+        dst, src = dst.strip(), src.strip()
+        sign = -1.0 if src.startswith("-") else 1.0
+        src = src.lstrip("+-")
+        if not sep or dst not in ("x", "y", "z") or src not in ("x", "y", "z"):
+            raise InputError(f"--axes: expected AXIS=[-]AXIS with axes x, y, z, got {item!r}")
+        mapping[dst] = (src, sign)
+    ch = dict(trace.channels)
+    for kind, unit in (("gyro", "rad_s"), ("accel", "m_s2")):
+        old = {a: trace.channels.get(f"{kind}_{a}_{unit}") for a in "xyz"}
+        for dst, (src, sign) in mapping.items():
+            if old[src] is not None:
+                ch[f"{kind}_{dst}_{unit}"] = sign * old[src]
+    meta = dict(trace.metadata, axes=spec)
+    return Trace(trace.t_s, ch, {}, meta)
+
+
+def simulated_gyro(trace: Trace) -> Trace:
+    """A simulation trace with the shared names: gyro_* from the instrument columns when
+    present; else what ideal instruments at the vehicle's stations read (the rigid body
+    rates plus the bending rate at the gyro, the specific force at the accelerometer),
+    which is what `burnout run` records without --sensors; else the true body rates."""
+    ch = dict(trace.channels)
+    if "gyro_x_rad_s" not in ch:
+        ch.update(_ideal_instruments(trace))
+    for ax in "xyz":
+        if f"gyro_{ax}_rad_s" not in ch and f"body_rate_{ax}_rad_s" in ch:
+            ch[f"gyro_{ax}_rad_s"] = ch[f"body_rate_{ax}_rad_s"]
+        if f"accel_{ax}_m_s2" not in ch and f"specific_force_{ax}_m_s2" in ch:
+            ch[f"accel_{ax}_m_s2"] = ch[f"specific_force_{ax}_m_s2"]
+    return Trace(trace.t_s, ch, {}, dict(trace.metadata))
+
+
+def _ideal_instruments(trace: Trace) -> dict[str, np.ndarray]:
+    """gyro_* and accel_* of ideal instruments, when the trace holds every observed field."""
+    import json
+
+    from sim.instruments import gyro_truth, specific_force_at
+    from sim.model import Observation
+    from sim.vehicle import load_vehicle
+
+    cols = {"t_s": trace.t_s, **trace.channels}
+    if not all(n in cols for n in Observation.names()):
+        return {}
+    obs = Observation(**{n: np.asarray(cols[n], dtype=float) for n in Observation.names()})
+    try:
+        vehicle_name = json.loads(trace.metadata.get("scenario", "{}")).get("vehicle", "nitehawk9")
+        vehicle = load_vehicle(trace.metadata.get("vehicle_file") or vehicle_name)
+    except (InputError, ValueError):
+        return {}
+    position = (vehicle.cg_from_nose_m - vehicle.accel_station_m, 0.0, 0.0)
+    gyro = gyro_truth(obs)
+    accel = specific_force_at(obs, position)
+    out = {}
+    for i, ax in enumerate("xyz"):
+        out[f"gyro_{ax}_rad_s"] = gyro[:, i]
+        out[f"accel_{ax}_m_s2"] = accel[:, i]
+    return out
+
+
+def load_simulation(path: str | Path) -> Trace:
+    """A `burnout simulate` output (.npz or .csv) or a burnout MCAP recording."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"--sim: {p}: no such file")
+    suffix = p.suffix.lower()
+    if suffix == ".npz":
+        from telemetry.npz_log import read_npz
+
+        try:
+            return simulated_gyro(read_npz(p))
+        except (ValueError, OSError) as exc:
+            raise InputError(f"--sim: {p}: {exc}") from None
+    if suffix == ".csv":
+        from telemetry.csv_log import read_csv
+
+        try:
+            return simulated_gyro(read_csv(p))
+        except ValueError as exc:
+            raise InputError(f"--sim: {exc}") from None
+    if suffix == ".mcap":
+        return load_recording(p, "mcap")
+    raise InputError(f"--sim: expected a .npz, .csv or .mcap file, got {p.name!r}")
+
+
+def simulate_scenario(name: str, sensors: str | None = None, seed: int | None = None) -> Trace:
+    """Run a packaged scenario (or .toml) and return its gyro trace, with instruments
+    from the `sensors` preset if given."""
+    import dataclasses
+    import json
+
+    import numpy as np
+
+    from sim.instruments import InstrumentSuite
+    from sim.scenario import load_scenario
+    from sim.simulation import simulate
+    from sim.vehicle import load_vehicle
+
+    sc = load_scenario(name)
+    if seed is not None:
+        sc = sc.with_overrides({"seed": seed})
+    vehicle = load_vehicle(sc.vehicle)
+    obs = simulate(sc, vehicle=vehicle).observation
+    cols = obs.columns()
+    meta = {"scenario": json.dumps(dataclasses.asdict(sc), sort_keys=True),
+            "source": f"scenario {sc.name}", "generator": "burnout replay --scenario"}
+    if sensors:
+        position = (vehicle.cg_from_nose_m - vehicle.accel_station_m, 0.0, 0.0)
+        suite = InstrumentSuite.from_preset(sensors, sc.rate_hz, np.random.default_rng(sc.seed),
+                                            accel_position_m=position,
+                                            initial_roll_rad=sc.roll_angle_rad,
+                                            initial_yaw_rad=sc.yaw_rad)
+        cols.update(suite.measure(obs).columns())
+        meta["sensors"] = sensors
+    return simulated_gyro(Trace.from_columns(cols, meta))

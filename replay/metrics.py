@@ -1,0 +1,215 @@
+"""Comparison metrics of a recorded and a simulated gyro trace on a common time base.
+
+Per axis (x = roll, y, z transverse; rad/s):
+- ``rms_residual_rad_s``: sqrt(mean((rec - sim)^2)) over the samples where both exist;
+- ``peak_rad_s``: max |value| of each trace;
+- ``dominant_hz``: the frequency of the largest short-time spectrum bin (Hann window
+  of `segment_s`, DC excluded), per segment (a series) and its median;
+- ``zero_crossing_hz``: `sim.analysis.oscillation_frequency_hz` at the middle of the
+  trace (full periods between zero crossings).
+Coning envelope: for rate traces, the running maximum (`sim.analysis.running_max`,
+window `envelope_window_s`) of the transverse body-rate magnitude sqrt(gy^2 + gz^2)
+in rad/s; for angle traces (a ``total_angle_deg`` channel) the running maximum of the
+total angle in deg. ``first_exceed_s``: the first time the envelope exceeds the
+threshold (default 5 deg for angles, the paper's +-5 deg spec; for rates the default
+5 deg/s = 0.0873 rad/s is a transverse-rate level of our choosing, not the paper's spec).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sim.analysis import oscillation_frequency_hz, running_max
+from telemetry.trace import Trace
+
+Array = NDArray[np.float64]
+AXES = ("x", "y", "z")
+SPEC_DEG = 5.0
+
+
+def rms(x: Array) -> float:
+    """Root mean square of the finite values (NaN when none)."""
+    v = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(v * v))) if v.size else math.nan
+
+
+def peak(x: Array) -> float:
+    """Largest finite |x| (NaN when none)."""
+    v = np.abs(x[np.isfinite(x)])
+    return float(v.max()) if v.size else math.nan
+
+
+def dominant_frequency(t_s: Array, y: Array, segment_s: float = 0.5) -> tuple[Array, Array]:
+    """(segment centre times s, frequency Hz of the largest non-DC short-time spectrum bin).
+
+    Hann-windowed segments of `segment_s`, half overlapping, each mean-removed; NaN for
+    a segment without oscillation. Computed a block of segments at a time, so memory
+    stays bounded on hour-long records.
+    """
+    t = np.asarray(t_s, dtype=float)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    nper = max(8, min(len(t), round(segment_s * fs)))
+    step = max(1, nper // 2)
+    v = np.nan_to_num(np.asarray(y, dtype=float) - np.nanmean(y))
+    # Zero padding to 8x the segment interpolates the spectrum: the peak is read on a
+    # grid finer than 1/segment_s (its resolution is still about 1/segment_s).
+    nfft = 1 << (8 * nper - 1).bit_length()
+    f = np.fft.rfftfreq(nfft, 1.0 / fs)
+    low = f < 1.0 / segment_s  # DC and its window leakage: a trim, not an oscillation
+    frames = np.lib.stride_tricks.sliding_window_view(v, nper)[::step]  # a view, no copy
+    win = np.hanning(nper + 2)[1:-1]
+    out = np.empty(frames.shape[0])
+    tol = 1e-12 * max(1.0, float(np.abs(v).max()) if v.size else 1.0)
+    for i0 in range(0, frames.shape[0], 256):
+        block = frames[i0:i0 + 256]
+        block = (block - block.mean(axis=1, keepdims=True)) * win
+        mag = np.abs(np.fft.rfft(block, nfft, axis=1))
+        mag[:, low] = 0.0
+        best = np.argmax(mag, axis=1)
+        fb = f[best]
+        fb[mag[np.arange(len(best)), best] <= tol] = np.nan  # no oscillation
+        out[i0:i0 + len(best)] = fb
+    centres = t[0] + (np.arange(frames.shape[0]) * step + nper / 2) / fs
+    return centres, out
+
+
+def coning_envelope(trace: Trace, window_s: float = 0.5, angle: bool | None = None
+                    ) -> tuple[Array, str]:
+    """(envelope, unit): total angle deg for angle traces, transverse rate rad/s else.
+    `angle` forces one or the other (None: angle when the trace has it)."""
+    if angle is None:
+        angle = "total_angle_deg" in trace.channels
+    if angle:
+        return running_max(trace.t_s, trace.channels["total_angle_deg"], window_s), "deg"
+    gy = trace.channels.get("gyro_y_rad_s")
+    gz = trace.channels.get("gyro_z_rad_s")
+    if gy is None or gz is None:
+        return np.full(len(trace), np.nan), "rad/s"
+    mag = np.hypot(np.nan_to_num(gy), np.nan_to_num(gz))
+    return running_max(trace.t_s, mag, window_s), "rad/s"
+
+
+def first_exceed(t_s: Array, envelope: Array, threshold: float) -> float | None:
+    """First time (s) `envelope` > `threshold`, else None."""
+    i = np.nonzero(envelope > threshold)[0]
+    return float(t_s[i[0]]) if i.size else None
+
+
+@dataclass(frozen=True)
+class AxisMetrics:
+    """One gyro axis (rad/s, Hz)."""
+
+    rms_residual_rad_s: float | None
+    peak_recorded_rad_s: float
+    peak_simulated_rad_s: float | None
+    dominant_recorded_hz: float
+    dominant_simulated_hz: float | None
+    zero_crossing_recorded_hz: float
+    zero_crossing_simulated_hz: float | None
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Everything `burnout replay` reports; `offset_s` etc. describe the alignment."""
+
+    axes: dict[str, AxisMetrics]
+    envelope_unit: str
+    envelope_threshold: float
+    first_exceed_recorded_s: float | None
+    first_exceed_simulated_s: float | None
+    envelope_peak_recorded: float
+    envelope_peak_simulated: float | None
+    alignment: dict[str, object] = field(default_factory=dict)
+    samples: int = 0
+
+    def to_json(self) -> str:
+        """JSON with NaN written as null."""
+        def clean(o: object) -> object:
+            if isinstance(o, float) and not math.isfinite(o):
+                return None
+            if isinstance(o, dict):
+                return {k: clean(v) for k, v in o.items()}
+            return o
+
+        return json.dumps(clean(asdict(self)), indent=2, sort_keys=True)
+
+    def table(self) -> str:
+        """A fixed-width text table, one row per axis, then the envelope lines."""
+        def f(v: float | None, fmt: str = ".4f") -> str:
+            return "-" if v is None or not math.isfinite(v) else format(v, fmt)
+
+        rows = [f"{'axis':<5}{'rms resid rad/s':>16}{'peak rec':>10}{'peak sim':>10}"
+                f"{'f dom rec':>10}{'f dom sim':>10}{'f zc rec':>10}{'f zc sim':>10}"]
+        for ax, m in self.axes.items():
+            rows.append(f"{ax:<5}{f(m.rms_residual_rad_s):>16}{f(m.peak_recorded_rad_s):>10}"
+                        f"{f(m.peak_simulated_rad_s):>10}{f(m.dominant_recorded_hz, '.2f'):>10}"
+                        f"{f(m.dominant_simulated_hz, '.2f'):>10}"
+                        f"{f(m.zero_crossing_recorded_hz, '.2f'):>10}"
+                        f"{f(m.zero_crossing_simulated_hz, '.2f'):>10}")
+        u = self.envelope_unit
+        rows.append(f"coning envelope ({u}): peak recorded {f(self.envelope_peak_recorded)}, "
+                    f"simulated {f(self.envelope_peak_simulated)}; first above "
+                    f"{self.envelope_threshold:g} {u}: recorded "
+                    f"{f(self.first_exceed_recorded_s, '.3f')} s, simulated "
+                    f"{f(self.first_exceed_simulated_s, '.3f')} s")
+        return "\n".join(rows)
+
+
+def _zc(t: Array, y: Array) -> float:
+    ok = np.isfinite(y)
+    if np.count_nonzero(ok) < 4:
+        return math.nan
+    tt, yy = t[ok], y[ok]
+    mid = 0.5 * (tt[0] + tt[-1])
+    return oscillation_frequency_hz(tt, yy, mid, window_s=min(1.0, tt[-1] - tt[0]))
+
+
+def _median(x: Array) -> float:
+    return float(np.median(x)) if x.size else math.nan
+
+
+def compare(recorded: Trace, simulated: Trace | None, *, segment_s: float = 0.5,
+            envelope_window_s: float = 0.5, threshold: float | None = None,
+            alignment: dict[str, object] | None = None) -> Metrics:
+    """Metrics of `recorded` (and against `simulated`, on the same time base) per axis."""
+    if simulated is not None and not np.array_equal(recorded.t_s, simulated.t_s):
+        raise ValueError("compare() needs both traces on one time base (see align.resample)")
+    t = recorded.t_s
+    axes = {}
+    for ax in AXES:
+        name = f"gyro_{ax}_rad_s"
+        if name not in recorded.channels:
+            continue
+        r = recorded.channels[name]
+        s = simulated.channels.get(name) if simulated is not None else None
+        fr = _median(dominant_frequency(t, r, segment_s)[1]) if len(t) > 8 else math.nan
+        axes[ax] = AxisMetrics(
+            rms_residual_rad_s=rms(r - s) if s is not None else None,
+            peak_recorded_rad_s=peak(r),
+            peak_simulated_rad_s=peak(s) if s is not None else None,
+            dominant_recorded_hz=fr,
+            dominant_simulated_hz=(_median(dominant_frequency(t, s, segment_s)[1])
+                                   if s is not None and len(t) > 8 else None),
+            zero_crossing_recorded_hz=_zc(t, r),
+            zero_crossing_simulated_hz=_zc(t, s) if s is not None else None,
+        )
+    # Angles only when both traces have them: a recorded gyro has rates alone.
+    angle = "total_angle_deg" in recorded.channels and (
+        simulated is None or "total_angle_deg" in simulated.channels)
+    env_r, unit = coning_envelope(recorded, envelope_window_s, angle)
+    thr = threshold if threshold is not None else (SPEC_DEG if unit == "deg"
+                                                   else math.radians(SPEC_DEG))
+    env_s = (coning_envelope(simulated, envelope_window_s, angle)[0]
+             if simulated is not None else None)
+    return Metrics(
+        axes=axes, envelope_unit=unit, envelope_threshold=thr,
+        first_exceed_recorded_s=first_exceed(t, env_r, thr),
+        first_exceed_simulated_s=first_exceed(t, env_s, thr) if env_s is not None else None,
+        envelope_peak_recorded=peak(env_r),
+        envelope_peak_simulated=peak(env_s) if env_s is not None else None,
+        alignment=dict(alignment or {}), samples=len(t))

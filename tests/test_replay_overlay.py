@@ -1,0 +1,141 @@
+"""The Rerun overlay and the `burnout replay` command, end to end.
+
+The .rrd is checked by the `rerun` command shipped with rerun-sdk (`rerun rrd verify`)
+and read back through Rerun's own chunk reader (`rerun.chunk.RrdReader`): the entity
+paths and sample counts written must be there. Analytics are off (see rerun_env)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_replay_helpers import ROOT, rerun_env
+
+from burnout.cli import main
+from telemetry.npz_log import write_npz
+from telemetry.trace import Trace
+
+FIXTURES = ROOT / "fixtures"
+TRUTH = json.loads((FIXTURES / "synthetic_case5_truth.json").read_text())
+RERUN = Path(sys.executable).parent / "rerun"
+
+
+@pytest.fixture()
+def env(tmp_path, monkeypatch):
+    e = rerun_env(tmp_path)
+    monkeypatch.setenv("XDG_CONFIG_HOME", e["XDG_CONFIG_HOME"])
+    monkeypatch.setenv("CI", "1")
+    return e
+
+
+def _rrd_counts(path: Path) -> Counter:
+    """Rows per entity path on the timeline; static rows (series styles, the metrics
+    document) are counted under "static:<path>"."""
+    from rerun.chunk import RrdReader
+
+    counts: Counter = Counter()
+    for chunk in RrdReader(path).stream():
+        key = f"static:{chunk.entity_path}" if chunk.is_static else chunk.entity_path
+        counts[key] += chunk.num_rows
+    return counts
+
+
+@pytest.fixture(scope="module")
+def sim_npz(tmp_path_factory):
+    """A small simulated trace: the fixture's own truth run is not needed, a sine will do
+    for the overlay plumbing."""
+    t = np.arange(0.0, 6.0, 0.002)
+    tr = Trace(t, {f"body_rate_{a}_rad_s": np.sin(2 * np.pi * (3 + i) * t)
+                   for i, a in enumerate("xyz")} | {"specific_force_x_m_s2": 40 - 60 * t})
+    p = tmp_path_factory.mktemp("sim") / "sim.npz"
+    write_npz(tr, p)
+    return p
+
+
+def test_cli_overlay_rrd_verified_and_read_back(tmp_path, env, sim_npz, capsys):
+    rrd, js, png = tmp_path / "o.rrd", tmp_path / "o.json", tmp_path / "o.png"
+    rc = main(["replay", str(FIXTURES / "synthetic_case5_altus.csv"), "--sim", str(sim_npz),
+               "--align", "-14.25", "--rrd", str(rrd), "--json", str(js), "--png", str(png)])
+    out = capsys.readouterr().out
+    assert rc == 0 and "alignment: manual, offset -14.2500 s" in out
+    assert "rows out of time order" in out  # the reader's warnings are printed
+    res = subprocess.run([str(RERUN), "rrd", "verify", str(rrd)], env=env, capture_output=True,
+                         text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert "verified without error" in (res.stdout + res.stderr)
+    counts = _rrd_counts(rrd)
+    m = json.loads(js.read_text())
+    n = m["samples"]  # common time base: 100 Hz over the overlap 0 .. 5.998 s (the sim's end)
+    assert n == 600
+    for ax in "xyz":
+        # dropouts (0.12 + 0.09 + 0.25 s of the 6 s at 100 Hz) are gaps, not points
+        assert 540 <= counts[f"/recorded/gyro/{ax}"] < n
+        assert counts[f"/simulated/gyro/{ax}"] == n
+        assert counts[f"/residual/gyro/{ax}"] == counts[f"/recorded/gyro/{ax}"]
+        assert counts[f"/spectrum/recorded/{ax}"] > 10
+    assert counts["/envelope/recorded"] == n and counts["/phases"] == 2
+    assert counts["static:/metrics"] == 1 and counts["static:/recorded/gyro/x"] == 1
+    assert png.stat().st_size > 20_000
+
+
+def test_cli_recorded_alone_tlog(tmp_path, env, capsys):
+    rrd = tmp_path / "alone.rrd"
+    assert main(["replay", str(FIXTURES / "synthetic_case5.tlog"), "--rrd", str(rrd)]) == 0
+    out = capsys.readouterr().out
+    assert "alignment: none" in out and "rms resid" in out
+    counts = _rrd_counts(rrd)
+    assert counts["/recorded/gyro/x"] == TRUTH["samples"]
+    assert not any(k.startswith("/simulated") for k in counts)
+
+
+def test_cli_scenario_auto_alignment_recovers_fixture_offset(tmp_path, capsys):
+    js = tmp_path / "m.json"
+    rc = main(["replay", str(FIXTURES / "synthetic_case5.tlog"), "--scenario", "case5",
+               "--sensors", "mems-typical", "--align", "auto", "--json", str(js)])
+    assert rc == 0
+    m = json.loads(js.read_text())
+    # the fixture's clock offset, within one sample at its 100 Hz rate
+    assert abs(m["alignment"]["offset_s"] - TRUTH["offset_s"]) < 0.01
+    assert m["alignment"]["confidence"] > 0.8
+    assert m["axes"]["x"]["rms_residual_rad_s"] < 0.05
+
+
+def test_cli_event_alignment_altus(capsys):
+    assert main(["replay", str(FIXTURES / "synthetic_case5_altus.csv"), "--scenario", "case5",
+                 "--align", "event"]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("alignment:"))
+    off = float(line.split("offset ")[1].split(" s")[0])
+    assert abs(off - TRUTH["offset_s"]) < 0.011  # the phase column has 10 ms steps
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["replay", "missing.csv"], "missing.csv: no such file"),
+    (["replay", str(FIXTURES / "synthetic_case5.tlog"), "--align", "soon"], "--align"),
+    (["replay", str(FIXTURES / "synthetic_case5.tlog"), "--rrd", "x.png"], "--rrd"),
+    (["replay", str(FIXTURES / "synthetic_case5.tlog"), "--format", "ulog"], "ULog"),
+    (["replay", str(FIXTURES / "synthetic_case5.tlog"), "--sim", "nope.npz"], "--sim"),
+])
+def test_cli_bad_input_one_line_exit_2(argv, match, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("burnout: error: ") and match in err and err.count("\n") == 1
+
+
+def test_cli_low_confidence_warns(tmp_path, capsys):
+    # two unrelated noise traces: auto alignment finds no shape in common and says so
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, 5.0, 0.01)
+    write_npz(Trace(t, {f"gyro_{a}_rad_s": rng.standard_normal(t.size) for a in "xyz"}),
+              tmp_path / "a.npz")
+    rec = tmp_path / "r.csv"
+    rec.write_text("t_s,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s\n" + "\n".join(
+        f"{x:.2f},{u:.4f},{v:.4f},{w:.4f}" for x, u, v, w in zip(
+            t, *rng.standard_normal((3, t.size)), strict=True)) + "\n")
+    assert main(["replay", str(rec), "--sim", str(tmp_path / "a.npz")]) == 0
+    assert "warning: low alignment confidence" in capsys.readouterr().out
