@@ -12,10 +12,10 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from burnout.commands import modes, replay, run, scenarios, simulate, sweep
+from burnout.commands import modes, play, replay, run, scenarios, simulate, sweep
 from sim.errors import InputError
 
-COMMANDS = (scenarios, simulate, run, modes, sweep, replay)
+COMMANDS = (scenarios, simulate, run, modes, sweep, replay, play)
 
 
 class OneLineParser(argparse.ArgumentParser):

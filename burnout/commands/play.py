@@ -1,0 +1,65 @@
+"""`burnout play`: re-emit a recorded run's MAVLink frames with their original timing.
+
+Argument parsing only; the playback is `telemetry.playback`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+
+from burnout.commands.run import _speed
+from sim.errors import InputError
+from telemetry.links import open_link, parse_endpoint
+from telemetry.playback import load_frames, play, select
+from telemetry.runner import DEFAULT_MAVLINK
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "play", help="re-emit a recording's MAVLink frames at their original timing",
+        description="Play a burnout MCAP (its raw MAVLink frames, byte for byte) or a .tlog "
+                    "back onto MAVLink endpoints, on the same pacer as 'burnout run'.")
+    p.add_argument("log", metavar="LOG", help="a .mcap written by 'burnout run', or a .tlog")
+    p.add_argument("--mavlink", action="append", metavar="URL",
+                   help=f"endpoint (repeatable; default {DEFAULT_MAVLINK})")
+    p.add_argument("--speed", type=_speed, default=1.0, metavar="X|max",
+                   help="recorded seconds per wall second (default 1), or max")
+    p.add_argument("--loop", action="store_true", help="start again at the end (Ctrl-C stops)")
+    p.add_argument("--start", type=float, metavar="S", help="seconds after the first frame")
+    p.add_argument("--end", type=float, metavar="S", help="seconds after the first frame")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.start is not None and args.end is not None and args.end < args.start:
+        raise InputError(f"--end: expected a time after --start ({args.start}), got {args.end}")
+    frames, note = load_frames(args.log)
+    if note:
+        print(f"burnout: warning: {note}", file=sys.stderr)
+    chosen = select(frames, args.start, args.end)
+    links = []
+    try:
+        for url in args.mavlink or [DEFAULT_MAVLINK]:
+            try:
+                links.append(open_link(parse_endpoint(url)))
+            except ValueError as exc:
+                raise InputError(f"--mavlink {url}: {exc}") from None
+        stop = threading.Event()
+        previous = signal.signal(signal.SIGTERM, lambda _sig, _frame: stop.set())
+        try:
+            stats = play(chosen, links, speed=args.speed, loop=args.loop, stop=stop)
+        except KeyboardInterrupt:
+            print("burnout: playback interrupted", file=sys.stderr)
+            return 130
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+    finally:
+        for link in links:
+            link.close()
+    print(f"burnout: played {stats.frames} frames x {stats.passes} pass(es): {stats.sent} sent, "
+          f"{stats.failed} not sent, {stats.late} late (max {stats.max_lateness_s * 1e3:.2f} ms)",
+          file=sys.stderr)
+    return 0
