@@ -12,10 +12,9 @@ leave the 1 kHz loop at least 90 % idle, i.e. under 100 us per sample.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import numpy as np
+from timing import timed  # benchmarks/timing.py (scripts run from their folder)
 
 from sim.instruments import InstrumentedStepper, InstrumentSuite
 from sim.integrate import Stepper
@@ -28,13 +27,6 @@ from sim.vehicle import load_vehicle
 RATE_HZ = 1000.0
 
 
-def median_time(fn, repeats: int) -> float:
-    out = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return statistics.median(out)
 
 
 def main() -> None:
@@ -50,7 +42,7 @@ def main() -> None:
             imu.gyroscope.step(w, specific_force=f)
             imu.accelerometer.step(f)
 
-    t_step = median_time(steps, args.repeats) / n
+    t_step = timed(steps, args.repeats)[0] / n
     model = build_model(load_vehicle("nitehawk9"), load_scenario("case5"))
 
     def chunked() -> None:
@@ -65,11 +57,11 @@ def main() -> None:
         for _ in range(n):
             st.advance()
 
-    t_chunk = median_time(chunked, args.repeats) / n
-    t_dyn = median_time(dynamics_only, args.repeats) / n
+    t_chunk = timed(chunked, args.repeats)[0] / n
+    t_dyn = timed(dynamics_only, args.repeats)[0] / n
     obs = simulate(load_scenario("case5").with_overrides({"duration_s": 10.0})).observation
-    t_batch = median_time(lambda: InstrumentSuite.from_preset(
-        "mems-typical", RATE_HZ, np.random.default_rng(0)).measure(obs), args.repeats)
+    t_batch = timed(lambda: InstrumentSuite.from_preset(
+        "mems-typical", RATE_HZ, np.random.default_rng(0)).measure(obs), args.repeats)[0]
     print(f"step(), gyro + accel, one sample at a time: {t_step * 1e6:.1f} us per sample "
           f"({100 * (1 - t_step * RATE_HZ):.0f} % of a 1 kHz loop left)")
     print(f"real-time path, dynamics + gyro + accel in 32-sample chunks: {t_chunk * 1e6:.1f} us "

@@ -17,11 +17,10 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
-import time
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from timing import timed  # benchmarks/timing.py (scripts run from their folder)
 
 from sim.integrate import Stepper, integrate
 from sim.model import build_model
@@ -32,13 +31,6 @@ DURATION_S = 10.0
 RATE_HZ = 1000.0
 
 
-def timed(fn, repeats: int) -> tuple[float, object]:
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
 def main() -> None:

@@ -15,10 +15,9 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
-import time
 
 import numpy as np
+from timing import timed  # benchmarks/timing.py (scripts run from their folder)
 
 from sim.dispersion import integrate_batch, make_spec, run_scenario
 from sim.integrate import integrate
@@ -30,13 +29,6 @@ VARY = ["joint_stiffness_scale=lognormal(0, 0.5)", "roll_rate_scale=normal(1, 0.
 DURATION_S = 6.0
 
 
-def timed(fn, repeats: int) -> tuple[float, object]:
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
 def main() -> None:
