@@ -19,6 +19,7 @@ sample. rerun is imported here only.
 
 from __future__ import annotations
 
+import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -124,3 +125,38 @@ def write_rrd(data: OverlayData, path: str | Path, application_id: str = "burnou
     rec.flush()
     rec.disconnect()
     return counts
+
+
+def rerun_executable() -> str:
+    """The `rerun` command shipped with rerun-sdk (beside this Python, or on PATH)."""
+    import shutil
+    import sys
+
+    beside = Path(sys.executable).parent / "rerun"
+    if beside.exists():
+        return str(beside)
+    found = shutil.which("rerun")
+    if found is None:
+        raise FileNotFoundError("the 'rerun' command (from rerun-sdk) is not installed")
+    return found
+
+
+def serve_rrd(path: str | Path, web_port: int, grpc_port: int,
+              bind: str = "127.0.0.1") -> subprocess.Popen[bytes]:
+    """Serve a recording to the web viewer at http://BIND:WEB_PORT (the viewer loads it from
+    the gRPC proxy at GRPC_PORT). Runs until the returned process is stopped."""
+    return subprocess.Popen([rerun_executable(), "--serve-web", str(path), "--bind", bind,
+                             "--web-viewer-port", str(web_port), "--port", str(grpc_port)])
+
+
+def web_viewer_url(web_port: int, grpc_port: int) -> str:
+    """The page that opens the served recording. The recording's address must say
+    'localhost' (the server's own form): with '127.0.0.1' the viewer page never finishes
+    loading (seen with rerun-sdk 0.41 in headless Chromium)."""
+    return (f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp%3A%2F%2Flocalhost%3A{grpc_port}"
+            "%2Fproxy")
+
+
+def spawn_viewer(path: str | Path) -> subprocess.Popen[bytes]:
+    """Open a recording in the native viewer (needs a display)."""
+    return subprocess.Popen([rerun_executable(), str(path)])

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 from pathlib import Path
 
 from burnout.commands.common import positive_float
@@ -47,6 +48,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rrd", metavar="OUT.rrd", help="write the Rerun overlay")
     p.add_argument("--png", metavar="OUT.png", help="draw the overlay with matplotlib")
     p.add_argument("--json", metavar="OUT.json", help="write the metrics as JSON")
+    p.add_argument("--spawn", action="store_true", help="open the overlay in the Rerun viewer")
+    p.add_argument("--serve", action="store_true",
+                   help="serve the overlay to the web viewer on 127.0.0.1 until Ctrl-C")
+    p.add_argument("--web-port", type=int, default=9090, metavar="PORT",
+                   help="web viewer port with --serve (default 9090)")
+    p.add_argument("--grpc-port", type=int, default=9876, metavar="PORT",
+                   help="recording (gRPC) port with --serve (default 9876)")
     p.set_defaults(run=run)
 
 
@@ -106,6 +114,10 @@ def run(args: argparse.Namespace) -> int:
     print(metrics.table())
     if args.json:
         _write(args.json, lambda p: Path(p).write_text(metrics.to_json() + "\n"))
+    if (args.serve or args.spawn) and not args.rrd:
+        import tempfile
+
+        args.rrd = str(Path(tempfile.mkdtemp(prefix="burnout-replay-")) / "overlay.rrd")
     if args.rrd or args.png:
         axes = ("x", "y", "z")
         recd = {a: rec_c.channels[f"gyro_{a}_rad_s"] for a in axes
@@ -132,6 +144,24 @@ def run(args: argparse.Namespace) -> int:
             _write(args.png, lambda p: overlay_figure(
                 t, recd, simd, (env_r, env_s, unit, metrics.envelope_threshold), spectrum,
                 phases, p, title))
+    if args.spawn:
+        from replay.overlay import spawn_viewer
+
+        spawn_viewer(args.rrd)
+    if args.serve:
+        from replay.overlay import serve_rrd, web_viewer_url
+
+        server = serve_rrd(args.rrd, args.web_port, args.grpc_port)
+        print(f"serving {args.rrd}: open {web_viewer_url(args.web_port, args.grpc_port)} "
+              "(Ctrl-C stops)", flush=True)
+        previous = signal.signal(signal.SIGTERM, lambda _s, _f: server.terminate())
+        try:
+            server.wait()
+        except KeyboardInterrupt:
+            server.terminate()
+            server.wait(timeout=10)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
     return 0
 
 
