@@ -199,3 +199,20 @@ def simulate_scenario(name: str, sensors: str | None = None, seed: int | None = 
         cols.update(suite.measure(obs).columns())
         meta["sensors"] = sensors
     return simulated_gyro(Trace.from_columns(cols, meta))
+
+
+def recorded_frames(path: str | Path, fmt: str | None = None, columns: str | None = None,
+                    imu: str | None = None, axes: str | None = None) -> list:
+    """A recorded gyro trace of any readable format as MAVLink frames for `burnout play`
+    (HIGHRES_IMU per sample, heartbeats at 1 Hz), timed as recorded."""
+    from telemetry.mavlink_vehicle import imu_trace_frames
+    from telemetry.playback import Frame
+
+    trace = load_recording(path, fmt, columns, imu)
+    if axes:
+        trace = remap_axes(trace, axes)
+    ch = trace.channels
+    gyro = np.column_stack([ch[f"gyro_{a}_rad_s"] for a in "xyz"])
+    accel = (np.column_stack([ch[f"accel_{a}_m_s2"] for a in "xyz"])
+             if all(f"accel_{a}_m_s2" in ch for a in "xyz") else None)
+    return [Frame(t, data) for t, data in imu_trace_frames(trace.t_s, gyro, accel)]

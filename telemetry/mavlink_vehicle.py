@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import time
 from collections import OrderedDict, deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from pymavlink.dialects.v10 import common as mavlink1
@@ -506,3 +506,35 @@ def _param_name(raw: object) -> str:
     if isinstance(raw, bytes):
         raw = raw.decode("ascii", "replace")
     return str(raw).rstrip("\x00")
+
+
+def imu_trace_frames(t_s: Sequence[float], gyro_rad_s: Sequence[Sequence[float]],
+                     accel_m_s2: Sequence[Sequence[float]] | None = None, *, sysid: int = 1,
+                     compid: int = 1) -> list[tuple[float, bytes]]:
+    """MAVLink 2 frames that put a recorded gyro trace on the wire as this vehicle would:
+    one HIGHRES_IMU per sample (body rates rad/s, accelerations m/s^2 where recorded) and
+    a HEARTBEAT (rocket, ACTIVE) every second, as (time s, frame bytes) in time order.
+    A sample whose gyro is NaN (a dropout in the recording) is not sent; a NaN
+    acceleration is sent as 0 with its fields_updated bits cleared (marked not valid)."""
+    enc = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+    out: list[tuple[float, bytes]] = []
+    t0 = float(t_s[0]) if len(t_s) else 0.0
+    next_beat = t0
+    for i, t in enumerate(t_s):
+        t = float(t)
+        if t >= next_beat:
+            beat = enc.heartbeat_encode(mav.MAV_TYPE_ROCKET, mav.MAV_AUTOPILOT_GENERIC, 0, 0,
+                                        mav.MAV_STATE_ACTIVE)
+            out.append((t, bytes(beat.pack(enc))))
+            next_beat += 1.0
+        g = [float(v) for v in gyro_rad_s[i]]
+        if any(math.isnan(v) for v in g):
+            continue
+        a = [float(v) for v in accel_m_s2[i]] if accel_m_s2 is not None else [math.nan] * 3
+        fields = HIGHRES_FIELDS
+        if any(math.isnan(v) for v in a):
+            a, fields = [0.0, 0.0, 0.0], HIGHRES_FIELDS & ~0x7  # bits 0-2: x/y/z acc
+        us = max(0, round((t - t0) * 1e6))
+        msg = enc.highres_imu_encode(us, *a, *g, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, fields)
+        out.append((t, bytes(msg.pack(enc))))
+    return out

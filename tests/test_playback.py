@@ -21,6 +21,9 @@ FIXTURES = Path(__file__).resolve().parent.parent / "fixtures"
 
 def _receiver() -> tuple[socket.socket, list[tuple[float, bytes]], threading.Event]:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    # A large receive buffer: --speed max sends hundreds of datagrams in a burst, more than
+    # the default buffer holds, and the test is about the player, not the kernel.
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(0.2)
     got: list[tuple[float, bytes]] = []
@@ -117,3 +120,37 @@ def test_bad_recordings_give_one_line(tmp_path):
         assert res.returncode == code, res.stderr
         assert needle in res.stderr
         assert "Traceback" not in res.stderr
+
+
+def test_gyro_log_played_as_highres_imu():
+    """An Altus-format gyro log (not MAVLink) played as telemetry: a pymavlink receiver
+    (independent decoder) sees rocket heartbeats and one HIGHRES_IMU per sample with a
+    full gyro reading, in order, whose xgyro is the log's roll rate (the replay reader's
+    cleaned trace: sorted, duplicates dropped, deg/s -> rad/s; float32 on the wire)."""
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    from replay.load import load_recording
+
+    path = FIXTURES / "synthetic_case5_altus.csv"
+    trace = load_recording(path, "altus")
+    gyro = np.column_stack([trace.channels[f"gyro_{a}_rad_s"] for a in "xyz"])
+    roll = gyro[~np.isnan(gyro).any(axis=1), 0]  # a sample without a full gyro is not sent
+    sock, got, done = _receiver()
+    # --speed 20, not max: a max-speed burst overflows the sender's non-blocking socket
+    # buffer, and the player counts those sends as not sent (it does not retry).
+    res = subprocess.run([sys.executable, "-m", "burnout", "play", str(path), "--format",
+                          "altus", "--speed", "20", "--mavlink",
+                          f"udpout:127.0.0.1:{sock.getsockname()[1]}"],
+                         capture_output=True, text=True, timeout=120)
+    time.sleep(0.3)
+    done.set()
+    sock.close()
+    assert res.returncode == 0, res.stderr
+    assert " 0 not sent" in res.stderr
+    parser = mavlink2.MAVLink(None)
+    msgs = [m for _t, d in got for m in (parser.parse_buffer(d) or [])]
+    beats = [m for m in msgs if m.get_type() == "HEARTBEAT"]
+    imu = [m for m in msgs if m.get_type() == "HIGHRES_IMU"]
+    assert beats and all(b.type == mavlink2.MAV_TYPE_ROCKET for b in beats)
+    assert len(imu) == len(roll)
+    assert np.allclose([m.xgyro for m in imu], roll, rtol=1e-6, atol=1e-6)

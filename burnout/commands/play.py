@@ -1,6 +1,7 @@
 """`burnout play`: re-emit a recorded run's MAVLink frames with their original timing.
 
-Argument parsing only; the playback is `telemetry.playback`.
+Argument parsing only; the playback is `telemetry.playback` (a gyro log of another format
+is turned into frames by `replay.load.recorded_frames`).
 """
 
 from __future__ import annotations
@@ -22,7 +23,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "play", help="re-emit a recording's MAVLink frames at their original timing",
         description="Play a burnout MCAP (its raw MAVLink frames, byte for byte) or a .tlog "
                     "back onto MAVLink endpoints, on the same pacer as 'burnout run'.")
-    p.add_argument("log", metavar="LOG", help="a .mcap written by 'burnout run', or a .tlog")
+    p.add_argument("log", metavar="LOG",
+                   help="a .mcap written by 'burnout run' or a .tlog (their frames, byte for "
+                        "byte), or a gyro log of any format 'burnout replay' reads (sent as "
+                        "HIGHRES_IMU and heartbeats)")
+    p.add_argument("--format", choices=("csv", "cats", "altus", "bin", "ulog"),
+                   help="read LOG as this gyro-log format (default: by its name)")
+    p.add_argument("--columns", metavar="MAP", help="generic CSV column map (see burnout replay)")
+    p.add_argument("--imu", metavar="ID", help="IMU id / message / topic (see burnout replay)")
+    p.add_argument("--axes", metavar="MAP", help="axis remap, e.g. x=y,y=z,z=x")
     p.add_argument("--mavlink", action="append", metavar="URL",
                    help=f"endpoint (repeatable; default {DEFAULT_MAVLINK})")
     p.add_argument("--speed", type=_speed, default=1.0, metavar="X|max",
@@ -36,7 +45,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.start is not None and args.end is not None and args.end < args.start:
         raise InputError(f"--end: expected a time after --start ({args.start}), got {args.end}")
-    frames, note = load_frames(args.log)
+    suffix = args.log.lower().rsplit(".", 1)[-1]
+    if args.format is None and suffix in ("mcap", "tlog"):
+        frames, note = load_frames(args.log)
+    else:
+        from replay.load import recorded_frames
+
+        frames, note = recorded_frames(args.log, args.format, args.columns, args.imu,
+                                       args.axes), ""
     if note:
         print(f"burnout: warning: {note}", file=sys.stderr)
     chosen = select(frames, args.start, args.end)
