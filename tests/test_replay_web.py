@@ -62,15 +62,26 @@ def test_served_overlay_draws_traces_in_a_browser(tmp_path):
                 time.sleep(0.5)
         else:
             pytest.fail("the web viewer did not come up within 90 s")
-        shot = tmp_path / "overlay.png"
-        with tempfile.TemporaryDirectory() as profile:
-            subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={profile}",
-                            f"--screenshot={shot}", web_viewer_url(web, grpc)],
-                           capture_output=True, timeout=120, check=False)
-        img = (mpimg.imread(shot) * 255).astype(np.uint8)
-        plot = img[40:-60, : int(img.shape[1] * 0.78)]  # the time-series panels
-        assert _color_pixels(plot, COLORS["recorded"]) > 500
-        assert _color_pixels(plot, COLORS["simulated"]) > 500
+        # The viewer compiles its WebAssembly and then streams the recording: a screenshot
+        # can come before the data. Try a few times, waiting longer each time; the check
+        # is on what is finally drawn.
+        counts = (0, 0)
+        for attempt in range(5):
+            shot = tmp_path / f"overlay{attempt}.png"
+            with tempfile.TemporaryDirectory() as profile:
+                subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={profile}",
+                                f"--timeout={10000 + 10000 * attempt}",
+                                f"--screenshot={shot}", web_viewer_url(web, grpc)],
+                               capture_output=True, timeout=180, check=False)
+            if not shot.exists():
+                continue
+            img = (mpimg.imread(shot) * 255).astype(np.uint8)
+            plot = img[40:-60, : int(img.shape[1] * 0.78)]  # the time-series panels
+            counts = (_color_pixels(plot, COLORS["recorded"]),
+                      _color_pixels(plot, COLORS["simulated"]))
+            if min(counts) > 500:
+                break
+        assert counts[0] > 500 and counts[1] > 500, counts
     finally:
         server.terminate()
         server.wait(timeout=20)
