@@ -19,6 +19,7 @@ sample. rerun is imported here only.
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
@@ -144,9 +145,34 @@ def rerun_executable() -> str:
 def serve_rrd(path: str | Path, web_port: int, grpc_port: int,
               bind: str = "127.0.0.1") -> subprocess.Popen[bytes]:
     """Serve a recording to the web viewer at http://BIND:WEB_PORT (the viewer loads it from
-    the gRPC proxy at GRPC_PORT). Runs until the returned process is stopped."""
+    the gRPC proxy at GRPC_PORT). Runs until stopped with `stop_server`.
+
+    The `rerun` command is a wrapper that starts the viewer binary as its child, so the
+    server gets a session of its own and is stopped as a process group: stopping the
+    wrapper alone leaves the binary serving (and spinning a core) forever.
+    """
     return subprocess.Popen([rerun_executable(), "--serve-web", str(path), "--bind", bind,
-                             "--web-viewer-port", str(web_port), "--port", str(grpc_port)])
+                             "--web-viewer-port", str(web_port), "--port", str(grpc_port)],
+                            start_new_session=True)
+
+
+def stop_server(proc: subprocess.Popen[bytes], grace_s: float = 5.0) -> None:
+    """Stop a `serve_rrd` server and every process it started (TERM, then KILL)."""
+    import os
+    import signal
+
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(timeout=grace_s)
+            # The wrapper is gone; its children may not be yet: the group signal reaches them.
+        except subprocess.TimeoutExpired:
+            continue
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)
 
 
 def web_viewer_url(web_port: int, grpc_port: int) -> str:

@@ -84,4 +84,8 @@ def test_served_overlay_draws_traces_in_a_browser(tmp_path):
         assert counts[0] > 500 and counts[1] > 500, counts
     finally:
         server.terminate()
-        server.wait(timeout=20)
+        server.wait(timeout=30)
+    # Stopping `burnout replay --serve` stops the viewer server too (it is a child of a
+    # child): the web port is free again.
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", web))

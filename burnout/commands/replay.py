@@ -149,18 +149,22 @@ def run(args: argparse.Namespace) -> int:
 
         spawn_viewer(args.rrd)
     if args.serve:
-        from replay.overlay import serve_rrd, web_viewer_url
+        from replay.overlay import serve_rrd, stop_server, web_viewer_url
 
         server = serve_rrd(args.rrd, args.web_port, args.grpc_port)
         print(f"serving {args.rrd}: open {web_viewer_url(args.web_port, args.grpc_port)} "
               "(Ctrl-C stops)", flush=True)
-        previous = signal.signal(signal.SIGTERM, lambda _s, _f: server.terminate())
+
+        def on_term(_sig: int, _frame: object) -> None:
+            raise KeyboardInterrupt  # leave the wait below and stop the server group
+
+        previous = signal.signal(signal.SIGTERM, on_term)
         try:
             server.wait()
         except KeyboardInterrupt:
-            server.terminate()
-            server.wait(timeout=10)
+            pass
         finally:
+            stop_server(server)
             signal.signal(signal.SIGTERM, previous)
     return 0
 
