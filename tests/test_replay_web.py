@@ -77,9 +77,14 @@ def test_served_overlay_draws_traces_in_a_browser(tmp_path):
             if not shot.exists():
                 continue
             img = (mpimg.imread(shot) * 255).astype(np.uint8)
-            # The loading page is one dark colour with a line of text; the viewer's UI
-            # has many colours (menus, panel frames, axes).
-            loaded = loaded or len(np.unique(img[..., :3].reshape(-1, 3), axis=0)) > 200
+            # The loading page is one dark colour with a line of text (anti-aliased: many
+            # colours, few pixels); the viewer's UI covers the page with panels, grids
+            # and labels. Loaded: over 2 % of the pixels differ from the commonest colour.
+            rgb = img[..., :3].reshape(-1, 3).astype(int)
+            values, counts_ = np.unique(rgb, axis=0, return_counts=True)
+            background = values[np.argmax(counts_)]
+            off = np.any(np.abs(rgb - background) > 10, axis=1).mean()
+            loaded = loaded or off > 0.02
             plot = img[40:-60, : int(img.shape[1] * 0.78)]  # the time-series panels
             counts = (_color_pixels(plot, COLORS["recorded"]),
                       _color_pixels(plot, COLORS["simulated"]))
