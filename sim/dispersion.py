@@ -59,7 +59,7 @@ from scipy import stats
 
 from sim.analysis import oscillation_frequency_hz
 from sim.errors import InputError
-from sim.integrate import Run, expm_batch, magnus_exponents, substeps_for
+from sim.integrate import Run, chain, expm_batch, magnus_exponents, substeps_for
 from sim.model import AttitudeModel, build_model
 from sim.scenario import Scenario
 from sim.vehicle import Vehicle
@@ -415,32 +415,6 @@ def check_draws(spec: SweepSpec) -> None:
 # Batch integration
 
 
-def chain_batch(maps: Array, z0: Array, block: int = 32) -> Array:
-    """`sim.integrate.chain` for R runs at once: maps (R, n, m, m), z0 (R, m) -> (R, n+1, m).
-
-    The same blocked prefix-product scheme, with the run axis in front of every product.
-    """
-    R, n, m, _ = maps.shape
-    out = np.empty((R, n + 1, m))
-    out[:, 0] = z0
-    nb = -(-n // block)
-    padded = np.broadcast_to(np.eye(m), (R, nb * block, m, m)).copy()
-    padded[:, :n] = maps
-    P = padded.reshape(R, nb, block, m, m)
-    shift = 1
-    while shift < block:  # Hillis-Steele scan within each block
-        P[:, :, shift:] = P[:, :, shift:] @ P[:, :, :-shift]
-        shift *= 2
-    z = z0
-    for i in range(nb):
-        zs = (P[:, i] @ z[:, None, :, None])[..., 0]  # (R, block, m)
-        lo = i * block
-        hi = min(n, lo + block)
-        out[:, lo + 1 : hi + 1] = zs[:, : hi - lo]
-        z = zs[:, -1]
-    return out
-
-
 def integrate_batch(
     models: Sequence[AttitudeModel],
     duration_s: float,
@@ -454,8 +428,9 @@ def integrate_batch(
     Runs go `runs_per_batch` at a time. Per time chunk: the Magnus exponents of every run
     of the batch (`magnus_exponents`, one call per run, vectorised over time), one
     `expm_batch` over all those runs' steps, the substeps of each sample folded, then
-    every run chained at once (`chain_batch`). A chunk holds at most `max_batch_bytes` of
-    step maps. The same numbers as `integrate` up to rounding (tests: 1e-12 relative).
+    every run chained at once (`sim.integrate.chain` with a run axis). A chunk holds at
+    most `max_batch_bytes` of step maps. The same numbers as `integrate` up to rounding
+    (tests: 1e-12 relative).
     """
     if not (duration_s > 0 and rate_hz > 0):
         raise ValueError("duration_s and rate_hz must be positive")
@@ -487,7 +462,7 @@ def integrate_batch(
         folded = maps[:, :, 0]
         for j in range(1, sub):  # fold the substeps of each sample, as _propagate does
             folded = maps[:, :, j] @ folded
-        zs = chain_batch(folded, z)
+        zs = chain(folded, z)
         states[:, done + 1 : done + count + 1] = zs[:, 1:, :-1]
         z = zs[:, -1]
         done += count

@@ -268,28 +268,30 @@ def _propagate(
 def chain(maps: Array, z0: Array, block: int = 32) -> Array:
     """States z_k = maps[k-1] ... maps[0] z0 for k = 0..n: (n+1, m).
 
+    Also for R runs at once: maps (R, n, m, m) and z0 (R, m) give (R, n+1, m).
     Within blocks of `block` steps the prefix products are formed for all blocks at
     once (log2(block) doubling passes, vectorised); only the hand-over between blocks
     is sequential. A plain loop costs about 1 us a step in numpy overhead.
     """
-    n, m, _ = maps.shape
-    out = np.empty((n + 1, m))
-    out[0] = z0
+    lead = maps.shape[:-3]  # () for one run, (R,) for a batch of runs
+    n, m = maps.shape[-3], maps.shape[-1]
+    out = np.empty((*lead, n + 1, m))
+    out[..., 0, :] = z0
     nb = -(-n // block)
-    padded = np.broadcast_to(np.eye(m), (nb * block, m, m)).copy()
-    padded[:n] = maps
-    P = padded.reshape(nb, block, m, m)
+    padded = np.broadcast_to(np.eye(m), (*lead, nb * block, m, m)).copy()
+    padded[..., :n, :, :] = maps
+    P = padded.reshape(*lead, nb, block, m, m)
     shift = 1
     while shift < block:  # Hillis-Steele scan: P[j] <- P[j] P[j - shift]
-        P[:, shift:] = P[:, shift:] @ P[:, :-shift]
+        P[..., shift:, :, :] = P[..., shift:, :, :] @ P[..., :-shift, :, :]
         shift *= 2
-    z = z0
+    z = np.asarray(z0)
     for i in range(nb):
-        zs = P[i] @ z
+        zs = (P[..., i, :, :, :] @ z[..., None, :, None])[..., 0]  # (..., block, m)
         lo = i * block
         hi = min(n, lo + block)
-        out[lo + 1 : hi + 1] = zs[: hi - lo]
-        z = zs[-1]
+        out[..., lo + 1: hi + 1, :] = zs[..., : hi - lo, :]
+        z = zs[..., -1, :]
     return out
 
 
