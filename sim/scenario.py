@@ -72,6 +72,13 @@ class Scenario:
     yaw_rate_rad_s: float = 0.0
     roll_angle_rad: float = 0.0
     seed: int = 0
+    # Link faults for `burnout run` (telemetry/faults.py's spec, '[ENDPOINT@]SPEC; ...'):
+    # kept as text here, because the simulator knows nothing of the wire; the runner
+    # parses it and names this field in its errors.
+    link_faults: str = ""
+    # Faults of the vehicle's sensors, in the spec syntax of sim.sensors.faults
+    # (docs/faults-sensors.md); "" is none.
+    sensor_faults: str = ""
 
     def with_overrides(
         self, overrides: dict[str, str | float | int | bool], origin: str = "--set"
@@ -114,6 +121,12 @@ class Scenario:
         for f in fields(self):
             if f.type in ("float",) and not math.isfinite(getattr(self, f.name)):
                 raise InputError(f"{origin}: field '{f.name}': expected a finite number")
+        if self.sensor_faults:
+            # Imported here: sim.sensors pulls in scipy, which a scenario without sensor
+            # faults should not pay for.
+            from sim.sensors.faults import parse_sensor_faults
+
+            parse_sensor_faults(self.sensor_faults, f"{origin}: field 'sensor_faults'")
 
 
 _LITERALS: dict[str, tuple[str, ...]] = {

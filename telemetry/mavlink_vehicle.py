@@ -23,6 +23,7 @@ import time
 from collections import OrderedDict, deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 from pymavlink.dialects.v10 import common as mavlink1
 from pymavlink.dialects.v20 import common as mavlink2
@@ -94,7 +95,7 @@ class ParamDef:
     """A parameter: MAVLink name (<= 16 chars), what it controls, limits. Values are REAL32."""
 
     name: str
-    target: str  # "scenario:<field>" or "stream:<message name>"
+    target: str  # "scenario:<field>", "stream:<message name>" or "link:<FLT_* name>"
     kind: str  # "float", "bool" (0/1) or "rate" (Hz, 0 = off)
     minimum: float
     maximum: float
@@ -111,6 +112,16 @@ class VehicleConfig:
     rates_hz: tuple[tuple[str, float], ...] = ()  # overrides of the defaults
     signing_key: bytes | None = None
     signing_link_id: int = 0
+
+
+class LinkParams(Protocol):
+    """Run-time link parameters (the FLT_* fault parameters): name, limits, get, set."""
+
+    def definitions(self) -> list[tuple[str, float, float]]: ...
+
+    def get(self, name: str) -> float: ...
+
+    def set(self, name: str, value: float) -> bool: ...
 
 
 def default_rates(hil: bool) -> dict[str, float]:
@@ -139,6 +150,7 @@ class MavlinkVehicle:
         on_param: Callable[[str, float | bool], bool] | None = None,
         on_frame: Callable[[float, bytes, str], None] | None = None,
         log: Callable[[str], None] = lambda text: None,
+        link_params: LinkParams | None = None,
     ) -> None:
         self.links = links
         self.config = config
@@ -166,6 +178,10 @@ class MavlinkVehicle:
             for f, kind in SCENARIO_PARAMS
         ]
         self.params += [ParamDef(s.param, f"stream:{s.name}", "rate", 0.0, 1e4) for s in STREAMS]
+        self.link_params = link_params
+        if link_params is not None:
+            self.params += [ParamDef(name, f"link:{name}", "float", lo, hi)
+                            for name, lo, hi in link_params.definitions()]
         self.param_index = {p.name: i for i, p in enumerate(self.params)}
         self.scenario_values = dict(scenario_values)
         self.state = mav.MAV_STATE_BOOT
@@ -192,6 +208,8 @@ class MavlinkVehicle:
         kind, _, key = p.target.partition(":")
         if kind == "scenario":
             return float(self.scenario_values[key])
+        if kind == "link" and self.link_params is not None:
+            return float(self.link_params.get(key))
         return float(self.rates[key])
 
     def _send_param(self, index: int) -> None:
@@ -209,6 +227,11 @@ class MavlinkVehicle:
         kind, _, key = p.target.partition(":")
         if kind == "stream":
             self.set_rate(key, value)
+            return True
+        if kind == "link":
+            if self.link_params is None or not self.link_params.set(key, value):
+                return False
+            self.log(f"parameter {p.name} = {value:g}")
             return True
         new: float | bool = bool(round(value)) if p.kind == "bool" else float(value)
         if p.kind == "bool" and value not in (0.0, 1.0):
@@ -255,7 +278,7 @@ class MavlinkVehicle:
         for n in self.rates:
             self.rates[n] *= factor
         note = (
-            f"streams need {need:.0f} B/s but the slowest serial link carries "
+            f"streams need {need:.0f} B/s but the slowest bandwidth-limited link carries "
             f"{min(limits):.0f} B/s: rates lowered by a factor {factor:.3f} to "
             + ", ".join(f"{n} {hz:.1f} Hz" for n, hz in self.rates.items() if hz > 0)
         )
@@ -308,16 +331,27 @@ class MavlinkVehicle:
         us = round(self.t_s * 1e6)
         gx, gy, gz = rd.gyro_rad_s
         ax, ay, az = rd.accel_m_s2
+        fields = HIGHRES_FIELDS
+        if not rd.all_valid:  # a sensor dropout (sim.sensors.faults): those fields not updated
+            fields = rd.highres_imu_fields_updated()
+            gx, gy, gz = (v if ok else 0.0 for v, ok in zip(rd.gyro_rad_s, rd.gyro_valid,
+                                                             strict=True))
+            ax, ay, az = (v if ok else 0.0 for v, ok in zip(rd.accel_m_s2, rd.accel_valid,
+                                                             strict=True))
+            if name in ("HIGHRES_IMU", "HIL_SENSOR", "SCALED_IMU") and not fields:
+                return  # nothing to report: the IMU is silent
         if name == "ATTITUDE":
             msg = e.attitude_encode(ms, att.roll_rad, att.pitch_rad, att.yaw_rad, gx, gy, gz)
         elif name == "ATTITUDE_QUATERNION":
             msg = e.attitude_quaternion_encode(ms, *att.q, gx, gy, gz)
         elif name == "HIGHRES_IMU":
             msg = e.highres_imu_encode(
-                us, ax, ay, az, gx, gy, gz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, HIGHRES_FIELDS
+                us, ax, ay, az, gx, gy, gz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, fields
             )
         elif name == "SCALED_IMU":
-            raw = [g * 1e3 for g in rd.gyro_rad_s] + [a / 9.80665 * 1e3 for a in rd.accel_m_s2]
+            raw = [g * 1e3 for g in (gx, gy, gz)] + [a / 9.80665 * 1e3 for a in (ax, ay, az)]
+            if fields != HIGHRES_FIELDS or not all(math.isfinite(v) for v in raw):
+                return  # int16 fields cannot say "missing" or NaN: skip the message
             clipped = [max(-INT16_MAX, min(INT16_MAX, round(v))) for v in raw]
             if not self._clip_reported and any(abs(v) > INT16_MAX for v in raw):
                 self._clip_reported = True
@@ -330,13 +364,14 @@ class MavlinkVehicle:
         elif name == "SYSTEM_TIME":
             msg = e.system_time_encode(int((self._unix_at_boot + self.t_s) * 1e6), ms)
         elif name == "HIL_SENSOR":
-            bits = HIGHRES_FIELDS | (HIL_SENSOR_RESET if self._hil_first else 0)
+            bits = fields | (HIL_SENSOR_RESET if self._hil_first else 0)
             self._hil_first = False
             msg = e.hil_sensor_encode(
                 us, ax, ay, az, gx, gy, gz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, bits
             )
         elif name == "HIL_STATE_QUATERNION":
-            mg = [max(-INT16_MAX, min(INT16_MAX, round(a / 9.80665 * 1e3))) for a in (ax, ay, az)]
+            mg = [max(-INT16_MAX, min(INT16_MAX, round(a / 9.80665 * 1e3)))
+                  if math.isfinite(a) else 0 for a in (ax, ay, az)]
             msg = e.hil_state_quaternion_encode(
                 us, list(att.q), gx, gy, gz, 0, 0, 0, 0, 0, 0, 0, 0, *mg
             )
@@ -367,6 +402,12 @@ class MavlinkVehicle:
             p.robust_parsing = True
             if self.config.signing_key is not None:
                 p.signing.secret_key = self.config.signing_key
+                # pymavlink takes a new stream's first timestamp if it is at most a minute
+                # behind this one: left at 0, a signed frame captured any time ago replays.
+                p.signing.timestamp = signing_timestamp()
+                # It also stores a timestamp per (link id, system, component) that any
+                # signed frame with a good CRC names, before checking the signature.
+                p.signing.stream_timestamps = _BoundedStamps()
                 # Accept unsigned frames at parse level: reads are allowed unsigned,
                 # writes are checked in `_handle` with get_signed().
                 p.signing.allow_unsigned_callback = lambda _mav, _msgid: True
@@ -477,7 +518,9 @@ class MavlinkVehicle:
             elif us < 0:
                 hz = 0.0
             else:
-                hz = 1e6 / us
+                # Within the SR_* parameter's range: an interval of 1e-45 us would give a
+                # rate that no REAL32 PARAM_VALUE can carry (OverflowError when listed).
+                hz = min(1e6 / us, self.params[self.param_index[spec.param]].maximum)
             self.set_rate(spec.name, hz)
             self._ack(cmd, mav.MAV_RESULT_ACCEPTED)
         elif cmd == mav.MAV_CMD_GET_MESSAGE_INTERVAL:
@@ -506,6 +549,19 @@ def _param_name(raw: object) -> str:
     if isinstance(raw, bytes):
         raw = raw.decode("ascii", "replace")
     return str(raw).rstrip("\x00")
+
+
+class _BoundedStamps(dict):
+    """Signing stream timestamps, at most MAX_SIGNING_STREAMS per parser: a peer naming
+    ever new streams in forged frames cannot grow them; the oldest stream is forgotten
+    (its next frame must then be within a minute of the newest good timestamp)."""
+
+    MAX_SIGNING_STREAMS = 64
+
+    def __setitem__(self, key, value) -> None:
+        if key not in self and len(self) >= self.MAX_SIGNING_STREAMS:
+            del self[next(iter(self))]
+        super().__setitem__(key, value)
 
 
 def imu_trace_frames(t_s: Sequence[float], gyro_rad_s: Sequence[Sequence[float]],

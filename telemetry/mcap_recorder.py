@@ -16,6 +16,9 @@ the file without plugins; log and publish times are simulated time since boot, n
     /attitude        roll, pitch, yaw (rad, relative to the flight path) and quaternion
     /mavlink/frames  every MAVLink frame exactly as sent (base64), with its header
     /log             event lines (parameter changes, warnings)
+    /link/faults     every injected link fault (`telemetry.faults.FaultEvent`): time,
+                     endpoint, kind, the frame's index on that link, its MAVLink
+                     sequence number and message id, and the kind's numbers
 
 Metadata records: "scenario", "vehicle", "sensors" (preset and seed), "software",
 "run" (rate, speed, links). If the queue is full, the sample is counted in `dropped`
@@ -32,7 +35,7 @@ import json
 import math
 import threading
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -46,7 +49,8 @@ if TYPE_CHECKING:  # the writer process need not import the model (half a second
     from sim.model import Observation
     from telemetry.sensors import Attitude, Readings
 
-TOPICS = ("/truth", "/imu/gyro", "/imu/accel", "/attitude", "/mavlink/frames", "/log")
+TOPICS = ("/truth", "/imu/gyro", "/imu/accel", "/attitude", "/mavlink/frames", "/log",
+          "/link/faults")
 
 
 def _schema(title: str, props: dict[str, dict]) -> dict:
@@ -87,6 +91,15 @@ SCHEMAS: dict[str, tuple[str, dict]] = {
         ),
     ),
     "/log": ("burnout.Log", _schema("burnout.Log", {"t_s": _NUM, "text": {"type": "string"}})),
+    "/link/faults": (
+        "burnout.LinkFault",
+        {"title": "burnout.LinkFault", "type": "object",
+         "properties": {"t_s": _NUM, "endpoint": {"type": "string"},
+                        "kind": {"type": "string"}, "frame": _INT, "seq": _INT, "msgid": _INT,
+                        "delay_s": _NUM, "bits": _NUM, "behind": _NUM, "queued_bytes": _NUM,
+                        "bytes": _NUM},
+         "required": ["t_s", "endpoint", "kind", "frame", "seq", "msgid"]},
+    ),
 }
 
 
@@ -141,6 +154,7 @@ class McapRecorder:
         chunk_size: int = 512 * 1024,
         flush_interval_s: float = 0.5,
         batch_interval_s: float = 0.02,
+        on_error: Callable[[str], None] | None = None,
     ) -> None:
         import multiprocessing as mp
 
@@ -168,10 +182,13 @@ class McapRecorder:
         self._queue_size = queue_size
         self._batch_interval_s = batch_interval_s
         self._frames: list[tuple[float, bytes, str]] = []
-        self._logs: list[tuple[float, str]] = []
+        self._logs: list[tuple[float | None, object]] = []
         self.dropped = 0
+        self.dropped_events = 0  # frames, log lines and faults of dropped samples
         self.counts = dict.fromkeys(TOPICS, 0)
         self.error: str | None = None
+        self.on_error = on_error
+        self._result: dict | None = None  # the writer's final report, if it came early
         self._closing = threading.Event()
         self._closed = False
         self._thread = threading.Thread(target=self._send_loop, name="mcap-sender", daemon=True)
@@ -187,10 +204,21 @@ class McapRecorder:
         """An event line for the /log channel."""
         self._logs.append((t_s, text))
 
+    def fault(self, event: dict[str, object]) -> None:
+        """An injected link fault for the /link/faults channel (goes with the next sample)."""
+        self._logs.append((None, event))
+
     def sample(self, index: int, obs: Observation, rd: Readings, att: Attitude) -> None:
         """Queue one sample with the frames and log lines gathered since the last one."""
+        if self._result is not None:  # the writer stopped (a full disk): nothing to queue
+            self.dropped += 1
+            self._frames, self._logs = [], []
+            return
         if len(self._deque) >= self._queue_size:
             self.dropped += 1  # the writer is behind: counted and reported, never silent
+            # The frames and events of a dropped sample go too: bounded memory.
+            self.dropped_events += len(self._frames) + len(self._logs)
+            self._frames, self._logs = [], []
             return
         values = tuple([float(getattr(obs, n)) for n in self._names])
         self._deque.append((index, values, rd.gyro_rad_s, rd.accel_m_s2, rd.yaw_gyro_rad,
@@ -208,7 +236,10 @@ class McapRecorder:
             self._closing.set()
             self._thread.join()
             try:
-                if self._conn.poll(30):
+                if self._result is not None:
+                    self.counts.update(self._result.get("counts", {}))
+                    self.error = self._result.get("error")
+                elif self._conn.poll(30):
                     result = self._conn.recv()
                     self.counts.update(result.get("counts", {}))
                     self.error = result.get("error")
@@ -228,6 +259,20 @@ class McapRecorder:
             batch = []
             while self._deque:
                 batch.append(self._deque.popleft())
+            if self._result is None and self._conn.poll(0):
+                # The writer reports before the end only when it failed (a full disk):
+                # say so now; the run goes on without a recording.
+                with contextlib.suppress(EOFError, OSError):
+                    self._result = self._conn.recv()
+                self._result = self._result or {"error": "writer process lost"}
+                self.error = self._result.get("error") or "writer process stopped"
+                if self.on_error is not None:
+                    self.on_error(self.error)
+            if self._result is not None:
+                self.dropped += sum(1 for item in batch if item[0] is not None)
+                if done and not self._deque:
+                    return
+                continue
             if batch:
                 try:
                     self._conn.send_bytes(pickle.dumps(batch, pickle.HIGHEST_PROTOCOL))
@@ -251,29 +296,39 @@ def _writer_main(conn, path: str, metadata: dict[str, dict[str, str]], chunk_siz
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     error = None
     counts = dict.fromkeys(TOPICS, 0)
-    with open(path, "wb") as f:
-        w = _Writer(f, metadata, chunk_size, counts, names)
-        conn.send("ready")
-        last_flush = time.monotonic()
-        try:
-            while True:
-                if conn.poll(flush_interval_s):
-                    try:
-                        data = conn.recv_bytes()
-                    except EOFError:  # the parent died: finish what we have
-                        break
-                    if not data:
-                        break
-                    for item in pickle.loads(data):
-                        w.item(item)
-                now = time.monotonic()
-                if now - last_flush >= flush_interval_s:
-                    # Close the chunk and push it to the OS: survives a kill -9.
-                    w.writer.flush()
-                    last_flush = now
-            w.writer.finish()
-        except Exception as exc:  # disk full and the like: reported to the parent
-            error = f"{type(exc).__name__}: {exc}"
+    try:
+        # The close of the file is inside the try: on a full disk it fails too.
+        with open(path, "wb") as f:
+            w = _Writer(f, metadata, chunk_size, counts, names)
+            conn.send("ready")
+            last_flush = time.monotonic()
+            try:
+                while True:
+                    if conn.poll(flush_interval_s):
+                        try:
+                            data = conn.recv_bytes()
+                        except EOFError:  # the parent died: finish what we have
+                            break
+                        if not data:
+                            break
+                        for item in pickle.loads(data):
+                            w.item(item)
+                    now = time.monotonic()
+                    if now - last_flush >= flush_interval_s:
+                        # Close the chunk and push it to the OS: survives a kill -9.
+                        w.writer.flush()
+                        last_flush = now
+                w.writer.finish()
+            except Exception as exc:  # disk full and the like: reported to the parent
+                error = f"{type(exc).__name__}: {exc}"
+                # Report at once (the parent tells the user while the run goes on).
+                with contextlib.suppress(OSError):
+                    conn.send({"counts": counts, "error": error})
+                    conn = None
+    except OSError as exc:
+        error = error or f"{type(exc).__name__}: {exc}"
+    if conn is None:
+        return
     with contextlib.suppress(OSError):
         conn.send({"counts": counts, "error": error})
 
@@ -311,7 +366,10 @@ class _Writer:
                 "data": base64.b64encode(frame).decode(),
             })
         for t_s, text in logs:
-            self.add("/log", t_s, self.counts["/log"], {"t_s": t_s, "text": text})
+            if t_s is None:  # a fault event (a dict): see McapRecorder.fault
+                self.add("/link/faults", text["t_s"], self.counts["/link/faults"], text)
+            else:
+                self.add("/log", t_s, self.counts["/log"], {"t_s": t_s, "text": text})
         if index is None:
             return
         truth = {n: _f(v) for n, v in zip(self.names, values, strict=True)}
@@ -342,11 +400,22 @@ class Recovered:
 
 def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> list[tuple]:
     """(topic, log_time_ns, decoded JSON) of a finished file, in log-time order."""
+    import io
+
+    from sim.errors import InputError
+
     out = []
     with open(path, "rb") as f:
-        reader = make_reader(f)
+        # From memory: a damaged length field then reads what the file holds, where a
+        # file object would first allocate the length it was given (up to 4 GiB).
+        buf = io.BytesIO(f.read())
+    try:
+        reader = make_reader(buf)
         for _sch, channel, message in reader.iter_messages(topics=topics):
             out.append((channel.topic, message.log_time, json.loads(message.data)))
+    except Exception as exc:  # the mcap library raises many types on a damaged file
+        raise InputError(f"{path}: not a readable MCAP file (at byte {buf.tell()}: "
+                         f"{type(exc).__name__}: {str(exc)[:80]})") from None
     return out
 
 
@@ -382,7 +451,13 @@ def recover(path: str | Path, out: str | Path | None = None) -> Recovered:
     messages: list[Message] = []
     metadata: dict[str, dict[str, str]] = {}
     stopped_by = "end of file"
-    with open(src, "rb") as f:
+    import io
+
+    with open(src, "rb") as fh:
+        # From memory: a damaged length field then reads what the file holds, where a
+        # file object would first allocate the length it was given (up to 4 GiB).
+        f = io.BytesIO(fh.read())
+    with f:
         try:
             # emit_chunks=False: a chunk's messages are yielded only once it is whole.
             for rec in StreamReader(f, skip_magic=False, emit_chunks=False,

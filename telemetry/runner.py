@@ -33,6 +33,16 @@ from sim.model import build_model
 from sim.scenario import Scenario
 from sim.vehicle import load_vehicle
 from telemetry import udp_plain
+from telemetry.faults import (
+    FaultAssignment,
+    FaultEvent,
+    FaultParams,
+    FaultSpecError,
+    FaultyLink,
+    assign,
+    fault_rngs,
+    parse_fault_option,
+)
 from telemetry.links import Link, open_link, parse_endpoint
 from telemetry.pacing import Pacer, PacerStats
 from telemetry.sensors import accel_position_m, attitude_of, make_instruments
@@ -63,6 +73,9 @@ class RunConfig:
     status: str = "auto"  # "auto" (tty line or periodic lines), "lines", "off"
     record_lateness: bool = False
     prefetch: bool = True  # compute the next chunk of samples on a worker thread
+    faults: tuple[FaultAssignment, ...] = ()  # link faults; () = the scenario's link_faults
+    sensor_faults: str = ""  # added after the scenario's sensor_faults (--sensor-faults)
+    scenario_origin: str = ""  # where the scenario came from, for error messages
 
 
 @dataclass
@@ -80,6 +93,7 @@ class RunSummary:
     mcap: object | None
     notes: list[str] = field(default_factory=list)
     lateness_s: array | None = None
+    faults: dict[str, dict[str, int]] = field(default_factory=dict)  # endpoint -> kind -> n
 
 
 def default_mcap_path(scenario: Scenario, now: datetime | None = None) -> str:
@@ -143,7 +157,8 @@ class Runner:
         # Prefetch: the next chunk of samples is computed on a worker thread while the
         # pacer sleeps, so no sample's deadline pays a whole chunk (1-2 ms elastic).
         self.stepper = Stepper(self.model, 1.0 / sc.rate_hz, prefetch=config.prefetch)
-        self.instruments = make_instruments(self.stepper, self.vehicle_model, sc, config.sensors)
+        self.instruments = make_instruments(self.stepper, self.vehicle_model, sc, config.sensors,
+                                            faults=self._sensor_faults())
         if config.mavlink_version not in (1, 2):
             raise InputError(f"--mavlink-version: expected 1 or 2, got {config.mavlink_version}")
         if config.signing_key is not None and config.mavlink_version != 2:
@@ -156,13 +171,20 @@ class Runner:
                 endpoints.append(parse_endpoint(url))
             except ValueError as exc:
                 raise InputError(f"--mavlink: {exc}") from None
+        fault_specs = self._fault_specs([ep.url for ep in endpoints])
         self.links: list[Link] = []
+        self._t_link_s = 0.0
+        self.fault_events = 0
         try:
-            for ep in endpoints:
+            rngs = fault_rngs(sc.seed, len(endpoints))
+            for ep, spec, rng in zip(endpoints, fault_specs, rngs, strict=True):
                 try:
-                    self.links.append(open_link(ep))
+                    inner = open_link(ep)
                 except ValueError as exc:
                     raise InputError(f"--mavlink: {exc}") from None
+                # Every link is wrapped (a pass-through without faults) so that the FLT_*
+                # parameters can switch faults on at run time.
+                self.links.append(FaultyLink(inner, spec, rng, self._link_clock, self._on_fault))
             self.udp = _UdpSender(config.udp, config.udp_format) if config.udp else None
             self.recorder = None
             self._log_lines: list[str] = []
@@ -180,6 +202,7 @@ class Runner:
                     scenario_values,
                     on_param=self._retune,
                     log=self.log,
+                    link_params=FaultParams(self.links),
                 )
             except ValueError as exc:
                 raise InputError(f"--stream: {exc}") from None
@@ -188,7 +211,8 @@ class Runner:
                 from telemetry.mcap_recorder import McapRecorder
 
                 try:
-                    self.recorder = McapRecorder(config.mcap, self._metadata())
+                    self.recorder = McapRecorder(config.mcap, self._metadata(),
+                                                 on_error=self._recording_failed)
                 except OSError as exc:
                     raise InputError(f"--mcap: cannot write {config.mcap}: {exc}") from None
                 self.vehicle.on_frame = self.recorder.frame
@@ -202,6 +226,41 @@ class Runner:
         self._tty = config.status == "auto" and self.status_stream.isatty()
         self.pacer = Pacer(sc.rate_hz, config.speed)
 
+    def _fault_specs(self, urls: list[str]):
+        c = self.config
+        try:
+            if c.faults:
+                return assign(c.faults, urls)
+            text = c.scenario.link_faults
+            options = [parse_fault_option(t) for t in text.split(";") if t.strip()]
+            return assign(options, urls)
+        except FaultSpecError as exc:
+            where = "--faults" if c.faults else (
+                f"{c.scenario_origin or c.scenario.name}: field 'link_faults'")
+            raise InputError(f"{where}: {exc}") from None
+
+    def _sensor_faults(self):
+        from sim.sensors.faults import parse_sensor_faults
+
+        c = self.config
+        where = f"{c.scenario_origin or c.scenario.name}: field 'sensor_faults'"
+        # The flag's faults come last, so that its `stuck` wins over the scenario's.
+        return (parse_sensor_faults(c.scenario.sensor_faults, where)
+                + parse_sensor_faults(c.sensor_faults, "--sensor-faults"))
+
+    def _link_clock(self) -> float:
+        return self._t_link_s
+
+    def _on_fault(self, event: FaultEvent) -> None:
+        self.fault_events += 1
+        if self.recorder is not None:
+            self.recorder.fault(event.as_dict())
+
+    def _recording_failed(self, error: str) -> None:
+        # Called from the recorder's sender thread: the emission goes on.
+        self.log(f"MCAP recording stopped: {error}; the run goes on without it "
+                 f"(what was written is recoverable: docs/mcap-recovery.md)")
+
     def _metadata(self) -> dict[str, dict[str, str]]:
         c, sc = self.config, self.config.scenario
         return {
@@ -209,7 +268,12 @@ class Runner:
                          "json": json.dumps(dataclasses.asdict(sc), sort_keys=True)},
             "vehicle": {"name": self.vehicle_model.name,
                         "file": str(self.vehicle_model.source_file)},
+            "faults": {"seed": str(sc.seed),
+                       **{lk.endpoint.url: lk.faults.text() or "none"
+                          for lk in self.links if isinstance(lk, FaultyLink)}},
             "sensors": {"preset": c.sensors or "ideal", "seed": str(sc.seed),
+                        "faults": "; ".join(t for t in (sc.sensor_faults, c.sensor_faults)
+                                            if t.strip()),
                         "accel_position_m": json.dumps(accel_position_m(self.vehicle_model))},
             "software": software_versions(),
             "run": {"rate_hz": repr(sc.rate_hz), "duration_s": repr(sc.duration_s),
@@ -296,16 +360,19 @@ class Runner:
                 if k:
                     obs, rd = self.instruments.advance()
                 att = attitude_of(obs)
+                self._t_link_s = float(obs.t_s)
                 late = self.pacer.wait(k)
                 if lateness is not None:
                     lateness.append(late)
                 t = float(obs.t_s)
                 v.on_sample(t, obs, rd, att)
                 if self.udp is not None:
+                    flags = udp_plain.FLAG_IDEAL if self.config.sensors is None else 0
+                    if not rd.all_valid:
+                        flags |= udp_dropout_flags(rd)
                     self.udp.send(udp_plain.UdpSample(
                         self.udp.seq, t, rd.gyro_rad_s, rd.yaw_gyro_rad, rd.accel_m_s2,
-                        (att.roll_rad, att.pitch_rad, att.yaw_rad),
-                        udp_plain.FLAG_IDEAL if self.config.sensors is None else 0,
+                        (att.roll_rad, att.pitch_rad, att.yaw_rad), flags,
                     ))
                 if self.recorder is not None:
                     self.recorder.sample(k, obs, rd, att)
@@ -335,9 +402,13 @@ class Runner:
         """Keep answering in STANDBY for linger_s (wall time), heartbeats at 1 Hz."""
         if self.config.linger_s <= 0:
             return
-        end = time.monotonic() + self.config.linger_s
+        start = time.monotonic()
+        end = start + self.config.linger_s
         next_hb = time.monotonic() + 1.0
+        t_end = self._t_link_s
         while not stop.is_set() and time.monotonic() < end:
+            # Link time runs on in STANDBY, so delayed frames still come out.
+            self._t_link_s = t_end + (time.monotonic() - start) * (self.config.speed or 1.0)
             self.vehicle.service()
             if time.monotonic() >= next_hb:
                 next_hb += 1.0
@@ -350,6 +421,9 @@ class Runner:
 
     def _finish(self, samples: int, interrupted: bool, lateness: array | None) -> RunSummary:
         self.stepper.close()
+        for lk in self.links:
+            if isinstance(lk, FaultyLink):
+                lk.flush()  # frames still delayed or queued in the radio go out now
         mcap_stats = self.recorder.close() if self.recorder is not None else None
         if self.udp is not None:
             self.udp.close()
@@ -359,9 +433,15 @@ class Runner:
         if dropped and any(lk.bytes_per_s for lk in self.links):
             notes.append(f"frames dropped on full links: {dropped}")
         if mcap_stats is not None and mcap_stats.dropped:
-            notes.append(f"MCAP: {mcap_stats.dropped} samples not recorded (writer queue full)")
+            why = "after the writer failed" if mcap_stats.error else "writer queue full"
+            notes.append(f"MCAP: {mcap_stats.dropped} samples not recorded ({why})")
         if mcap_stats is not None and mcap_stats.error:
             notes.append(f"MCAP writer failed: {mcap_stats.error}")
+        faults = {lk.endpoint.url: dict(sorted(lk.counts.by_kind.items()))
+                  for lk in self.links if isinstance(lk, FaultyLink) and lk.counts.by_kind}
+        for url, kinds in faults.items():
+            notes.append(f"faults injected on {url}: "
+                         + ", ".join(f"{k} {n}" for k, n in kinds.items()))
         return RunSummary(
             samples=samples,
             pacer=self.pacer.stats(),
@@ -374,7 +454,15 @@ class Runner:
             mcap=mcap_stats,
             notes=notes,
             lateness_s=lateness,
+            faults=faults,
         )
+
+
+def udp_dropout_flags(rd) -> int:
+    """Plain-UDP flag bits of the channels a sensor dropout silenced on this sample."""
+    return ((0 if all(rd.gyro_valid) else udp_plain.FLAG_GYRO_DROPOUT)
+            | (0 if all(rd.accel_valid) else udp_plain.FLAG_ACCEL_DROPOUT)
+            | (0 if rd.yaw_gyro_valid else udp_plain.FLAG_YAW_GYRO_DROPOUT))
 
 
 def run(config: RunConfig, stop: threading.Event | None = None,

@@ -10,6 +10,13 @@ lead's `sim.instruments.InstrumentSuite` adds the sensor errors, every random dr
 from one numpy Generator seeded with the scenario's seed. Both batch the readings
 over the Stepper's samples ahead (one at a time costs about 0.1 ms).
 
+Sensor faults (`sim.sensors.faults`, `make_instruments(..., faults=...)`) act on the
+readings handed out, one sample at a time, after whichever sensors were built: outside
+every fault window a sample costs one time comparison per fault and is handed out as
+is. A dropout leaves NaN in the value and clears the channel's flag in
+`Readings.gyro_valid` / `accel_valid` / `yaw_gyro_valid` (see docs/faults-sensors.md
+for what an emitter does with them).
+
 Attitude convention (MAVLink ATTITUDE and the MCAP /attitude channel): roll is the
 roll angle wrapped to [-pi, pi], pitch and yaw are the aeroballistic pitch and yaw
 angles r2, r3 of the observation. They are small angles relative to the burnout
@@ -34,6 +41,7 @@ from sim.instruments import (
 from sim.integrate import Stepper
 from sim.model import AttitudeModel, Observation
 from sim.scenario import Scenario
+from sim.sensors.faults import SensorFault, SensorFaultInjector
 from sim.vehicle import Vehicle
 
 LOOKAHEAD = 32
@@ -46,11 +54,32 @@ class Readings:
     gyro_rad_s: angular rate (x, y, z), rad/s. accel_m_s2: specific force (x, y, z),
     m/s^2, gravity excluded. yaw_gyro_rad: the yaw-gyro trace, the yaw angle a
     rate-integrating yaw gyro in the non-rolling frame reports, rad.
+
+    gyro_valid, accel_valid (x, y, z) and yaw_gyro_valid: False where a sensor-fault
+    dropout means there is no reading (its value is then NaN); True otherwise, including
+    a NaN fault (the sensor did report, a NaN).
     """
 
     gyro_rad_s: tuple[float, float, float]
     accel_m_s2: tuple[float, float, float]
     yaw_gyro_rad: float
+    gyro_valid: tuple[bool, bool, bool] = (True, True, True)
+    accel_valid: tuple[bool, bool, bool] = (True, True, True)
+    yaw_gyro_valid: bool = True
+
+    @property
+    def all_valid(self) -> bool:
+        """Whether every channel has a reading (no dropout on this sample)."""
+        return all(self.gyro_valid) and all(self.accel_valid) and self.yaw_gyro_valid
+
+    def highres_imu_fields_updated(self) -> int:
+        """HIGHRES_IMU / HIL_SENSOR fields_updated bits 0-5 (x/y/z acc, x/y/z gyro): a
+        bit set for each channel with a reading, cleared for each dropped one."""
+        bits = 0
+        for i, ok in enumerate((*self.accel_valid, *self.gyro_valid)):
+            if ok:
+                bits |= 1 << i
+        return bits
 
 
 def ideal_readings(obs: Observation) -> Readings:
@@ -142,21 +171,73 @@ class SuiteInstruments:
         self.inner.retune(model)
 
 
+class FaultedInstruments:
+    """Any Instruments with sensor faults applied to the readings it hands out.
+
+    One sample at a time, so a retune (which drops the samples computed ahead) needs
+    nothing here: the faults' only state (what a `stuck` without a value holds) is
+    taken from samples already handed out.
+    """
+
+    def __init__(self, inner: Instruments, faults: tuple[SensorFault, ...]) -> None:
+        self.inner = inner
+        self.stepper = inner.stepper
+        self.faults = tuple(faults)
+        self.injector = SensorFaultInjector(self.faults)
+        self._skipped: Readings | None = None  # the last sample the fast path handed out
+
+    def _apply(self, obs: Observation, rd: Readings) -> Readings:
+        t = float(obs.t_s)
+        if not self.injector.touches(t):
+            self._skipped = rd
+            return rd
+        if self._skipped is not None:
+            # The injector did not see it: tell it, for a `stuck` hold starting now.
+            p = self._skipped
+            self.injector.remember_previous(p.gyro_rad_s, p.accel_m_s2, p.yaw_gyro_rad)
+            self._skipped = None
+        x, valid = self.injector.apply_columns(
+            (t,), [[*rd.gyro_rad_s, *rd.accel_m_s2, rd.yaw_gyro_rad]])
+        r, v = x[0].tolist(), valid[0].tolist()
+        return Readings((r[0], r[1], r[2]), (r[3], r[4], r[5]), r[6],
+                        (v[0], v[1], v[2]), (v[3], v[4], v[5]), v[6])
+
+    def first(self) -> tuple[Observation, Readings]:
+        obs, rd = self.inner.first()
+        return obs, self._apply(obs, rd)
+
+    def advance(self) -> tuple[Observation, Readings]:
+        obs, rd = self.inner.advance()
+        return obs, self._apply(obs, rd)
+
+    def retune(self, model: AttitudeModel) -> None:
+        self.inner.retune(model)
+
+
 def accel_position_m(vehicle: Vehicle) -> tuple[float, float, float]:
     """The accelerometer's position from the mass center, body frame (m)."""
     return (float(vehicle.cg_from_nose_m - vehicle.accel_station_m), 0.0, 0.0)
 
 
 def make_instruments(stepper: Stepper, vehicle: Vehicle, scenario: Scenario,
-                     preset: str | None) -> Instruments:
-    """Sensors for a run: ideal (preset None) or a sensor preset seeded with scenario.seed."""
+                     preset: str | None, faults: tuple[SensorFault, ...] = ()) -> Instruments:
+    """Sensors for a run: ideal (preset None) or a sensor preset seeded with scenario.seed,
+    with `faults` applied to their readings (none: the sensors as they are).
+
+    The scenario's own `sensor_faults` text is not read here: the caller parses it
+    (`sim.sensors.faults.parse_sensor_faults`) and passes it in with any others.
+    """
+    inner: Instruments
     if preset is None:
-        return IdealInstruments(stepper, accel_position_m(vehicle))
-    suite = InstrumentSuite.from_preset(
-        preset, scenario.rate_hz, np.random.default_rng(scenario.seed),
-        accel_position_m=accel_position_m(vehicle), initial_roll_rad=scenario.roll_angle_rad,
-        initial_yaw_rad=scenario.yaw_rad, origin="--sensors")
-    return SuiteInstruments(stepper, suite)
+        inner = IdealInstruments(stepper, accel_position_m(vehicle))
+    else:
+        suite = InstrumentSuite.from_preset(
+            preset, scenario.rate_hz, np.random.default_rng(scenario.seed),
+            accel_position_m=accel_position_m(vehicle),
+            initial_roll_rad=scenario.roll_angle_rad, initial_yaw_rad=scenario.yaw_rad,
+            origin="--sensors")
+        inner = SuiteInstruments(stepper, suite)
+    return FaultedInstruments(inner, faults) if faults else inner
 
 
 def wrap_pi(angle_rad: float) -> float:

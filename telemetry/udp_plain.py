@@ -7,7 +7,8 @@ datagram, terminated by a newline). Version 1, binary layout:
     offset size type     field
     0      4    char[4]  magic b"BRNT"
     4      2    uint16   version (1)
-    6      2    uint16   flags (bit 0: readings are ideal sensors)
+    6      2    uint16   flags (bit 0: readings are ideal sensors; bits 1, 2, 3: gyro,
+                             accel, yaw gyro dropped out on this sample, value NaN)
     8      4    uint32   seq, +1 per datagram from 0, wraps at 2^32
     12     8    float64  t_s, simulated time since boot (s)
     20     12   float32  gyro x, y, z (rad/s, body frame)
@@ -27,6 +28,9 @@ from dataclasses import dataclass
 MAGIC = b"BRNT"
 VERSION = 1
 FLAG_IDEAL = 1
+FLAG_GYRO_DROPOUT = 2  # a sensor fault (sim.sensors.faults): some gyro axis has no reading
+FLAG_ACCEL_DROPOUT = 4
+FLAG_YAW_GYRO_DROPOUT = 8
 _STRUCT = struct.Struct("<4sHHId3ff3f3f")
 SIZE = _STRUCT.size  # 60 bytes
 

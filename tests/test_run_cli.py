@@ -97,6 +97,9 @@ def test_sensor_preset_and_seed_recorded(tmp_path):
         (["--sysid", "0"], "--sysid"),
         (["--signing-key", "short.key"], "--signing-key"),
         (["--mavlink-version", "1", "--signing-key", "good.key"], "--signing-key"),
+        (["--faults", "loss=1.5"], "--faults"),
+        (["--faults", "udpout:127.0.0.1:9@loss=0.1"], "--faults"),
+        (["--faults", "latency=soon"], "--faults"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(tmp_path, monkeypatch, capsys, args, flag):

@@ -14,6 +14,7 @@ from pathlib import Path
 from burnout.commands.common import assignment, positive_float
 from burnout.commands.simulate import resolve_scenario
 from sim.errors import InputError
+from telemetry.faults import FaultAssignment, FaultSpecError, parse_fault_option
 from telemetry.pacing import parse_speed
 from telemetry.runner import DEFAULT_MAVLINK, RunConfig, Runner, default_mcap_path, describe
 
@@ -36,6 +37,13 @@ def _rate(text: str) -> tuple[str, float]:
     if not hz >= 0:
         raise argparse.ArgumentTypeError(f"expected a rate >= 0 Hz, got {text!r}")
     return name.upper(), hz
+
+
+def _faults(text: str) -> FaultAssignment:
+    try:
+        return parse_fault_option(text)
+    except FaultSpecError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -77,6 +85,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="keep answering ground stations for S seconds after the end")
     p.add_argument("--set", type=assignment, action="append", default=[], metavar="FIELD=VALUE",
                    dest="overrides", help="override a scenario field (repeatable)")
+    p.add_argument("--faults", type=_faults, action="append", default=[],
+                   metavar="[ENDPOINT@]SPEC",
+                   help="link faults, e.g. 'loss=0.05,latency=80ms,jitter=20ms' or "
+                   "'udpout:127.0.0.1:14551@burst=0.1:8'; repeatable, one per endpoint "
+                   "(README: link faults). Replaces the scenario's link_faults")
+    p.add_argument("--sensor-faults", metavar="SPEC", default="",
+                   help="sensor faults, e.g. 'gyro.z:stuck=0.1@2-4;accel:saturate=50@0-' "
+                   "(docs/faults-sensors.md); added to the scenario's sensor_faults")
     p.set_defaults(run=run, rigid=False)
 
 
@@ -108,7 +124,9 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         mavlink_version=args.mavlink_version, sysid=args.sysid, hil=args.hil,
         stream_rates=tuple(args.stream), signing_key=_signing_key(args.signing_key),
         udp=args.udp, udp_format=args.udp_format, mcap=mcap, sensors=args.sensors,
-        linger_s=args.linger or 0.0,
+        linger_s=args.linger or 0.0, faults=tuple(args.faults),
+        sensor_faults=args.sensor_faults,
+        scenario_origin=str(args.scenario),
     )
 
 
@@ -116,12 +134,21 @@ def run(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     runner = Runner(config)
     stop = threading.Event()
-    # SIGTERM ends the run like the end of the scenario: the MCAP file is finalised.
-    previous = signal.signal(signal.SIGTERM, lambda _sig, _frame: stop.set())
+
+    def on_interrupt(_sig, _frame) -> None:
+        # The first Ctrl-C or SIGTERM ends the run between two samples, like the end of
+        # the scenario: every sample sent is recorded and the MCAP file is finalised. A
+        # second Ctrl-C is the user insisting: KeyboardInterrupt (still finalised).
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+
+    previous = {sig: signal.signal(sig, on_interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         summary = runner.run(stop)
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     for line in describe(summary):
         print(f"burnout: {line}", file=sys.stderr)
     return 0

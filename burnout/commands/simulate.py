@@ -14,6 +14,7 @@ from sim.analysis import oscillation_frequency_hz
 from sim.errors import InputError
 from sim.instruments import InstrumentSuite
 from sim.scenario import Scenario, load_scenario
+from sim.sensors.faults import apply_sensor_faults, parse_sensor_faults
 from sim.simulation import simulate
 from sim.vehicle import load_vehicle
 from telemetry.csv_log import write_csv
@@ -97,9 +98,13 @@ def run(args: argparse.Namespace) -> int:
         suite = InstrumentSuite.from_preset(
             args.sensors, sc.rate_hz, np.random.default_rng(sc.seed), accel_position_m=position,
             initial_roll_rad=sc.roll_angle_rad, initial_yaw_rad=sc.yaw_rad)
-        columns.update(suite.measure(obs).columns())
+        m = suite.measure(obs)
+        faults = parse_sensor_faults(sc.sensor_faults, "scenario field 'sensor_faults'")
+        if faults:
+            m = apply_sensor_faults(faults, m.t_s, m.gyro_rad_s, m.accel_m_s2, m.yaw_gyro_rad)
+        columns.update(m.columns())
         metadata.update(sensors=args.sensors, seed=str(sc.seed),
-                        accel_position_m=json.dumps(position))
+                        accel_position_m=json.dumps(position), sensor_faults=sc.sensor_faults)
     trace = Trace.from_columns(columns, metadata)
     i_peak = int(np.argmax(obs.total_angle_deg))
     print(

@@ -1,0 +1,306 @@
+"""The emulator survives its environment: peers that go and come back, signals, a full disk.
+
+References: the run's own plain-UDP samples (what was emitted, by sequence number)
+against its MCAP recording (what was recorded); the pacer's statistics for "keeps its
+schedule" (every sample released, none skipped, wall time within a few per cent of
+simulated time, as `telemetry.pacing` promises at speed 1).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import resource
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as m2
+from test_telemetry_mavlink import Gcs, PtySock
+
+from sim.scenario import load_scenario
+from telemetry import udp_plain
+from telemetry.mcap_recorder import read_messages, recover
+from telemetry.runner import RunConfig, Runner
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class Background:
+    """A Runner in a thread."""
+
+    def __init__(self, duration_s: float, rate_hz: float = 200.0, **kw) -> None:
+        sc = load_scenario("normal").with_overrides(
+            {"duration_s": duration_s, "rigid": True, "rate_hz": rate_hz})
+        self.runner = Runner(RunConfig(sc, status="off", **kw))
+        self.stop = threading.Event()
+        self.summary = None
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        self.summary = self.runner.run(self.stop)
+
+    def join(self, timeout: float = 30.0):
+        self.thread.join(timeout)
+        assert not self.thread.is_alive(), "run did not end"
+        return self.summary
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _kept_schedule(summary, duration_s: float, rate_hz: float) -> None:
+    assert summary.samples == round(duration_s * rate_hz) + 1  # none skipped
+    # Wall time within 5 % (+0.2 s of start-up) of simulated time at speed 1.
+    assert abs(summary.pacer.elapsed_s - duration_s) < 0.05 * duration_s + 0.2
+
+
+def _frames_in(sock: socket.socket, seconds: float) -> list:
+    g = Gcs(sock, None, False)
+    return g.collect(seconds)
+
+
+def test_udp_ground_station_away_then_back() -> None:
+    port = _free_port()
+    run = Background(4.0, mavlink=(f"udpout:127.0.0.1:{port}",))
+    time.sleep(1.5)  # nobody listening: ICMP port unreachable, frames counted as dropped
+    link = run.runner.links[0]
+    dropped_while_away = link.dropped_frames
+    assert dropped_while_away > 0
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", port))  # the ground station comes back
+    got = _frames_in(rx, 1.0)
+    rx.close()
+    assert any(m.get_type() == "HEARTBEAT" for m in got)
+    assert any(m.get_type() == "HIGHRES_IMU" for m in got)
+    summary = run.join()
+    _kept_schedule(summary, 4.0, 200.0)
+
+
+def test_tcp_client_disconnects_and_reconnects() -> None:
+    run = Background(5.0, mavlink=("tcpin:127.0.0.1:0",))
+    addr = run.runner.links[0].address
+    c1 = socket.create_connection(addr, timeout=5)
+    g1 = Gcs(c1, None, True)
+    assert g1.of("HEARTBEAT")
+    c1.close()  # the ground station goes away
+    time.sleep(1.0)
+    c2 = socket.create_connection(addr, timeout=5)  # and comes back
+    g2 = Gcs(c2, None, True)
+    assert g2.of("HIGHRES_IMU")
+    assert g2.set_param("DAMPING_SCALE", 1.5).param_value == 1.5  # it answers too
+    c2.close()
+    summary = run.join()
+    _kept_schedule(summary, 5.0, 200.0)
+
+
+def test_tcp_server_goes_away_and_the_vehicle_reconnects() -> None:
+    srv = socket.socket()
+    srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    srv.bind(("127.0.0.1", 0))
+    port = srv.getsockname()[1]
+    srv.listen(1)
+    srv.settimeout(5)
+    run = Background(6.0, mavlink=(f"tcp:127.0.0.1:{port}",))
+    conn, _ = srv.accept()
+    assert Gcs(conn, None, True).of("HEARTBEAT")
+    conn.close()
+    srv.close()  # the ground station's server is gone
+    time.sleep(1.5)
+    srv2 = socket.socket()
+    srv2.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    srv2.bind(("127.0.0.1", port))
+    srv2.listen(1)
+    srv2.settimeout(5)
+    conn2, _ = srv2.accept()  # the vehicle retries once a second
+    assert Gcs(conn2, None, True).of("HIGHRES_IMU")
+    conn2.close()
+    srv2.close()
+    summary = run.join()
+    assert run.runner.links[0].dropped_frames > 0  # counted while away
+    _kept_schedule(summary, 6.0, 200.0)
+
+
+def test_serial_pty_closed_and_reopened(tmp_path) -> None:
+    """A ground station on a pseudo-terminal goes away; a new one appears at the same path."""
+    link_path = tmp_path / "ttyGCS"
+    m1, s1 = os.openpty()
+    link_path.symlink_to(os.ttyname(s1))
+    run = Background(6.0, mavlink=(f"serial:{link_path}:115200",))
+    g1 = Gcs(PtySock(m1), None, True)
+    assert g1.of("HEARTBEAT")
+    os.close(s1)
+    os.close(m1)  # the pseudo-terminal is gone: writes fail, the port is closed
+    time.sleep(1.0)
+    serial_link = run.runner.links[0].inner
+    assert serial_link.port is None and not run.runner.links[0].connected
+    m2_, s2 = os.openpty()
+    link_path.unlink()
+    link_path.symlink_to(os.ttyname(s2))  # the ground station is back at the same path
+    g2 = Gcs(PtySock(m2_), None, True)
+    assert g2.of("HIGHRES_IMU", timeout=5)
+    assert serial_link.reopened == 1
+    summary = run.join()
+    os.close(s2)
+    os.close(m2_)
+    assert serial_link.dropped_frames > 0
+    _kept_schedule(summary, 6.0, 200.0)
+
+
+# ----- signals: everything emitted is recorded ---------------------------------------
+
+def _cli(tmp_path: Path, *extra: str, preexec=None) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.Popen(
+        [sys.executable, "-m", "burnout", "run", "--no-mavlink", *extra],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        start_new_session=True, preexec_fn=preexec,
+    )
+
+
+def _receiver() -> tuple[socket.socket, list[bytes], threading.Event, threading.Thread]:
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(0.1)
+    got: list[bytes] = []
+    stop = threading.Event()
+
+    def loop() -> None:
+        while not stop.is_set():
+            with contextlib.suppress(TimeoutError):
+                got.append(rx.recv(2048))
+
+    th = threading.Thread(target=loop, daemon=True)
+    th.start()
+    return rx, got, stop, th
+
+
+def _emitted_vs_recorded(got: list[bytes], mcap_path: Path) -> tuple[list, list]:
+    emitted = [udp_plain.decode(d) for d in got]
+    recorded = [m for _, _, m in read_messages(mcap_path, ["/imu/gyro"])]
+    return emitted, recorded
+
+
+def _same_samples(emitted: list, recorded: list) -> None:
+    # Each emitted sample (sequence k) is recorded as sample k with the same values
+    # (the datagram carries float32 rates: compare at float32).
+    by_t = {round(r["t_s"] * 1000): r for r in recorded}
+    for s in emitted:
+        r = by_t[round(s.t_s * 1000)]
+        assert np.float32(r["x_rad_s"]) == np.float32(s.gyro_rad_s[0])
+        assert np.float32(r["z_rad_s"]) == np.float32(s.gyro_rad_s[2])
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_records_every_sample_emitted(tmp_path, sig) -> None:
+    rx, got, stop, th = _receiver()
+    path = tmp_path / "sig.mcap"
+    proc = _cli(tmp_path, "--duration", "30", "--mcap", str(path),
+                "--udp", f"127.0.0.1:{rx.getsockname()[1]}")
+    try:
+        end = time.monotonic() + 20
+        while len(got) < 1500 and time.monotonic() < end:
+            time.sleep(0.05)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=20)
+    finally:
+        proc.kill()
+        time.sleep(0.2)
+        stop.set()
+        th.join(2)
+        rx.close()
+    assert proc.returncode == 0, err.decode()
+    assert b"interrupted" in err
+    emitted, recorded = _emitted_vs_recorded(got, path)
+    assert len(emitted) >= 1500
+    # Every sample emitted is in the finished file, and nothing else: the recording
+    # holds exactly samples 0..N-1 and the last one emitted is the last one recorded.
+    seqs = [s.seq for s in emitted]
+    assert len(recorded) == max(seqs) + 1
+    assert [round(r["t_s"] * 1000) for r in recorded] == list(range(len(recorded)))
+    _same_samples(emitted, recorded)
+
+
+def test_kill9_everything_up_to_the_last_chunk_is_recoverable(tmp_path) -> None:
+    rx, got, stop, th = _receiver()
+    path = tmp_path / "k9.mcap"
+    proc = _cli(tmp_path, "--duration", "30", "--mcap", str(path),
+                "--udp", f"127.0.0.1:{rx.getsockname()[1]}")
+    try:
+        end = time.monotonic() + 20
+        while len(got) < 2500 and time.monotonic() < end:
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate(timeout=10)
+    finally:
+        proc.kill()
+        stop.set()
+        th.join(2)
+        rx.close()
+    r = recover(path)
+    emitted, recorded = _emitted_vs_recorded(got, r.path)
+    # The documented bound: at most one flush interval (0.5 s) plus a queue's worth lost.
+    assert len(recorded) >= len(emitted) - 1000
+    assert [round(x["t_s"] * 1000) for x in recorded] == list(range(len(recorded)))
+    _same_samples([s for s in emitted if s.seq < len(recorded)], recorded)
+
+
+def _limit_file_size() -> None:
+    # Python ignores SIGXFSZ, so a write past the limit fails with EFBIG ("File too
+    # large"), as a write to a full disk fails with ENOSPC.
+    resource.setrlimit(resource.RLIMIT_FSIZE, (300_000, 300_000))
+
+
+def test_full_disk_stops_recording_with_a_message_and_emission_goes_on(tmp_path) -> None:
+    rx, got, stop, th = _receiver()
+    path = tmp_path / "full.mcap"
+    proc = _cli(tmp_path, "--duration", "6", "--speed", "2", "--mcap", str(path),
+                "--udp", f"127.0.0.1:{rx.getsockname()[1]}", preexec=_limit_file_size)
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+        time.sleep(0.2)
+        stop.set()
+        th.join(2)
+        rx.close()
+    text = err.decode()
+    assert proc.returncode == 0, text
+    lines = [ln for ln in text.splitlines() if "MCAP recording stopped" in ln]
+    assert len(lines) == 1 and "File too large" in lines[0], text
+    assert "mcap-recovery" in lines[0]
+    # Emission went on to the end: every sample of the 6 s went out.
+    assert len(got) == 6001
+    assert path.stat().st_size <= 300_000
+    r = recover(path)
+    recorded = [m for _, _, m in read_messages(r.path, ["/imu/gyro"])]
+    assert 0 < len(recorded) < 6001
+    assert [round(x["t_s"] * 1000) for x in recorded] == list(range(len(recorded)))
+
+
+def test_fault_free_run_loses_no_mavlink_frames_to_the_wrapper(tmp_path) -> None:
+    """Without faults the FaultyLink is a pass-through: what is recorded went out."""
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+    rx.bind(("127.0.0.1", 0))
+    sc = load_scenario("normal").with_overrides({"duration_s": 1.0, "rigid": True})
+    path = tmp_path / "clean.mcap"
+    Runner(RunConfig(sc, speed=2.0, mavlink=(f"udpout:127.0.0.1:{rx.getsockname()[1]}",),
+                     mcap=str(path), status="off")).run()
+    got = Gcs(rx, None, False).collect(0.3)
+    rx.close()
+    recorded = read_messages(path, ["/mavlink/frames"])
+    assert len(got) == len(recorded) > 100
+    assert not read_messages(path, ["/link/faults"])
+    assert m2.MAVLINK_MSG_ID_HEARTBEAT in {m["msgid"] for _, _, m in recorded}

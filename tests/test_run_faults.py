@@ -1,0 +1,195 @@
+"""Link faults in a whole run: what a ground station receives is what the recording says.
+
+The reference for every check is the MCAP file of the same run: /mavlink/frames holds
+each frame as the vehicle sent it, /link/faults each fault injected. A ground station
+double (a plain loopback UDP socket, pymavlink's parser) must receive exactly the sent
+frames minus the lost ones plus the duplicates, with the corrupted ones failing its CRC.
+"""
+
+from __future__ import annotations
+
+import base64
+import socket
+import threading
+import time
+from collections import Counter
+
+import pytest
+from pymavlink.dialects.v20 import common as m2
+from test_telemetry_mavlink import Gcs
+
+from sim.errors import InputError
+from sim.scenario import load_scenario
+from telemetry.faults import parse_fault_option
+from telemetry.mcap_recorder import read_messages
+from telemetry.runner import RunConfig, Runner
+
+LOST = {"loss", "burst", "outage", "bandwidth", "overflow"}
+
+
+def _sink() -> socket.socket:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(0.2)
+    return s
+
+
+def _drain(sock: socket.socket, out: list[bytes], stop: threading.Event) -> None:
+    while not stop.is_set():
+        try:
+            out.append(sock.recv(65535))
+        except TimeoutError:
+            continue
+        except OSError:
+            return
+
+
+def _run(tmp_path, faults: list[str], n_sinks: int = 1, duration_s: float = 3.0,
+         seed: int = 0, name: str = "run.mcap", rate_hz: float = 500.0):
+    sinks = [_sink() for _ in range(n_sinks)]
+    urls = tuple(f"udpout:127.0.0.1:{s.getsockname()[1]}" for s in sinks)
+    got: list[list[bytes]] = [[] for _ in sinks]
+    stop = threading.Event()
+    threads = [threading.Thread(target=_drain, args=(s, g, stop), daemon=True)
+               for s, g in zip(sinks, got, strict=True)]
+    for t in threads:
+        t.start()
+    sc = load_scenario("normal").with_overrides(
+        {"duration_s": duration_s, "rate_hz": rate_hz, "rigid": True, "seed": seed})
+    opts = tuple(parse_fault_option(f.replace("URL0", urls[0])) for f in faults)
+    path = tmp_path / name
+    # Real time at 4x: the receivers keep up (at 'max' the loopback buffer could overflow,
+    # which would be a loss we did not inject).
+    summary = Runner(RunConfig(sc, speed=4.0, mavlink=urls, mcap=str(path), faults=opts,
+                               status="off")).run()
+    time.sleep(0.3)
+    stop.set()
+    for t in threads:
+        t.join(2)
+    for s in sinks:
+        s.close()
+    return summary, path, urls, got
+
+
+def _recorded(path):
+    msgs = read_messages(path, ["/mavlink/frames", "/link/faults"])
+    frames = [base64.b64decode(m["data"]) for topic, _, m in msgs if topic == "/mavlink/frames"]
+    faults = [m for topic, _, m in msgs if topic == "/link/faults"]
+    return frames, faults
+
+
+def _accepted(datagrams: list[bytes]) -> list[bytes]:
+    """Frames a pymavlink receiver accepts (CRC good, known message), as bytes."""
+    out = []
+    for d in datagrams:
+        rx = m2.MAVLink(None)
+        rx.robust_parsing = True
+        out += [bytes(m.get_msgbuf()) for m in (rx.parse_buffer(d) or [])
+                if m.get_type() != "BAD_DATA" and not m.get_type().startswith("UNKNOWN")]
+    return out
+
+
+def test_ground_station_sees_sent_minus_lost_plus_duplicates(tmp_path) -> None:
+    spec = "loss=0.1,burst=0.05:4,dup=0.05,reorder=0.05:3,latency=20ms,jitter=5ms,ber=2e-4"
+    summary, path, _, got = _run(tmp_path, [spec])
+    frames, faults = _recorded(path)
+    assert len(frames) > 500
+    lost = {f["frame"] for f in faults if f["kind"] in LOST}
+    dups = Counter(f["frame"] for f in faults if f["kind"] == "duplicate")
+    corrupt = {f["frame"] for f in faults if f["kind"] == "corrupt"}
+    assert lost and dups and corrupt  # every fault kind of the spec happened
+    # Frame i on the link is the i-th frame the vehicle sent (one endpoint).
+    expected = Counter()
+    for i, f in enumerate(frames):
+        if i not in lost and i not in corrupt:
+            expected[bytes(f)] += 1 + dups[i]
+    received = Counter(bytes(f) for f in _accepted(got[0]))
+    assert received == expected
+    # Every datagram that arrived is one delivered frame (corrupted ones included).
+    assert len(got[0]) == sum(1 + dups[i] for i in range(len(frames)) if i not in lost)
+    # Loss fraction near the spec: 10 % independent + 5 % in bursts.
+    frac = len(lost) / len(frames)
+    assert 0.08 < frac < 0.22
+    kinds = next(iter(summary.faults.values()))
+    assert kinds["loss"] == sum(f["kind"] == "loss" for f in faults)
+
+
+def test_same_seed_same_faults_in_the_recording(tmp_path) -> None:
+    spec = "loss=0.2,dup=0.05,reorder=0.05"
+    a = _recorded(_run(tmp_path, [spec], name="a.mcap", duration_s=2.0)[1])[1]
+    b = _recorded(_run(tmp_path, [spec], name="b.mcap", duration_s=2.0)[1])[1]
+    c = _recorded(_run(tmp_path, [spec], name="c.mcap", duration_s=2.0, seed=1)[1])[1]
+    key = [(f["kind"], f["frame"], f["seq"], f["msgid"]) for f in a]
+    assert key == [(f["kind"], f["frame"], f["seq"], f["msgid"]) for f in b]
+    assert key != [(f["kind"], f["frame"], f["seq"], f["msgid"]) for f in c]
+
+
+def test_faults_apply_to_one_endpoint_only(tmp_path) -> None:
+    summary, path, urls, got = _run(tmp_path, ["URL0@loss=0.5,outage=1-1.5"], n_sinks=2,
+                                    duration_s=2.0)
+    frames, faults = _recorded(path)
+    assert {f["endpoint"] for f in faults} == {urls[0]}
+    assert Counter(_accepted(got[1])) == Counter(bytes(f) for f in frames)  # untouched
+    assert len(got[0]) < 0.6 * len(frames)
+    # Nothing sent during the outage reached the faulty endpoint.
+    lost = {f["frame"] for f in faults}
+    t_of = {i: m["t_s"] for i, (_, _, m) in enumerate(
+        x for x in read_messages(path, ["/mavlink/frames"]))}
+    assert all(i in lost for i, t in t_of.items() if 1.0 <= t < 1.5)
+    meta_faults = summary.faults[urls[0]]
+    assert meta_faults["outage"] > 0
+
+
+def test_fault_spec_in_the_scenario_file_and_its_errors(tmp_path) -> None:
+    sink = _sink()
+    url = f"udpout:127.0.0.1:{sink.getsockname()[1]}"
+    sc = load_scenario("normal").with_overrides(
+        {"duration_s": 0.5, "rigid": True, "link_faults": "loss=1"})
+    s = Runner(RunConfig(sc, speed=None, mavlink=(url,), status="off")).run()
+    assert s.frames and s.faults[url]["loss"] == sum(s.frames.values())
+    bad = sc.with_overrides({"link_faults": "loss=3"})
+    with pytest.raises(InputError, match=r"^flight\.toml: field 'link_faults': 'loss=3': "
+                                         r"expected a probability"):
+        Runner(RunConfig(bad, speed=None, mavlink=(url,), status="off",
+                         scenario_origin="flight.toml"))
+    with pytest.raises(InputError, match="no such --mavlink endpoint"):
+        Runner(RunConfig(sc, speed=None, mavlink=(url,), status="off",
+                         faults=(parse_fault_option("udpout:127.0.0.1:1@loss=0.1"),)))
+    sink.close()
+
+
+def test_fault_parameters_over_mavlink(tmp_path) -> None:
+    """A ground station switches faults on and off at run time with PARAM_SET."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    sc = load_scenario("normal").with_overrides({"duration_s": 30.0, "rigid": True,
+                                                 "rate_hz": 200.0})
+    runner = Runner(RunConfig(sc, mavlink=(f"udpout:127.0.0.1:{s.getsockname()[1]}",),
+                              mcap=str(tmp_path / "p.mcap"), status="off"))
+    stop = threading.Event()
+    th = threading.Thread(target=runner.run, args=(stop,), daemon=True)
+    th.start()
+    g = Gcs(s, None, False)
+    try:
+        g.of("HEARTBEAT")
+        params = g.param_list()
+        assert params["FLT_LOSS"] == 0.0 and "FLT_LATENCY_MS" in params
+        m = g.set_param("FLT_LATENCY_MS", 100.0)
+        assert m.param_value == pytest.approx(100.0)
+        g.send(g.mav.param_set_encode(1, 1, b"FLT_OUTAGE", 1.0, m2.MAV_PARAM_TYPE_REAL32))
+        g.collect(0.3)  # what was on its way before the switch (100 ms latency)
+        assert g.collect(0.5) == []  # the radio is down: nothing at all arrives
+        # Uplink down too: this PARAM_SET never reaches the vehicle.
+        g.send(g.mav.param_set_encode(1, 1, b"FLT_LOSS", 0.5, m2.MAV_PARAM_TYPE_REAL32))
+        time.sleep(0.2)
+        assert runner.links[0].faults.loss == 0.0
+        runner.links[0].set_param("FLT_OUTAGE", 0.0)  # the test's own hand on the switch
+        assert g.of("HEARTBEAT", timeout=3)
+        assert g.set_param("FLT_LATENCY_MS", 0.0).param_value == 0.0
+    finally:
+        stop.set()
+        th.join(10)
+        g.close()
+    kinds = Counter(m["kind"] for _, _, m in read_messages(tmp_path / "p.mcap", ["/link/faults"]))
+    assert kinds["delay"] > 0 and kinds["outage"] > 0 and kinds["uplink-outage"] >= 1
