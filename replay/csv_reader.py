@@ -103,8 +103,12 @@ def _open_rows(path: Path) -> tuple[list[str], Iterator[list[str]], io.TextIOBas
         fh = open(path, newline="", encoding="utf-8", errors="replace")  # noqa: SIM115
     except OSError as exc:
         raise InputError(f"{path}: cannot open: {exc.strerror}") from None
-    reader = csv.reader(fh)
-    header = next(reader, None)
+    reader = _rows(path, csv.reader(fh))
+    try:
+        header = next(reader, None)
+    except InputError:
+        fh.close()
+        raise
     if not header:
         fh.close()
         raise InputError(f"{path}: line 1: empty file (expected a header row)")
@@ -112,6 +116,19 @@ def _open_rows(path: Path) -> tuple[list[str], Iterator[list[str]], io.TextIOBas
     if header[0].startswith("#"):
         header[0] = header[0][1:].strip()
     return header, reader, fh
+
+
+def _rows(path: Path, reader) -> Iterator[list[str]]:
+    """The csv module's rows, its errors (a field past the size limit, as an unclosed
+    quote gives) as InputError naming the line."""
+    while True:
+        try:
+            row = next(reader)
+        except StopIteration:
+            return
+        except csv.Error as exc:
+            raise InputError(f"{path}: line {reader.line_num}: {exc}") from None
+        yield row
 
 
 def sniff(path: str | Path) -> str:

@@ -201,8 +201,23 @@ def _read_dataflash(p: Path, DFReader, sink: _BadHeaderSink, source: str | None,
         if getattr(m, "I", 0) != instance:
             continue
         name = m.get_type()
-        acc = [m.AccX, m.AccY, m.AccZ] if name == "IMU" else [np.nan] * 3
-        rows.setdefault(name, []).append([m.TimeUS * 1e-6, m.GyrX, m.GyrY, m.GyrZ, *acc])
+        fields = ("TimeUS", "GyrX", "GyrY", "GyrZ") + (("AccX", "AccY", "AccZ") if name == "IMU"
+                                                       else ())
+        # A damaged FMT record can define IMU/GYR without the columns read here; pymavlink
+        # then raises AttributeError on access, which must not escape as such.
+        missing = [f for f in fields if f not in m.get_fieldnames()]
+        if missing:
+            raise InputError(f"{p}: {name} record at byte {log.offset}: no field "
+                             f"{missing[0]!r} (its FMT record defines "
+                             f"{', '.join(m.get_fieldnames()) or 'none'})")
+        try:  # a FMT with more columns than format letters, or text where numbers belong
+            acc = [float(m.AccX), float(m.AccY), float(m.AccZ)] if name == "IMU" else \
+                [np.nan] * 3
+            rows.setdefault(name, []).append([float(m.TimeUS) * 1e-6, float(m.GyrX),
+                                              float(m.GyrY), float(m.GyrZ), *acc])
+        except (AttributeError, IndexError, TypeError, ValueError) as exc:
+            raise InputError(f"{p}: {name} record at byte {log.offset}: unreadable field "
+                             f"({type(exc).__name__}: {str(exc)[:60]})") from None
     err = rows.pop("__error__", None)
     chosen = next((s for s in types if s in rows), None)
     bad = (f"; {sink.count} bad record headers, first at byte {sink.first}" if sink.count

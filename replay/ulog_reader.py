@@ -43,7 +43,8 @@ def read_ulog(path: str | Path, topic: str | None = None, multi_id: int = 0) -> 
         if d is None:
             continue
         gyro_f, acc_f = TOPICS.get(name, (("x", "y", "z"), None))
-        missing = [f for f in gyro_f if f not in d.data]
+        # "timestamp" too: a damaged format definition can rename or drop it.
+        missing = [f for f in ("timestamp", *gyro_f) if f not in d.data]
         if missing:
             raise InputError(f"{p}: topic {name}: no field {missing[0]!r}")
         t = np.asarray(d.data["timestamp"], dtype=float) * 1e-6

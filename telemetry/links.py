@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import ipaddress
 import os
 import socket
 import time
@@ -103,6 +104,19 @@ class Link:
         return True
 
 
+def local_address_for(host: str) -> str:
+    """The address to bind to reach `host`: loopback for a loopback host (127.x,
+    'localhost', ::1 resolved), else all interfaces (0.0.0.0), since reaching another
+    machine is what the user asked for."""
+    try:
+        infos = socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)
+    except OSError:
+        return "0.0.0.0"
+    addrs = {info[4][0] for info in infos}
+    return "127.0.0.1" if addrs and all(ipaddress.ip_address(a).is_loopback
+                                        for a in addrs) else "0.0.0.0"
+
+
 def _udp_socket() -> socket.socket:
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.setblocking(False)
@@ -160,7 +174,7 @@ class UdpOutLink(_UdpLink):
 
     def __init__(self, endpoint: Endpoint) -> None:
         super().__init__(endpoint)
-        self.sock.bind(("127.0.0.1" if endpoint.host.startswith("127.") else "0.0.0.0", 0))
+        self.sock.bind((local_address_for(endpoint.host), 0))
         self.peer = (endpoint.host, endpoint.port)
         # Connected, so that the kernel reports an ICMP "port unreachable" on the next
         # send: frames sent while the ground station is away are counted as dropped.
@@ -173,21 +187,33 @@ class UdpOutLink(_UdpLink):
 
 
 class UdpInLink(_UdpLink):
-    """Bind an address and answer the first peer that sends us anything."""
+    """Bind an address and answer one peer: the first that sends us anything, until it
+    has been silent for PEER_TIMEOUT_S; then the next one that talks takes over (a
+    ground station restarted on a new port). Others are ignored meanwhile."""
 
-    def __init__(self, endpoint: Endpoint) -> None:
+    PEER_TIMEOUT_S = 5.0
+
+    def __init__(self, endpoint: Endpoint, clock=time.monotonic) -> None:
         super().__init__(endpoint)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self.sock.bind((endpoint.host, endpoint.port))
+        self._clock = clock
+        self._peer_seen = 0.0
+        self.peer_changes = 0
 
     @property
     def address(self) -> tuple[str, int]:
         return self.sock.getsockname()
 
     def accept_from(self, addr: tuple[str, int]) -> bool:
-        if self.peer is None:
-            self.peer = addr
-        return addr == self.peer
+        now = self._clock()
+        if self.peer is not None and addr != self.peer:
+            if now - self._peer_seen < self.PEER_TIMEOUT_S:
+                return False
+            self.peer_changes += 1
+        self.peer = addr
+        self._peer_seen = now
+        return True
 
     @property
     def connected(self) -> bool:

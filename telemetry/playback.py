@@ -52,9 +52,9 @@ def frames_from_mcap(path: str | Path) -> list[Frame]:
 
     try:
         rows = read_messages(path, topics=["/mavlink/frames"])
-    except Exception as exc:  # the mcap library raises several types on a damaged file
-        raise InputError(f"{path}: not a readable MCAP ({exc}); a file cut short can be "
-                         "recovered first (docs/mcap-recovery.md)") from None
+    except InputError as exc:  # names the file and the byte offset already
+        raise InputError(f"{exc}; a file cut short can be recovered first "
+                         "(docs/mcap-recovery.md)") from None
     frames = []
     for i, (_topic, log_time_ns, msg) in enumerate(rows):
         try:

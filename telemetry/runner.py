@@ -43,7 +43,7 @@ from telemetry.faults import (
     fault_rngs,
     parse_fault_option,
 )
-from telemetry.links import Link, open_link, parse_endpoint
+from telemetry.links import Link, local_address_for, open_link, parse_endpoint
 from telemetry.pacing import Pacer, PacerStats
 from telemetry.sensors import accel_position_m, attitude_of, make_instruments
 
@@ -125,7 +125,7 @@ class _UdpSender:
         self.encode = udp_plain.encode_binary if fmt == "binary" else udp_plain.encode_json
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
-        local = "127.0.0.1" if self.addr[0].startswith("127.") else "0.0.0.0"
+        local = local_address_for(self.addr[0])
         self.sock.bind((local, 0))
         self.seq = 0
         self.sent = 0

@@ -304,3 +304,31 @@ def test_fault_free_run_loses_no_mavlink_frames_to_the_wrapper(tmp_path) -> None
     assert len(got) == len(recorded) > 100
     assert not read_messages(path, ["/link/faults"])
     assert m2.MAVLINK_MSG_ID_HEARTBEAT in {m["msgid"] for _, _, m in recorded}
+
+
+def test_udpin_ground_station_restarted_on_a_new_port(monkeypatch) -> None:
+    """The first peer keeps the link while it talks; silent for the timeout, a new one
+    (the same ground station restarted, on another port) takes over."""
+    from telemetry.links import UdpInLink
+
+    monkeypatch.setattr(UdpInLink, "PEER_TIMEOUT_S", 1.0)
+    run = Background(6.0, mavlink=("udpin:127.0.0.1:0",))
+    addr = run.runner.links[0].address
+    hb = m2.MAVLink(None, srcSystem=255, srcComponent=190)
+    beat = hb.heartbeat_encode(m2.MAV_TYPE_GCS, m2.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(hb)
+    a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    a.bind(("127.0.0.1", 0))
+    a.sendto(beat, addr)
+    assert Gcs(a, addr, False).of("HEARTBEAT")
+    b = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    b.bind(("127.0.0.1", 0))
+    b.sendto(beat, addr)  # a second station while the first is live: ignored
+    assert Gcs(b, addr, False).collect(0.3) == []
+    a.close()  # the first goes away ...
+    time.sleep(1.2)
+    b.sendto(beat, addr)  # ... and after its timeout the new one is answered
+    assert Gcs(b, addr, False).of("HIGHRES_IMU")
+    b.close()
+    summary = run.join()
+    assert run.runner.links[0].peer_changes == 1
+    _kept_schedule(summary, 6.0, 200.0)
