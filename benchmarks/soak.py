@@ -44,7 +44,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sim.scenario import load_scenario
 from telemetry.faults import parse_fault_option
-from telemetry.mcap_recorder import read_summary
+from telemetry.mcap_reader import read_summary
 from telemetry.runner import RunConfig, Runner
 
 FAULTS = "loss=0.02,burst=0.02:5,latency=40ms,jitter=10ms:normal,dup=0.01,reorder=0.01,ber=1e-5"

@@ -14,15 +14,13 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
-from mcap.records import Channel, Chunk, Message
-from mcap.stream_reader import StreamReader, breakup_chunk
 
 from replay.common import finish
 from sim.errors import InputError
+from telemetry.mcap_reader import DamagedFileError, iter_json_messages
 from telemetry.trace import Trace
 
 _RENAME = {"/imu/gyro": "gyro_", "/imu/accel": "accel_"}
@@ -43,80 +41,28 @@ def _flatten(obj: dict, prefix: str, out: dict[str, float]) -> None:
             out[prefix + k] = math.nan  # the recorder writes NaN as null
 
 
-class _Bounded:
-    """A binary file whose `read(n)` never asks for more than is left in it.
-
-    The mcap reader takes record and field lengths from the file; a damaged one (up to
-    2^64) would otherwise make the file object allocate that many bytes first."""
-
-    def __init__(self, fh, size: int) -> None:
-        self.fh = fh
-        self.size = size
-
-    def read(self, n: int = -1) -> bytes:
-        left = max(0, self.size - self.fh.tell())
-        return self.fh.read(left if n is None or n < 0 else min(n, left))
-
-    def tell(self) -> int:
-        return self.fh.tell()
-
-
-# A chunk may claim at most this many bytes uncompressed beyond RATIO x its compressed
-# size: zstd allocates the claimed size up front when the frame does not state its own,
-# so a lying chunk header of a few bytes could otherwise ask for gigabytes.
-CHUNK_SLACK_BYTES = 16 * 2**20
-CHUNK_MAX_RATIO = 250
-
-
-def _records(fh, size: int) -> Iterator[object]:
-    """The file's records in order, chunks opened (after the size check above)."""
-    for rec in StreamReader(_Bounded(fh, size), skip_magic=False, emit_chunks=True,
-                            validate_crcs=True, record_size_limit=size).records:
-        if isinstance(rec, Chunk):
-            limit = CHUNK_SLACK_BYTES + CHUNK_MAX_RATIO * len(rec.data)
-            if rec.uncompressed_size > limit:
-                raise ValueError(f"chunk claims {rec.uncompressed_size} bytes uncompressed "
-                                 f"from {len(rec.data)} (limit {limit})")
-            yield from breakup_chunk(rec, validate_crc=True)
-        else:
-            yield rec
-
-
 def read_mcap(path: str | Path, topics: list[str] | None = None) -> dict[str, Trace]:
     """One Trace per JSON topic with numeric fields (all topics, or those in `topics`)."""
     p = Path(path)
-    try:
-        fh = open(p, "rb")  # noqa: SIM115
-    except OSError as exc:
-        raise InputError(f"{p}: cannot open: {exc.strerror}") from None
-    channels: dict[int, Channel] = {}
     rows: dict[str, list[tuple[float, dict[str, float]]]] = {}
     stopped = ""
     n_bad_json = 0
-    with fh:
-        try:
-            for rec in _records(fh, p.stat().st_size):
-                if isinstance(rec, Channel):
-                    channels[rec.id] = rec
-                elif isinstance(rec, Message):
-                    ch = channels.get(rec.channel_id)
-                    if ch is None or ch.message_encoding != "json":
-                        continue
-                    if topics is not None and ch.topic not in topics:
-                        continue
-                    vals: dict[str, float] = {}
-                    try:  # RecursionError: nesting deeper than Python's stack
-                        obj = json.loads(rec.data)
-                        if isinstance(obj, dict):
-                            _flatten(obj, "", vals)
-                    except (ValueError, RecursionError, OverflowError):
-                        n_bad_json += 1
-                        continue
-                    if vals:
-                        rows.setdefault(ch.topic, []).append((rec.log_time * 1e-9, vals))
-        except Exception as exc:  # truncated or corrupt: keep the complete chunks
-            stopped = (f"stopped at byte {fh.tell()} of {p.stat().st_size}: "
-                       f"{type(exc).__name__}: {str(exc)[:80]}")
+    try:
+        for topic, log_time_ns, data in iter_json_messages(p):
+            if topics is not None and topic not in topics:
+                continue
+            vals: dict[str, float] = {}
+            try:  # RecursionError: nesting deeper than Python's stack
+                obj = json.loads(data)
+                if isinstance(obj, dict):
+                    _flatten(obj, "", vals)
+            except (ValueError, RecursionError, OverflowError):
+                n_bad_json += 1
+                continue
+            if vals:
+                rows.setdefault(topic, []).append((log_time_ns * 1e-9, vals))
+    except DamagedFileError as exc:  # truncated or corrupt: keep the complete chunks
+        stopped = str(exc)
     if not rows:
         what = f"; {stopped}" if stopped else ""
         raise InputError(f"{p}: no JSON messages with numeric fields{what}")

@@ -35,14 +35,11 @@ import json
 import math
 import threading
 from collections import deque
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from mcap.reader import make_reader
-from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 if TYPE_CHECKING:  # the writer process need not import the model (half a second)
@@ -383,114 +380,3 @@ class _Writer:
         self.add("/attitude", t, index, {"t_s": t, "roll_rad": euler[0],
                                          "pitch_rad": euler[1], "yaw_rad": euler[2],
                                          "q": {"w": w, "x": x, "y": y, "z": z}})
-
-
-# ----- reading back -------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Recovered:
-    """Result of `recover`: the valid copy written, messages per topic, and why it stopped."""
-
-    path: str
-    messages: dict[str, int]
-    metadata: dict[str, dict[str, str]]
-    stopped_by: str
-
-
-def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> list[tuple]:
-    """(topic, log_time_ns, decoded JSON) of a finished file, in log-time order."""
-    import io
-
-    from sim.errors import InputError
-
-    out = []
-    with open(path, "rb") as f:
-        # From memory: a damaged length field then reads what the file holds, where a
-        # file object would first allocate the length it was given (up to 4 GiB).
-        buf = io.BytesIO(f.read())
-    try:
-        reader = make_reader(buf)
-        for _sch, channel, message in reader.iter_messages(topics=topics):
-            out.append((channel.topic, message.log_time, json.loads(message.data)))
-    except Exception as exc:  # the mcap library raises many types on a damaged file
-        raise InputError(f"{path}: not a readable MCAP file (at byte {buf.tell()}: "
-                         f"{type(exc).__name__}: {str(exc)[:80]})") from None
-    return out
-
-
-def read_summary(path: str | Path) -> dict:
-    """Schemas (topic -> (encoding, name, schema dict)) and metadata of a finished file."""
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        summary = reader.get_summary()
-        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-    if summary is None:
-        raise ValueError(f"{path}: no summary (file not finalised; use recover())")
-    schemas = {
-        ch.topic: (summary.schemas[ch.schema_id].encoding, summary.schemas[ch.schema_id].name,
-                   json.loads(summary.schemas[ch.schema_id].data), ch.message_encoding)
-        for ch in summary.channels.values()
-    }
-    return {"schemas": schemas, "metadata": meta,
-            "chunks": len(summary.chunk_indexes),
-            "message_count": summary.statistics.message_count if summary.statistics else None}
-
-
-def recover(path: str | Path, out: str | Path | None = None) -> Recovered:
-    """Copy everything up to the last complete chunk of a (possibly truncated) file.
-
-    Reads records in order with the mcap stream reader until the file ends or a record
-    is cut short or corrupt, then writes schemas, channels, metadata and the messages
-    of the complete chunks to `out` (default: PATH with '.recovered.mcap').
-    """
-    src = Path(path)
-    dst = Path(out) if out is not None else src.with_suffix(".recovered.mcap")
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    messages: list[Message] = []
-    metadata: dict[str, dict[str, str]] = {}
-    stopped_by = "end of file"
-    import io
-
-    with open(src, "rb") as fh:
-        # From memory: a damaged length field then reads what the file holds, where a
-        # file object would first allocate the length it was given (up to 4 GiB).
-        f = io.BytesIO(fh.read())
-    with f:
-        try:
-            # emit_chunks=False: a chunk's messages are yielded only once it is whole.
-            for rec in StreamReader(f, skip_magic=False, emit_chunks=False,
-                                    validate_crcs=True).records:
-                if isinstance(rec, Schema):
-                    schemas[rec.id] = rec
-                elif isinstance(rec, Channel):
-                    channels[rec.id] = rec
-                elif isinstance(rec, Message):
-                    messages.append(rec)
-                elif isinstance(rec, Metadata):
-                    metadata[rec.name] = dict(rec.metadata)
-        except Exception as exc:  # truncated or corrupt tail: keep what came before
-            stopped_by = f"{type(exc).__name__}: {exc}"[:200]
-    counts: dict[str, int] = {}
-    with open(dst, "wb") as f:
-        w = Writer(f, compression=CompressionType.ZSTD)
-        w.start(profile="", library="burnout recover")
-        sid_map = {}
-        for s in schemas.values():
-            sid_map[s.id] = w.register_schema(s.name, s.encoding, s.data)
-        cid_map = {}
-        for c in channels.values():
-            cid_map[c.id] = w.register_channel(c.topic, c.message_encoding,
-                                               sid_map.get(c.schema_id, 0), dict(c.metadata))
-        for name, data in metadata.items():
-            w.add_metadata(name, data)
-        for m in messages:
-            if m.channel_id not in cid_map:
-                continue
-            w.add_message(cid_map[m.channel_id], m.log_time, m.data, m.publish_time,
-                          m.sequence)
-            topic = channels[m.channel_id].topic
-            counts[topic] = counts.get(topic, 0) + 1
-        w.finish()
-    return Recovered(str(dst), counts, metadata, stopped_by)

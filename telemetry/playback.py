@@ -48,7 +48,7 @@ class PlaybackStats:
 
 def frames_from_mcap(path: str | Path) -> list[Frame]:
     """The `/mavlink/frames` channel of a burnout MCAP, in send order."""
-    from telemetry.mcap_recorder import read_messages
+    from telemetry.mcap_reader import read_messages
 
     try:
         rows = read_messages(path, topics=["/mavlink/frames"])

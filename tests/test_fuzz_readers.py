@@ -37,7 +37,7 @@ from replay.mavlink_reader import read_dataflash, read_tlog
 from replay.mcap_reader import read_mcap
 from replay.ulog_reader import read_ulog
 from sim.errors import InputError
-from telemetry.mcap_recorder import read_messages, recover
+from telemetry.mcap_reader import read_messages, recover
 from telemetry.playback import frames_from_mcap, frames_from_tlog, load_frames
 
 CATS_LOG = ROOT.parent / "shared" / "flightlogs" / "cats_hedy_imu.csv"
@@ -352,9 +352,13 @@ def test_read_messages_on_a_damaged_file_is_an_input_error(tmp_path):
     data = p.read_bytes()
     p.write_bytes(data[:200])  # cut short: no footer, the records read as a stream
     _input_error(read_messages, p, "not a readable MCAP")
-    # The footer's summary offset set to 2^64-1 (OverflowError in the seek).
+    # The footer's summary offset set to 2^64-1 (an OverflowError in a seeking reader):
+    # read_messages reads the records as a stream and never follows it, so every message
+    # (all intact) comes back.
+    p.write_bytes(data)
+    whole = read_messages(p)
     p.write_bytes(data[:-28] + b"\xff" * 8 + data[-20:])
-    _input_error(read_messages, p, "not a readable MCAP")
+    assert read_messages(p) == whole
     for cut in range(8, len(data), 97):  # and a cut anywhere
         p.write_bytes(data[:cut])
         _input_error(read_messages, p, "not a readable MCAP")

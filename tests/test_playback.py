@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from telemetry.links import open_link, parse_endpoint
-from telemetry.mcap_recorder import read_messages
+from telemetry.mcap_reader import read_messages
 from telemetry.playback import frames_from_tlog, play, select
 
 FIXTURES = Path(__file__).resolve().parent.parent / "fixtures"

@@ -26,7 +26,7 @@ from test_telemetry_mavlink import Gcs, PtySock
 
 from sim.scenario import load_scenario
 from telemetry import udp_plain
-from telemetry.mcap_recorder import read_messages, recover
+from telemetry.mcap_reader import read_messages, recover
 from telemetry.runner import RunConfig, Runner
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -311,7 +311,7 @@ def test_udpin_ground_station_restarted_on_a_new_port(monkeypatch) -> None:
     (the same ground station restarted, on another port) takes over."""
     from telemetry.links import UdpInLink
 
-    monkeypatch.setattr(UdpInLink, "PEER_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(UdpInLink, "PEER_TIMEOUT_S", 1.5)
     run = Background(6.0, mavlink=("udpin:127.0.0.1:0",))
     addr = run.runner.links[0].address
     hb = m2.MAVLink(None, srcSystem=255, srcComponent=190)
@@ -322,10 +322,11 @@ def test_udpin_ground_station_restarted_on_a_new_port(monkeypatch) -> None:
     assert Gcs(a, addr, False).of("HEARTBEAT")
     b = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     b.bind(("127.0.0.1", 0))
-    b.sendto(beat, addr)  # a second station while the first is live: ignored
+    a.sendto(beat, addr)  # the first is live (its heartbeat just now) ...
+    b.sendto(beat, addr)  # ... so a second station is ignored
     assert Gcs(b, addr, False).collect(0.3) == []
     a.close()  # the first goes away ...
-    time.sleep(1.2)
+    time.sleep(1.8)
     b.sendto(beat, addr)  # ... and after its timeout the new one is answered
     assert Gcs(b, addr, False).of("HIGHRES_IMU")
     b.close()

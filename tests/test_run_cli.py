@@ -15,7 +15,7 @@ import pytest
 from pymavlink.dialects.v20 import common as m2
 
 from burnout.cli import main
-from telemetry.mcap_recorder import read_messages, read_summary
+from telemetry.mcap_reader import read_messages, read_summary
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -21,7 +21,7 @@ from test_telemetry_mavlink import Gcs
 from sim.errors import InputError
 from sim.scenario import load_scenario
 from telemetry.faults import parse_fault_option
-from telemetry.mcap_recorder import read_messages
+from telemetry.mcap_reader import read_messages
 from telemetry.runner import RunConfig, Runner
 
 LOST = {"loss", "burst", "outage", "bandwidth", "overflow"}

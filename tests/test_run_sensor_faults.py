@@ -20,7 +20,7 @@ from pymavlink.dialects.v20 import common as m2
 from sim.errors import InputError
 from sim.scenario import load_scenario
 from telemetry import udp_plain
-from telemetry.mcap_recorder import read_messages
+from telemetry.mcap_reader import read_messages
 from telemetry.runner import RunConfig, Runner
 
 SPEC = "gyro.z:stuck=0.1@0.5-1.0; gyro:dropout@1.5-1.7; accel:nan@2-2.1"
@@ -132,7 +132,7 @@ def test_mcap_records_the_faulted_readings_and_the_spec(runs) -> None:
             assert g["z_rad_s"] == 0.1
         elif w == "dropout":
             assert g["x_rad_s"] is None  # NaN is written as null
-    from telemetry.mcap_recorder import read_summary
+    from telemetry.mcap_reader import read_summary
 
     meta = read_summary(path)["metadata"]["sensors"]
     assert meta["faults"] == SPEC

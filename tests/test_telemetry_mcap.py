@@ -21,7 +21,8 @@ from sim.integrate import Stepper
 from sim.model import build_model
 from sim.scenario import load_scenario
 from sim.vehicle import load_vehicle
-from telemetry.mcap_recorder import McapRecorder, read_messages, read_summary, recover
+from telemetry.mcap_reader import read_messages, read_summary, recover
+from telemetry.mcap_recorder import McapRecorder
 from telemetry.runner import RunConfig, Runner
 from telemetry.sensors import attitude_of, ideal_readings
 
