@@ -1,62 +1,208 @@
-"""Benchmark: runs per second of the sweep's batch path against a loop over the single run.
+"""Benchmark: flights per second of `burnout sweep` against the single-run path, and workers.
 
-    python benchmarks/bench_sweep.py [--runs 64] [--repeats 3] [--rate 200]
+    python benchmarks/bench_sweep.py [--runs 10000] [--loop-runs 16] [--repeats 3]
+                                     [--workers 1,2] [--no-cluster]
 
-Both paths integrate the same drawn scenarios (case5, 6 s, `--vary
-joint_stiffness_scale=lognormal(0, 0.5) --vary roll_rate_scale=normal(1, 0.05)`), rigid
-and elastic: `sim.dispersion.integrate_batch` (runs batched through one expm_batch per time
-chunk) against `sim.integrate.integrate` called once per run. Model building (the FE modes of
-each joint stiffness) is done once beforehand and not timed. Prints the median of the
-repeats, the largest state difference, and the machine.
+The issue's case: `--runs` runs of the elastic `normal` scenario over 10 s at the sweep's
+default output rate (200 Hz), with `--vary` of the restoring, damping and roll-rate scales
+and of the initial yaw angle and pitch rate (VARY below; tolerances assumed, the paper
+gives none). Measured in the same process, same run:
+
+- the single-run path: `sim.integrate.integrate(build_model(vehicle, scenario))` and
+  `run_metrics`, called in a loop, on the first `--loop-runs` runs only (0.3-0.5 s a
+  flight: the whole 10 000 would take an hour) and scaled to flights per second;
+- the exact batch path (`run_chunk(method="exact")`, the pre-fast-path sweep) on the same
+  subset;
+- the fast path (`run_chunk`, the default), in process, on every run, chunks of
+  `DEFAULT_CHUNK_RUNS`: the arithmetic alone, no dask and no results file;
+- the whole sweep (`replay.sweep_cluster.run_sweep`: draws checked up front, chunks as
+  tasks, results file written and sorted) on a dask LocalCluster of 1 and 2 worker
+  processes with one thread each and `replay.sweep_cluster.WORKER_ENV` (one BLAS thread,
+  glibc's allocator kept from returning memory at once), cluster start-up not timed:
+  the 2-worker one is what `burnout sweep` starts by default on these machines; and on
+  a thread cluster (one worker process, a thread per core:
+  `local_client(processes=False)`), the default before the fast path. The clusters are
+  timed in turns, round by round, with the CPU time the hypervisor stole.
+
+Each figure is the median of `--repeats` timed calls after an untimed warm-up call. The
+fast path's metrics are compared with the single-run path's on the subset. This process
+sets OPENBLAS_NUM_THREADS=1 (unless already set) before numpy loads, as docs/sweep.md
+recommends: a multithreaded BLAS fights the workers for the two cores.
 """
 
 from __future__ import annotations
 
-import argparse
 import os
-import platform
 
-import numpy as np
-from timing import timed  # benchmarks/timing.py (scripts run from their folder)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from sim.dispersion import integrate_batch, make_spec, run_scenario
-from sim.integrate import integrate
-from sim.model import build_model
-from sim.scenario import load_scenario
-from sim.vehicle import load_vehicle
+import argparse  # noqa: E402 - after the BLAS thread settings, which numpy reads on import
+import contextlib  # noqa: E402
+import logging  # noqa: E402
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+from pathlib import Path  # noqa: E402
 
-VARY = ["joint_stiffness_scale=lognormal(0, 0.5)", "roll_rate_scale=normal(1, 0.05)"]
-DURATION_S = 6.0
+import numpy as np  # noqa: E402
+
+from replay.sweep_cluster import (  # noqa: E402
+    DEFAULT_CHUNK_RUNS,
+    chunks,
+    local_client,
+    run_sweep,
+    worker_env,
+)
+from sim.dispersion import METRIC_NAMES, make_spec, run_chunk, run_metrics, run_scenario  # noqa: E402
+from sim.integrate import integrate  # noqa: E402
+from sim.model import build_model  # noqa: E402
+from sim.scenario import load_scenario  # noqa: E402
+from sim.vehicle import load_vehicle  # noqa: E402
+
+VARY = ["restoring_scale=normal(1, 0.05)", "damping_scale=normal(1, 0.1)",
+        "roll_rate_scale=normal(1, 0.05)", "pitch_rate_rad_s=normal(0.882, 0.1)",
+        "yaw_rad=normal(0.035, 0.005)"]
+DURATION_S = 10.0
+RATE_HZ = 200.0
 
 
+def median_time(fn: Callable[[], object], repeats: int) -> tuple[float, list[float]]:
+    """Median and all wall times (s) of `repeats` calls of `fn`, after one untimed call."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), times
+
+
+def spread(times: list[float], runs: int) -> str:
+    rates = sorted(runs / t for t in times)
+    return f"{rates[0]:.0f}-{rates[-1]:.0f}"
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=64)
+    ap.add_argument("--runs", type=int, default=10_000)
+    ap.add_argument("--loop-runs", type=int, default=16)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--rate", type=float, default=200.0)
+    ap.add_argument("--workers", default="1,2", help="worker processes of the scaling series")
+    ap.add_argument("--no-cluster", action="store_true", help="skip the dask series")
     args = ap.parse_args()
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cpus, {platform.processor() or '?'}, "
-          f"Python {platform.python_version()}, numpy {np.__version__}")
-    print(f"case5, {args.runs} runs, {DURATION_S:g} s at {args.rate:g} Hz, "
-          f"median of {args.repeats}")
+    cpu = "?"
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+        cpu = next(line.split(":", 1)[1].strip() for line in text.splitlines()
+                   if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    print(f"machine: {platform.machine()}, {cpu}, {os.cpu_count()} cpus, "
+          f"Python {platform.python_version()}, numpy {np.__version__}, "
+          f"load average {os.getloadavg()[0]:.2f}, "
+          f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
     vehicle = load_vehicle("nitehawk9")
-    for rigid in (True, False):
-        base = load_scenario("case5").with_overrides(
-            {"rigid": rigid, "duration_s": DURATION_S, "rate_hz": args.rate})
-        spec = make_spec(base, VARY, args.runs, 0, "case5")
-        models = [build_model(vehicle, run_scenario(spec, i)) for i in range(args.runs)]
-        t_loop, singles = timed(lambda ms=models: [integrate(m, DURATION_S, args.rate)
-                                                   for m in ms], args.repeats)
-        t_batch, batch = timed(lambda ms=models: integrate_batch(ms, DURATION_S, args.rate),
-                               args.repeats)
-        diff = max(float(np.max(np.abs(a.states - b.states)))
-                   for a, b in zip(batch, singles, strict=True))  # type: ignore[arg-type]
-        label = "rigid  " if rigid else "elastic"
-        print(f"{label} (state dim {models[0].layout.dim}): batch {args.runs / t_batch:7.1f} "
-              f"runs/s, single-run loop {args.runs / t_loop:7.1f} runs/s, "
-              f"ratio {t_loop / t_batch:4.2f}x, max state difference {diff:.1e}")
+    base = load_scenario("normal").with_overrides({"duration_s": DURATION_S, "rate_hz": RATE_HZ})
+    spec = make_spec(base, VARY, args.runs, 0, "normal")
+    build_model(vehicle, base)  # the FE modes, cached on the vehicle: not part of any figure
+    print(f"normal (elastic, {build_model(vehicle, base).layout.dim} states), {args.runs} runs, "
+          f"{DURATION_S:g} s at {RATE_HZ:g} Hz, vary {', '.join(VARY)}; "
+          f"median of {args.repeats} (range in brackets, flights/s)")
+
+    sub = list(range(min(args.loop_runs, args.runs)))
+    scen = [run_scenario(spec, i) for i in sub]
+
+    def loop() -> list:
+        return [run_metrics(integrate(build_model(vehicle, sc), DURATION_S, RATE_HZ))
+                for sc in scen]
+
+    t_loop, ts = median_time(loop, args.repeats)
+    ref = loop()
+    loop_rate = len(sub) / t_loop
+    print(f"single-run loop ({len(sub)} runs, scaled): {loop_rate:8.2f} flights/s "
+          f"[{spread(ts, len(sub))}]")
+    t_exact, ts = median_time(lambda: run_chunk(spec, vehicle, sub, method="exact"),
+                              args.repeats)
+    print(f"exact batch path ({len(sub)} runs):       {len(sub) / t_exact:8.2f} flights/s "
+          f"[{spread(ts, len(sub))}]")
+
+    tasks = chunks(range(args.runs), DEFAULT_CHUNK_RUNS)
+    t_fast, ts = median_time(lambda: [run_chunk(spec, vehicle, idx) for idx in tasks],
+                             args.repeats)
+    fast_rate = args.runs / t_fast
+    print(f"fast path, in process ({args.runs} runs):  {fast_rate:8.1f} flights/s "
+          f"[{spread(ts, args.runs)}], {fast_rate / loop_rate:.0f}x the single-run loop")
+    fast = run_chunk(spec, vehicle, sub)
+    diffs = []
+    for name in METRIC_NAMES:
+        a = getattr(fast, name)
+        b = np.array([getattr(m, name) for m in ref])
+        assert np.array_equal(np.isnan(a), np.isnan(b)), name
+        d = np.abs(a - b)[~np.isnan(b)]
+        diffs.append(f"{name} {np.max(d, initial=0.0):.1e}")
+    print("fast vs single-run metrics, largest difference: " + ", ".join(diffs))
+    if args.no_cluster:
+        return
+
+    from distributed import Client, LocalCluster
+
+    # The clusters are started together and timed in turns (1 worker, 2 workers, threads,
+    # then again): the host's speed drifts by 2x within minutes, so a series timed one
+    # cluster after the other compares different machines. Each round's 2-to-1 ratio is
+    # printed as well as the medians.
+    configs: dict[str, Callable[[], object]] = {}
+    with contextlib.ExitStack() as stack:
+        for n_workers in (int(w) for w in args.workers.split(",")):
+            t0 = time.perf_counter()
+            with worker_env():
+                cluster = stack.enter_context(LocalCluster(
+                    n_workers=n_workers, threads_per_worker=1, processes=True,
+                    host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
+                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}))
+            configs[f"{n_workers} worker process(es) x 1 thread"] = stack.enter_context(
+                Client(cluster))
+            print(f"LocalCluster of {n_workers} worker process(es) started in "
+                  f"{time.perf_counter() - t0:.1f} s (not timed below)")
+        configs[f"thread cluster, 1 worker x {os.cpu_count()} threads"] = stack.enter_context(
+            local_client(processes=False))
+        tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="bench-sweep-"))
+        times: dict[str, list[float]] = {k: [] for k in configs}
+        steal: dict[str, list[float]] = {k: [] for k in configs}
+        for rnd in range(args.repeats + 1):  # round 0: warm-up (workers' probe tables)
+            for label, client in configs.items():
+                out = Path(tmp) / f"r{rnd}.csv"
+                s0, t0 = cpu_steal(), time.perf_counter()
+                run_sweep(spec, vehicle, out, client=client, progress=None)
+                dt = time.perf_counter() - t0
+                out.unlink()
+                if rnd:
+                    times[label].append(dt)
+                    steal[label].append((cpu_steal() - s0) / dt)
+        rates = {}
+        for label, ts in times.items():
+            rates[label] = args.runs / statistics.median(ts)
+            print(f"run_sweep, {label}: {rates[label]:7.1f} flights/s [{spread(ts, args.runs)}]"
+                  f", cpu stolen by the host up to {100 * max(steal[label]):.0f} % of a core")
+        # Closing three clusters logs heartbeat errors from workers whose scheduler went
+        # first: harmless, not results.
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
+        keys = list(times)
+        if len(keys) >= 2 and keys[0].startswith("1 ") and keys[1].startswith("2 "):
+            ratios = [a / b for a, b in zip(times[keys[0]], times[keys[1]], strict=True)]
+            print(f"scaling 1 -> 2 workers: median {statistics.median(ratios):.2f}x, rounds "
+                  + ", ".join(f"{r:.2f}" for r in ratios) + " (linear: 2.00)")
+
+
+def cpu_steal() -> float:
+    """CPU seconds the hypervisor gave to others (all cpus; /proc/stat), 0 if unknown."""
+    try:
+        fields_ = Path("/proc/stat").read_text().splitlines()[0].split()
+        return float(fields_[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
 
 
 if __name__ == "__main__":

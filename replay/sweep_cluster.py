@@ -1,15 +1,16 @@
 """Running a dispersion sweep: chunks of runs as tasks, in process or on a dask cluster.
 
 `run_sweep` splits the run indices still missing from the results file into chunks of
-`chunk` runs; each chunk is one task (`sim.dispersion.run_chunk`, a batch integration).
+`chunk` runs; each chunk is one task (`sim.dispersion.run_chunk`, the fast path by
+default: many runs vectorised at once, metrics on the fly).
 Without a scheduler address it starts a dask.distributed LocalCluster on this machine:
-one worker in this process (``processes=False``) with a thread per core, bound to
-127.0.0.1, no dashboard. Threads suffice because the work is numpy on arrays of
-thousands of small matrices, which releases the GIL for most of its time, and a
-thread cluster starts in well under a second (a process cluster takes seconds and
-pickles every task). With an address (``tcp://HOST:8786``) the same tasks go to that
-cluster; its workers need this package installed. `in_process=True` runs the chunks in
-a plain loop, no dask at all.
+one single-threaded worker process per core, bound to 127.0.0.1, no dashboard.
+Processes rather than threads: the fast path's inner loop is many small numpy calls,
+which hold the GIL between them, so two threads of one process did 0.5-0.7 of two
+processes' work on 2 cores (docs/benchmarks.md); the processes cost a second or two to start and
+receive the scenario and vehicle once each (scattered). With an address
+(``tcp://HOST:8786``) the same tasks go to that cluster; its workers need this package
+installed. `in_process=True` runs the chunks in a plain loop, no dask at all.
 
 Finished chunks come back in completion order (`dask.distributed.as_completed`); each is
 written to the results file at once and a progress line goes to stderr. Draws do not
@@ -36,7 +37,20 @@ from sim.dispersion import SweepResults, SweepSpec, check_draws, run_chunk
 from sim.errors import InputError
 from sim.vehicle import Vehicle
 
-DEFAULT_CHUNK_RUNS = 8  # runs per task: a batch of sim.dispersion.RUNS_PER_BATCH
+# Runs per task. The fast path (sim.dispersion.fast_metrics) vectorises over the runs of
+# a task and pays a fixed ~20 ms per task (build_model of three runs to check the affine
+# model), so tasks of a few hundred runs: 10 000 runs are 40 tasks, enough to keep two
+# to a few dozen workers busy.
+DEFAULT_CHUNK_RUNS = 256
+# Environment of the local cluster's worker processes, over dask's nanny defaults (which
+# already set OPENBLAS_NUM_THREADS=1 and friends). Dask sets MALLOC_TRIM_THRESHOLD_=65536,
+# which hands freed memory back to the system at once (and, as any explicit setting, stops
+# glibc raising its mmap threshold), so every fresh array of the fast path page-faults:
+# 36 000 faults and 10-15 % of a 256-run task, measured. A high trim threshold and a 32 MB
+# (glibc's largest) mmap threshold keep those arrays in the heap: no faults.
+WORKER_ENV = {"MALLOC_TRIM_THRESHOLD_": str(256 * 2**20),
+              "MALLOC_MMAP_THRESHOLD_": str(32 * 2**20),
+              "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 @dataclass(frozen=True)
@@ -56,18 +70,42 @@ def chunks(indices: Sequence[int], size: int) -> list[np.ndarray]:
 
 
 @contextmanager
-def local_client(threads: int | None = None) -> Iterator[Any]:
-    """A dask Client on a thread LocalCluster on 127.0.0.1 (no dashboard); closed on exit."""
+def worker_env() -> Iterator[None]:
+    """Dask config under which a LocalCluster's nannies spawn workers with `WORKER_ENV`.
+
+    Through ``distributed.nanny.pre-spawn-environ``: glibc reads MALLOC_* when a process
+    starts, so the nanny's `env` argument (applied inside the started worker) is too late.
+    """
+    import dask
+
+    pre = dict(dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {})
+    pre.update(WORKER_ENV)
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": pre}):
+        yield
+
+
+@contextmanager
+def local_client(workers: int | None = None, *, processes: bool = True) -> Iterator[Any]:
+    """A dask Client on a LocalCluster on 127.0.0.1 (no dashboard); closed on exit.
+
+    Default: one single-threaded worker process per core (`workers` to choose), with
+    `WORKER_ENV` (one BLAS thread; no page faults from the allocator). `processes=False`:
+    one worker in this process with `workers` threads (starts faster, but the threads
+    share the GIL; slower on 2 cores in most measurements, docs/benchmarks.md).
+    """
     from distributed import Client, LocalCluster
 
+    n = workers or os.cpu_count() or 1
+    shape = ({"n_workers": n, "threads_per_worker": 1} if processes
+             else {"n_workers": 1, "threads_per_worker": n})
     # dashboard_address=None turns the dashboard off, but the scheduler still serves its
     # /health and /metrics routes: on a free port of 127.0.0.1, not the shared 8787.
-    cluster = LocalCluster(n_workers=1, threads_per_worker=threads or os.cpu_count() or 1,
-                           processes=False, protocol="tcp://", host="127.0.0.1",
-                           dashboard_address=None,
-                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                           # Its warnings (tasks cancelled on Ctrl-C) would bury the one line.
-                           silence_logs=logging.ERROR)
+    with worker_env():
+        cluster = LocalCluster(**shape, processes=processes, protocol="tcp://",
+                               host="127.0.0.1", dashboard_address=None,
+                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                               # Its warnings (tasks cancelled on Ctrl-C) would bury the line.
+                               silence_logs=logging.ERROR)
     client = Client(cluster)
     try:
         yield client
@@ -142,7 +180,7 @@ def execute(
             on_result(fut.result())
     except BaseException:
         # An error or Ctrl-C: drop what is still queued (what was written stays written;
-        # the running tasks finish in their threads before the cluster closes).
+        # the running tasks finish on their workers before the cluster closes).
         client.cancel(futures)
         raise
 
@@ -162,8 +200,8 @@ def run_sweep(
     """Run the sweep into the results file `out` (resuming it), and return every row.
 
     Computing: in process (`in_process`), on `client` if given, on the cluster at
-    `scheduler`, else on a local thread cluster. `max_chunks` stops after that many
-    chunks (an interruption, for tests): the file then holds them, unsorted.
+    `scheduler`, else on a local process cluster (`local_client`). `max_chunks` stops
+    after that many chunks (an interruption, for tests): the file then holds them, unsorted.
     """
     if chunk < 1:
         raise InputError(f"--chunk: expected a number of runs >= 1, got {chunk}")

@@ -48,19 +48,22 @@ A run *fails* the specification when its peak total angle exceeds 5 deg.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, fields
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import stats
+from scipy.linalg import matrix_balance
 
 from sim.analysis import oscillation_frequency_hz
 from sim.errors import InputError
 from sim.integrate import Run, chain, expm_batch, magnus_exponents, substeps_for
-from sim.model import AttitudeModel, build_model
+from sim.model import AttitudeModel, Layout, build_model
 from sim.scenario import Scenario
 from sim.vehicle import Vehicle
 
@@ -76,6 +79,10 @@ MAX_BATCH_BYTES = 4_000_000
 RUNS_PER_BATCH = 8
 # Fields a sweep may not vary: the time grid is shared by every run of a batch.
 FIXED_FIELDS = {"duration_s": "--duration", "rate_hz": "--rate"}
+# The fourth-order Magnus step's Gauss nodes and commutator weight (sim.integrate).
+_C1 = 0.5 - math.sqrt(3.0) / 6.0
+_C2 = 0.5 + math.sqrt(3.0) / 6.0
+_COMM = math.sqrt(3.0) / 12.0
 METRIC_NAMES = ("peak_angle_deg", "peak_time_s", "exit_angle_deg", "exceed_time_s",
                 "yaw_frequency_hz")
 
@@ -488,7 +495,11 @@ class RunMetrics:
 def run_metrics(run: Run, spec_deg: float = SPEC_LIMIT_DEG) -> RunMetrics:
     """Metrics of one run: peak, exit angle (deg), first time above `spec_deg` (s), yaw Hz."""
     obs = run.observation
-    t, a = obs.t_s, obs.total_angle_deg
+    return _metrics(obs.t_s, obs.total_angle_deg, obs.yaw_rad, spec_deg)
+
+
+def _metrics(t: Array, a: Array, yaw: Array, spec_deg: float) -> RunMetrics:
+    """The metrics from the total angle `a` (deg) and yaw (rad) on the times `t` (s)."""
     i_peak = int(np.argmax(a))
     above = np.nonzero(a > spec_deg)[0]
     if above.size == 0:
@@ -499,7 +510,7 @@ def run_metrics(run: Run, spec_deg: float = SPEC_LIMIT_DEG) -> RunMetrics:
         i = int(above[0])
         frac = (spec_deg - a[i - 1]) / (a[i] - a[i - 1])
         exceed = float(t[i - 1] + frac * (t[i] - t[i - 1]))
-    freq = (oscillation_frequency_hz(t, obs.yaw_rad, FREQUENCY_TIME_S)
+    freq = (oscillation_frequency_hz(t, yaw, FREQUENCY_TIME_S)
             if t[-1] >= FREQUENCY_TIME_S + 0.5 else math.nan)
     return RunMetrics(float(a[i_peak]), float(t[i_peak]), float(a[-1]), exceed, freq)
 
@@ -551,11 +562,32 @@ class SweepResults:
 
 
 def run_chunk(spec: SweepSpec, vehicle: Vehicle, indices: Sequence[int],
-              *, max_batch_bytes: int = MAX_BATCH_BYTES,
+              *, method: str = "fast", max_batch_bytes: int = MAX_BATCH_BYTES,
               runs_per_batch: int = RUNS_PER_BATCH) -> SweepResults:
-    """Integrate the runs `indices` of `spec` (batched by state layout) and measure them."""
+    """Integrate the runs `indices` of `spec` and measure them.
+
+    `method` "fast" (the default, `fast_metrics`): coarse steps after burnout, many runs
+    at once, the angles only. "exact": `integrate_batch` of each run's model, batched by
+    state layout, every state at the output rate: the single-run numbers to rounding.
+    """
     idx = np.asarray(indices, dtype=np.int64)
     scenarios = [run_scenario(spec, int(i)) for i in idx]
+    if method == "fast":
+        done = fast_metrics(spec, vehicle, scenarios)
+    elif method == "exact":
+        done = _exact_metrics(spec, vehicle, scenarios, max_batch_bytes, runs_per_batch)
+    else:
+        raise ValueError(f"method must be 'fast' or 'exact', got {method!r}")
+    params = {v.field: np.array([float(getattr(sc, v.field)) for sc in scenarios])
+              for v in spec.varies}
+    return SweepResults(
+        index=idx, params=params,
+        **{name: np.array([getattr(mt, name) for mt in done]) for name in METRIC_NAMES},
+    )
+
+
+def _exact_metrics(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario],
+                   max_batch_bytes: int, runs_per_batch: int) -> list[RunMetrics]:
     models = [build_model(vehicle, sc) for sc in scenarios]
     metrics: list[RunMetrics | None] = [None] * len(models)
     groups: dict[object, list[int]] = {}
@@ -567,13 +599,556 @@ def run_chunk(spec: SweepSpec, vehicle: Vehicle, indices: Sequence[int],
                                runs_per_batch=runs_per_batch)
         for k, run in zip(members, runs, strict=True):
             metrics[k] = run_metrics(run)
-    done = [mt for mt in metrics if mt is not None]
-    params = {v.field: np.array([float(getattr(sc, v.field)) for sc in scenarios])
-              for v in spec.varies}
-    return SweepResults(
-        index=idx, params=params,
-        **{name: np.array([getattr(mt, name) for mt in done]) for name in METRIC_NAMES},
-    )
+    return [mt for mt in metrics if mt is not None]
+
+
+# ---------------------------------------------------------------------------------------
+# The sweep's fast path: coarse Magnus steps, many runs at once, metrics on the fly
+#
+# What makes it fast (each property is checked where it is used, not assumed):
+# - Runs whose varied fields are floats entering A(t), b(t) affinely (the restoring,
+#   damping and roll-rate scales, the initial state) share one set of coefficient
+#   tables: every run's augmented matrix is X = B0(t) + sum_f (theta_f - theta0_f) B_f(t),
+#   one small matrix product per step for all runs instead of a model build and a
+#   coefficient evaluation per run (build_model of the elastic vehicle alone costs about
+#   1 ms). The tables come from build_model at the sweep's base scenario and one probe
+#   per field (at its distribution's 99.9 % quantile). Each chunk compares the
+#   prediction with build_model of three of its own runs (matrices on every 8th node,
+#   and the initial state; AFFINE_RTOL) and, if it differs, builds one model per run
+#   instead (`PerRunCoefficients`), each run with its own plan.
+# - Once the thrust is gone the modes no longer act on the rigid rows (A[rigid, modal] is
+#   exactly zero with Eqs. (5)-(6) as the paper writes them): from then on only the rigid
+#   states are integrated. The reduced step is exactly the rigid block of the full step
+#   (the Magnus exponent of block-triangular matrices is block triangular); the zero
+#   block is checked on the nodes actually used.
+# - Up to that point: one Magnus step per output interval (at most FINE_MAX_STEP_S),
+#   the full state. The step is exact for the constant modal stiffness, so the 32 and
+#   99 Hz modes need no 1 ms steps. After it: steps of several output intervals, from
+#   the fastest rate in the rigid coefficients (COARSE_STEP_RAD), with the angles at
+#   the output samples in between from cubic Hermite interpolation (the angles and
+#   their rates are both states).
+# - exp(Omega) is never formed: its action on the state vector is a Taylor polynomial
+#   in a balanced basis (as in Al-Mohy and Higham, SIAM J. Sci. Comput. 33 (2011) 488),
+#   one matrix-vector product per term, vectorised over the runs.
+# Accuracy against the single-run path (sim.integrate.integrate at the same output rate):
+# docs/sweep.md and tests/test_sweep_dispersion.py.
+
+FAST_RUNS_PER_BATCH = 512  # runs integrated together (affine path)
+PER_RUN_BATCH = 32  # runs together when each has its own model (fallback)
+FINE_MAX_STEP_S = 5e-3  # largest step while the modes act on the rigid motion (measured)
+COARSE_STEP_RAD = 0.5  # coarse step times the fastest rigid rate, rad (measured: docs/sweep.md)
+COARSE_MAX_STEP_S = 0.05
+AFFINE_RTOL = 1e-9  # affine prediction vs build_model, relative to each entry's size
+_CHUNK_BYTES = 1_000_000  # matrices per time chunk: two workers then stay within L3 (measured)
+_RIGID = ("pitch", "yaw", "pitch_rate", "yaw_rate")
+_THETA_ACTION = {m: (math.factorial(m + 1) * 2.0**-53) ** (1.0 / (m + 1)) for m in range(4, 41)}
+
+
+def _taylor_plan(norm: float) -> tuple[int, int]:
+    """(degree m, pieces s) for exp(Y) v as s Taylor polynomials of Y/s: the first
+    neglected term (norm/s)^(m+1)/(m+1)! below 2^-53, with the fewest products s m."""
+    best = (math.inf, 4, 1)
+    for m, theta in _THETA_ACTION.items():
+        s = max(1, math.ceil(norm / theta))
+        if s * m < best[0]:
+            best = (s * m, m, s)
+    return best[1], best[2]
+
+
+def _expm_action(omega: Array, z: Array, norm: float, bufs: tuple[Array, ...] = ()) -> Array:
+    """exp(omega[:, :, r]) z[:, r] for every run r: omega (m, m, R) in a balanced basis,
+    z (m, R), `norm` the largest 1-norm of the omegas (one degree for the batch).
+
+    Runs last: numpy's einsum then runs its inner loop over the runs, several times
+    faster for these 5x5 and 13x13 matrices than a stacked matmul (measured). The terms
+    and the sum go to reused buffers (`bufs`: three arrays like z, none of them z; the
+    result is the third): a fresh array per product costs page faults whenever the
+    allocator hands freed memory back to the system at once, as in dask's workers
+    (MALLOC_TRIM_THRESHOLD_=65536: twice the run time, measured)."""
+    degree, pieces = _taylor_plan(norm)
+    Y = omega * (1.0 / pieces) if pieces > 1 else omega
+    t0, t1, acc = bufs or (np.empty_like(z), np.empty_like(z), np.empty_like(z))
+    for _ in range(pieces):
+        np.copyto(acc, z)  # a no-op from the second piece on (z is acc then)
+        term = z
+        for k in range(1, degree + 1):
+            nxt = t1 if term is t0 else t0
+            np.einsum("ijr,jr->ir", Y, term, out=nxt)
+            nxt *= 1.0 / k
+            acc += nxt
+            term = nxt
+        z = acc
+    return z
+
+
+def _magnus_omega(X1: Array, X2: Array, h_s: Array, out: Array | None = None,
+                  work: Array | None = None) -> Array:
+    """The fourth-order Magnus exponents (as `sim.integrate.magnus_exponents`) of steps of
+    lengths `h_s` (n,) from the matrices at their two Gauss nodes, X1, X2 (R, n, m, m).
+
+    `out` and `work` (both like X1) are reused buffers: see `_expm_action` on why."""
+    h = h_s[:, None, None]
+    out = np.empty_like(X1) if out is None else out
+    work = np.empty_like(X1) if work is None else work
+    np.matmul(X2, X1, out=out)
+    np.matmul(X1, X2, out=work)
+    out -= work
+    out *= _COMM * h**2
+    np.add(X1, X2, out=work)
+    work *= 0.5 * h
+    out += work
+    return out
+
+
+def _gauss_times(t0_s: Array, h_s: Array) -> Array:
+    """The two Gauss-Legendre nodes of each step (n,), as (2n,): t0 + c1 h, t0 + c2 h, ..."""
+    return np.stack([t0_s + _C1 * h_s, t0_s + _C2 * h_s], axis=1).reshape(-1)
+
+
+def _balance(M: Array) -> Array:
+    """ratio[i, j] = s_j / s_i of a Parlett-Reinsch balancing of |M| (X * ratio = D^-1 X D)."""
+    _, (scale, _) = matrix_balance(np.abs(M), permute=False, separate=True)
+    return scale[None, :] / scale[:, None]
+
+
+def _rigid_set(layout: Layout) -> NDArray[np.int64]:
+    """The rigid states and the augmented constant, in state order."""
+    return np.array(sorted({getattr(layout, n) for n in _RIGID} | {layout.dim}))
+
+
+@dataclass(frozen=True)
+class FastPlan:
+    """Time grid of a fast batch: fine steps up to output sample `split`, coarse after.
+
+    `n_samples` output intervals of `dt_s` (s); `fine_sub` Magnus steps per interval
+    before the split; after it, steps of `coarse` intervals (the last may be shorter) on
+    the rigid states alone. `split == n_samples`: the full state throughout.
+    """
+
+    n_samples: int
+    dt_s: float
+    fine_sub: int
+    split: int
+    coarse: int
+
+    def fine_steps(self) -> tuple[Array, Array]:
+        """Start times and lengths (s) of the fine steps."""
+        h = self.dt_s / self.fine_sub
+        k = np.arange(self.split * self.fine_sub)
+        return k * h, np.full(k.size, h)
+
+    def coarse_steps(self) -> tuple[Array, Array]:
+        """Start times and lengths (s) of the coarse steps."""
+        k = np.arange(self.split, self.n_samples, self.coarse)
+        ends = np.minimum(k + self.coarse, self.n_samples)
+        return k * self.dt_s, (ends - k) * self.dt_s
+
+
+def make_fast_plan(layout: Layout, duration_s: float, rate_hz: float,
+                   tables: Iterable[Array]) -> FastPlan:
+    """The plan for runs whose matrices are combinations of `tables`.
+
+    Each table is (2 n, d+1, d+1) on the Gauss nodes of the output intervals (`n` of them,
+    one step each): a run's X, or a term of the affine model. The split is the first
+    output sample after which no table lets the rigid rows read a modal state; the coarse
+    step is COARSE_STEP_RAD over the fastest rate after it: the balanced norm of the rigid
+    block (its natural frequency) or the fastest relative change of a coefficient.
+    """
+    dt = 1.0 / rate_hz
+    n = round(duration_s * rate_hz)
+    sub = max(1, math.ceil(dt / FINE_MAX_STEP_S - 1e-9))
+    rigid = _rigid_set(layout)
+    pattern: NDArray[np.bool_] | None = None
+    blocks = []
+    for X in tables:
+        nz = (X != 0).reshape(n, 2, *X.shape[-2:]).any(axis=1)
+        pattern = nz if pattern is None else (pattern | nz)
+        blocks.append(X[:, rigid[:, None], rigid[None, :]])
+    assert pattern is not None, "no tables"
+    others = np.setdiff1d(np.arange(layout.dim + 1), rigid)
+    reads = np.any(pattern[:, rigid[:, None], others[None, :]], axis=(1, 2))  # (n,)
+    later = np.nonzero(reads)[0]
+    split = int(later[-1]) + 1 if later.size else 0
+    if split >= n:
+        return FastPlan(n, dt, sub, n, 1)
+    blk = np.stack(blocks)[:, 2 * split:]  # (F, nodes, 5, 5)
+    M = np.max(np.abs(blk), axis=(0, 1))
+    rate_norm = float(np.max(np.sum(M * _balance(M), axis=0)))
+    change = np.abs(np.diff(blk, axis=1)) / (dt / 2)  # nodes about dt/2 apart
+    size = np.max(np.abs(blk), axis=1, keepdims=True)
+    rate_change = float(np.max(np.divide(change, size, out=np.zeros_like(change),
+                                         where=size > 0), initial=0.0))
+    h = min(COARSE_MAX_STEP_S, COARSE_STEP_RAD / max(rate_norm, rate_change, 1e-9))
+    return FastPlan(n, dt, sub, split, max(1, int(h / dt + 1e-9)))
+
+
+class NodeMatrices(Protocol):
+    """Every run's augmented matrices on a fixed set of nodes, in a balanced basis."""
+
+    ratio: Array  # X_balanced = X * ratio, ratio[i, j] = s_j / s_i
+
+    def get(self, lo: int, hi: int, out: Array) -> None:
+        """Nodes lo .. hi-1 of every run, balanced, into `out` (R, hi - lo, m, m)."""
+        ...
+
+
+class Coefficients(Protocol):
+    """The augmented matrices [[A, b], [0, 0]] of every run of a batch."""
+
+    def on(self, t_s: Array, rows: NDArray[np.int64] | None = None) -> NodeMatrices:
+        """On the times `t_s`: all of X, or the block `rows` x `rows` (after checking that
+        those rows read no other state: NotReducibleError)."""
+        ...
+
+
+class NotReducibleError(Exception):
+    """The rigid rows read a modal state on a coarse node: integrate the full state."""
+
+
+def _block(X: Array, rows: NDArray[np.int64] | None) -> Array:
+    if rows is None:
+        return X
+    others = np.setdiff1d(np.arange(X.shape[-1]), rows)
+    if np.any(X[..., rows[:, None], others[None, :]]):
+        raise NotReducibleError
+    return X[..., rows[:, None], rows[None, :]]
+
+
+@dataclass(frozen=True)
+class _AffineNodes:
+    tables: Array  # (1 + F, n, m, m), balanced
+    weights: Array  # (R, 1 + F)
+    ratio: Array
+
+    def get(self, lo: int, hi: int, out: Array) -> None:
+        B = self.tables[:, lo:hi]
+        # einsum rather than a matmul: a BLAS call here spawns threads that compete
+        # with the sweep's workers (3-10 times slower on the shared 2-core host).
+        np.einsum("rf,fk->rk", self.weights, B.reshape(B.shape[0], -1),
+                  out=out.reshape(out.shape[0], -1), optimize=False)
+
+
+@dataclass(frozen=True)
+class AffineCoefficients:
+    """X(t) = B0(t) + sum_f theta_f B_f(t) for every run: `models[0]` at the base values,
+    `models[1 + f]` at field f moved by `steps[f]`; `theta` (R, F) the runs' offsets."""
+
+    models: tuple[AttitudeModel, ...]
+    steps: Array
+    theta: Array
+    # The last tables computed, (times, tables): a request for a prefix of those times
+    # (the fine steps are a prefix of the plan's nodes) is a slice, not a re-evaluation.
+    _cache: list[tuple[Array, Array]] = dataclasses.field(
+        default_factory=list, repr=False, compare=False)
+
+    def tables(self, t_s: Array) -> Array:
+        """B0, B_1 .. B_F at `t_s`: (1 + F, n, d+1, d+1)."""
+        for t_all, B_all in self._cache:
+            if t_s.size <= t_all.size and np.array_equal(t_all[: t_s.size], t_s):
+                return B_all[:, : t_s.size]
+        X = np.stack([m.augmented_matrices(t_s) for m in self.models])
+        X[1:] = (X[1:] - X[0]) / self.steps[:, None, None, None]
+        self._cache[:] = [*self._cache[-3:], (t_s, X)]  # plan and coarse nodes, t = 0
+        return X
+
+    def restricted(self, fields_kept: NDArray[np.int64]) -> AffineCoefficients:
+        """The same model with only the fields `fields_kept` (the others' tables are zero)."""
+        out = AffineCoefficients(
+            (self.models[0], *(self.models[1 + f] for f in fields_kept)),
+            self.steps[fields_kept], self.theta[:, fields_kept])
+        out._cache[:] = [(t, B[np.concatenate([[0], 1 + fields_kept])]) for t, B in self._cache]
+        return out
+
+    def on(self, t_s: Array, rows: NDArray[np.int64] | None = None) -> _AffineNodes:
+        B = _block(self.tables(t_s), rows)
+        # Balancing from a bound on every run's entries: |B0| + sum_f max|theta_f| |B_f|.
+        reach = np.concatenate([[1.0], np.max(np.abs(self.theta), axis=0, initial=0.0)])
+        ratio = _balance(np.max(np.tensordot(reach, np.abs(B), axes=1), axis=0))
+        w = np.concatenate([np.ones((self.theta.shape[0], 1)), self.theta], axis=1)
+        return _AffineNodes(B * ratio, w, ratio)
+
+    def runs(self, t_s: Array) -> Array:
+        """Every run's X at `t_s`, unbalanced: (R, n, d+1, d+1)."""
+        nodes = self.on(t_s)
+        out = np.empty((self.theta.shape[0], t_s.size, *nodes.ratio.shape))
+        nodes.get(0, t_s.size, out)
+        return out / nodes.ratio
+
+
+@dataclass(frozen=True)
+class _PerRunNodes:
+    X: Array  # (R, n, m, m), balanced
+    ratio: Array
+
+    def get(self, lo: int, hi: int, out: Array) -> None:
+        out[...] = self.X[:, lo:hi]
+
+
+@dataclass(frozen=True)
+class PerRunCoefficients:
+    """Each run's own model (any field varied)."""
+
+    models: tuple[AttitudeModel, ...]
+
+    def on(self, t_s: Array, rows: NDArray[np.int64] | None = None) -> _PerRunNodes:
+        X = np.stack([_block(m.augmented_matrices(t_s), rows) for m in self.models])
+        ratio = _balance(np.max(np.abs(X), axis=(0, 1)))
+        return _PerRunNodes(X * ratio, ratio)
+
+
+def _advance(nodes: NodeMatrices, h_s: Array, z: Array,
+             record: Callable[[int, Array], None]) -> Array:
+    """Magnus steps of lengths `h_s` from the balanced states z (m, R), the step maps'
+    nodes from `nodes` (two per step); `record(j, z)` after step j. The chunk arrays are
+    allocated once and reused (see `_expm_action`)."""
+    m, R = z.shape
+    per = min(h_s.size, max(1, _CHUNK_BYTES // (16 * m * m * R)))
+    X = np.empty((R, per, 2, m, m))
+    omega = np.empty((R, per, m, m))
+    work = np.empty((R, per, m, m))
+    last = np.empty((per, m, m, R))
+    absb = np.empty((per, m, m, R))
+    bufs = [np.empty((m, R)) for _ in range(4)]  # two terms, two sums (in turn: z, result)
+    for a in range(0, h_s.size, per):
+        hh = h_s[a : a + per]
+        c = hh.size
+        Xc = X[:, :c]
+        nodes.get(2 * a, 2 * (a + c), Xc.reshape(R, 2 * c, m, m))
+        om = _magnus_omega(Xc[:, :, 0], Xc[:, :, 1], hh, omega[:, :c], work[:, :c])
+        np.copyto(last[:c], om.transpose(1, 2, 3, 0))  # runs last, for _expm_action
+        norms = np.max(np.sum(np.abs(last[:c], out=absb[:c]), axis=1), axis=(1, 2))
+        for j in range(c):
+            acc = bufs[2] if z is not bufs[2] else bufs[3]
+            z = _expm_action(last[j], z, float(norms[j]), (bufs[0], bufs[1], acc))
+            record(a + j, z)
+    return z
+
+
+def integrate_angles(plan: FastPlan, x0: Array, coeffs: Coefficients,
+                     layout: Layout) -> tuple[Array, Array]:
+    """Pitch and yaw (rad) of every run on the output grid, (R, n+1) each, from initial
+    states `x0` (R, d): fine steps on the full state, then coarse ones on the rigid states
+    with the output samples between coarse nodes by cubic Hermite interpolation."""
+    R = x0.shape[0]
+    n = plan.n_samples
+    pitch = np.empty((R, n + 1))
+    yaw = np.empty((R, n + 1))
+    ip, iy = layout.pitch, layout.yaw
+    pitch[:, 0], yaw[:, 0] = x0[:, ip], x0[:, iy]
+    z = np.concatenate([x0, np.ones((R, 1))], axis=1).T  # (m, R): runs last
+    t0, h = plan.fine_steps()
+    if t0.size:
+        nodes = coeffs.on(_gauss_times(t0, h))
+        s = nodes.ratio[0][:, None]  # s_j / s_0: the balancing D up to a constant factor
+        sub = plan.fine_sub
+
+        def fine(j: int, zj: Array) -> None:
+            if (j + 1) % sub == 0:
+                k = (j + 1) // sub
+                pitch[:, k], yaw[:, k] = zj[ip] * s[ip], zj[iy] * s[iy]
+
+        z = _advance(nodes, h, z / s, fine) * s
+    if plan.split >= n:
+        return pitch, yaw
+    keep = _rigid_set(layout)
+    col = {int(q): i for i, q in enumerate(keep)}
+    out4 = np.array([col[ip], col[iy], col[layout.pitch_rate], col[layout.yaw_rate]])
+    t0, h = plan.coarse_steps()
+    nodes = coeffs.on(_gauss_times(t0, h), keep)
+    s = nodes.ratio[0][:, None]
+    at = np.empty((t0.size + 1, 4, R))  # pitch, yaw and their rates at the coarse nodes
+    at[0] = z[keep[out4]]
+
+    def coarse(j: int, zj: Array) -> None:
+        at[j + 1] = zj[out4] * s[out4]
+
+    _advance(nodes, h, z[keep] / s, coarse)
+    # Output samples from the coarse nodes: cubic Hermite in the angle and its rate.
+    k = np.arange(plan.split, n + 1)
+    step = np.minimum((k - plan.split) // plan.coarse, t0.size - 1)
+    hs = h[step]
+    u = (k * plan.dt_s - t0[step]) / hs
+    h00, h01 = (1 + 2 * u) * (1 - u) ** 2, u * u * (3 - 2 * u)
+    h10, h11 = u * (1 - u) ** 2 * hs, u * u * (u - 1) * hs
+    w = [x[:, None] for x in (h00, h10, h01, h11)]
+    for c, out in ((0, pitch), (1, yaw)):
+        out[:, plan.split:] = (w[0] * at[step, c] + w[1] * at[step, c + 2]
+                               + w[2] * at[step + 1, c] + w[3] * at[step + 1, c + 2]).T
+    return pitch, yaw
+
+
+def metrics_from_angles(t_s: Array, pitch_rad: Array, yaw_rad: Array,
+                        spec_deg: float = SPEC_LIMIT_DEG) -> list[RunMetrics]:
+    """`run_metrics` of every run from its pitch and yaw (rad) on the times `t_s` (s):
+    the same definitions, on (R, n) arrays."""
+    a = np.degrees(np.hypot(pitch_rad, yaw_rad))
+    return [_metrics(t_s, a[r], yaw_rad[r], spec_deg) for r in range(a.shape[0])]
+
+
+PROBE_QUANTILE_Z = 3.09  # probes at the 99.9 % quantile of each field's distribution
+
+
+def _probe_value(vary: Vary, value: float) -> float:
+    """Where to probe a field whose base value is `value`: its distribution's 99.9 %
+    quantile, so the plan's coarse step sees the fastest rates the sweep will draw; 10 %
+    above the base (0.01 at zero) when that quantile is the base value itself."""
+    v = float(vary.from_normal(PROBE_QUANTILE_Z))
+    if abs(v - value) > 1e-6 * max(abs(value), 1e-3):
+        return v
+    return value + (0.1 * abs(value) if value != 0 else 0.01)
+
+
+def _initial_states(models: Sequence[AttitudeModel], scenarios: Sequence[Scenario],
+                    coeffs: AffineCoefficients) -> Array:
+    """`AttitudeModel.initial_state` of every run at once: the scenario's angles and rates;
+    with the static modal start, the modes' q'' = 0 rows of each run's A(0) x + b(0) solved
+    for q. `models[0]` stands for every run's elastic model (checked on three runs)."""
+    lay, el = models[0].layout, models[0].elastic
+    x = np.zeros((len(scenarios), lay.dim))
+    for name in _RIGID:
+        x[:, getattr(lay, name)] = [getattr(sc, f"{name}_rad" if name in ("pitch", "yaw")
+                                            else f"{name}_rad_s") for sc in scenarios]
+    if el is not None and getattr(el, "initial", "rest") == "static":
+        X0 = coeffs.runs(np.zeros(1))[:, 0]
+        d = lay.dim
+        rows = np.arange(lay.modal_rate.start, lay.modal_rate.stop)
+        cols = np.arange(lay.modal.start, lay.modal.stop)
+        rhs = -(np.einsum("rij,rj->ri", X0[:, rows, :d], x) + X0[:, rows, d])
+        q = np.linalg.solve(X0[:, rows[:, None], cols[None, :]], rhs[..., None])[..., 0]
+        x[:, cols] = q * getattr(el, "initial_scale", 1.0)
+    return x
+
+
+@dataclass(frozen=True)
+class _AffineSetup:
+    """What the affine path shares between the chunks of one sweep: the probe models
+    (base first, then the fields that enter A, b), their steps and tables, the plan."""
+
+    key: str
+    vehicle: Vehicle
+    coeffs: AffineCoefficients  # theta empty: each batch supplies its own
+    fields_kept: NDArray[np.int64]
+    plan: FastPlan
+
+
+# The last sweep's setup in this process: a worker computes the probe tables once, not
+# once per chunk (they depend on the sweep, not on the runs). A list: threads may race to
+# fill it, which only repeats the work.
+_SETUP: list[_AffineSetup] = []
+
+
+def _affine_setup(spec: SweepSpec, vehicle: Vehicle, nodes_s: Array) -> _AffineSetup | None:
+    """The probes of the affine model of `spec` (None when a varied field is not a float
+    or a probe is not a valid scenario)."""
+    if not spec.varies or any(v.kind != "float" for v in spec.varies):
+        return None
+    key = json.dumps(spec.definition(), sort_keys=True, default=str)
+    for st in _SETUP:
+        if st.key == key and st.vehicle is vehicle:
+            return st
+    base = spec.base
+    names = spec.varied_fields
+    theta0 = np.array([float(getattr(base, f)) for f in names])
+    probes = np.array([_probe_value(v, x) for v, x in zip(spec.varies, theta0, strict=True)])
+    steps = probes - theta0
+    try:
+        models = [build_model(vehicle, base)] + [
+            build_model(vehicle, base.with_overrides({f: float(x)}))
+            for f, x in zip(names, probes, strict=True)]
+    except InputError:  # a probe outside a field's range
+        return None
+    if any(m.layout != models[0].layout for m in models):
+        return None
+    full = AffineCoefficients(tuple(models), steps, np.zeros((0, len(names))))
+    B = full.tables(nodes_s)
+    # Fields that do not enter A, b (the initial angles and rates) have zero tables.
+    kept = np.nonzero(np.any(B[1:] != 0, axis=(1, 2, 3)))[0]
+    coeffs = full.restricted(kept)
+    layout = models[0].layout
+    # The plan from the probe scenarios' own matrices (B0 + step B_f): real magnitudes.
+    B = coeffs.tables(nodes_s)
+    plan = make_fast_plan(layout, base.duration_s, base.rate_hz,
+                          [B[0], *(B[0] + B[1 + k] * steps[f] for k, f in enumerate(kept))])
+    setup = _AffineSetup(key, vehicle, coeffs, kept, plan)
+    _SETUP[:] = [setup]
+    return setup
+
+
+def _affine_batch(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario],
+                  nodes_s: Array) -> tuple[AffineCoefficients, Array, FastPlan] | None:
+    """The affine coefficients, initial states and plan of `scenarios`, or None when the
+    varied fields do not enter affinely (checked against build_model on three runs)."""
+    setup = _affine_setup(spec, vehicle, nodes_s)
+    if setup is None:
+        return None
+    names = spec.varied_fields
+    theta0 = np.array([float(getattr(spec.base, f)) for f in names])
+    theta = np.array([[float(getattr(sc, f)) for f in names] for sc in scenarios]) - theta0
+    base = setup.coeffs
+    coeffs = AffineCoefficients(base.models, base.steps, theta[:, setup.fields_kept],
+                                _cache=base._cache)
+    B = coeffs.tables(nodes_s)
+    x0 = _initial_states(coeffs.models, scenarios, coeffs)
+    R = len(scenarios)
+    check = slice(None, None, 8)  # every 8th node: a nonaffine field shows on all of them
+    for k in sorted({0, R // 2, R - 1}):
+        ref = build_model(vehicle, scenarios[k])
+        if ref.layout != coeffs.models[0].layout:
+            return None
+        X = ref.augmented_matrices(nodes_s[check])
+        w = np.concatenate([[1.0], coeffs.theta[k]])
+        pred = np.tensordot(w, B[:, check], axes=1)
+        size = np.max(np.abs(X), axis=0)
+        x_ref = ref.initial_state()
+        if (np.any(np.abs(pred - X) > AFFINE_RTOL * size)
+                or np.any(np.abs(x0[k] - x_ref) > AFFINE_RTOL * np.max(np.abs(x_ref)))):
+            return None
+    return coeffs, x0, setup.plan
+
+
+def _integrate_planned(plan: FastPlan, coeffs: Coefficients, x0: Array,
+                       layout: Layout) -> tuple[Array, Array]:
+    try:
+        return integrate_angles(plan, x0, coeffs, layout)
+    except NotReducibleError:  # a run's rigid rows read the modes on a coarse node
+        full = dataclasses.replace(plan, split=plan.n_samples, coarse=1)
+        return integrate_angles(full, x0, coeffs, layout)
+
+
+def fast_metrics(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario],
+                 ) -> list[RunMetrics]:
+    """The metrics of every run of `scenarios` (drawn from `spec`) by the fast path."""
+    duration, rate = spec.base.duration_s, spec.base.rate_hz
+    n = round(duration * rate)
+    t = np.arange(n + 1) * (1.0 / rate)  # as sim.integrate.integrate: the same samples
+    nodes = _gauss_times(t[:-1], np.full(n, 1.0 / rate))  # the fine steps when sub = 1
+    out: list[RunMetrics | None] = [None] * len(scenarios)
+    for a in range(0, len(scenarios), FAST_RUNS_PER_BATCH):
+        batch = scenarios[a : a + FAST_RUNS_PER_BATCH]
+        affine = _affine_batch(spec, vehicle, batch, nodes)
+        if affine is not None:
+            coeffs, x0, plan = affine
+            pitch, yaw = _integrate_planned(plan, coeffs, x0, coeffs.models[0].layout)
+            for k, mt in enumerate(metrics_from_angles(t, pitch, yaw)):
+                out[a + k] = mt
+            continue
+        # One model per run, each with its own plan (so a run's numbers do not depend on
+        # which runs share its chunk); runs of one layout and plan integrate together.
+        models = [build_model(vehicle, sc) for sc in batch]
+        groups: dict[tuple[Layout, FastPlan], list[int]] = {}
+        for k, mod in enumerate(models):
+            plan = make_fast_plan(mod.layout, duration, rate, [mod.augmented_matrices(nodes)])
+            groups.setdefault((mod.layout, plan), []).append(k)
+        for (layout, plan), members in groups.items():
+            for b in range(0, len(members), PER_RUN_BATCH):
+                part = members[b : b + PER_RUN_BATCH]
+                mods = tuple(models[k] for k in part)
+                pitch, yaw = _integrate_planned(
+                    plan, PerRunCoefficients(mods),
+                    np.stack([mod.initial_state() for mod in mods]), layout)
+                for k, mt in zip(part, metrics_from_angles(t, pitch, yaw), strict=True):
+                    out[a + k] = mt
+    return [mt for mt in out if mt is not None]
 
 
 # ---------------------------------------------------------------------------------------

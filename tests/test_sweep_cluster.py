@@ -18,8 +18,9 @@ VARY = ["roll_rate_scale=normal(1, 0.05)", "restoring_scale=uniform(0.8, 1.2)",
 
 @pytest.fixture(scope="module")
 def client():
-    """One thread LocalCluster (127.0.0.1, no dashboard) for the module: start-up is the cost."""
-    with local_client(threads=2) as c:
+    """The default LocalCluster (127.0.0.1, no dashboard), two single-threaded worker
+    processes, for the module: start-up is the cost."""
+    with local_client(workers=2) as c:
         yield c
 
 

@@ -58,7 +58,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", metavar="FILE.png", help="histogram and top-parameter scatter")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDRESS",
-                       help="dask scheduler (tcp://HOST:8786); default: a local thread cluster")
+                       help="dask scheduler (tcp://HOST:8786); default: a local cluster, "
+                            "one worker process per core")
     where.add_argument("--in-process", action="store_true", help="run without dask")
     p.add_argument("--chunk", type=_int("a number of runs per task", 1), metavar="RUNS",
                    default=DEFAULT_CHUNK_RUNS,
