@@ -58,11 +58,17 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 from scipy import stats
-from scipy.linalg import matrix_balance
 
 from sim.analysis import oscillation_frequency_hz
 from sim.errors import InputError
-from sim.integrate import Run, chain, expm_batch, magnus_exponents, substeps_for
+from sim.integrate import (
+    Run,
+    balancing_scale,
+    chain,
+    expm_batch,
+    magnus_exponents,
+    substeps_for,
+)
 from sim.model import AttitudeModel, Layout, build_model
 from sim.scenario import Scenario
 from sim.vehicle import Vehicle
@@ -707,7 +713,7 @@ def _gauss_times(t0_s: Array, h_s: Array) -> Array:
 
 def _balance(M: Array) -> Array:
     """ratio[i, j] = s_j / s_i of a Parlett-Reinsch balancing of |M| (X * ratio = D^-1 X D)."""
-    _, (scale, _) = matrix_balance(np.abs(M), permute=False, separate=True)
+    scale = balancing_scale(np.abs(M))
     return scale[None, :] / scale[:, None]
 
 

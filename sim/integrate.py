@@ -80,6 +80,23 @@ def _taylor_paterson_stockmeyer(Y: Array, degree: int) -> Array:
     return E
 
 
+BALANCE_LIMIT = 2.0**64
+
+
+def balancing_scale(M: Array) -> Array:
+    """Parlett-Reinsch balancing factors of a nonnegative matrix, kept within 2^+-64.
+
+    Long after burnout the aerodynamic coefficients decay towards zero and the factors
+    grow without bound (1e144 at 30 minutes), until products of them overflow. Any
+    diagonal similarity is exact, so clipping only costs a little norm reduction.
+    (scipy casts its float permutation array to int: with factors past int64 that
+    raises numpy's 'invalid value in cast' warning, which is harmless here.)
+    """
+    with np.errstate(invalid="ignore"):
+        _, (scale, _) = matrix_balance(M, permute=False, separate=True)
+    return np.clip(scale, 1.0 / BALANCE_LIMIT, BALANCE_LIMIT)
+
+
 def expm_batch(X: Array) -> Array:
     """exp of each matrix in X (n, m, m): balanced Taylor series with scaling and squaring.
 
@@ -93,7 +110,7 @@ def expm_batch(X: Array) -> Array:
         return X.copy()
     # |X_k| <= M elementwise for every k, so the balanced M bounds every balanced norm.
     M = np.max(np.abs(X), axis=0)
-    _, (scale, _) = matrix_balance(M, permute=False, separate=True)
+    scale = balancing_scale(M)
     ratio = scale[None, :] / scale[:, None]
     norm = float(np.max(np.sum(M * ratio, axis=0)))
     s = max(0, math.ceil(math.log2(norm / _TAYLOR_THETA))) if norm > _TAYLOR_THETA else 0

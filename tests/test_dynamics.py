@@ -294,3 +294,25 @@ def test_lock_in_diverges_and_normal_does_not(nitehawk):
     env_norm = running_max(norm.t_s, norm.total_angle_deg, 0.6)
     assert env_lock[-1] > 2.0 * env_lock[lock.t_s.searchsorted(2.0)]
     assert env_norm[-1] < env_norm[0]
+
+
+def test_step_maps_long_after_burnout_stay_exact_and_finite():
+    """Thirty minutes on, the aerodynamic coefficients have decayed by orders of magnitude
+    and plain Parlett-Reinsch balancing factors reach 1e144 (they overflow soon after).
+    Reference: scipy.linalg.expm of each exponent; tolerance 1e-12 (the maps are O(1))."""
+    import warnings
+
+    from scipy.linalg import expm
+
+    from sim.integrate import expm_batch, magnus_exponents
+    from sim.vehicle import load_vehicle
+
+    sc = load_scenario("normal").with_overrides({"duration_s": 7200.0})
+    m = build_model(load_vehicle("nitehawk9"), sc)
+    for t0 in (1790.0, 7000.0):
+        X = magnus_exponents(m, np.arange(t0, t0 + 0.016, 0.001), 0.001)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # no 'invalid value in cast' from the balancing
+            E = expm_batch(X)
+        assert np.isfinite(E).all()
+        assert np.max(np.abs(E - np.array([expm(x) for x in X]))) < 1e-12
