@@ -159,7 +159,8 @@ def main() -> None:
     print("minute  RSS(MB)  lateness median / p99 / max (ms)")
     # Memory: the array of lateness grows by 8 bytes per sample (array's over-allocation
     # aside); subtract what it holds at each reading.
-    for m in range(int(np.ceil(len(lat) / per_min))):
+    for m in range(max(1, len(lat) // per_min)):  # whole minutes (the last sample alone
+        # at the end would make a 32nd "minute" of one sample)
         seg = lat[m * per_min:(m + 1) * per_min] * 1e3
         t_end = (m + 1) * 60.0
         rss = [r for t, r in memory if t <= t_end + 2.5]
