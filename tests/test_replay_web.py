@@ -20,16 +20,99 @@ from replay.overlay import COLORS, web_viewer_url
 FIXTURES = Path(__file__).resolve().parent.parent / "fixtures"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 # The flags from shared/notes/ecosystem.md: software GL (SwiftShader), no network chatter.
+# No --virtual-time-budget: virtual time runs ahead while the viewer compiles its
+# WebAssembly (nothing is "pending" then), so a screenshot taken when the budget ends
+# can catch the loading page however large the budget. The test drives the browser over
+# the DevTools protocol instead and takes screenshots in real time until the traces show.
 FLAGS = ["--headless=new", "--no-sandbox", "--use-angle=swiftshader",
          "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist", "--disable-quic",
          "--no-first-run", "--disable-background-networking", "--disable-component-update",
-         "--disable-sync", "--window-size=1400,900", "--virtual-time-budget=60000"]
+         "--disable-sync", "--window-size=1400,900"]
+LOAD_TIMEOUT_S = 150.0
 
 
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def _loaded(img: np.ndarray) -> bool:
+    """The loading page is one dark colour with a line of text (anti-aliased: many
+    colours, few pixels); the viewer's UI covers the page with panels, grids and labels.
+    Loaded: over 2 % of the pixels differ from the commonest colour."""
+    rgb = img[..., :3].reshape(-1, 3).astype(int)
+    values, counts = np.unique(rgb, axis=0, return_counts=True)
+    background = values[np.argmax(counts)]
+    return bool(np.any(np.abs(rgb - background) > 10, axis=1).mean() > 0.02)
+
+
+def _screenshots(url: str, tmp_path: Path):
+    """Open `url` in headless Chromium and yield a screenshot (RGBA uint8) every 2 s of
+    real time, for up to LOAD_TIMEOUT_S; DevTools protocol over tornado's websocket."""
+    import asyncio
+    import base64
+    import io
+    import json
+
+    import matplotlib.image as mpimg
+    from tornado.websocket import websocket_connect
+
+    port = _free_port()
+    profile = tempfile.mkdtemp(dir=tmp_path)
+    browser = subprocess.Popen([CHROMIUM, *FLAGS, f"--user-data-dir={profile}",
+                                f"--remote-debugging-port={port}", "about:blank"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    loop = asyncio.new_event_loop()
+    try:
+        deadline = time.monotonic() + 60
+        page = None
+        while page is None and time.monotonic() < deadline:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list",
+                                            timeout=2) as r:
+                    pages = [t for t in json.loads(r.read()) if t.get("type") == "page"]
+                page = pages[0]["webSocketDebuggerUrl"] if pages else None
+            except OSError:
+                pass
+            if page is None:
+                time.sleep(0.3)
+        assert page is not None, "headless Chromium did not open its DevTools port"
+        async def connect():
+            return await websocket_connect(page, max_message_size=1 << 28)
+
+        async def read():
+            return await asyncio.wait_for(ws.read_message(), 60)
+
+        ws = loop.run_until_complete(connect())
+        ids = iter(range(1, 1 << 30))
+
+        def call(method: str, **params) -> dict:
+            i = next(ids)
+            ws.write_message(json.dumps({"id": i, "method": method, "params": params}))
+            while True:
+                raw = loop.run_until_complete(read())
+                assert raw is not None, "DevTools connection closed"
+                msg = json.loads(raw)
+                if msg.get("id") == i:
+                    return msg.get("result", {})
+
+        call("Page.enable")
+        call("Page.navigate", url=url)
+        end = time.monotonic() + LOAD_TIMEOUT_S
+        while time.monotonic() < end:
+            time.sleep(2.0)
+            png = base64.b64decode(call("Page.captureScreenshot", format="png")["data"])
+            (tmp_path / "overlay.png").write_bytes(png)
+            yield (mpimg.imread(io.BytesIO(png), format="png") * 255).astype(np.uint8)
+        ws.close()
+    finally:
+        browser.terminate()
+        try:
+            browser.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            browser.kill()
+        loop.close()
 
 
 def _color_pixels(img: np.ndarray, rgb: tuple[int, int, int], tol: int = 40) -> int:
@@ -42,8 +125,6 @@ def test_served_overlay_draws_traces_in_a_browser(tmp_path):
     headless Chromium: the screenshot holds many pixels of the recorded (blue) and
     simulated (orange) trace colours in the plot area, i.e. the traces were drawn, not
     only the page frame (an empty viewer has neither colour)."""
-    import matplotlib.image as mpimg
-
     web, grpc = _free_port(), _free_port()
     env = dict(os.environ, XDG_CONFIG_HOME=str(tmp_path / "cfg"))
     subprocess.run([sys.executable, "-m", "rerun", "analytics", "disable"], env=env,
@@ -62,40 +143,22 @@ def test_served_overlay_draws_traces_in_a_browser(tmp_path):
                 time.sleep(0.5)
         else:
             pytest.fail("the web viewer did not come up within 90 s")
-        # The viewer compiles its WebAssembly and then streams the recording: a screenshot
-        # can come before the data. Try a few times, waiting longer each time; the check
-        # is on what is finally drawn.
-        counts = (0, 0)
-        loaded = False
-        for attempt in range(5):
-            shot = tmp_path / f"overlay{attempt}.png"
-            with tempfile.TemporaryDirectory() as profile:
-                subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={profile}",
-                                f"--timeout={10000 + 10000 * attempt}",
-                                f"--screenshot={shot}", web_viewer_url(web, grpc)],
-                               capture_output=True, timeout=180, check=False)
-            if not shot.exists():
-                continue
-            img = (mpimg.imread(shot) * 255).astype(np.uint8)
-            # The loading page is one dark colour with a line of text (anti-aliased: many
-            # colours, few pixels); the viewer's UI covers the page with panels, grids
-            # and labels. Loaded: over 2 % of the pixels differ from the commonest colour.
-            rgb = img[..., :3].reshape(-1, 3).astype(int)
-            values, counts_ = np.unique(rgb, axis=0, return_counts=True)
-            background = values[np.argmax(counts_)]
-            off = np.any(np.abs(rgb - background) > 10, axis=1).mean()
-            loaded = loaded or off > 0.02
-            plot = img[40:-60, : int(img.shape[1] * 0.78)]  # the time-series panels
-            counts = (_color_pixels(plot, COLORS["recorded"]),
-                      _color_pixels(plot, COLORS["simulated"]))
-            if min(counts) > 500:
-                break
-        if not loaded:
-            # Seen in some fresh CI clones: the viewer's WebAssembly never gets past its
-            # loading page in headless Chromium here. That is the environment, not the
-            # overlay; a viewer that loaded and drew no traces still fails below.
-            pytest.skip("the Rerun web viewer stayed on its loading page in headless "
-                        "Chromium (5 attempts)")
+        # The viewer compiles its WebAssembly and then streams the recording: screenshot
+        # every 2 s until the traces are drawn (or the time is up); the check is on the
+        # last screenshot.
+        shots = _screenshots(web_viewer_url(web, grpc), tmp_path)
+        counts, loaded = (0, 0), False
+        try:
+            for img in shots:
+                loaded = _loaded(img)
+                plot = img[40:-60, : int(img.shape[1] * 0.78)]  # the time-series panels
+                counts = (_color_pixels(plot, COLORS["recorded"]),
+                          _color_pixels(plot, COLORS["simulated"]))
+                if min(counts) > 500:
+                    break
+        finally:
+            shots.close()  # stops the browser
+        assert loaded, f"the viewer never left its loading page in {LOAD_TIMEOUT_S:g} s"
         assert counts[0] > 500 and counts[1] > 500, counts
     finally:
         server.terminate()
