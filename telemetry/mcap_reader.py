@@ -88,23 +88,16 @@ def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> list
     """(topic, log_time_ns, decoded JSON) of every message of a whole file, in file order
     (the recorder writes in log-time order). Raises InputError on a damaged file."""
     wanted = None if topics is None else set(topics)
-    channels: dict[int, Channel] = {}
-    out = []
     p = Path(path)
-    with _open(p) as fh:
-        size = p.stat().st_size
-        try:
-            for rec in iter_records(fh, size):
-                if isinstance(rec, Channel):
-                    channels[rec.id] = rec
-                elif isinstance(rec, Message):
-                    ch = channels[rec.channel_id]
-                    if wanted is None or ch.topic in wanted:
-                        out.append((ch.topic, rec.log_time, json.loads(rec.data)))
-        except Exception as exc:  # the mcap library raises many types on a damaged file
-            raise InputError(f"{p}: not a readable MCAP file (at byte {fh.tell()}: "
-                             f"{type(exc).__name__}: {str(exc)[:80]})") from None
-    return out
+    try:
+        return [(topic, log_time_ns, json.loads(data))
+                for topic, log_time_ns, data in iter_json_messages(p)
+                if wanted is None or topic in wanted]
+    except DamagedFileError as exc:
+        raise InputError(f"{p}: not a readable MCAP file ({exc})") from None
+    except (ValueError, RecursionError) as exc:  # a message that is not JSON
+        raise InputError(f"{p}: not a readable MCAP file (a message is not JSON: "
+                         f"{str(exc)[:80]})") from None
 
 
 def read_summary(path: str | Path) -> dict:
