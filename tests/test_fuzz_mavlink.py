@@ -297,7 +297,10 @@ def test_fuzz_100k_frames_in_process():
     assert len(v._pending_params) <= len(v.params)
     # The fuzz reached both the error paths and the handlers (else it tested nothing).
     assert v.parse_errors > 1000 and sv.parse_errors > 1000
-    assert v.counts.get("PARAM_VALUE", 0) > 1000 and v.counts.get("COMMAND_ACK", 0) > 1000
+    # A reachability check, not a statistic: the counts vary between runs (COMMAND_ACK
+    # 778-1073 seen, the low one in a clean-clone CI run). Not pinned down; the corpus
+    # embeds wall-clock signing timestamps, so its mutated bytes differ run to run.
+    assert v.counts.get("PARAM_VALUE", 0) > 1000 and v.counts.get("COMMAND_ACK", 0) > 300
     assert sv.refused > 1000
     # With signing on, nothing unsigned, wrongly signed or damaged changed the vehicle.
     assert same_state(state_of(sv), signed_before)
