@@ -233,13 +233,9 @@ class FaultedReadings:
     def columns(self) -> dict[str, Array]:
         """The same named columns as `sim.instruments.Readings.columns` (no validity:
         in a CSV a dropped reading is NaN, like a NaN fault)."""
-        out: dict[str, Array] = {}
-        for i, axis in enumerate("xyz"):
-            out[f"gyro_{axis}_rad_s"] = self.gyro_rad_s[:, i]
-        for i, axis in enumerate("xyz"):
-            out[f"accel_{axis}_m_s2"] = self.accel_m_s2[:, i]
-        out["yaw_gyro_rad"] = self.yaw_gyro_rad
-        return out
+        from sim.instruments import Readings  # sim.instruments imports this package
+
+        return Readings(self.t_s, self.gyro_rad_s, self.accel_m_s2, self.yaw_gyro_rad).columns()
 
 
 class SensorFaultInjector:
