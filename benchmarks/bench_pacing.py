@@ -32,8 +32,8 @@ from sim.integrate import Stepper
 from sim.model import build_model
 from sim.scenario import load_scenario
 from sim.vehicle import load_vehicle
+from telemetry.attitude import attitude_of
 from telemetry.runner import RunConfig, Runner
-from telemetry.sensors import attitude_of, ideal_readings
 
 STALL_S = 5e-3
 LATE_S = 2.5e-4
@@ -104,9 +104,13 @@ def naive(duration_s: float, rate_hz: float, rigid: bool = False) -> dict:
     t0 = time.monotonic()
     for k in range(n + 1):
         o = st.observe() if k == 0 else st.advance()
-        rd, att = ideal_readings(o), attitude_of(o)
+        att = attitude_of(o)
         ms, us = round(k * 1e3 / rate_hz), round(k * 1e6 / rate_hz)
-        g, a = rd.gyro_rad_s, rd.accel_m_s2
+        # The mass-center values as they are (no instrument stations): the pacing is
+        # what this loop measures.
+        g = (float(o.body_rate_x_rad_s), float(o.body_rate_y_rad_s), float(o.body_rate_z_rad_s))
+        a = (float(o.specific_force_x_m_s2), float(o.specific_force_y_m_s2),
+             float(o.specific_force_z_m_s2))
         tx.sendto(mav.attitude_encode(ms, att.roll_rad, att.pitch_rad, att.yaw_rad, *g)
                   .pack(mav), addr)
         tx.sendto(mav.highres_imu_encode(us, *a, *g, 0, 0, 0, 0, 0, 0, 0, 0x3F).pack(mav), addr)

@@ -17,6 +17,14 @@ from sim.errors import InputError
 
 COMMANDS = (scenarios, simulate, run, modes, sweep, replay, play)
 
+# The library names the argument a bad value came in (InputError.origin), never a flag:
+# these are the flags that feed those arguments, the same in every subcommand.
+FLAG_OF_ARGUMENT = {
+    "overrides": "--set",  # Scenario.with_overrides
+    "preset": "--sensors",  # sim.instruments.build_instruments / InstrumentSuite.from_preset
+    "extra_faults": "--sensor-faults",  # sim.instruments.build_instruments
+}
+
 
 class OneLineParser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line (no usage dump) with exit status 2."""
@@ -41,7 +49,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.run(args))
     except InputError as exc:
-        print(f"burnout: error: {exc}", file=sys.stderr)
+        print(f"burnout: error: {exc.renamed(FLAG_OF_ARGUMENT)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

@@ -121,7 +121,7 @@ def _ideal_instruments(trace: Trace) -> dict[str, np.ndarray]:
     """gyro_* and accel_* of ideal instruments, when the trace holds every observed field."""
     import json
 
-    from sim.instruments import gyro_truth, specific_force_at
+    from sim.instruments import InstrumentSuite, accel_position_m
     from sim.model import Observation
     from sim.vehicle import load_vehicle
 
@@ -134,14 +134,9 @@ def _ideal_instruments(trace: Trace) -> dict[str, np.ndarray]:
         vehicle = load_vehicle(trace.metadata.get("vehicle_file") or vehicle_name)
     except (InputError, ValueError):
         return {}
-    position = (vehicle.cg_from_nose_m - vehicle.accel_station_m, 0.0, 0.0)
-    gyro = gyro_truth(obs)
-    accel = specific_force_at(obs, position)
-    out = {}
-    for i, ax in enumerate("xyz"):
-        out[f"gyro_{ax}_rad_s"] = gyro[:, i]
-        out[f"accel_{ax}_m_s2"] = accel[:, i]
-    return out
+    # Ideal instruments of the one pipeline (sim.instruments), at the vehicle's stations.
+    readings = InstrumentSuite(accel_position_m=accel_position_m(vehicle)).measure(obs)
+    return {k: v for k, v in readings.columns().items() if k != "yaw_gyro_rad"}
 
 
 def load_simulation(path: str | Path) -> Trace:
@@ -171,13 +166,12 @@ def load_simulation(path: str | Path) -> Trace:
 
 def simulate_scenario(name: str, sensors: str | None = None, seed: int | None = None) -> Trace:
     """Run a packaged scenario (or .toml) and return its gyro trace, with instruments
-    from the `sensors` preset if given."""
+    from the `sensors` preset if given, and the scenario's sensor faults (on ideal
+    instruments without a preset), as `burnout simulate` and `burnout run` give them."""
     import dataclasses
     import json
 
-    import numpy as np
-
-    from sim.instruments import InstrumentSuite
+    from sim.instruments import build_instruments
     from sim.scenario import load_scenario
     from sim.simulation import simulate
     from sim.vehicle import load_vehicle
@@ -190,14 +184,9 @@ def simulate_scenario(name: str, sensors: str | None = None, seed: int | None = 
     cols = obs.columns()
     meta = {"scenario": json.dumps(dataclasses.asdict(sc), sort_keys=True),
             "source": f"scenario {sc.name}", "generator": "burnout replay --scenario"}
-    if sensors:
-        position = (vehicle.cg_from_nose_m - vehicle.accel_station_m, 0.0, 0.0)
-        suite = InstrumentSuite.from_preset(sensors, sc.rate_hz, np.random.default_rng(sc.seed),
-                                            accel_position_m=position,
-                                            initial_roll_rad=sc.roll_angle_rad,
-                                            initial_yaw_rad=sc.yaw_rad)
-        cols.update(suite.measure(obs).columns())
-        meta["sensors"] = sensors
+    if sensors or sc.sensor_faults.strip():
+        cols.update(build_instruments(vehicle, sc, sensors).measure(obs).columns())
+        meta["sensors"] = sensors or "ideal"
     return simulated_gyro(Trace.from_columns(cols, meta))
 
 

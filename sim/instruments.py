@@ -1,15 +1,32 @@
-"""What the instruments see: the model's motion turned into sensor inputs and readings.
+"""The instrument pipeline: the model's motion turned into what the vehicle's sensors report.
 
-The gyroscope senses the body rates in the rolling body frame (x forward along the
-axis), plus the local bending rate at its station on an elastic vehicle. The
-accelerometer at position r (body frame, m from the mass center) senses the specific
-force there: the mass-center specific force of Eq. (2) plus the rigid-body terms
-alpha x r + omega x (omega x r), plus the bending acceleration at its station. The
-yaw-gyro trace is what a rate-integrating yaw gyro in the non-rolling frame reports, as
-the paper's flight traces show: the measured body rates, turned back into the
+Every path that produces sensor readings (`burnout simulate`, `burnout run`, `burnout
+replay --scenario`) builds them here, with one call::
+
+    instruments = build_instruments(vehicle, scenario, preset, seed)
+    readings = instruments.measure(observation)            # a whole run, or
+    stream = InstrumentedStepper(stepper, instruments)     # sample by sample
+
+so the lever arm, the seed, the initial attitude and the scenario's sensor faults are
+applied the same way everywhere, and a run measured whole, in chunks or one sample at a
+time gives the same numbers bit for bit.
+
+Physics. The gyroscope senses the body rates in the rolling body frame (x forward along
+the axis), plus the local bending rate at its station on an elastic vehicle. The
+accelerometer at position r (body frame, m from the mass center; `accel_position_m`)
+senses the specific force there: the mass-center specific force of Eq. (2) plus the
+rigid-body terms alpha x r + omega x (omega x r), plus the bending acceleration at its
+station. The yaw-gyro trace is what a rate-integrating yaw gyro in the non-rolling frame
+reports, as the paper's flight traces show: the measured body rates, turned back into the
 non-rolling frame by the roll angle integrated from the measured roll rate, integrated
-from the known attitude at burnout.
-Sensor errors therefore show in it as drift, as they would in flight.
+from the known attitude at burnout. Sensor errors therefore show in it as drift, as they
+would in flight. Ideal instruments (no preset) read the truth at their stations and the
+true yaw angle.
+
+Sensor faults (`sim.sensor_faults`) act after the sensors, on the readings: the
+scenario's ``sensor_faults`` first, then any extra ones the caller gives (so that an
+extra ``stuck`` wins). A dropout leaves NaN in the value and clears the channel in
+`Readings.valid`.
 """
 
 from __future__ import annotations
@@ -23,9 +40,23 @@ from numpy.typing import ArrayLike, NDArray
 from sim.errors import InputError
 from sim.integrate import Stepper
 from sim.model import AttitudeModel, Observation
-from sim.sensors import Accelerometer, Gyroscope, PresetError, from_preset
+from sim.scenario import Scenario
+from sim.sensor_faults import COLUMNS, SensorFault, SensorFaultInjector, parse_sensor_faults
+from sim.sensors import IMU, Accelerometer, Gyroscope, PresetError, from_preset
+from sim.vehicle import Vehicle
 
 Array = NDArray[np.float64]
+Mask = NDArray[np.bool_]
+LOOKAHEAD = 32  # samples measured at once on the real-time path
+
+
+# ----------------------------------------------------------------------------- kinematics
+
+
+def accel_position_m(vehicle: Vehicle) -> tuple[float, float, float]:
+    """The accelerometer's position from the mass center, body frame (m): on the axis,
+    forward of the mass center by the vehicle file's stations."""
+    return (float(vehicle.cg_from_nose_m - vehicle.accel_station_m), 0.0, 0.0)
 
 
 def body_rates(o: Observation) -> Array:
@@ -71,20 +102,68 @@ def specific_force_at(o: Observation, position_m: ArrayLike = (0.0, 0.0, 0.0)) -
     return rigid + _to_body(o, o.elastic_accel_y_m_s2, o.elastic_accel_z_m_s2)
 
 
+def stack(samples: list[Observation]) -> Observation:
+    """Consecutive one-sample Observations as one Observation of (n,) arrays."""
+    return Observation(**{n: np.array([getattr(s, n) for s in samples], dtype=float)
+                          for n in Observation.names()})
+
+
+# ----------------------------------------------------------------------------- readings
+
+
+@dataclass(frozen=True, slots=True)
+class ImuSample:
+    """One sample of `Readings` as plain floats, for a consumer that handles one sample
+    at a time (the run loop, the wire): gyro (x, y, z) rad/s and accel (x, y, z) m/s^2 in
+    the rolling body frame, the yaw-gyro trace in rad, and each channel's validity (False
+    where a dropout means there is no reading; the value is then NaN)."""
+
+    gyro_rad_s: tuple[float, float, float]
+    accel_m_s2: tuple[float, float, float]
+    yaw_gyro_rad: float
+    gyro_valid: tuple[bool, bool, bool] = (True, True, True)
+    accel_valid: tuple[bool, bool, bool] = (True, True, True)
+    yaw_gyro_valid: bool = True
+
+    @property
+    def all_valid(self) -> bool:
+        """Whether every channel has a reading (no dropout on this sample)."""
+        return all(self.gyro_valid) and all(self.accel_valid) and self.yaw_gyro_valid
+
+
 @dataclass(frozen=True)
 class Readings:
-    """Instrument outputs on n samples.
-
-    gyro (n, 3) rad/s, accel (n, 3) m/s^2 (body frame), yaw-gyro trace (n,) rad.
+    """What the instruments report on n samples: times t_s (n,) s, gyro (n, 3) rad/s and
+    accel (n, 3) m/s^2 in the rolling body frame, the yaw-gyro trace (n,) rad, and the
+    validity mask `valid` (n, 7) in `sim.sensor_faults.COLUMNS` order (gyro x, y, z,
+    accel x, y, z, yaw gyro): False where a sensor-fault dropout removed the reading (its
+    value is NaN too). A NaN fault is valid: the sensor did report, a NaN.
     """
 
     t_s: Array
     gyro_rad_s: Array
     accel_m_s2: Array
     yaw_gyro_rad: Array
+    valid: Mask
+
+    @classmethod
+    def from_matrix(cls, t_s: ArrayLike, x: ArrayLike, valid: ArrayLike | None = None) -> Readings:
+        """Readings from the (n, 7) matrix in `COLUMNS` order (validity: all, if None)."""
+        m = np.asarray(x, dtype=float).reshape(-1, len(COLUMNS))
+        v = (np.ones(m.shape, dtype=bool) if valid is None
+             else np.asarray(valid, dtype=bool).reshape(m.shape))
+        return cls(np.atleast_1d(np.asarray(t_s, dtype=float)), m[:, 0:3], m[:, 3:6], m[:, 6], v)
+
+    def matrix(self) -> Array:
+        """The readings as an (n, 7) matrix in `COLUMNS` order."""
+        return np.column_stack([self.gyro_rad_s, self.accel_m_s2, self.yaw_gyro_rad])
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
 
     def columns(self) -> dict[str, Array]:
-        """Named columns as the command line and the recorders write them."""
+        """Named columns as the command line and the recorders write them (no validity:
+        in a CSV a dropped reading is NaN, like a NaN fault)."""
         out: dict[str, Array] = {}
         for i, axis in enumerate("xyz"):
             out[f"gyro_{axis}_rad_s"] = self.gyro_rad_s[:, i]
@@ -93,31 +172,43 @@ class Readings:
         out["yaw_gyro_rad"] = self.yaw_gyro_rad
         return out
 
-    def take(self, i: int) -> Readings:
-        """Sample i as a one-sample Readings."""
-        sl = slice(i, i + 1)
-        return Readings(self.t_s[sl], self.gyro_rad_s[sl], self.accel_m_s2[sl],
-                        self.yaw_gyro_rad[sl])
+    def samples(self) -> list[ImuSample]:
+        """The n samples one by one, as plain floats."""
+        x, v = self.matrix().tolist(), self.valid.tolist()
+        return [ImuSample((r[0], r[1], r[2]), (r[3], r[4], r[5]), r[6],
+                          (m[0], m[1], m[2]), (m[3], m[4], m[5]), m[6])
+                for r, m in zip(x, v, strict=True)]
+
+
+# ----------------------------------------------------------------------------- instruments
 
 
 class InstrumentSuite:
-    """A gyroscope and an accelerometer on the vehicle, plus the yaw-gyro trace.
+    """A gyroscope and an accelerometer on the vehicle, the yaw-gyro trace, sensor faults.
 
-    Streaming: successive `measure` calls continue where the last one stopped (sensor
-    filters, random walks and the yaw integration carry over), so measuring a run in
-    chunks gives the same numbers as measuring it whole.
+    `gyroscope` and `accelerometer` None are ideal sensors (the truth at their stations,
+    the true yaw angle for the trace); both or neither. Streaming: successive `measure`
+    calls continue where the last one stopped (sensor filters, random walks, the yaw
+    integration and the faults' held values carry over), so measuring a run in chunks
+    gives the same numbers as measuring it whole. `copy.deepcopy` snapshots the state.
     """
 
-    def __init__(self, gyroscope: Gyroscope, accelerometer: Accelerometer, *,
+    def __init__(self, gyroscope: Gyroscope | None = None,
+                 accelerometer: Accelerometer | None = None, *,
                  accel_position_m: ArrayLike = (0.0, 0.0, 0.0), initial_roll_rad: float = 0.0,
-                 initial_yaw_rad: float = 0.0, preset: str = "custom") -> None:
-        if gyroscope.rate_hz != accelerometer.rate_hz:
+                 initial_yaw_rad: float = 0.0, faults: tuple[SensorFault, ...] = (),
+                 preset: str | None = None) -> None:
+        if (gyroscope is None) != (accelerometer is None):
+            raise ValueError("give both a gyroscope and an accelerometer, or neither (ideal)")
+        if gyroscope is not None and accelerometer is not None and (
+                gyroscope.rate_hz != accelerometer.rate_hz):
             raise ValueError("gyroscope and accelerometer must sample at the same rate")
         self.gyroscope = gyroscope
         self.accelerometer = accelerometer
         self.accel_position_m = np.asarray(accel_position_m, dtype=float)
         self.preset = preset
-        self.dt_s = 1.0 / gyroscope.rate_hz
+        self.faults = tuple(faults)
+        self._injector = SensorFaultInjector(self.faults) if self.faults else None
         self._roll = float(initial_roll_rad)
         self._yaw = float(initial_yaw_rad)
         self._last: tuple[float, float] | None = None  # (roll rate, yaw rate) of the last sample
@@ -126,83 +217,129 @@ class InstrumentSuite:
     def from_preset(cls, name: str, rate_hz: float, rng: np.random.Generator, *,
                     accel_position_m: ArrayLike = (0.0, 0.0, 0.0),
                     initial_roll_rad: float = 0.0, initial_yaw_rad: float = 0.0,
-                    origin: str = "--sensors") -> InstrumentSuite:
+                    faults: tuple[SensorFault, ...] = ()) -> InstrumentSuite:
         """The preset's gyroscope and accelerometer sampled at `rate_hz`.
 
         Input problems (unknown preset, a band edge above the Nyquist frequency of
-        `rate_hz`, ...) raise InputError naming `origin`.
+        `rate_hz`, ...) raise InputError with origin ``"preset"`` (the argument).
         """
         try:
-            imu = from_preset(name, rate_hz, rng)
+            imu: IMU = from_preset(name, rate_hz, rng)
         except PresetError as exc:
-            raise InputError(f"{origin}: {exc}") from None
+            raise InputError(str(exc), origin="preset") from None
         except ValueError as exc:
-            raise InputError(f"{origin} {name} at {rate_hz:g} Hz: {exc}") from None
+            raise InputError(f"{name} at {rate_hz:g} Hz: {exc}", origin="preset") from None
         return cls(imu.gyroscope, imu.accelerometer, accel_position_m=accel_position_m,
                    initial_roll_rad=initial_roll_rad, initial_yaw_rad=initial_yaw_rad,
-                   preset=name)
+                   faults=faults, preset=name)
+
+    @property
+    def ideal(self) -> bool:
+        """Whether the sensors are ideal (no preset)."""
+        return self.gyroscope is None
 
     def measure(self, o: Observation) -> Readings:
         """Readings for the samples of `o` (consecutive samples at the sensors' rate)."""
+        t = np.atleast_1d(np.asarray(o.t_s, dtype=float))
         accel_true = specific_force_at(o, self.accel_position_m)
-        gyro = self.gyroscope.measure(o.t_s, gyro_truth(o), specific_force=accel_true)
-        accel = self.accelerometer.measure(o.t_s, accel_true)
-        return Readings(np.asarray(o.t_s, dtype=float), gyro, accel, self._yaw_trace(gyro))
+        if self.gyroscope is None or self.accelerometer is None:
+            gyro, accel = gyro_truth(o), accel_true
+            yaw = np.atleast_1d(np.asarray(o.yaw_rad, dtype=float))
+        else:
+            gyro = self.gyroscope.measure(t, gyro_truth(o), specific_force=accel_true)
+            accel = self.accelerometer.measure(t, accel_true)
+            yaw = self._yaw_trace(gyro)
+        x = np.column_stack([gyro, accel, yaw])
+        if self._injector is None:
+            return Readings.from_matrix(t, x)
+        x, valid = self._injector.apply_columns(t, x)
+        return Readings.from_matrix(t, x, valid)
 
     def _yaw_trace(self, gyro: Array) -> Array:
         # Trapezoidal integration of the measured roll rate (roll angle), then of the
         # measured yaw rate in the non-rolling frame. The first sample of a run is the
         # known initial attitude.
         n = gyro.shape[0]
-        roll = np.empty(n)
+        dt = 1.0 / self.gyroscope.rate_hz  # type: ignore[union-attr]
         yaw = np.empty(n)
         for i in range(n):
             p_now = float(gyro[i, 0])
             if self._last is not None:
-                self._roll += 0.5 * self.dt_s * (self._last[0] + p_now)
+                self._roll += 0.5 * dt * (self._last[0] + p_now)
             c, s = np.cos(self._roll), np.sin(self._roll)
             yaw_rate = float(gyro[i, 1] * s + gyro[i, 2] * c)
             if self._last is not None:
-                self._yaw += 0.5 * self.dt_s * (self._last[1] + yaw_rate)
+                self._yaw += 0.5 * dt * (self._last[1] + yaw_rate)
             self._last = (p_now, yaw_rate)
-            roll[i] = self._roll
             yaw[i] = self._yaw
         return yaw
 
 
+def build_instruments(vehicle: Vehicle, scenario: Scenario, preset: str | None,
+                      seed: int | None = None,
+                      extra_faults: str | tuple[SensorFault, ...] = ()) -> InstrumentSuite:
+    """The vehicle's instruments for a run of `scenario`: the one constructor.
+
+    `preset` None gives ideal sensors; else the sensor preset (a packaged name or a preset
+    file) sampled at the scenario's rate, every random draw from one Generator seeded
+    with `seed` (default: the scenario's seed). The accelerometer sits where the vehicle
+    file puts it (`accel_position_m`); the yaw-gyro trace starts at the scenario's
+    initial roll and yaw. The scenario's `sensor_faults` are applied, then
+    `extra_faults` (spec text, InputError origin ``"extra_faults"``, or parsed faults).
+    """
+    faults = parse_sensor_faults(scenario.sensor_faults, f"scenario '{scenario.name}'",
+                                 "sensor_faults")
+    if isinstance(extra_faults, str):
+        faults += parse_sensor_faults(extra_faults, "extra_faults")
+    else:
+        faults += tuple(extra_faults)
+    position = accel_position_m(vehicle)
+    if preset is None:
+        return InstrumentSuite(accel_position_m=position, faults=faults)
+    rng = np.random.default_rng(scenario.seed if seed is None else seed)
+    return InstrumentSuite.from_preset(preset, scenario.rate_hz, rng, accel_position_m=position,
+                                   initial_roll_rad=scenario.roll_angle_rad,
+                                   initial_yaw_rad=scenario.yaw_rad, faults=faults)
+
+
+# ----------------------------------------------------------------------------- streaming
+
+
 class InstrumentedStepper:
-    """A Stepper with instruments: `advance` returns the next (Observation, Readings).
+    """A Stepper with instruments: `first` / `advance` give the next (Observation,
+    ImuSample), `retune(model)` applies new model parameters from the next sample on.
 
     Readings are computed `lookahead` samples at a time from the Stepper's samples
     ahead (the sensors' chunked path costs some 20 times less per sample than one at a
-    time). A retune drops what was computed ahead: the sensors are put back to their
+    time). A retune drops what was computed ahead: the instruments are put back to their
     state at the start of the chunk and the samples already handed out are measured
-    again (same numbers), so the stream is exactly what one-by-one stepping gives.
+    again (same numbers), so the stream is exactly what one-by-one stepping, or one
+    `measure` of the whole run, gives.
     """
 
-    def __init__(self, stepper: Stepper, suite: InstrumentSuite, lookahead: int = 32) -> None:
+    def __init__(self, stepper: Stepper, instruments: InstrumentSuite,
+                 lookahead: int = LOOKAHEAD) -> None:
         self.stepper = stepper
-        self.suite = suite
+        self.instruments = instruments
         self.lookahead = lookahead
-        self._ahead: list[Readings] = []
+        self._ahead: list[ImuSample] = []
         self._handed: list[Observation] = []  # this chunk's samples already handed out
-        self._snapshot = copy.deepcopy(suite)
+        self._snapshot = copy.deepcopy(instruments)
 
-    def first(self) -> tuple[Observation, Readings]:
+    def first(self) -> tuple[Observation, ImuSample]:
         """The sample at t = 0; call once, before the first `advance`."""
         obs = self.stepper.observe()
-        self._snapshot = copy.deepcopy(self.suite)
+        self._snapshot = copy.deepcopy(self.instruments)
         self._handed = [obs]
-        reading = self.suite.measure(_stack([obs]))
-        return obs, reading
+        return obs, self.instruments.measure(stack([obs])).samples()[0]
 
-    def advance(self) -> tuple[Observation, Readings]:
+    def advance(self) -> tuple[Observation, ImuSample]:
         """The next sample and its readings."""
         if not self._ahead:
-            self._snapshot = copy.deepcopy(self.suite)
+            self._snapshot = copy.deepcopy(self.instruments)
             self._handed = []
-            readings = self.suite.measure(_stack(self.stepper.peek(self.lookahead)))
-            self._ahead = [readings.take(i) for i in range(self.lookahead - 1, -1, -1)]
+            readings = self.instruments.measure(stack(self.stepper.peek(self.lookahead)))
+            self._ahead = readings.samples()[::-1]
         obs = self.stepper.advance()
         self._handed.append(obs)
         return obs, self._ahead.pop()
@@ -210,14 +347,9 @@ class InstrumentedStepper:
     def retune(self, model: AttitudeModel) -> None:
         """Apply new model parameters from the next sample on."""
         self.stepper.retune(model)
-        self.suite = self._snapshot
-        self._snapshot = copy.deepcopy(self.suite)
+        self.instruments = self._snapshot
+        self._snapshot = copy.deepcopy(self.instruments)
         if self._handed:
-            self.suite.measure(_stack(self._handed))
+            self.instruments.measure(stack(self._handed))
         self._ahead.clear()
         self._handed = []
-
-
-def _stack(samples: list[Observation]) -> Observation:
-    return Observation(**{n: np.array([getattr(s, n) for s in samples])
-                          for n in Observation.names()})

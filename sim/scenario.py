@@ -16,6 +16,7 @@ from typing import Any, Literal, get_args
 
 from sim.datafiles import packaged_names, read_data_file
 from sim.errors import InputError
+from sim.sensor_faults import parse_sensor_faults
 
 SCENARIO_FORMAT = "burnout-scenario/1"
 
@@ -76,21 +77,25 @@ class Scenario:
     # kept as text here, because the simulator knows nothing of the wire; the runner
     # parses it and names this field in its errors.
     link_faults: str = ""
-    # Faults of the vehicle's sensors, in the spec syntax of sim.sensors.faults
+    # Faults of the vehicle's sensors, in the spec syntax of sim.sensor_faults
     # (docs/faults-sensors.md); "" is none.
     sensor_faults: str = ""
 
     def with_overrides(
-        self, overrides: dict[str, str | float | int | bool], origin: str = "--set"
+        self, overrides: dict[str, str | float | int | bool], origin: str = "overrides"
     ) -> Scenario:
-        """A copy with fields replaced; string values are parsed by the field's type."""
+        """A copy with fields replaced; string values are parsed by the field's type.
+
+        Errors are InputErrors with `origin` (a file, or by default the argument name
+        ``"overrides"``, which the command line maps to ``--set``) and the field.
+        """
         known = {f.name: f for f in fields(self)}
         changes: dict[str, Any] = {}
         for key, raw in overrides.items():
             if key not in known:
                 raise InputError(
-                    f"{origin}: unknown scenario field '{key}' (known: {', '.join(sorted(known))})"
-                )
+                    f"unknown scenario field '{key}' (known: {', '.join(sorted(known))})",
+                    origin=origin)
             changes[key] = _coerce(known[key], raw, origin)
         out = dataclasses.replace(self, **changes)
         out.validate(origin)
@@ -102,31 +107,27 @@ class Scenario:
         for name in positive:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
-                raise InputError(f"{origin}: field '{name}': expected a positive number, got {v}")
+                raise InputError(f"expected a positive number, got {v}", origin=origin,
+                                 field=name)
         nonneg = ("restoring_scale", "damping_scale", "roll_rate_scale", "vibratory_scale",
                   "structural_damping_ratio")
         for name in nonneg:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
-                raise InputError(f"{origin}: field '{name}': expected a number >= 0, got {v}")
+                raise InputError(f"expected a number >= 0, got {v}", origin=origin, field=name)
         if not 1 <= self.n_modes <= 8:
-            raise InputError(f"{origin}: field 'n_modes': expected 1 to 8, got {self.n_modes}")
+            raise InputError(f"expected 1 to 8, got {self.n_modes}", origin=origin,
+                             field="n_modes")
         if not (math.isfinite(self.joint_stiffness_scale) and self.joint_stiffness_scale > 0):
-            raise InputError(f"{origin}: field 'joint_stiffness_scale': expected a number > 0, "
-                             f"got {self.joint_stiffness_scale}")
+            raise InputError(f"expected a number > 0, got {self.joint_stiffness_scale}",
+                             origin=origin, field="joint_stiffness_scale")
         if self.restoring_scale == 0:
-            raise InputError(
-                f"{origin}: field 'restoring_scale': expected > 0 (no restoring moment)"
-            )
+            raise InputError("expected > 0 (no restoring moment)", origin=origin,
+                             field="restoring_scale")
         for f in fields(self):
             if f.type in ("float",) and not math.isfinite(getattr(self, f.name)):
-                raise InputError(f"{origin}: field '{f.name}': expected a finite number")
-        if self.sensor_faults:
-            # Imported here: sim.sensors pulls in scipy, which a scenario without sensor
-            # faults should not pay for.
-            from sim.sensors.faults import parse_sensor_faults
-
-            parse_sensor_faults(self.sensor_faults, f"{origin}: field 'sensor_faults'")
+                raise InputError("expected a finite number", origin=origin, field=f.name)
+        parse_sensor_faults(self.sensor_faults, origin, "sensor_faults")
 
 
 _LITERALS: dict[str, tuple[str, ...]] = {
@@ -145,7 +146,7 @@ def _coerce(f: dataclasses.Field[Any], raw: object, origin: str) -> Any:
     typ = str(f.type)
 
     def bad(expected: str) -> InputError:
-        return InputError(f"{origin}: field '{f.name}': expected {expected}, got {raw!r}")
+        return InputError(f"expected {expected}, got {raw!r}", origin=origin, field=f.name)
 
     if typ == "bool":
         if isinstance(raw, bool):
@@ -189,9 +190,9 @@ def parse_scenario(text: str, file: str) -> Scenario:
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{file}: not valid TOML: {exc}") from None
+        raise InputError(f"not valid TOML: {exc}", origin=file) from None
     if doc.pop("format", None) != SCENARIO_FORMAT:
-        raise InputError(f"{file}: field 'format': expected '{SCENARIO_FORMAT}'")
+        raise InputError(f"expected '{SCENARIO_FORMAT}'", origin=file, field="format")
     return Scenario().with_overrides(doc, origin=file)
 
 

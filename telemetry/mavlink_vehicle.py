@@ -12,7 +12,7 @@ timestamp), so `--speed 4` sends them four times as often per wall second, and
 sample rate: it is sent at most once per sample.
 
 Attitude: roll, pitch, yaw relative to the burnout flight path (see
-`telemetry.sensors`), not a NED attitude; rates and accelerations in the body frame
+`telemetry.attitude`), not a NED attitude; rates and accelerations in the body frame
 (x along the rocket axis).
 """
 
@@ -23,14 +23,27 @@ import time
 from collections import OrderedDict, deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from pymavlink.dialects.v10 import common as mavlink1
 from pymavlink.dialects.v20 import common as mavlink2
 
 from sim.model import Observation
+from telemetry.attitude import Attitude
 from telemetry.links import Link
-from telemetry.sensors import Attitude, Readings
+
+if TYPE_CHECKING:  # annotations only: the sensor models (scipy) need not load here
+    from sim.instruments import ImuSample
+
+def highres_imu_fields_updated(rd: ImuSample) -> int:
+    """HIGHRES_IMU / HIL_SENSOR fields_updated bits 0-5 (x/y/z acc, x/y/z gyro): a bit
+    set for each channel with a reading, cleared for each dropped one."""
+    bits = 0
+    for i, ok in enumerate((*rd.accel_valid, *rd.gyro_valid)):
+        if ok:
+            bits |= 1 << i
+    return bits
+
 
 mav = mavlink2  # constants are the same in both dialects
 
@@ -188,7 +201,7 @@ class MavlinkVehicle:
         self.t_s = 0.0
         self._last_index: dict[str, int] = {}
         self._hb_index = -1
-        self._sample: tuple[Observation, Readings, Attitude] | None = None
+        self._sample: tuple[Observation, ImuSample, Attitude] | None = None
         self._parsers: OrderedDict[tuple[int, object], object] = OrderedDict()
         self._pending_params: deque[int] = deque()
         self._clip_reported = False
@@ -310,7 +323,7 @@ class MavlinkVehicle:
             )
         )
 
-    def on_sample(self, t_s: float, obs: Observation, rd: Readings, att: Attitude) -> None:
+    def on_sample(self, t_s: float, obs: Observation, rd: ImuSample, att: Attitude) -> None:
         """Emit whatever streams are due at simulated time `t_s` (s since boot)."""
         self.t_s = t_s
         self._sample = (obs, rd, att)
@@ -332,8 +345,8 @@ class MavlinkVehicle:
         gx, gy, gz = rd.gyro_rad_s
         ax, ay, az = rd.accel_m_s2
         fields = HIGHRES_FIELDS
-        if not rd.all_valid:  # a sensor dropout (sim.sensors.faults): those fields not updated
-            fields = rd.highres_imu_fields_updated()
+        if not rd.all_valid:  # a sensor dropout (sim.sensor_faults): those fields not updated
+            fields = highres_imu_fields_updated(rd)
             gx, gy, gz = (v if ok else 0.0 for v, ok in zip(rd.gyro_rad_s, rd.gyro_valid,
                                                              strict=True))
             ax, ay, az = (v if ok else 0.0 for v, ok in zip(rd.accel_m_s2, rd.accel_valid,

@@ -43,8 +43,9 @@ from typing import TYPE_CHECKING
 from mcap.writer import CompressionType, Writer
 
 if TYPE_CHECKING:  # the writer process need not import the model (half a second)
+    from sim.instruments import ImuSample
     from sim.model import Observation
-    from telemetry.sensors import Attitude, Readings
+    from telemetry.attitude import Attitude
 
 TOPICS = ("/truth", "/imu/gyro", "/imu/accel", "/attitude", "/mavlink/frames", "/log",
           "/link/faults")
@@ -205,7 +206,7 @@ class McapRecorder:
         """An injected link fault for the /link/faults channel (goes with the next sample)."""
         self._logs.append((None, event))
 
-    def sample(self, index: int, obs: Observation, rd: Readings, att: Attitude) -> None:
+    def sample(self, index: int, obs: Observation, rd: ImuSample, att: Attitude) -> None:
         """Queue one sample with the frames and log lines gathered since the last one."""
         if self._result is not None:  # the writer stopped (a full disk): nothing to queue
             self.dropped += 1

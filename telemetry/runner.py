@@ -28,11 +28,14 @@ from pathlib import Path
 from typing import TextIO
 
 from sim.errors import InputError
+from sim.instruments import InstrumentedStepper, accel_position_m, build_instruments
 from sim.integrate import Stepper
 from sim.model import build_model
 from sim.scenario import Scenario
+from sim.sensor_faults import parse_sensor_faults
 from sim.vehicle import load_vehicle
 from telemetry import udp_plain
+from telemetry.attitude import attitude_of
 from telemetry.faults import (
     FaultAssignment,
     FaultEvent,
@@ -45,7 +48,6 @@ from telemetry.faults import (
 )
 from telemetry.links import Link, local_address_for, open_link, parse_endpoint
 from telemetry.pacing import Pacer, PacerStats
-from telemetry.sensors import accel_position_m, attitude_of, make_instruments
 
 DEFAULT_MAVLINK = "udpout:127.0.0.1:14550"
 GCS_TIMEOUT_S = 5.0
@@ -157,8 +159,11 @@ class Runner:
         # Prefetch: the next chunk of samples is computed on a worker thread while the
         # pacer sleeps, so no sample's deadline pays a whole chunk (1-2 ms elastic).
         self.stepper = Stepper(self.model, 1.0 / sc.rate_hz, prefetch=config.prefetch)
-        self.instruments = make_instruments(self.stepper, self.vehicle_model, sc, config.sensors,
-                                            faults=self._sensor_faults())
+        # The one instrument pipeline (sim.instruments): the scenario's sensor faults,
+        # then the flag's, so that its `stuck` wins over the scenario's.
+        self.instruments = InstrumentedStepper(self.stepper, build_instruments(
+            self.vehicle_model, sc, config.sensors,
+            extra_faults=parse_sensor_faults(config.sensor_faults, "--sensor-faults")))
         if config.mavlink_version not in (1, 2):
             raise InputError(f"--mavlink-version: expected 1 or 2, got {config.mavlink_version}")
         if config.signing_key is not None and config.mavlink_version != 2:
@@ -238,15 +243,6 @@ class Runner:
             where = "--faults" if c.faults else (
                 f"{c.scenario_origin or c.scenario.name}: field 'link_faults'")
             raise InputError(f"{where}: {exc}") from None
-
-    def _sensor_faults(self):
-        from sim.sensors.faults import parse_sensor_faults
-
-        c = self.config
-        where = f"{c.scenario_origin or c.scenario.name}: field 'sensor_faults'"
-        # The flag's faults come last, so that its `stuck` wins over the scenario's.
-        return (parse_sensor_faults(c.scenario.sensor_faults, where)
-                + parse_sensor_faults(c.sensor_faults, "--sensor-faults"))
 
     def _link_clock(self) -> float:
         return self._t_link_s

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 MAGIC = b"BRNT"
 VERSION = 1
 FLAG_IDEAL = 1
-FLAG_GYRO_DROPOUT = 2  # a sensor fault (sim.sensors.faults): some gyro axis has no reading
+FLAG_GYRO_DROPOUT = 2  # a sensor fault (sim.sensor_faults): some gyro axis has no reading
 FLAG_ACCEL_DROPOUT = 4
 FLAG_YAW_GYRO_DROPOUT = 8
 _STRUCT = struct.Struct("<4sHHId3ff3f3f")

@@ -57,6 +57,44 @@ def test_body_angular_accel_is_the_derivative_of_body_rates(case5):
     assert np.max(np.abs(num[:, 1:] - ana[:, 1:])) < 0.01 * scale
 
 
+def _lever_arm_oracle(o, r):
+    """The closed form a = f_cm + alpha x r + w x (w x r) written out independently of
+    sim.instruments: f_cm turned into the body frame by the roll angle by hand, alpha by
+    central differences of the body rates (not the analytic derivative), the triple
+    product by the identity w x (w x r) = w (w . r) - r |w|^2, cross products by
+    components. Rigid samples only (no bending term); the ends are dropped."""
+    c, s = np.cos(o.roll_angle_rad), np.sin(o.roll_angle_rad)
+    fy, fz = o.specific_force_y_m_s2, o.specific_force_z_m_s2
+    f = np.column_stack([o.specific_force_x_m_s2, fy * c + fz * s, -fy * s + fz * c])
+    w = np.column_stack([o.body_rate_x_rad_s, o.body_rate_y_rad_s, o.body_rate_z_rad_s])
+    h = o.t_s[1] - o.t_s[0]
+    alpha = (w[2:] - w[:-2]) / (2 * h)
+    f, w = f[1:-1], w[1:-1]
+    rx, ry, rz = r
+    ax, ay, az = alpha[:, 0], alpha[:, 1], alpha[:, 2]
+    tangential = np.column_stack([ay * rz - az * ry, az * rx - ax * rz, ax * ry - ay * rx])
+    w_dot_r = w @ np.asarray(r)
+    centripetal = w * w_dot_r[:, None] - np.asarray(r)[None, :] * np.sum(w * w, axis=1)[:, None]
+    return f + tangential + centripetal
+
+
+def test_lever_arm_against_the_closed_form():
+    """specific_force_at at a general point r (all three terms nonzero) against the closed
+    form (`_lever_arm_oracle`). Tolerance 0.05 m/s^2, 0.1 % of the lever-arm part (over
+    50 m/s^2 here, so a wrong sign or a missing term fails): the central difference of
+    the body rates errs by h^2/6 |d3w/dt3| |r|, with transverse rates of about 1 rad/s
+    turning at the 27.7 rad/s roll rate about 1e-2 m/s^2 (0.013 seen)."""
+    sc = load_scenario("normal").with_overrides({"rigid": True, "duration_s": 0.5})
+    o = simulate(sc).observation
+    assert not np.any(o.elastic_accel_y_m_s2) and not np.any(o.elastic_accel_z_m_s2)
+    r = (0.8, 0.05, -0.03)
+    got = specific_force_at(o, r)[1:-1]
+    want = _lever_arm_oracle(o, r)
+    lever = got - specific_force_at(o)[1:-1]
+    assert np.max(np.abs(lever)) > 50.0  # the lever-arm terms matter here
+    assert np.max(np.abs(got - want)) < 0.05
+
+
 def test_lever_arm_centripetal_term():
     """omega x (omega x r) for pure roll: a point 0.1 m off the axis senses -p^2 r (toward
     the axis), the textbook centripetal acceleration; on the axis, nothing extra."""
@@ -125,11 +163,11 @@ def test_instrumented_stepper_equals_batch_and_survives_retune():
         ist = InstrumentedStepper(
             Stepper(model, 1e-3),
             InstrumentSuite.from_preset("mems-typical", 1000.0, np.random.default_rng(9)))
-        rows = [ist.first()[1].gyro_rad_s[0]]
+        rows = [ist.first()[1].gyro_rad_s]
         for i in range(500):
             if i in retune_at:
                 ist.retune(model)
-            rows.append(ist.advance()[1].gyro_rad_s[0])
+            rows.append(ist.advance()[1].gyro_rad_s)
         assert np.array_equal(np.array(rows), ref.gyro_rad_s)
     ist = InstrumentedStepper(
         Stepper(model, 1e-3),
@@ -138,7 +176,7 @@ def test_instrumented_stepper_equals_batch_and_survives_retune():
     for _ in range(100):
         ist.advance()
     ist.retune(model.retuned(damping_scale=0.2))
-    later = np.array([ist.advance()[1].gyro_rad_s[0] for _ in range(400)])
+    later = np.array([ist.advance()[1].gyro_rad_s for _ in range(400)])
     assert np.max(np.abs(later - ref.gyro_rad_s[101:])) > 1e-3
 
 

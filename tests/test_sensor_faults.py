@@ -12,27 +12,22 @@ import math
 import numpy as np
 import pytest
 
+from burnout.cli import main
 from sim.errors import InputError
-from sim.instruments import Readings as BatchReadings
+from sim.instruments import ImuSample, InstrumentedStepper, Readings, build_instruments
 from sim.integrate import Stepper
 from sim.model import build_model
 from sim.scenario import Scenario, load_scenario
-from sim.sensors.faults import (
-    COLUMNS,
-    SensorFault,
-    SensorFaultInjector,
-    apply_sensor_faults,
-    parse_sensor_faults,
-)
+from sim.sensor_faults import COLUMNS, SensorFault, SensorFaultInjector, parse_sensor_faults
 from sim.units import G0_M_S2, RAD_PER_DEG
 from sim.vehicle import load_vehicle
-from telemetry.sensors import FaultedInstruments, Readings, make_instruments
+from telemetry.mavlink_vehicle import highres_imu_fields_updated
 
 N = 600  # samples at 1 kHz: 0.6 s
 IN = slice(200, 300)  # the samples of the window 0.2-0.3 (sample k is at k * 0.001 s)
 
 
-def _matrix(out: list[tuple[object, Readings]]) -> tuple[np.ndarray, np.ndarray]:
+def _matrix(out: list[tuple[object, ImuSample]]) -> tuple[np.ndarray, np.ndarray]:
     x = np.array([[*r.gyro_rad_s, *r.accel_m_s2, r.yaw_gyro_rad] for _, r in out])
     v = np.array([[*r.gyro_valid, *r.accel_valid, r.yaw_gyro_valid] for _, r in out])
     return x, v
@@ -44,7 +39,7 @@ def _run(spec: str = "", preset: str | None = "mems-typical", seed: int = 3, n: 
     sc = load_scenario("normal").with_overrides({"seed": seed})
     veh = load_vehicle(sc.vehicle)
     st = Stepper(build_model(veh, sc), 1.0 / sc.rate_hz)
-    inst = make_instruments(st, veh, sc, preset, parse_sensor_faults(spec, "test"))
+    inst = InstrumentedStepper(st, build_instruments(veh, sc, preset, extra_faults=spec))
     out = [inst.first()]
     for k in range(1, n):
         if k == retune_at:
@@ -178,11 +173,32 @@ def test_scenario_field_is_validated_with_the_file_and_field_named(tmp_path):
     assert load_scenario(good).sensor_faults == "gyro.z:stuck=0.1@2-4"
 
 
-def test_scenario_override_names_the_flag_and_field():
-    with pytest.raises(InputError, match=r"^--set: field 'sensor_faults': item 'gyro:x@1-': "):
+def test_scenario_override_names_the_argument_and_the_cli_the_flag(capsys):
+    """The library names its argument ("overrides") and the field; the command line maps
+    the argument to its flag: still one line naming --set, the field and the item."""
+    with pytest.raises(InputError) as exc:
         Scenario().with_overrides({"sensor_faults": "gyro:x@1-"})
+    assert (exc.value.origin, exc.value.field) == ("overrides", "sensor_faults")
+    assert str(exc.value).startswith("overrides: field 'sensor_faults': item 'gyro:x@1-': ")
+    assert "--" not in str(exc.value)
+    assert main(["simulate", "--duration", "0.01", "--set", "sensor_faults=gyro:x@1-"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err
+    assert err.startswith("burnout: error: --set: field 'sensor_faults': item 'gyro:x@1-': ")
     assert Scenario().sensor_faults == ""
     assert load_scenario("normal").sensor_faults == ""
+
+
+def test_extra_faults_name_their_argument_and_the_cli_the_flag(tmp_path, capsys):
+    sc, veh = load_scenario("normal"), load_vehicle("nitehawk9")
+    with pytest.raises(InputError) as exc:
+        build_instruments(veh, sc, None, extra_faults="gyro.q:nan@1-2")
+    assert exc.value.origin == "extra_faults"
+    assert str(exc.value).startswith("extra_faults: item 'gyro.q:nan@1-2': expected a channel")
+    assert main(["run", "--speed", "max", "--duration", "0.01", "--no-mavlink", "--no-mcap",
+                 "--sensor-faults", "gyro.q:nan@1-2"]) == 2
+    assert capsys.readouterr().err.startswith(
+        "burnout: error: --sensor-faults: item 'gyro.q:nan@1-2': expected a channel")
 
 
 # ----------------------------------------------------------------------------- each kind
@@ -192,8 +208,7 @@ def test_no_faults_is_exactly_todays_instruments(ref):
     t, x, v = ref
     sc = load_scenario("normal")
     veh = load_vehicle(sc.vehicle)
-    inst = make_instruments(Stepper(build_model(veh, sc), 1e-3), veh, sc, "mems-typical")
-    assert not isinstance(inst, FaultedInstruments)
+    assert build_instruments(veh, sc, "mems-typical").faults == ()
     assert v.all()
     assert t[200] == pytest.approx(0.2) and t[300] == pytest.approx(0.3)
     assert not np.array_equal(_run(seed=4)[1], x)  # the reference is seeded, not constant
@@ -272,9 +287,7 @@ def test_stuck_from_the_first_sample_holds_the_first_reading(ref):
 
 
 def _apply(spec: str, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    out = apply_sensor_faults(parse_sensor_faults(spec, "test"), t, x[:, 0:3], x[:, 3:6],
-                              x[:, 6])
-    return np.column_stack([out.gyro_rad_s, out.accel_m_s2, out.yaw_gyro_rad]), out.valid
+    return SensorFaultInjector(parse_sensor_faults(spec, "test")).apply_columns(t, x)
 
 
 def test_overlap_order_is_fixed_not_spec_order():
@@ -385,18 +398,32 @@ def test_retune_with_faults():
 # ----------------------------------------------------------------------------- readings
 
 
-def test_readings_validity_defaults_and_highres_bits():
-    r = Readings((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)
-    assert r.all_valid and r.highres_imu_fields_updated() == 0x3F
-    r = Readings((0.0, math.nan, 0.0), (math.nan, 0.0, 0.0), 0.0, (True, False, True),
-                 (False, True, True), True)
+def test_sample_validity_defaults_and_highres_bits():
+    r = ImuSample((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)
+    assert r.all_valid and highres_imu_fields_updated(r) == 0x3F
+    r = ImuSample((0.0, math.nan, 0.0), (math.nan, 0.0, 0.0), 0.0, (True, False, True),
+                  (False, True, True), True)
     assert not r.all_valid
-    assert r.highres_imu_fields_updated() == 0x3F & ~(1 << 4) & ~(1 << 0)
-    r = Readings((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), math.nan, yaw_gyro_valid=False)
-    assert not r.all_valid and r.highres_imu_fields_updated() == 0x3F
+    assert highres_imu_fields_updated(r) == 0x3F & ~(1 << 4) & ~(1 << 0)
+    r = ImuSample((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), math.nan, yaw_gyro_valid=False)
+    assert not r.all_valid and highres_imu_fields_updated(r) == 0x3F
 
 
-def test_batch_columns_match_the_instrument_columns():
-    out = apply_sensor_faults((), np.zeros(2), np.ones((2, 3)), np.ones((2, 3)), np.ones(2))
-    names = BatchReadings(np.zeros(2), np.ones((2, 3)), np.ones((2, 3)), np.ones(2)).columns()
-    assert list(out.columns()) == list(names)
+def test_readings_rows_carry_the_mask_in_column_order():
+    """One Readings type: the (n, 7) matrix and mask in COLUMNS order, the CSV column
+    names, and the per-sample view the run loop hands out, all from the same arrays."""
+    t = np.array([0.0, 0.001])
+    x = np.arange(14, dtype=float).reshape(2, 7)
+    valid = np.ones((2, 7), dtype=bool)
+    valid[1, COLUMNS.index("accel.y")] = False
+    valid[0, COLUMNS.index("yaw_gyro")] = False
+    r = Readings.from_matrix(t, x, valid)
+    np.testing.assert_array_equal(r.matrix(), x)
+    assert list(r.columns()) == ["gyro_x_rad_s", "gyro_y_rad_s", "gyro_z_rad_s", "accel_x_m_s2",
+                                 "accel_y_m_s2", "accel_z_m_s2", "yaw_gyro_rad"]
+    assert r.columns()["accel_y_m_s2"].tolist() == [4.0, 11.0]
+    s0, s1 = r.samples()
+    assert (s0.gyro_rad_s, s0.accel_m_s2, s0.yaw_gyro_rad) == ((0.0, 1.0, 2.0), (3.0, 4.0, 5.0),
+                                                               6.0)
+    assert s0.yaw_gyro_valid is False and all(s0.accel_valid) and not s0.all_valid
+    assert s1.accel_valid == (True, False, True) and s1.yaw_gyro_valid

@@ -89,7 +89,8 @@ def test_from_preset_builds_both_sensors() -> None:
     assert isinstance(gyro, Gyroscope) and isinstance(accel, Accelerometer)
     assert gyro.rate_hz == accel.rate_hz == 2000.0
     assert from_preset("paper-1970s", 1000.0, np.random.default_rng(0)).gyroscope.rate_hz == 1000.0
-    assert Accelerometer.from_preset("mems-typical", 500.0, np.random.default_rng(0)).rate_hz == 500
+    spec = load_preset("mems-typical").accelerometer
+    assert Accelerometer.from_spec(spec, 500.0, np.random.default_rng(0)).rate_hz == 500
 
 
 def test_from_preset_without_noise_needs_no_rng() -> None:
@@ -98,7 +99,7 @@ def test_from_preset_without_noise_needs_no_rng() -> None:
     full = load_preset("mems-typical")
     assert imu.gyroscope.spec.noise_density == 0.0 and imu.accelerometer.spec.random_walk == 0.0
     assert imu.gyroscope.spec.constant_bias == full.gyroscope.constant_bias
-    acc = Accelerometer.from_preset("paper-1970s", 1000.0, noise=False)
+    acc = from_preset("paper-1970s", 1000.0, noise=False).accelerometer
     assert acc.spec.band_hz == (50.0, None) and acc.spec.noise_density == 0.0
 
 

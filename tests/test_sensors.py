@@ -267,12 +267,12 @@ def test_seed_reproduces_and_differs() -> None:
     t, _, force = _flight_inputs(n, fs)
 
     def run(seed: int) -> np.ndarray:
-        acc = Accelerometer.from_preset("mems-typical", fs, np.random.default_rng(seed))
+        acc = from_preset("mems-typical", fs, np.random.default_rng(seed)).accelerometer
         return acc.measure(t, force)
 
     np.testing.assert_array_equal(run(11), run(11))
     assert not np.array_equal(run(11), run(12))
-    acc = Accelerometer.from_preset("mems-typical", fs, np.random.default_rng(11))
+    acc = from_preset("mems-typical", fs, np.random.default_rng(11)).accelerometer
     first = acc.measure(t, force)
     acc.reset()
     np.testing.assert_array_equal(acc.measure(t, force), first)
@@ -329,7 +329,7 @@ def test_saturation_and_quantisation_exact() -> None:
     np.testing.assert_array_equal(acc.step(np.array([0.3, -0.13, 0.376])), [0.25, -0.25, 0.5])
     both = Accelerometer(100.0, measurement_range=1.0, resolution=0.3)
     np.testing.assert_array_equal(both.step(np.array([5.0, -5.0, 0.0])), [3 * 0.3, -3 * 0.3, 0.0])
-    mems = Gyroscope.from_preset("mems-typical", rng=np.random.default_rng(0))
+    mems = from_preset("mems-typical", rng=np.random.default_rng(0)).gyroscope
     x = np.random.default_rng(2).normal(scale=5.0, size=(300, 3))
     y = mems.measure(np.arange(300) / mems.rate_hz, x, specific_force=np.zeros_like(x))
     res = mems.spec.resolution

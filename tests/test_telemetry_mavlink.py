@@ -497,7 +497,7 @@ def test_hil_mode_messages(session):
     att = {m.time_boot_ms: m for m in msgs if m.get_type() == "ATTITUDE"}
     both = [q for q in hq if q.time_usec // 1000 in att]
     assert both
-    from telemetry.sensors import euler_to_quaternion
+    from telemetry.attitude import euler_to_quaternion
 
     q = both[0]
     a = att[q.time_usec // 1000]

@@ -17,14 +17,15 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as m2
 
+from sim.instruments import InstrumentSuite, stack
 from sim.integrate import Stepper
 from sim.model import build_model
 from sim.scenario import load_scenario
 from sim.vehicle import load_vehicle
+from telemetry.attitude import attitude_of
 from telemetry.mcap_reader import read_messages, read_summary, recover
 from telemetry.mcap_recorder import McapRecorder
 from telemetry.runner import RunConfig, Runner
-from telemetry.sensors import attitude_of, ideal_readings
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -73,7 +74,7 @@ def test_run_recording_complete_ordered_with_schemas_and_raw_frames(tmp_path):
         o = ref.advance()
     assert truth[200][1]["yaw_rad"] == float(o.yaw_rad)
     gyro = [d for topic, _, d in msgs if topic == "/imu/gyro"]
-    assert gyro[200]["x_rad_s"] == ideal_readings(o).gyro_rad_s[0]
+    assert gyro[200]["x_rad_s"] == float(o.body_rate_x_rad_s)  # ideal gyro: the roll rate
     att = [d for topic, _, d in msgs if topic == "/attitude"]
     assert att[200]["roll_rad"] == attitude_of(o).roll_rad
 
@@ -91,7 +92,7 @@ def _fake_samples(rec: McapRecorder, n: int) -> None:
     st = Stepper(build_model(load_vehicle(sc.vehicle), sc), 1e-3)
     for k in range(n):
         o = st.observe() if k == 0 else st.advance()
-        rec.sample(k, o, ideal_readings(o), attitude_of(o))
+        rec.sample(k, o, InstrumentSuite().measure(stack([o])).samples()[0], attitude_of(o))
         if k % 50 == 0:
             rec.frame(float(o.t_s), b"\xfd\x00\x00\x00\x00\x01\x01\x00\x00\x00xx", "HEARTBEAT")
         if k % 100 == 99:

@@ -12,9 +12,8 @@ import numpy as np
 from burnout.commands.common import assignment, positive_float
 from sim.analysis import oscillation_frequency_hz
 from sim.errors import InputError
-from sim.instruments import InstrumentSuite
+from sim.instruments import accel_position_m, build_instruments
 from sim.scenario import Scenario, load_scenario
-from sim.sensors.faults import apply_sensor_faults, parse_sensor_faults
 from sim.simulation import simulate
 from sim.vehicle import load_vehicle
 from telemetry.csv_log import write_csv
@@ -52,7 +51,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--sensors", metavar="PRESET",
                    help="add instrument columns from a sensor preset (paper-1970s, mems-typical, "
-                        "or a preset .toml file)")
+                        "or a preset .toml file); a scenario with sensor_faults gets ideal "
+                        "instrument columns with its faults without it")
     p.add_argument("--seed", type=int, metavar="N",
                    help="seed of the sensor noise (default: the scenario's seed)")
     p.add_argument("--out", metavar="FILE", help="write samples to FILE (.csv or .npz)")
@@ -92,19 +92,14 @@ def run(args: argparse.Namespace) -> int:
         "generator": "burnout simulate",
     }
     columns = obs.columns()
-    if args.sensors:
-        # The instruments sit where the vehicle file puts them (accelerometer lever arm).
-        position = (vehicle.cg_from_nose_m - vehicle.accel_station_m, 0.0, 0.0)
-        suite = InstrumentSuite.from_preset(
-            args.sensors, sc.rate_hz, np.random.default_rng(sc.seed), accel_position_m=position,
-            initial_roll_rad=sc.roll_angle_rad, initial_yaw_rad=sc.yaw_rad)
-        m = suite.measure(obs)
-        faults = parse_sensor_faults(sc.sensor_faults, "scenario field 'sensor_faults'")
-        if faults:
-            m = apply_sensor_faults(faults, m.t_s, m.gyro_rad_s, m.accel_m_s2, m.yaw_gyro_rad)
-        columns.update(m.columns())
-        metadata.update(sensors=args.sensors, seed=str(sc.seed),
-                        accel_position_m=json.dumps(position), sensor_faults=sc.sensor_faults)
+    if args.sensors or sc.sensor_faults.strip():
+        # The one instrument pipeline, as `burnout run` and `burnout replay --scenario`
+        # use it: the preset (or ideal sensors) at the vehicle's stations, seeded with the
+        # scenario's seed, with the scenario's sensor faults.
+        columns.update(build_instruments(vehicle, sc, args.sensors).measure(obs).columns())
+        metadata.update(sensors=args.sensors or "ideal", seed=str(sc.seed),
+                        accel_position_m=json.dumps(accel_position_m(vehicle)),
+                        sensor_faults=sc.sensor_faults)
     trace = Trace.from_columns(columns, metadata)
     i_peak = int(np.argmax(obs.total_angle_deg))
     print(

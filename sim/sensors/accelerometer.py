@@ -83,29 +83,6 @@ class Accelerometer(InertialSensor):
             )
         return cls._from_spec(spec, rate_hz, rng)  # type: ignore[return-value]
 
-    @classmethod
-    def from_preset(
-        cls,
-        name: str,
-        rate_hz: float | None = None,
-        rng: np.random.Generator | None = None,
-        *,
-        noise: bool = True,
-    ) -> Accelerometer:
-        """The accelerometer of a named preset (`sim.sensors.presets`).
-
-        Args:
-            name: preset name (e.g. ``"paper-1970s"``) or path to a preset file.
-            rate_hz: output rate in Hz; default the preset's nominal rate.
-            rng: numpy Generator, required if the preset has noise and ``noise`` is True.
-            noise: False turns white noise and random walk off (no rng needed).
-        """
-        from sim.sensors.presets import load_preset  # presets import this module
-
-        preset = load_preset(name)
-        spec = preset.accelerometer if noise else preset.accelerometer.without_noise()
-        return cls.from_spec(spec, preset.rate_hz if rate_hz is None else rate_hz, rng)
-
     def measure(self, t_s: np.ndarray, true_values: np.ndarray) -> np.ndarray:
         """Readings for a uniformly sampled record, continuing the sensor's state.
 

@@ -85,29 +85,6 @@ class Gyroscope(InertialSensor):
             raise TypeError(f"Gyroscope.from_spec needs a GyroSpec, got {type(spec).__name__}")
         return cls._from_spec(spec, rate_hz, rng)  # type: ignore[return-value]
 
-    @classmethod
-    def from_preset(
-        cls,
-        name: str,
-        rate_hz: float | None = None,
-        rng: np.random.Generator | None = None,
-        *,
-        noise: bool = True,
-    ) -> Gyroscope:
-        """The gyroscope of a named preset (`sim.sensors.presets`).
-
-        Args:
-            name: preset name (e.g. ``"mems-typical"``) or path to a preset file.
-            rate_hz: output rate in Hz; default the preset's nominal rate.
-            rng: numpy Generator, required if the preset has noise and ``noise`` is True.
-            noise: False turns white noise and random walk off (no rng needed).
-        """
-        from sim.sensors.presets import load_preset  # presets import this module
-
-        preset = load_preset(name)
-        spec = preset.gyroscope if noise else preset.gyroscope.without_noise()
-        return cls.from_spec(spec, preset.rate_hz if rate_hz is None else rate_hz, rng)
-
     # -----------------------------------------------------------------------------------
 
     def _check_specific_force(self, f: np.ndarray | None, n: int) -> np.ndarray | None:

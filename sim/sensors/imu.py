@@ -1,13 +1,15 @@
-"""An IMU: a gyroscope and an accelerometer sampled together."""
+"""An IMU: a gyroscope and an accelerometer sampled together, built from a preset."""
 
 from __future__ import annotations
 
+import os
 from typing import NamedTuple
 
 import numpy as np
 
 from sim.sensors.accelerometer import Accelerometer
 from sim.sensors.gyroscope import Gyroscope
+from sim.sensors.presets import load_preset
 
 
 class IMU(NamedTuple):
@@ -42,3 +44,29 @@ class IMU(NamedTuple):
         """Reset both sensors to their state just after construction."""
         self.gyroscope.reset()
         self.accelerometer.reset()
+
+
+def from_preset(
+    name: str | os.PathLike[str],
+    rate_hz: float | None = None,
+    rng: np.random.Generator | None = None,
+    *,
+    noise: bool = True,
+) -> IMU:
+    """Build the preset's gyroscope and accelerometer at rate_hz (default: its nominal).
+
+    `name` is a packaged preset (``"mems-typical"``) or a preset file's path. Each sensor
+    spawns its own random streams from ``rng``, so the two are independent and each is
+    reproducible from the seed whatever order they are called in. ``noise=False`` turns
+    white noise and random walk off (then no rng is needed). A bad preset raises
+    `PresetError` (see `sim.sensors.presets`).
+    """
+    preset = load_preset(name)
+    rate = preset.rate_hz if rate_hz is None else float(rate_hz)
+    gyro_spec, accel_spec = preset.gyroscope, preset.accelerometer
+    if not noise:
+        gyro_spec, accel_spec = gyro_spec.without_noise(), accel_spec.without_noise()
+    return IMU(
+        gyroscope=Gyroscope.from_spec(gyro_spec, rate, rng),
+        accelerometer=Accelerometer.from_spec(accel_spec, rate, rng),
+    )

@@ -21,6 +21,9 @@ All parameters of both sensors must be present (an explicit 0 with its reason is
 of the record). Values are converted to SI on reading; a unit not in the table for that
 quantity, a missing or unknown key, or a value of the wrong shape or sign is reported
 as a one-line `PresetError` (a ValueError) naming the file and the field.
+
+This module reads files into specs and knows nothing of the sensor classes; the
+sensors are built from a preset by `sim.sensors.imu.from_preset`.
 """
 
 from __future__ import annotations
@@ -36,9 +39,6 @@ from typing import Any
 
 import numpy as np
 
-from sim.sensors.accelerometer import Accelerometer
-from sim.sensors.gyroscope import Gyroscope
-from sim.sensors.imu import IMU
 from sim.sensors.spec import AccelSpec, GyroSpec
 from sim.units import G0_M_S2, RAD_PER_DEG
 
@@ -188,30 +188,6 @@ def load_preset(name: str | os.PathLike[str]) -> SensorPreset:
             )
         data = resource.read_bytes()
     return _parse(data, label, stem)
-
-
-def from_preset(
-    name: str | os.PathLike[str],
-    rate_hz: float | None = None,
-    rng: np.random.Generator | None = None,
-    *,
-    noise: bool = True,
-) -> IMU:
-    """Build the preset's gyroscope and accelerometer at rate_hz (default: its nominal).
-
-    Each sensor spawns its own random streams from ``rng``, so the two are independent
-    and each is reproducible from the seed whatever order they are called in.
-    ``noise=False`` turns white noise and random walk off (then no rng is needed).
-    """
-    preset = load_preset(name)
-    rate = preset.rate_hz if rate_hz is None else float(rate_hz)
-    gyro_spec, accel_spec = preset.gyroscope, preset.accelerometer
-    if not noise:
-        gyro_spec, accel_spec = gyro_spec.without_noise(), accel_spec.without_noise()
-    return IMU(
-        gyroscope=Gyroscope.from_spec(gyro_spec, rate, rng),  # type: ignore[arg-type]
-        accelerometer=Accelerometer.from_spec(accel_spec, rate, rng),  # type: ignore[arg-type]
-    )
 
 
 # Reading ------------------------------------------------------------------------------

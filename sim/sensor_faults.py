@@ -1,8 +1,11 @@
 """Sensor faults on the vehicle side: a channel stuck, dropped out, biased, saturated or NaN.
 
-A fault acts on what the instruments report, after the sensor models of this package
+A fault acts on what the instruments report, after the sensor models of `sim.sensors`
 (or the ideal sensors), in a time window [start_s, end_s) of the run's clock. It is
-deterministic: nothing here draws a random number.
+deterministic: nothing here draws a random number. `sim.instruments` applies them (every
+path that produces readings goes through it); this module holds the spec and the
+injector only, and imports nothing heavier than numpy, so that a scenario can check its
+``sensor_faults`` field without loading the sensor models (scipy).
 
 Spec text (the scenario field ``sensor_faults``, ``--set sensor_faults=...``; see
 docs/faults-sensors.md), items separated by ``;``, whitespace anywhere ignored, empty
@@ -28,7 +31,7 @@ Kinds, and what each does to the channel's samples in its window:
   the window (or its first reading in the window when the run starts inside it).
 - ``nan``: the sensor reports NaN (the sample is there, its value is not a number).
 - ``dropout``: there is no reading: the value is NaN *and* the channel is marked invalid
-  in the validity mask (`FaultedReadings.valid`), so an emitter can leave the sample out
+  in the validity mask (`sim.instruments.Readings.valid`), so an emitter can leave the sample out
   or clear its "updated" bits (see docs/faults-sensors.md).
 
 Overlapping faults are applied in this fixed order, whatever the order of the spec:
@@ -65,7 +68,7 @@ Array = NDArray[np.float64]
 FaultKind = Literal["stuck", "dropout", "bias", "saturate", "nan"]
 KINDS: tuple[str, ...] = get_args(FaultKind)
 
-# The columns of the (n, 7) layout every batch is handled in, and of `FaultedReadings.valid`.
+# The columns of the (n, 7) layout every batch is handled in, and of the validity mask.
 COLUMNS: tuple[str, ...] = ("gyro.x", "gyro.y", "gyro.z", "accel.x", "accel.y", "accel.z",
                             "yaw_gyro")
 CHANNELS: dict[str, tuple[int, ...]] = {
@@ -156,23 +159,25 @@ _VALUE = re.compile(rf"^(?P<number>[+-]?{_NUMBER})(?P<unit>.*)$")
 _WINDOW = re.compile(rf"^(?P<start>{_NUMBER})-(?P<end>{_NUMBER})?$")
 
 
-def parse_sensor_faults(text: str, origin: str) -> tuple[SensorFault, ...]:
+def parse_sensor_faults(text: str, origin: str,
+                        field: str | None = None) -> tuple[SensorFault, ...]:
     """Parse spec text (grammar in the module docstring) into faults, in spec order.
 
-    Raises InputError with one line naming `origin` (a flag, or a file and field), the
-    item, and what was expected. An empty spec gives ().
+    Raises InputError (one line) with `origin` (a file, or the library argument that
+    carried the text) and `field` (e.g. ``"sensor_faults"`` in a scenario file) as its
+    structured parts, naming the item and what was expected. An empty spec gives ().
     """
     faults: list[SensorFault] = []
     for raw_item in text.split(";"):
         item = "".join(raw_item.split())  # whitespace anywhere is ignored
         if item:
-            faults.append(_parse_item(item, origin))
+            faults.append(_parse_item(item, origin, field))
     return tuple(faults)
 
 
-def _parse_item(item: str, origin: str) -> SensorFault:
+def _parse_item(item: str, origin: str, field: str | None) -> SensorFault:
     def bad(expected: str) -> InputError:
-        return InputError(f"{origin}: item {item!r}: expected {expected}")
+        return InputError(f"item {item!r}: expected {expected}", origin=origin, field=field)
 
     m = _ITEM.match(item)
     if m is None:
@@ -218,30 +223,10 @@ def _parse_value(text: str, quantity: str, bad: Callable[[str], InputError]) -> 
     return v
 
 
-@dataclass(frozen=True)
-class FaultedReadings:
-    """n samples after the faults: times (n,) s, gyro (n, 3) rad/s, accel (n, 3) m/s^2,
-    yaw-gyro trace (n,) rad, and `valid` (n, 7) bool in `COLUMNS` order: False where a
-    dropout removed the reading (its value is NaN too)."""
-
-    t_s: Array
-    gyro_rad_s: Array
-    accel_m_s2: Array
-    yaw_gyro_rad: Array
-    valid: NDArray[np.bool_]
-
-    def columns(self) -> dict[str, Array]:
-        """The same named columns as `sim.instruments.Readings.columns` (no validity:
-        in a CSV a dropped reading is NaN, like a NaN fault)."""
-        from sim.instruments import Readings  # sim.instruments imports this package
-
-        return Readings(self.t_s, self.gyro_rad_s, self.accel_m_s2, self.yaw_gyro_rad).columns()
-
-
 class SensorFaultInjector:
     """Applies faults to consecutive batches of readings, as a stream.
 
-    Successive `apply` calls continue where the last one stopped: the only state is what
+    Successive `apply_columns` calls continue where the last one stopped: the only state is what
     ``stuck`` without a value needs (the reading before its window, the value held), so
     applying a run whole, in batches of 32 or one sample at a time gives the same
     numbers. Batches must follow each other in time. `copy()` snapshots the state.
@@ -264,32 +249,22 @@ class SensorFaultInjector:
         return copy.deepcopy(self)
 
     def touches(self, t_s: float) -> bool:
-        """Whether any fault's window holds the time t_s (s): if not, `apply` on that
+        """Whether any fault's window holds the time t_s (s): if not, `apply_columns` on that
         sample would give the readings back unchanged."""
         return any(f.touches(t_s) for f in self.faults)
 
     def remember_previous(self, gyro_rad_s: ArrayLike, accel_m_s2: ArrayLike,
                           yaw_gyro_rad: float) -> None:
-        """Record a sample that went by outside every window without `apply` (a caller's
+        """Record a sample that went by outside every window without `apply_columns` (a caller's
         fast path): its readings are what ``stuck`` holds if a window starts next."""
         self._previous = np.concatenate(
             [np.asarray(gyro_rad_s, dtype=float), np.asarray(accel_m_s2, dtype=float),
              [float(yaw_gyro_rad)]])
 
-    def apply(self, t_s: ArrayLike, gyro_rad_s: ArrayLike, accel_m_s2: ArrayLike,
-              yaw_gyro_rad: ArrayLike) -> FaultedReadings:
-        """The faulted readings of n samples at times t_s (n,) s: gyro (n, 3) rad/s,
-        accel (n, 3) m/s^2, yaw-gyro trace (n,) rad. The inputs are not modified."""
-        t = np.atleast_1d(np.asarray(t_s, dtype=float))
-        x = np.column_stack([np.asarray(gyro_rad_s, dtype=float).reshape(-1, 3),
-                             np.asarray(accel_m_s2, dtype=float).reshape(-1, 3),
-                             np.asarray(yaw_gyro_rad, dtype=float).reshape(-1)])
-        x, valid = self.apply_columns(t, x)
-        return FaultedReadings(t, x[:, 0:3], x[:, 3:6], x[:, 6], valid)
-
     def apply_columns(self, t_s: ArrayLike, x: ArrayLike) -> tuple[Array, NDArray[np.bool_]]:
-        """`apply` on the (n, 7) matrix of readings in `COLUMNS` order (SI): the faulted
-        matrix (a new array) and its validity mask (n, 7)."""
+        """The faulted readings of n samples at times t_s (n,) s, given as the (n, 7)
+        matrix `x` in `COLUMNS` order (SI): the faulted matrix (a new array; `x` is left
+        alone) and its validity mask (n, 7), False where a dropout removed the reading."""
         t = np.atleast_1d(np.asarray(t_s, dtype=float))
         x = np.array(x, dtype=float, ndmin=2)  # a copy: the caller's array is left alone
         if x.shape != (t.shape[0], len(COLUMNS)):
@@ -338,10 +313,3 @@ class SensorFaultInjector:
         if self._previous is not None:
             return self._previous.copy()
         return pre_stuck[first].copy()
-
-
-def apply_sensor_faults(faults: tuple[SensorFault, ...], t_s: ArrayLike, gyro_rad_s: ArrayLike,
-                        accel_m_s2: ArrayLike, yaw_gyro_rad: ArrayLike) -> FaultedReadings:
-    """`faults` applied to a whole run's readings (t_s (n,) s, gyro (n, 3) rad/s, accel
-    (n, 3) m/s^2, yaw-gyro trace (n,) rad) from its first sample."""
-    return SensorFaultInjector(faults).apply(t_s, gyro_rad_s, accel_m_s2, yaw_gyro_rad)
