@@ -56,7 +56,7 @@ import math
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, get_args
+from typing import Literal, cast, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -273,8 +273,8 @@ class SensorFaultInjector:
         if t.shape[0] == 0 or not self.faults:
             return x, valid
         # Which samples each fault covers, all faults at once: (n, F).
-        act = (t[:, None] >= self._starts) & (t[:, None] < self._ends)
-        any_act = act.any(axis=0).tolist()
+        act: NDArray[np.bool_] = (t[:, None] >= self._starts) & (t[:, None] < self._ends)
+        any_act: list[bool] = [bool(a) for a in act.any(axis=0)]
         pre_stuck: Array | None = None
         for i, f in self._staged:
             if f.kind == "stuck" and pre_stuck is None:
@@ -283,9 +283,10 @@ class SensorFaultInjector:
                 continue
             where = act[:, i, None] & self._colmask[i]
             if f.kind == "bias":
-                np.add(x, f.value, out=x, where=where)
+                np.add(x, cast(float, f.value), out=x, where=where)  # bias: always a value
             elif f.kind == "saturate":
-                np.copyto(x, np.clip(x, -f.value, f.value), where=where)  # type: ignore[operator]
+                limit = cast(float, f.value)  # saturate: always a value
+                np.copyto(x, np.clip(x, -limit, limit), where=where)
             elif f.kind == "stuck":
                 if f.value is not None:
                     np.copyto(x, f.value, where=where)

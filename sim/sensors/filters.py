@@ -84,7 +84,7 @@ class BandFilter:
 
     def process(self, x: np.ndarray) -> np.ndarray:
         """Filter a block of shape (n, channels) along axis 0, continuing the state."""
-        if self.sos is None or x.shape[0] == 0:
+        if self.sos is None or self._zi_unit is None or x.shape[0] == 0:
             return x
         if self._zi is None:
             # Steady state for a constant input equal to the first sample (module doc).

@@ -78,7 +78,7 @@ class NoiseModel:
     def reset(self) -> None:
         """Rewind both random streams and zero the walk: the next run repeats the first."""
         for g, state in zip((self._noise_rng, self._walk_rng), self._start, strict=True):
-            if g is not None:
+            if g is not None and state is not None:
                 g.bit_generator.state = state
         self.bias = np.zeros(3)
 

@@ -305,10 +305,11 @@ def _convert(raw: Any, shape: str, factor: float, sign: str, where: str, fail: A
         "axes_or_matrix": "a number, a list of 3 numbers or a 3x3 list of lists",
         "angles": "a list of 3 angles or a 3x3 list of lists",
     }[shape]
-    allowed = {
+    shapes: dict[str, set[tuple[int, ...]]] = {
         "number": {()}, "edge": {()}, "axes": {(), (3,)},
         "axes_or_matrix": {(), (3,), (3, 3)}, "angles": {(3,), (3, 3)},
-    }[shape]
+    }
+    allowed = shapes[shape]
     arr = _numeric_array(raw)
     if arr is None or arr.shape not in allowed:
         raise fail(where, f"expected {expected}, got {raw!r}")

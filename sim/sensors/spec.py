@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 
@@ -198,7 +198,7 @@ class SensorSpec:
         return bool(np.any(self.vector("noise_density") > 0.0)
                     or np.any(self.vector("random_walk") > 0.0))
 
-    def without_noise(self) -> SensorSpec:
+    def without_noise(self) -> Self:
         """The same spec with white noise and random walk off (deterministic errors kept)."""
         return replace(self, noise_density=0.0, random_walk=0.0)
 
