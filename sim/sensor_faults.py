@@ -274,7 +274,7 @@ class SensorFaultInjector:
             return x, valid
         # Which samples each fault covers, all faults at once: (n, F).
         act: NDArray[np.bool_] = (t[:, None] >= self._starts) & (t[:, None] < self._ends)
-        any_act: list[bool] = [bool(a) for a in act.any(axis=0)]
+        any_act: list[bool] = np.asarray(act.any(axis=0)).tolist()
         pre_stuck: Array | None = None
         for i, f in self._staged:
             if f.kind == "stuck" and pre_stuck is None:
