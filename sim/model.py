@@ -312,6 +312,10 @@ def build_model(
 
     `elastic` is ignored when the scenario is rigid.
     """
+    if scenario.aero_source == "trajectory":  # f1, f2 from the trajectory (issue 14)
+        from sim.flight_aero import trajectory_vehicle
+
+        vehicle = trajectory_vehicle(vehicle, scenario)
     if scenario.roll_profile == "resonant":
         roll = resonant_roll_profile(vehicle, scenario)
     else:

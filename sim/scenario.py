@@ -26,6 +26,7 @@ VibratoryFrame = Literal["aeroballistic", "body"]
 VibratorySource = Literal["printed", "modal"]
 ModalInitial = Literal["static", "rest"]
 Aeroelastic = Literal["paper", "full"]
+AeroSource = Literal["paper-reconstruction", "trajectory"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,22 @@ class Scenario:
     # Faults of the vehicle's sensors, in the spec syntax of sim.sensors.faults
     # (docs/faults-sensors.md); "" is none.
     sensor_faults: str = ""
+    # Where f1 and f2 come from (issue 14): "paper-reconstruction" is the vehicle file's
+    # reconstructed tables; "trajectory" derives them from the point-mass trajectory
+    # (sim.flight_aero). `flight` runs the whole flight from the pad (sim.flight):
+    # `duration_s` then counts from the start of the pad hold, ending at impact.
+    aero_source: AeroSource = "paper-reconstruction"
+    flight: bool = False
+    launch_elevation_deg: float = 85.0
+    launch_azimuth_deg: float = 90.0  # clockwise from north
+    site_latitude_deg: float = 37.8402  # sim.launch.DEFAULT_SITE (Wallops)
+    site_longitude_deg: float = -75.4781
+    site_altitude_m: float = 3.0
+    rail_length_m: float = 6.0
+    pad_hold_s: float = 2.0
+    thrust_scale: float = 1.0
+    wind_east_m_s: float = 0.0  # constant wind, toward east and north
+    wind_north_m_s: float = 0.0
 
     def with_overrides(
         self, overrides: dict[str, str | float | int | bool], origin: str = "--set"
@@ -121,6 +138,9 @@ class Scenario:
         for f in fields(self):
             if f.type in ("float",) and not math.isfinite(getattr(self, f.name)):
                 raise InputError(f"{origin}: field '{f.name}': expected a finite number")
+        from sim.launch import check_launch_fields
+
+        check_launch_fields(dataclasses.asdict(self), origin)
         if self.sensor_faults:
             # Imported here: sim.sensors pulls in scipy, which a scenario without sensor
             # faults should not pay for.
@@ -137,6 +157,7 @@ _LITERALS: dict[str, tuple[str, ...]] = {
     "VibratorySource": get_args(VibratorySource),
     "ModalInitial": get_args(ModalInitial),
     "Aeroelastic": get_args(Aeroelastic),
+    "AeroSource": get_args(AeroSource),
 }
 
 

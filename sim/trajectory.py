@@ -24,16 +24,17 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from enum import IntEnum
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
 from sim.atmosphere import MIN_ALTITUDE_M, atmosphere, density_and_sound_speed
-from sim.geodesy import LaunchSite, enu_to_geodetic
+from sim.geodesy import enu_to_geodetic
+from sim.launch import LaunchConditions
 from sim.launch_vehicle import LaunchVehicle
 from sim.units import G0_M_S2
 
@@ -75,82 +76,6 @@ class FlightEvent:
     name: str
     t_s: float
     stage: int = -1
-
-
-@dataclass(frozen=True)
-class Wind:
-    """Horizontal wind against altitude above MSL: linear between layers, held outside.
-    One layer is a constant wind. m/s toward east and north (the direction the air
-    moves to, not the meteorological 'from')."""
-
-    altitude_m: tuple[float, ...] = (0.0,)
-    east_m_s: tuple[float, ...] = (0.0,)
-    north_m_s: tuple[float, ...] = (0.0,)
-
-    def __post_init__(self) -> None:
-        n = len(self.altitude_m)
-        if n < 1 or len(self.east_m_s) != n or len(self.north_m_s) != n:
-            raise ValueError("wind: altitude, east and north lists of one equal length")
-        if any(b <= a for a, b in zip(self.altitude_m, self.altitude_m[1:], strict=False)):
-            raise ValueError("wind: layer altitudes must be strictly ascending")
-
-    @classmethod
-    def constant(cls, east_m_s: float, north_m_s: float) -> Wind:
-        return cls((0.0,), (float(east_m_s),), (float(north_m_s),))
-
-    @property
-    def calm(self) -> bool:
-        return not any(self.east_m_s) and not any(self.north_m_s)
-
-    def at(self, altitude_m: ArrayLike) -> tuple[Array, Array]:
-        h = np.asarray(altitude_m, dtype=float)
-        return (np.interp(h, self.altitude_m, self.east_m_s),
-                np.interp(h, self.altitude_m, self.north_m_s))
-
-
-@dataclass(frozen=True)
-class LaunchConditions:
-    """How the vehicle is launched. Angles in degrees (elevation above the horizon,
-    azimuth clockwise from north), times in s, SI otherwise.
-
-    `pad_hold_s` of run time passes on the pad before first ignition (so a flight
-    computer sees the pad); `max_time_s` of run time ends the computation if the
-    vehicle has not landed. `earth` "flat" with `gravity` "constant" is the textbook
-    case of the closed-form checks; `drag` False switches the atmosphere's force off.
-    """
-
-    site: LaunchSite = LaunchSite(37.8402, -75.4781, 3.0)
-    elevation_deg: float = 85.0
-    azimuth_deg: float = 90.0
-    rail_length_m: float = 6.0
-    wind: Wind = field(default_factory=Wind)
-    thrust_scale: float = 1.0
-    pad_hold_s: float = 0.0
-    earth: Literal["spherical", "flat"] = "spherical"
-    gravity: Literal["inverse-square", "constant"] = "inverse-square"
-    drag: bool = True
-    max_time_s: float = 1500.0
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.elevation_deg) and 0.0 < self.elevation_deg <= 90.0):
-            raise ValueError(f"launch elevation {self.elevation_deg} deg is outside 0-90 deg")
-        if not math.isfinite(self.azimuth_deg):
-            raise ValueError("launch azimuth must be finite")
-        for name in ("rail_length_m", "pad_hold_s"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be a number >= 0, got {v}")
-        if not (math.isfinite(self.thrust_scale) and self.thrust_scale > 0):
-            raise ValueError(f"thrust_scale must be > 0, got {self.thrust_scale}")
-        if not (math.isfinite(self.max_time_s) and self.max_time_s > self.pad_hold_s):
-            raise ValueError("max_time_s must be after the pad hold")
-
-    @property
-    def rail_direction(self) -> Array:
-        """Unit vector of the launch rail in ENU."""
-        el, az = math.radians(self.elevation_deg), math.radians(self.azimuth_deg)
-        return np.array([math.cos(el) * math.sin(az), math.cos(el) * math.cos(az),
-                         math.sin(el)])
 
 
 @dataclass(frozen=True)
@@ -221,6 +146,10 @@ class FlightTrack:
             return self.__dict__["arrays"][name]
         except KeyError:
             raise AttributeError(name) from None
+
+    def part(self, sl: slice) -> FlightTrack:
+        """The samples in `sl` as a FlightTrack."""
+        return FlightTrack({k: v[sl] for k, v in self.arrays.items()})
 
     def take(self, i: int) -> FlightState:
         """Sample i as a FlightState."""
@@ -387,7 +316,7 @@ class _Forces:
 
 @dataclass(frozen=True)
 class _Segment:
-    t0_s: float  # run time
+    t0_s: float  # flight time (from first ignition)
     t1_s: float
     on_rail: bool
     sol: Any  # scipy OdeSolution (dense output), or None for a held state
@@ -418,11 +347,13 @@ class Trajectory:
 
     @property
     def end_s(self) -> float:
-        return self.segments[-1].t1_s
+        """Run time at which the computed flight ends (impact or max_time_s)."""
+        return self.segments[-1].t1_s + self.conditions.pad_hold_s
 
     def states(self, t_s: ArrayLike) -> tuple[Array, Array]:
         """Position and velocity (3, n) ENU at run times `t_s` (held after the end)."""
-        t = np.atleast_1d(np.asarray(t_s, dtype=float))
+        # Segments are kept in flight time, so stage boundaries are exact numbers.
+        t = np.atleast_1d(np.asarray(t_s, dtype=float)) - self.conditions.pad_hold_s
         y = np.zeros((6, t.size))
         rail = np.zeros(t.size, dtype=bool)
         for seg in self.segments:
@@ -523,14 +454,15 @@ def fly(vehicle: LaunchVehicle, conditions: LaunchConditions | None = None, *,
         raise ValueError(f"{vehicle.source_file}: the first stage's thrust never exceeds "
                          "the vehicle's weight: it does not lift off")
     tf_lift = float(tt[over[0]])
-    events: list[FlightEvent] = [FlightEvent("liftoff", t_pad + tf_lift, 0)]
-    segments: list[_Segment] = [_Segment(0.0, t_pad + tf_lift, True, None, np.zeros(6))]
+    # Integrated in flight time tf (from first ignition); events shift to run time below.
+    events: list[FlightEvent] = [FlightEvent("liftoff", tf_lift, 0)]
+    segments: list[_Segment] = [_Segment(-t_pad, tf_lift, True, None, np.zeros(6))]
     rail = cond.rail_direction
     steps = 0
 
     def rhs(on_rail: bool) -> Any:
         def f(t: float, y: Array) -> list[float]:
-            return forces.derivative(t - t_pad, y, on_rail)[0]
+            return forces.derivative(t, y, on_rail)[0]
         return f
 
     def ev_rail(t: float, y: Array) -> float:
@@ -550,13 +482,13 @@ def fly(vehicle: LaunchVehicle, conditions: LaunchConditions | None = None, *,
     q_exit = vehicle.atmosphere_exit_dynamic_pressure_pa
 
     def ev_exit(t: float, y: Array) -> float:
-        return forces.derivative(t - t_pad, y, False)[1] - q_exit
+        return forces.derivative(t, y, False)[1] - q_exit
     ev_exit.direction = -1  # type: ignore[attr-defined]
 
-    cuts = sorted({t_pad + b for b in vehicle.breakpoints_s() if b > tf_lift}
-                  | {t_pad + vehicle.burnout_s})
-    cuts = [c for c in cuts if c < cond.max_time_s] + [cond.max_time_s]
-    t0, y0, on_rail = t_pad + tf_lift, np.zeros(7), cond.rail_length_m > 0
+    tf_max = cond.max_time_s - t_pad
+    cuts = sorted({b for b in vehicle.breakpoints_s() if b > tf_lift} | {vehicle.burnout_s})
+    cuts = [c for c in cuts if c < tf_max] + [tf_max]
+    t0, y0, on_rail = tf_lift, np.zeros(7), cond.rail_length_m > 0
     if not on_rail:
         events.append(FlightEvent("rail_exit", t0))
     seen_apogee = seen_exit = False
@@ -566,10 +498,10 @@ def fly(vehicle: LaunchVehicle, conditions: LaunchConditions | None = None, *,
         evs: list[Any] = [ev_impact]
         if on_rail:
             evs.append(ev_rail)
-        elif t0 >= t_pad + vehicle.burnout_s - 1e-9:
+        elif t0 >= vehicle.burnout_s:
             evs += [ev_apogee] * (not seen_apogee) + [ev_exit] * (not seen_exit)
         # The mass restarts from its closed form at every cut (a separation drops it).
-        y0[6] = float(vehicle.mass_kg(t0 - t_pad, cond.thrust_scale))
+        y0[6] = float(vehicle.mass_kg(t0, cond.thrust_scale))
         sol = solve_ivp(rhs(on_rail), (t0, t1), y0, method="DOP853", rtol=rtol, atol=atol_m,
                         dense_output=True, events=evs)
         steps += int(sol.t.size)
@@ -599,10 +531,11 @@ def fly(vehicle: LaunchVehicle, conditions: LaunchConditions | None = None, *,
         events.append(FlightEvent("end", t0))
     for i, s in enumerate(vehicle.stages):
         if i > 0:
-            events.append(FlightEvent("ignition", t_pad + s.ignition_s, i))
+            events.append(FlightEvent("ignition", s.ignition_s, i))
         if i + 1 < len(vehicle.stages):
-            events.append(FlightEvent("separation", t_pad + s.burn_end_s, i))
-    events.append(FlightEvent("burnout", t_pad + vehicle.burnout_s, len(vehicle.stages) - 1))
+            events.append(FlightEvent("separation", s.burn_end_s, i))
+    events.append(FlightEvent("burnout", vehicle.burnout_s, len(vehicle.stages) - 1))
     end = segments[-1].t1_s
-    events = sorted((e for e in events if e.t_s <= end), key=lambda e: e.t_s)
+    events = sorted((FlightEvent(e.name, e.t_s + t_pad, e.stage) for e in events
+                     if e.t_s <= end), key=lambda e: e.t_s)
     return Trajectory(vehicle, cond, tuple(segments), tuple(events), steps)

@@ -12,6 +12,7 @@ import numpy as np
 from burnout.commands.common import assignment, positive_float
 from sim.analysis import oscillation_frequency_hz
 from sim.errors import InputError
+from sim.flight import flight_summary
 from sim.instruments import InstrumentSuite
 from sim.scenario import Scenario, load_scenario
 from sim.sensors.faults import apply_sensor_faults, parse_sensor_faults
@@ -83,15 +84,21 @@ def run(args: argparse.Namespace) -> int:
             )
     sc = resolve_scenario(args)
     vehicle = load_vehicle(args.vehicle or sc.vehicle)
-    result = simulate(sc, vehicle=vehicle)
-    obs = result.observation
+    flight = None
+    if sc.flight:  # the whole flight from the pad (issue 14): trajectory columns too
+        from sim.flight import simulate_flight
+
+        flight = simulate_flight(sc, vehicle)
+        obs = flight.observation
+    else:
+        obs = simulate(sc, vehicle=vehicle).observation
     metadata = {
         "scenario": json.dumps(dataclasses.asdict(sc), sort_keys=True),
         "vehicle": vehicle.name,
         "vehicle_file": vehicle.source_file,
         "generator": "burnout simulate",
     }
-    columns = obs.columns()
+    columns = obs.columns() if flight is None else flight.columns()
     if args.sensors:
         # The instruments sit where the vehicle file puts them (accelerometer lever arm).
         position = (vehicle.cg_from_nose_m - vehicle.accel_station_m, 0.0, 0.0)
@@ -115,7 +122,9 @@ def run(args: argparse.Namespace) -> int:
         f"peak total angle {obs.total_angle_deg[i_peak]:.3f} deg at {obs.t_s[i_peak]:.3f} s; "
         f"final {obs.total_angle_deg[-1]:.3f} deg"
     )
-    if sc.duration_s >= 2.5:
+    if flight is not None:
+        print(flight_summary(flight))
+    elif sc.duration_s >= 2.5:
         f = oscillation_frequency_hz(obs.t_s, obs.yaw_rad, 2.0)
         print(f"yaw oscillation frequency at 2.0 s: {f:.3f} Hz")
     if args.out:
