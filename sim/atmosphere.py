@@ -10,10 +10,12 @@ U.S. Standard Atmosphere 1976 (5.60e-7 kg/m^3); what matters for a rocket there 
 that the drag and the aerodynamic moments are negligible, and they are.
 Below -5 km the atmosphere is undefined and asking for it is an error.
 
-The table is built once per process from `ambiance` on a 25 m grid and interpolated
-(temperature linearly, pressure and density linearly in their logarithm): the
-interpolation error is below 1e-6 relative (the curvature of ln p over 25 m), and a
-scalar look-up costs microseconds, which the trajectory integrator needs.
+The table is built once per process from `ambiance` on a 25 m grid of geopotential
+altitude, where the standard's temperature is exactly piecewise linear with its layer
+bases on grid points, and interpolated there (temperature linearly, pressure and
+density linearly in their logarithm): the interpolation error is below 1e-6 relative
+(the curvature of ln p over 25 m), and a scalar look-up costs microseconds, which the
+trajectory integrator needs.
 """
 
 from __future__ import annotations
@@ -29,12 +31,14 @@ from sim.units import G0_M_S2
 
 Array = NDArray[np.float64]
 
-MIN_ALTITUDE_M = -5000.0
-TABLE_TOP_M = 81000.0
-_GRID_STEP_M = 25.0
 GAS_CONSTANT_J_KG_K = 287.05287  # ICAO dry-air specific gas constant, as ambiance uses
 GAMMA_AIR = 1.4
 EARTH_RADIUS_GEOPOTENTIAL_M = 6_356_766.0  # the ICAO radius for geopotential altitude
+_H_MIN, _H_MAX = -5000.0, 80000.0  # geopotential range of the ICAO table (m)
+_R = EARTH_RADIUS_GEOPOTENTIAL_M
+MIN_ALTITUDE_M = _R * _H_MIN / (_R - _H_MIN)  # geometric, about -4996 m
+TABLE_TOP_M = _R * _H_MAX / (_R - _H_MAX)  # geometric, about 81020 m
+_GRID_STEP_M = 25.0
 
 
 @dataclass(frozen=True)
@@ -50,7 +54,7 @@ class AtmosphereState:
 
 @dataclass(frozen=True)
 class _Table:
-    h_m: Array
+    h_m: Array  # geopotential altitude of the grid
     t_k: Array
     log_p: Array
     log_rho: Array
@@ -64,12 +68,13 @@ class _Table:
 def _table() -> _Table:
     from ambiance import Atmosphere  # third-party format kept at this edge
 
-    h = np.arange(MIN_ALTITUDE_M, TABLE_TOP_M + 0.5 * _GRID_STEP_M, _GRID_STEP_M)
-    a = Atmosphere(h)
+    hp = np.arange(_H_MIN, _H_MAX + 0.5 * _GRID_STEP_M, _GRID_STEP_M)
+    h = _R * hp / (_R - hp)
+    a = Atmosphere(np.clip(h, MIN_ALTITUDE_M, TABLE_TOP_M))
     t = np.asarray(a.temperature, dtype=float)
     g_top = G0_M_S2 * (EARTH_RADIUS_GEOPOTENTIAL_M / (EARTH_RADIUS_GEOPOTENTIAL_M
                                                       + TABLE_TOP_M)) ** 2
-    return _Table(h, t, np.log(np.asarray(a.pressure, dtype=float)),
+    return _Table(hp, t, np.log(np.asarray(a.pressure, dtype=float)),
                   np.log(np.asarray(a.density, dtype=float)), float(t[-1]),
                   GAS_CONSTANT_J_KG_K * float(t[-1]) / g_top, t.tolist(),
                   np.log(np.asarray(a.density, dtype=float)).tolist())
@@ -88,6 +93,7 @@ def atmosphere(altitude_m: ArrayLike) -> AtmosphereState:
     _check(h)
     tab = _table()
     hc = np.minimum(h, TABLE_TOP_M)
+    hc = _R * hc / (_R + hc)  # geopotential: the table's abscissa
     above = np.maximum(h - TABLE_TOP_M, 0.0) / tab.top_scale_height_m
     t = np.interp(hc, tab.h_m, tab.t_k)
     p = np.exp(np.interp(hc, tab.h_m, tab.log_p) - above)
@@ -102,7 +108,7 @@ def density_and_sound_speed(altitude_m: float) -> tuple[float, float]:
     if altitude_m < MIN_ALTITUDE_M or altitude_m != altitude_m:
         _check(np.array([altitude_m]))
     hc = min(altitude_m, TABLE_TOP_M)
-    pos = (hc - MIN_ALTITUDE_M) / _GRID_STEP_M
+    pos = (_R * hc / (_R + hc) - _H_MIN) / _GRID_STEP_M
     i = min(int(pos), len(tab.t_list) - 2)
     f = pos - i
     lr, tk = tab.log_rho_list, tab.t_list
@@ -122,6 +128,7 @@ def pressure_altitude_m(pressure_pa: ArrayLike) -> Array:
         raise ValueError("pressure_altitude_m: pressures must be positive")
     tab = _table()
     lp = np.log(p)
-    inside = np.interp(-lp, -tab.log_p, tab.h_m)  # -ln p ascends with altitude
+    hp = np.interp(-lp, -tab.log_p, tab.h_m)  # -ln p ascends with altitude
+    inside = _R * hp / (_R - hp)
     above = TABLE_TOP_M + (tab.log_p[-1] - lp) * tab.top_scale_height_m
     return np.where(lp < tab.log_p[-1], above, inside)

@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
 from sim.atmosphere import MIN_ALTITUDE_M, atmosphere, density_and_sound_speed
+from sim.errors import InputError
 from sim.geodesy import enu_to_geodetic
 from sim.launch import LaunchConditions
 from sim.launch_vehicle import LaunchVehicle
@@ -451,8 +452,9 @@ def fly(vehicle: LaunchVehicle, conditions: LaunchConditions | None = None, *,
     weight = vehicle.mass_kg(tt, cond.thrust_scale) * g0 * cond.rail_direction[2]
     over = np.nonzero(vehicle.thrust_n(tt, cond.thrust_scale) > weight)[0]
     if over.size == 0:
-        raise ValueError(f"{vehicle.source_file}: the first stage's thrust never exceeds "
-                         "the vehicle's weight: it does not lift off")
+        raise InputError(f"{vehicle.source_file}: field 'flight.stages[0].thrust_lb': "
+                         "expected a thrust that exceeds the vehicle's weight (it does not "
+                         "lift off)")
     tf_lift = float(tt[over[0]])
     # Integrated in flight time tf (from first ignition); events shift to run time below.
     events: list[FlightEvent] = [FlightEvent("liftoff", tf_lift, 0)]

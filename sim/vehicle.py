@@ -300,6 +300,11 @@ def parse_vehicle(text: str, file: str, folder: Path | None = None) -> Vehicle:
     if vehicle.structure is not None and len(vehicle.load_stations_m) != 2:
         raise r.fail("aero.load_stations_in",
                      "two load stations (nose, fins) for the elastic model")
+    if "flight" in doc:  # the trajectory's section: checked on reading, like the rest
+        from sim.launch_vehicle import parse_launch_vehicle
+
+        parse_launch_vehicle(doc, file, name=name, length_m=vehicle.length_m,
+                             cg_from_nose_m=vehicle.cg_from_nose_m)
     if vehicle.ixx_kg_m2 >= vehicle.iyy_kg_m2:
         raise r.fail(
             "mass.ixx_slug_ft2.value", "a roll inertia below the pitch inertia (slender body)"

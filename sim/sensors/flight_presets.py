@@ -76,9 +76,9 @@ def available_flight_presets(kind: str | None = None) -> tuple[str, ...]:
     folder = resources.files("sim").joinpath(FOLDER)
     names = []
     for p in folder.iterdir():
-        if p.name.endswith(".toml"):
-            if kind is None or tomllib.loads(p.read_text(encoding="utf-8")).get("kind") == kind:
-                names.append(p.name[:-5])
+        if p.name.endswith(".toml") and (
+                kind is None or tomllib.loads(p.read_text(encoding="utf-8")).get("kind") == kind):
+            names.append(p.name[:-5])
     return tuple(sorted(names))
 
 
