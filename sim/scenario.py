@@ -236,6 +236,7 @@ _ORDER = [
     "rigid-normal",
     "rigid-bent",
     "rigid-arbitrary",
+    "flight",
 ]
 
 

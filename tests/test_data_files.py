@@ -154,6 +154,7 @@ def test_catalogue_has_every_case_of_the_paper():
         "rigid-normal",
         "rigid-bent",
         "rigid-arbitrary",
+        "flight",  # the whole flight from the pad (issue 14), not a case of the paper
     ]
     assert names == expected
 
