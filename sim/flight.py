@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.flight_aero import fly_scenario
+from sim.flight_aero import fly_scenario, with_trajectory_aero
 from sim.integrate import integrate, substeps_for
 from sim.model import ElasticCoupling, Observation, build_model
 from sim.scenario import Scenario
@@ -111,7 +111,13 @@ def simulate_flight(scenario: Scenario, vehicle: Vehicle,
     if n_post:
         sc = dataclasses.replace(scenario, duration_s=n_post * dt,
                                  roll_angle_rad=math.remainder(roll_b, 2.0 * math.pi))
-        model = build_model(vehicle, sc, elastic)
+        model_vehicle = vehicle
+        if sc.aero_source == "trajectory":
+            # f1, f2 from the trajectory already flown here; the model then takes them
+            # from the vehicle as it takes the tables (no second flight).
+            model_vehicle = with_trajectory_aero(vehicle, traj, 1e9)
+            sc = dataclasses.replace(sc, aero_source="paper-reconstruction")
+        model = build_model(model_vehicle, sc, elastic)
         sub = substeps_for(dt, RIGID_MAX_STEP_S) if model.elastic is None else None
         post = integrate(model, sc.duration_s, sc.rate_hz, substeps=sub).observation
         axial = track.part(slice(n_pre, None)).axial_specific_force_m_s2

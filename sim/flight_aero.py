@@ -93,7 +93,12 @@ def trajectory_vehicle(vehicle: Vehicle, scenario: object) -> Vehicle:
     horizon = float(getattr(scenario, "duration_s", 6.0)) + 1.0
     if getattr(scenario, "flight", False):
         horizon = 1e9  # a whole flight: to the end of the trajectory
-    a = derive(vehicle, fly_scenario(vehicle, scenario), horizon)
+    return with_trajectory_aero(vehicle, fly_scenario(vehicle, scenario), horizon)
+
+
+def with_trajectory_aero(vehicle: Vehicle, trajectory: Trajectory, horizon_s: float) -> Vehicle:
+    """`vehicle` with f1, f2 and the thrust of `trajectory`, `horizon_s` past burnout."""
+    a = derive(vehicle, trajectory, horizon_s)
     tau = tuple(a.tau_s)
     return dataclasses.replace(
         vehicle,
