@@ -134,10 +134,14 @@ def flight_summary(run: FlightRun) -> str:
     """Two lines for the command line: the events and the flight's extremes."""
     tr, tk = run.trajectory, run.track
     names = ("liftoff", "burnout", "atmosphere_exit", "apogee", "impact")
-    times = ", ".join(f"{n} {tr.event_time(n):.2f} s" for n in names
-                      if tr.event_time(n) is not None)
+    end = float(tk.t_s[-1])
+    times = ", ".join(f"{n} {t:.2f} s" for n in names
+                      if (t := tr.event_time(n)) is not None and t <= end + 1e-9)
     i_b = int(np.searchsorted(tk.t_s, run.burnout_s))
     i_b = min(i_b, len(tk) - 1)
+    t_ap = tr.event_time("apogee")
+    top = (f"apogee {tr.sample([t_ap]).alt_msl_m[0] / 1e3:.2f} km MSL" if t_ap is not None
+           else f"highest {np.max(tk.alt_msl_m) / 1e3:.2f} km MSL (no apogee yet)")
     return (f"flight events: {times}\n"
             f"burnout at {tk.alt_msl_m[i_b] / 1e3:.2f} km, Mach {tk.mach[i_b]:.2f}; "
-            f"max Mach {np.max(tk.mach):.2f}; apogee {np.max(tk.alt_msl_m) / 1e3:.2f} km MSL")
+            f"max Mach {np.max(tk.mach):.2f} (in the run); {top}")

@@ -276,7 +276,7 @@ class _Forces:
             ax, ay, az = along * ex, along * ey, along * ez
         return [vx, vy, vz, ax, ay, az, -mdot], q
 
-    def evaluate(self, tf: Array, r: Array, v: Array, on_rail: Array) -> dict[str, Array]:
+    def evaluate(self, tf: Array, r: Array, v: Array, on_rail: Array) -> dict[str, Any]:
         """Accelerations and the quantities sampled with them; `on_rail` boolean."""
         veh, cond = self.v, self.c
         h, gvec = self.altitude_and_gravity(r)

@@ -112,6 +112,12 @@ def run(args: argparse.Namespace) -> int:
         columns.update(m.columns())
         metadata.update(sensors=args.sensors, seed=str(sc.seed),
                         accel_position_m=json.dumps(position), sensor_faults=sc.sensor_faults)
+        if flight is not None:  # barometer, GPS, magnetometer (sim.flight_instruments)
+            from sim.flight_instruments import measure_flight
+
+            fr = measure_flight(flight, np.random.default_rng([sc.seed, 14]))
+            columns.update(fr.columns(obs.t_s))
+            metadata.update(flight_sensors="ms5611, cocom-generic, lis3mdl")
     trace = Trace.from_columns(columns, metadata)
     i_peak = int(np.argmax(obs.total_angle_deg))
     print(

@@ -118,7 +118,7 @@ class Gps:
         period = 1.0 / self.spec.rate_hz
         k0 = math.ceil(t0_s / period - 1e-9)
         k1 = math.floor(t1_s / period + 1e-9)
-        return np.arange(k0, k1 + 1) * period
+        return np.arange(k0, k1 + 1, dtype=float) * period
 
     def exceeded(self, track: FlightTrack) -> NDArray[np.bool_]:
         """Where the truth is beyond the receiver's limits."""
