@@ -173,3 +173,22 @@ def test_bad_launch_fields_are_one_line_naming_file_and_field(tmp_path, line, fi
     assert res.returncode == 2, res.stderr
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and str(sc) in lines[0] and f"field '{field}'" in lines[0]
+
+
+def test_a_crosswind_turns_the_boosting_vehicle_into_the_wind():
+    """Weathercocking (point mass: the axis follows the air-relative velocity): with the
+    air moving north, the thrust tilts south during the boost, so the vehicle moves
+    upwind; a layered profile equal to the constant wind at every layer flies the same."""
+    from sim.launch import Wind
+
+    lv = load_launch_vehicle("single-stage-check")
+    calm = fly(lv, LaunchConditions(elevation_deg=88.0, azimuth_deg=90.0))
+    windy = fly(lv, LaunchConditions(elevation_deg=88.0, azimuth_deg=90.0,
+                                     wind=Wind.constant(0.0, 10.0)))
+    layered = fly(lv, LaunchConditions(elevation_deg=88.0, azimuth_deg=90.0,
+                                       wind=Wind((0.0, 5e3, 20e3), (0.0,) * 3, (10.0,) * 3)))
+    t = lv.stages[0].burn_end_s
+    assert abs(calm.sample([t]).vel_north_m_s[0]) < 1e-6
+    assert windy.sample([t]).vel_north_m_s[0] < -1.0
+    assert layered.sample([t]).vel_north_m_s[0] == pytest.approx(
+        windy.sample([t]).vel_north_m_s[0], rel=1e-9)

@@ -39,3 +39,27 @@ def test_whole_flight_simulate_writes_trajectory_columns(tmp_path, capsys):
     # The attitude model runs from burnout: before it the angles are zero.
     before = t < 21.6 - 1e-9
     assert np.all(cols["yaw_rad"][before] == 0.0) and np.any(cols["yaw_rad"][~before] != 0.0)
+
+
+def test_paper_window_is_the_burnout_window_of_the_flight():
+    """The flight's attitude from burnout on is the paper's model run on its own over the
+    same 6 s (same trajectory-derived f1, f2, same initial state and roll angle), to
+    rounding: the whole flight only adds what comes before and after."""
+    from sim.flight import simulate_flight
+    from sim.scenario import load_scenario
+    from sim.simulation import simulate
+    from sim.vehicle import load_vehicle
+
+    veh = load_vehicle("nitehawk9")
+    flight = load_scenario("flight").with_overrides({"rate_hz": 1000.0, "duration_s": 28.0})
+    run = simulate_flight(flight, veh)
+    o = run.observation
+    i_b = int(np.argmin(np.abs(o.t_s - run.burnout_s)))
+    assert abs(o.t_s[i_b] - run.burnout_s) < 1e-9
+    alone = load_scenario("rigid-normal").with_overrides({
+        "aero_source": "trajectory", "duration_s": 6.0,
+        "roll_angle_rad": float(o.roll_angle_rad[i_b])})
+    ref = simulate(alone, vehicle=veh).observation
+    n = ref.t_s.size
+    assert np.max(np.abs(o.yaw_rad[i_b:i_b + n] - ref.yaw_rad)) < 1e-10
+    assert np.max(np.abs(o.pitch_rate_rad_s[i_b:i_b + n] - ref.pitch_rate_rad_s)) < 1e-9
