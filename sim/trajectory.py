@@ -500,10 +500,13 @@ def fly(vehicle: LaunchVehicle, conditions: LaunchConditions | None = None, *,
         evs: list[Any] = [ev_impact]
         if on_rail:
             evs.append(ev_rail)
-        elif t0 >= vehicle.burnout_s:
-            evs += [ev_apogee] * (not seen_apogee) + [ev_exit] * (not seen_exit)
         # The mass restarts from its closed form at every cut (a separation drops it).
         y0[6] = float(vehicle.mass_kg(t0, cond.thrust_scale))
+        if not on_rail and t0 >= vehicle.burnout_s:
+            if not seen_exit and ev_exit(t0, y0) <= 0.0:
+                seen_exit = True  # burnout above the atmosphere: it has left already
+                events.append(FlightEvent("atmosphere_exit", t0))
+            evs += [ev_apogee] * (not seen_apogee) + [ev_exit] * (not seen_exit)
         sol = solve_ivp(rhs(on_rail), (t0, t1), y0, method="DOP853", rtol=rtol, atol=atol_m,
                         dense_output=True, events=evs)
         steps += int(sol.t.size)
