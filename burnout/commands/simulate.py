@@ -12,6 +12,7 @@ import numpy as np
 from burnout.commands.common import assignment, positive_float
 from sim.analysis import oscillation_frequency_hz
 from sim.errors import InputError
+from sim.flight import flight_summary
 from sim.instruments import accel_position_m, build_instruments
 from sim.scenario import Scenario, load_scenario
 from sim.simulation import simulate
@@ -83,15 +84,21 @@ def run(args: argparse.Namespace) -> int:
             )
     sc = resolve_scenario(args)
     vehicle = load_vehicle(args.vehicle or sc.vehicle)
-    result = simulate(sc, vehicle=vehicle)
-    obs = result.observation
+    flight = None
+    if sc.flight:  # the whole flight from the pad (issue 14): trajectory columns too
+        from sim.flight import simulate_flight
+
+        flight = simulate_flight(sc, vehicle)
+        obs = flight.observation
+    else:
+        obs = simulate(sc, vehicle=vehicle).observation
     metadata = {
         "scenario": json.dumps(dataclasses.asdict(sc), sort_keys=True),
         "vehicle": vehicle.name,
         "vehicle_file": vehicle.source_file,
         "generator": "burnout simulate",
     }
-    columns = obs.columns()
+    columns = obs.columns() if flight is None else flight.columns()
     if args.sensors or sc.sensor_faults.strip():
         # The one instrument pipeline, as `burnout run` and `burnout replay --scenario`
         # use it: the preset (or ideal sensors) at the vehicle's stations, seeded with the
@@ -100,6 +107,12 @@ def run(args: argparse.Namespace) -> int:
         metadata.update(sensors=args.sensors or "ideal", seed=str(sc.seed),
                         accel_position_m=json.dumps(accel_position_m(vehicle)),
                         sensor_faults=sc.sensor_faults)
+        if flight is not None and args.sensors:  # barometer, GPS, magnetometer
+            from sim.flight_instruments import measure_flight
+
+            fr = measure_flight(flight, np.random.default_rng([sc.seed, 14]))
+            columns.update(fr.columns(obs.t_s))
+            metadata.update(flight_sensors="ms5611, cocom-generic, lis3mdl")
     trace = Trace.from_columns(columns, metadata)
     i_peak = int(np.argmax(obs.total_angle_deg))
     print(
@@ -110,7 +123,9 @@ def run(args: argparse.Namespace) -> int:
         f"peak total angle {obs.total_angle_deg[i_peak]:.3f} deg at {obs.t_s[i_peak]:.3f} s; "
         f"final {obs.total_angle_deg[-1]:.3f} deg"
     )
-    if sc.duration_s >= 2.5:
+    if flight is not None:
+        print(flight_summary(flight))
+    elif sc.duration_s >= 2.5:
         f = oscillation_frequency_hz(obs.t_s, obs.yaw_rad, 2.0)
         print(f"yaw oscillation frequency at 2.0 s: {f:.3f} Hz")
     if args.out:
