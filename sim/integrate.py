@@ -14,11 +14,19 @@ The same step function serves both paths: `Stepper` advances one output sample a
 time (the real-time emitter pulls samples from it, and its model can be replaced
 between steps), and `integrate` computes every step's map at once, vectorised, then
 chains them. Both give the same numbers up to rounding.
+
+The sweep (`sweep.batch`, `sweep.fast`) builds on the same pieces, with the
+specialisations as parameters rather than copies: a run axis (`integrate_runs`,
+`chain`), steps of varying length (`gauss_times`, `magnus_omega` with an array of step
+lengths and reused buffers), the substep fold (`fold_substeps`), the batched static
+modal start (`static_modal_start`), and the exponential either formed (`expm_batch`,
+scaling and squaring) or applied to the state vectors (`expm_action`, no matrix formed).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -26,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import matrix_balance
 
-from sim.model import AttitudeModel, Observation
+from sim.model import AttitudeModel, Layout, Observation
 
 Array = NDArray[np.float64]
 
@@ -37,13 +45,42 @@ _TAYLOR_THETA = 0.5  # 1-norm bound after scaling; the degree then follows from 
 DEFAULT_MAX_STEP_S = 1e-3
 
 
+def gauss_times(t0_s: Array, h_s: Array) -> Array:
+    """The two Gauss-Legendre nodes of each step, interleaved: t0 + c1 h, t0 + c2 h, ...
+
+    `t0_s` and `h_s` (s) are the steps' start times and lengths, (n,) each; (2n,) out.
+    """
+    return np.stack([t0_s + _C1 * h_s, t0_s + _C2 * h_s], axis=1).reshape(-1)
+
+
+def magnus_omega(X1: Array, X2: Array, h_s: float | Array, out: Array | None = None,
+                 work: Array | None = None) -> Array:
+    """The fourth-order Magnus exponent from the augmented matrices at a step's two Gauss
+    nodes, X1 and X2 (..., n, m, m): h/2 (X1 + X2) + sqrt(3)/12 h^2 [X2, X1].
+
+    `h_s` is one step length (s) or one per step, (n,). `out` and `work` (both like X1)
+    are optional reused buffers: a fresh array per call page-faults when the allocator
+    hands freed memory back at once (as in dask's workers, `sweep.cluster.WORKER_ENV`).
+    """
+    h = h_s if np.isscalar(h_s) else np.asarray(h_s)[:, None, None]
+    out = np.empty_like(X1) if out is None else out
+    work = np.empty_like(X1) if work is None else work
+    np.matmul(X2, X1, out=out)
+    np.matmul(X1, X2, out=work)
+    out -= work
+    out *= _COMM * h**2
+    np.add(X1, X2, out=work)
+    work *= 0.5 * h
+    out += work
+    return out
+
+
 def magnus_exponents(model: AttitudeModel, t0_s: Array, h_s: float) -> Array:
     """Omega for steps of length `h_s` starting at each time in `t0_s`: (n, d+1, d+1)."""
     t0 = np.asarray(t0_s, dtype=float)
     X = model.augmented_matrices(np.concatenate([t0 + _C1 * h_s, t0 + _C2 * h_s]))
     n = t0.size
-    X1, X2 = X[:n], X[n:]
-    return 0.5 * h_s * (X1 + X2) + _COMM * h_s**2 * (X2 @ X1 - X1 @ X2)
+    return magnus_omega(X[:n], X[n:], h_s)
 
 
 def _taylor_degree(norm: float) -> int:
@@ -97,6 +134,12 @@ def balancing_scale(M: Array) -> Array:
     return np.clip(scale, 1.0 / BALANCE_LIMIT, BALANCE_LIMIT)
 
 
+def balance_ratio(M: Array) -> Array:
+    """ratio[i, j] = s_j / s_i of the balancing of |M|: X * ratio is D^-1 X D."""
+    scale = balancing_scale(np.abs(M))
+    return scale[None, :] / scale[:, None]
+
+
 def expm_batch(X: Array) -> Array:
     """exp of each matrix in X (n, m, m): balanced Taylor series with scaling and squaring.
 
@@ -110,8 +153,7 @@ def expm_batch(X: Array) -> Array:
         return X.copy()
     # |X_k| <= M elementwise for every k, so the balanced M bounds every balanced norm.
     M = np.max(np.abs(X), axis=0)
-    scale = balancing_scale(M)
-    ratio = scale[None, :] / scale[:, None]
+    ratio = balance_ratio(M)
     norm = float(np.max(np.sum(M * ratio, axis=0)))
     s = max(0, math.ceil(math.log2(norm / _TAYLOR_THETA))) if norm > _TAYLOR_THETA else 0
     Y = X * (ratio / 2.0**s)
@@ -122,6 +164,48 @@ def expm_batch(X: Array) -> Array:
     return E * ratio.T
 
 
+# theta_m: the largest norm for which the first neglected Taylor term of exp(Y) v,
+# theta^(m+1)/(m+1)!, is below 2^-53 (the same criterion as `_taylor_degree`).
+_THETA_ACTION = {m: (math.factorial(m + 1) * 2.0**-53) ** (1.0 / (m + 1)) for m in range(4, 41)}
+
+
+def _taylor_plan(norm: float) -> tuple[int, int]:
+    """(degree m, pieces s) for exp(Y) v as s Taylor polynomials of Y/s: the first
+    neglected term (norm/s)^(m+1)/(m+1)! below 2^-53, with the fewest products s m."""
+    best = (math.inf, 4, 1)
+    for m, theta in _THETA_ACTION.items():
+        s = max(1, math.ceil(norm / theta))
+        if s * m < best[0]:
+            best = (s * m, m, s)
+    return best[1], best[2]
+
+
+def expm_action(omega: Array, z: Array, norm: float, bufs: tuple[Array, ...] = ()) -> Array:
+    """exp(omega[:, :, r]) z[:, r] for every run r, the exponential never formed: omega
+    (m, m, R) in a balanced basis, z (m, R), `norm` the largest 1-norm of the omegas (one
+    degree for the batch). A Taylor polynomial of matrix-vector products, as in Al-Mohy
+    and Higham, SIAM J. Sci. Comput. 33 (2011) 488.
+
+    Runs last: numpy's einsum then runs its inner loop over the runs, several times
+    faster for these 5x5 and 13x13 matrices than a stacked matmul (measured). The terms
+    and the sum go to reused buffers (`bufs`: three arrays like z, none of them z; the
+    result is the third): see `magnus_omega` on why."""
+    degree, pieces = _taylor_plan(norm)
+    Y = omega * (1.0 / pieces) if pieces > 1 else omega
+    t0, t1, acc = bufs or (np.empty_like(z), np.empty_like(z), np.empty_like(z))
+    for _ in range(pieces):
+        np.copyto(acc, z)  # a no-op from the second piece on (z is acc then)
+        term = z
+        for k in range(1, degree + 1):
+            nxt = t1 if term is t0 else t0
+            np.einsum("ijr,jr->ir", Y, term, out=nxt)
+            nxt *= 1.0 / k
+            acc += nxt
+            term = nxt
+        z = acc
+    return z
+
+
 def step_maps(model: AttitudeModel, t0_s: Array, h_s: float) -> Array:
     """The augmented one-step maps exp(Omega) for steps starting at `t0_s`."""
     return expm_batch(magnus_exponents(model, t0_s, h_s))
@@ -130,6 +214,32 @@ def step_maps(model: AttitudeModel, t0_s: Array, h_s: float) -> Array:
 def substeps_for(dt_s: float, max_step_s: float = DEFAULT_MAX_STEP_S) -> int:
     """Number of integration steps per output sample so that none exceeds `max_step_s`."""
     return max(1, math.ceil(dt_s / max_step_s - 1e-9))
+
+
+def fold_substeps(maps: Array, substeps: int) -> Array:
+    """The maps of each output sample from those of its substeps: (..., count * substeps,
+    m, m) -> (..., count, m, m), later substeps multiplied on the left."""
+    if substeps == 1:
+        return maps
+    *lead, n, m, _ = maps.shape
+    steps = maps.reshape(*lead, n // substeps, substeps, m, m)
+    folded = steps[..., 0, :, :]
+    for j in range(1, substeps):
+        folded = steps[..., j, :, :] @ folded
+    return folded
+
+
+def static_modal_start(X0: Array, x: Array, layout: Layout, scale: float = 1.0) -> Array:
+    """Modal coordinates in static equilibrium at t = 0, for R runs at once: the rows
+    q'' = 0 of x' = A x + b solved for q. `X0` (R, d+1, d+1) are the runs' augmented
+    matrices at t = 0, `x` (R, d) their states with the rigid entries set; returns q
+    (R, n_modes) times `scale` (`AttitudeModel.initial_state` for one run)."""
+    d = layout.dim
+    rows = np.arange(layout.modal_rate.start, layout.modal_rate.stop)
+    cols = np.arange(layout.modal.start, layout.modal.stop)
+    rhs = -(np.einsum("rij,rj->ri", X0[:, rows, :d], x) + X0[:, rows, d])
+    q = np.linalg.solve(X0[:, rows[:, None], cols[None, :]], rhs[..., None])[..., 0]
+    return q * scale
 
 
 class Stepper:
@@ -267,19 +377,23 @@ class Run:
 
 
 def _propagate(
-    model: AttitudeModel, z0: Array, first: int, count: int, dt_s: float, substeps: int
+    model: AttitudeModel | Sequence[AttitudeModel], z0: Array, first: int, count: int,
+    dt_s: float, substeps: int,
 ) -> Array:
-    """Augmented states of samples first+1 .. first+count from z0 at sample `first`."""
+    """Augmented states of samples first+1 .. first+count from z0 at sample `first`.
+
+    One model (z0 (m,), out (count, m)), or a sequence of R models of one layout (z0
+    (R, m), out (R, count, m)): their exponents exponentiated together (one scaling for
+    the batch), then chained with a run axis."""
     h = dt_s / substeps
     k = np.arange(first * substeps, (first + count) * substeps)
-    maps = step_maps(model, k * h, h)
-    if substeps > 1:  # fold the substeps of each sample into one map
-        maps = maps.reshape(count, substeps, *maps.shape[1:])
-        folded = maps[:, 0]
-        for j in range(1, substeps):
-            folded = maps[:, j] @ folded
-        maps = folded
-    return chain(maps, z0)[1:]
+    if np.ndim(z0) == 1:
+        return chain(fold_substeps(step_maps(model, k * h, h), substeps), z0)[1:]  # type: ignore[arg-type]
+    models: Sequence[AttitudeModel] = model  # type: ignore[assignment]
+    m = z0.shape[-1]
+    omega = np.concatenate([magnus_exponents(mod, k * h, h) for mod in models])
+    maps = expm_batch(omega).reshape(len(models), count * substeps, m, m)
+    return chain(fold_substeps(maps, substeps), z0)[:, 1:]
 
 
 def chain(maps: Array, z0: Array, block: int = 32) -> Array:
@@ -312,6 +426,11 @@ def chain(maps: Array, z0: Array, block: int = 32) -> Array:
     return out
 
 
+def initial_augmented(model: AttitudeModel) -> Array:
+    """The augmented initial state z0 = (x0, 1) of `model`."""
+    return np.append(model.initial_state(), 1.0)
+
+
 def integrate(
     model: AttitudeModel,
     duration_s: float,
@@ -324,24 +443,56 @@ def integrate(
 
     Step maps are built `chunk_steps` at a time to bound memory on long runs.
     """
+    return integrate_runs([model], duration_s, rate_hz, substeps=substeps,
+                          chunk_steps=chunk_steps, batched=False)[0]
+
+
+def integrate_runs(
+    models: Sequence[AttitudeModel],
+    duration_s: float,
+    rate_hz: float,
+    *,
+    substeps: int | None = None,
+    chunk_steps: int = 20000,
+    max_chunk_bytes: int | None = None,
+    batched: bool = True,
+) -> list[Run]:
+    """`integrate` of several models of one state layout, vectorised over the runs.
+
+    Per time chunk: the Magnus exponents of every run, one `expm_batch` over all of
+    them, the substeps folded, every run chained at once. A chunk holds at most
+    `chunk_steps` steps per run and, if given, `max_chunk_bytes` of step maps over all
+    runs. The same numbers as `integrate` of each model up to rounding (the exponentials'
+    scaling is chosen per batch). `batched=False`: one model, exactly `integrate`.
+    """
     if not (duration_s > 0 and rate_hz > 0):
         raise ValueError("duration_s and rate_hz must be positive")
+    if not models:
+        return []
+    layout = models[0].layout
+    if any(mod.layout != layout for mod in models):
+        raise ValueError("integrate_runs needs models of one state layout")
+    if not batched and len(models) != 1:
+        raise ValueError("batched=False takes one model")
     dt = 1.0 / rate_hz
     n_samples = round(duration_s * rate_hz)
     sub = substeps or substeps_for(dt)
-    z = np.append(model.initial_state(), 1.0)
-    states = np.empty((n_samples + 1, z.size - 1))
-    states[0] = z[:-1]
-    done = 0
-    if chunk_steps is None:
-        m = model.layout.dim + 1
-        chunk_steps = max(1000, 2_000_000 // (8 * m * m))
+    R, m = len(models), layout.dim + 1
     per_chunk = max(1, chunk_steps // sub)
+    if max_chunk_bytes is not None:
+        per_chunk = max(1, min(chunk_steps // sub, max_chunk_bytes // (8 * m * m * sub * R)))
+    z = np.stack([initial_augmented(mod) for mod in models])
+    states = np.empty((R, n_samples + 1, m - 1))
+    states[:, 0] = z[:, :-1]
+    done = 0
     while done < n_samples:
         count = min(per_chunk, n_samples - done)
-        zs = _propagate(model, z, done, count, dt, sub)
-        states[done + 1 : done + count + 1] = zs[:, :-1]
-        z = zs[-1]
+        if batched:
+            zs = _propagate(models, z, done, count, dt, sub)
+        else:
+            zs = _propagate(models[0], z[0], done, count, dt, sub)[None]
+        states[:, done + 1 : done + count + 1] = zs[:, :, :-1]
+        z = zs[:, -1]
         done += count
     t = np.arange(n_samples + 1) * dt
-    return Run(model, t, states, model.observe(t, states))
+    return [Run(mod, t, states[r], mod.observe(t, states[r])) for r, mod in enumerate(models)]

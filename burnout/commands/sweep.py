@@ -9,12 +9,19 @@ import tempfile
 from pathlib import Path
 
 from burnout.commands.common import positive_float
-from replay.dispersion_report import SUFFIXES, summary_table, sweep_figure
-from replay.sweep_cluster import DEFAULT_CHUNK_RUNS, run_sweep
-from sim.dispersion import make_spec, summarize
 from sim.errors import InputError
 from sim.scenario import load_scenario
 from sim.vehicle import load_vehicle
+from sweep.cluster import DEFAULT_CHUNK_RUNS, run_sweep
+from sweep.report import summary_table, sweep_figure
+from sweep.spec import Origins, make_spec
+from sweep.stats import summarize
+from sweep.storage import SUFFIXES
+
+# The library names its inputs by parameter; the command line by flag.
+FLAGS = Origins(n="--n", seed="--seed", vary="--vary", correlate="--correlate",
+                duration_s="--duration", rate_hz="--rate", out="--out", chunk="--chunk",
+                scheduler="--scheduler")
 
 
 def _int(what: str, minimum: int):
@@ -83,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         overrides["duration_s"] = args.duration
     base = sc.with_overrides(overrides)
     seed = sc.seed if args.seed is None else args.seed
-    spec = make_spec(base, args.vary, args.n, seed, args.scenario, args.correlate)
+    spec = make_spec(base, args.vary, args.n, seed, args.scenario, args.correlate, FLAGS)
     vehicle = load_vehicle(base.vehicle)
     tmpdir = None
     out = args.out

@@ -1,0 +1,130 @@
+"""Per-run metrics of a sweep and the columnar results of many runs.
+
+Per-run metrics (angles in deg, times in s, frequency in Hz; `RunMetrics`):
+
+- ``peak_angle_deg``: the largest total angle sqrt(r2^2 + r3^2) over the run (the coning
+  angle), and ``peak_time_s`` when it occurs;
+- ``exit_angle_deg``: the total angle at the last sample. The run ends at `duration_s`
+  (6 s by default, when f1 has fallen to a few per cent of its burnout value: the
+  vehicle is leaving the sensible atmosphere), so this is the angle "as the vehicle
+  leaves the atmosphere" in the paper's words, for the duration chosen;
+- ``exceed_time_s``: the first time the total angle exceeds the 5 deg specification,
+  linearly interpolated between samples (NaN if it never does). The total angle is the
+  envelope of the pitch and yaw oscillations (their vector magnitude), so no separate
+  envelope filter is needed;
+- ``yaw_frequency_hz``: `sim.analysis.oscillation_frequency_hz` of the yaw angle at 2 s
+  (zero crossings in a 1 s window), the figure the paper quotes (2.5 Hz rigid); NaN when
+  the run is shorter than 2.5 s.
+
+A run *fails* the specification when its peak total angle exceeds 5 deg.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sim.analysis import oscillation_frequency_hz
+from sim.integrate import Run
+
+Array = NDArray[np.float64]
+
+SPEC_LIMIT_DEG = 5.0  # Nitehawk 9 flight specification: coning within +-5 deg (paper)
+FREQUENCY_TIME_S = 2.0  # where the paper quotes the pitch frequency (2.5 Hz at 2 s)
+METRIC_NAMES = ("peak_angle_deg", "peak_time_s", "exit_angle_deg", "exceed_time_s",
+                "yaw_frequency_hz")
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """The per-run outputs (see the module docstring for the definitions)."""
+
+    peak_angle_deg: float
+    peak_time_s: float
+    exit_angle_deg: float
+    exceed_time_s: float
+    yaw_frequency_hz: float
+
+
+def run_metrics(run: Run, spec_deg: float = SPEC_LIMIT_DEG) -> RunMetrics:
+    """Metrics of one run: peak, exit angle (deg), first time above `spec_deg` (s), yaw Hz."""
+    obs = run.observation
+    return _metrics(obs.t_s, obs.total_angle_deg, obs.yaw_rad, spec_deg)
+
+
+def _metrics(t: Array, a: Array, yaw: Array, spec_deg: float) -> RunMetrics:
+    """The metrics from the total angle `a` (deg) and yaw (rad) on the times `t` (s)."""
+    i_peak = int(np.argmax(a))
+    above = np.nonzero(a > spec_deg)[0]
+    if above.size == 0:
+        exceed = math.nan
+    elif above[0] == 0:
+        exceed = float(t[0])
+    else:
+        i = int(above[0])
+        frac = (spec_deg - a[i - 1]) / (a[i] - a[i - 1])
+        exceed = float(t[i - 1] + frac * (t[i] - t[i - 1]))
+    freq = (oscillation_frequency_hz(t, yaw, FREQUENCY_TIME_S)
+            if t[-1] >= FREQUENCY_TIME_S + 0.5 else math.nan)
+    return RunMetrics(float(a[i_peak]), float(t[i_peak]), float(a[-1]), exceed, freq)
+
+
+
+def metrics_from_angles(t_s: Array, pitch_rad: Array, yaw_rad: Array,
+                        spec_deg: float = SPEC_LIMIT_DEG) -> list[RunMetrics]:
+    """`run_metrics` of every run from its pitch and yaw (rad) on the times `t_s` (s):
+    the same definitions, on (R, n) arrays."""
+    a = np.degrees(np.hypot(pitch_rad, yaw_rad))
+    return [_metrics(t_s, a[r], yaw_rad[r], spec_deg) for r in range(a.shape[0])]
+
+
+
+@dataclass(frozen=True)
+class SweepResults:
+    """Results of some runs of a sweep, columnar: run indices, drawn values, metrics.
+
+    `params` maps each varied field to its drawn values as float64 (bools as 0/1).
+    """
+
+    index: NDArray[np.int64]
+    params: dict[str, Array]
+    peak_angle_deg: Array
+    peak_time_s: Array
+    exit_angle_deg: Array
+    exceed_time_s: Array
+    yaw_frequency_hz: Array
+
+    def __len__(self) -> int:
+        return int(self.index.size)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Column name -> array: ``run``, the varied fields, then the metrics."""
+        out: dict[str, np.ndarray] = {"run": self.index}
+        out.update(self.params)
+        out.update({name: getattr(self, name) for name in METRIC_NAMES})
+        return out
+
+    @staticmethod
+    def from_columns(cols: dict[str, np.ndarray], param_fields: Sequence[str]) -> SweepResults:
+        return SweepResults(
+            index=np.asarray(cols["run"], dtype=np.int64),
+            params={f: np.asarray(cols[f], dtype=float) for f in param_fields},
+            **{name: np.asarray(cols[name], dtype=float) for name in METRIC_NAMES},
+        )
+
+    @staticmethod
+    def concat(parts: Sequence[SweepResults], param_fields: Sequence[str]) -> SweepResults:
+        """All `parts` in one, sorted by run index (duplicates: the first part wins)."""
+        if not parts:
+            return SweepResults.from_columns(
+                {"run": np.zeros(0, np.int64), **{f: np.zeros(0) for f in param_fields},
+                 **{k: np.zeros(0) for k in METRIC_NAMES}}, param_fields)
+        cols = {k: np.concatenate([p.columns()[k] for p in parts])
+                for k in parts[0].columns()}
+        _, first = np.unique(cols["run"], return_index=True)  # sorted unique indices
+        return SweepResults.from_columns({k: v[first] for k, v in cols.items()}, param_fields)
+
