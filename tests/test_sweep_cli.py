@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from burnout.cli import main
-from replay.dispersion_report import read_results
+from sweep.storage import read_results
 
 
 def _main(capsys, *args: str) -> tuple[int, str, str]:

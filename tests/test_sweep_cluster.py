@@ -1,4 +1,4 @@
-"""Sweep orchestration (replay.sweep_cluster) and results files (replay.dispersion_report):
+"""Sweep orchestration (sweep.cluster) and results files (sweep.storage):
 the local dask cluster against the in-process loop, and interrupted sweeps resumed."""
 
 from __future__ import annotations
@@ -6,11 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from replay.dispersion_report import read_results
-from replay.sweep_cluster import local_client, run_sweep
-from sim.dispersion import METRIC_NAMES, make_spec
 from sim.errors import InputError
 from sim.scenario import load_scenario
+from sweep.cluster import local_client, run_sweep
+from sweep.metrics import METRIC_NAMES
+from sweep.spec import Origins, make_spec
+from sweep.storage import read_results
 
 VARY = ["roll_rate_scale=normal(1, 0.05)", "restoring_scale=uniform(0.8, 1.2)",
         "bent_payload=[true, false]"]
@@ -24,11 +25,11 @@ def client():
         yield c
 
 
-def tiny(n: int = 6, seed: int = 11):
+def tiny(n: int = 6, seed: int = 11, origins: Origins | None = None):
     """The brief's tiny sweep: rigid case5, 1 s at 200 Hz."""
     base = load_scenario("case5").with_overrides({"rigid": True, "duration_s": 1.0,
                                                   "rate_hz": 200.0})
-    return make_spec(base, VARY, n, seed, "case5")
+    return make_spec(base, VARY, n, seed, "case5", origins=origins)
 
 
 def assert_same(a, b, rtol=0.0):
@@ -105,11 +106,27 @@ def test_a_different_sweep_in_the_file_is_refused(nitehawk, tmp_path):
     out = tmp_path / "d.csv"
     run_sweep(tiny(n=2), nitehawk, out, in_process=True, progress=None)
     before = out.read_bytes()
-    with pytest.raises(InputError, match=r"--out: .*differs in n.*choose another --out"):
+    with pytest.raises(InputError, match=r"^out: .*differs in n.*choose another out or"):
         run_sweep(tiny(n=3), nitehawk, out, in_process=True, progress=None)
+    # The caller's name for the file (the CLI's flag) reaches the message.
+    with pytest.raises(InputError, match=r"^--out: .*differs in n.*choose another --out"):
+        run_sweep(tiny(n=3, origins=Origins(out="--out")), nitehawk, out, in_process=True,
+                  progress=None)
     with pytest.raises(InputError, match=r"differs in seed"):
         run_sweep(tiny(n=2, seed=12), nitehawk, out, in_process=True, progress=None)
     assert out.read_bytes() == before  # untouched
     (tmp_path / "other.csv").write_text("t_s,yaw_rad\n0,0\n")
     with pytest.raises(InputError, match="no sweep definition"):
         run_sweep(tiny(n=2), nitehawk, tmp_path / "other.csv", in_process=True, progress=None)
+
+
+def test_cluster_affine_path_with_the_scattered_cache(client, nitehawk, tmp_path):
+    """Float fields only (the affine fast path, whose probe tables each worker keeps in the
+    ProbeCache scattered to it): the cluster's file equals the in-process one byte for
+    byte, chunks of 2 so every worker reuses its cache."""
+    base = load_scenario("normal").with_overrides({"duration_s": 1.5, "rate_hz": 200.0})
+    spec = make_spec(base, ["restoring_scale=normal(1, 0.05)", "damping_scale=normal(1, 0.1)"],
+                     8, 4, "normal")
+    run_sweep(spec, nitehawk, tmp_path / "a.csv", chunk=2, in_process=True, progress=None)
+    run_sweep(spec, nitehawk, tmp_path / "b.csv", chunk=2, client=client, progress=None)
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
