@@ -1,7 +1,7 @@
 """Benchmark: flights per second of `burnout sweep` against the single-run path, and workers.
 
     python benchmarks/bench_sweep.py [--runs 10000] [--loop-runs 16] [--repeats 3]
-                                     [--workers 1,2] [--no-cluster]
+                                     [--workers 1,2] [--no-cluster] [--baseline REV]
 
 The issue's case: `--runs` runs of the elastic `normal` scenario over 10 s at the sweep's
 default output rate (200 Hz), with `--vary` of the restoring, damping and roll-rate scales
@@ -15,14 +15,22 @@ gives none). Measured in the same process, same run:
   subset;
 - the fast path (`run_chunk`, the default), in process, on every run, chunks of
   `DEFAULT_CHUNK_RUNS`: the arithmetic alone, no dask and no results file;
-- the whole sweep (`replay.sweep_cluster.run_sweep`: draws checked up front, chunks as
+- the whole sweep (`sweep.cluster.run_sweep`: draws checked up front, chunks as
   tasks, results file written and sorted) on a dask LocalCluster of 1 and 2 worker
-  processes with one thread each and `replay.sweep_cluster.WORKER_ENV` (one BLAS thread,
+  processes with one thread each and `sweep.cluster.WORKER_ENV` (one BLAS thread,
   glibc's allocator kept from returning memory at once), cluster start-up not timed:
   the 2-worker one is what `burnout sweep` starts by default on these machines; and on
   a thread cluster (one worker process, a thread per core:
   `local_client(processes=False)`), the default before the fast path. The clusters are
   timed in turns, round by round, with the CPU time the hypervisor stole.
+
+`--baseline REV` (e.g. b79e154, the sweep before the `sweep` package) times the code of
+that git revision beside this one, in turns, round by round in the same run, and prints
+the ratio new / old of each figure: the fast path in process, the exact batch path, and
+`run_sweep` on a LocalCluster of 2 worker processes. The old modules (sim/dispersion.py,
+sim/integrate.py, replay/sweep_cluster.py, replay/dispersion_report.py at REV) are
+written to a temporary directory under other names, with their imports pointed at each
+other, and the workers find them through PYTHONPATH.
 
 Each figure is the median of `--repeats` timed calls after an untimed warm-up call. The
 fast path's metrics are compared with the single-run path's on the subset. This process
@@ -49,18 +57,22 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from replay.sweep_cluster import (  # noqa: E402
+from sim.integrate import integrate  # noqa: E402
+from sim.model import build_model  # noqa: E402
+from sim.scenario import load_scenario  # noqa: E402
+from sim.vehicle import load_vehicle  # noqa: E402
+from sweep.chunk import run_chunk  # noqa: E402
+from sweep.cluster import (  # noqa: E402
     DEFAULT_CHUNK_RUNS,
+    WORKER_ENV,
     chunks,
     local_client,
     run_sweep,
     worker_env,
 )
-from sim.dispersion import METRIC_NAMES, make_spec, run_chunk, run_metrics, run_scenario  # noqa: E402
-from sim.integrate import integrate  # noqa: E402
-from sim.model import build_model  # noqa: E402
-from sim.scenario import load_scenario  # noqa: E402
-from sim.vehicle import load_vehicle  # noqa: E402
+from sweep.fast import ProbeCache  # noqa: E402
+from sweep.metrics import METRIC_NAMES, run_metrics  # noqa: E402
+from sweep.spec import make_spec, run_scenario  # noqa: E402
 
 VARY = ["restoring_scale=normal(1, 0.05)", "damping_scale=normal(1, 0.1)",
         "roll_rate_scale=normal(1, 0.05)", "pitch_rate_rad_s=normal(0.882, 0.1)",
@@ -92,6 +104,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--workers", default="1,2", help="worker processes of the scaling series")
     ap.add_argument("--no-cluster", action="store_true", help="skip the dask series")
+    ap.add_argument("--baseline", metavar="REV",
+                    help="time this git revision's sweep beside this code (ratios)")
     args = ap.parse_args()
     cpu = "?"
     try:
@@ -129,9 +143,13 @@ def main() -> None:
     print(f"exact batch path ({len(sub)} runs):       {len(sub) / t_exact:8.2f} flights/s "
           f"[{spread(ts, len(sub))}]")
 
+    if args.baseline:
+        compare(args.baseline, spec, vehicle, sub, args)
+        return
     tasks = chunks(range(args.runs), DEFAULT_CHUNK_RUNS)
-    t_fast, ts = median_time(lambda: [run_chunk(spec, vehicle, idx) for idx in tasks],
-                             args.repeats)
+    cache = ProbeCache()  # one per sweep, as run_sweep's in-process loop
+    t_fast, ts = median_time(lambda: [run_chunk(spec, vehicle, idx, cache=cache)
+                                      for idx in tasks], args.repeats)
     fast_rate = args.runs / t_fast
     print(f"fast path, in process ({args.runs} runs):  {fast_rate:8.1f} flights/s "
           f"[{spread(ts, args.runs)}], {fast_rate / loop_rate:.0f}x the single-run loop")
@@ -194,6 +212,106 @@ def main() -> None:
             ratios = [a / b for a, b in zip(times[keys[0]], times[keys[1]], strict=True)]
             print(f"scaling 1 -> 2 workers: median {statistics.median(ratios):.2f}x, rounds "
                   + ", ".join(f"{r:.2f}" for r in ratios) + " (linear: 2.00)")
+
+
+BASELINE_MODULES = {  # path at the baseline revision -> module name it is loaded as
+    "sim/integrate.py": "baseline_sim_integrate",
+    "sim/dispersion.py": "baseline_sim_dispersion",
+    "replay/dispersion_report.py": "baseline_replay_dispersion_report",
+    "replay/sweep_cluster.py": "baseline_replay_sweep_cluster",
+}
+
+
+def load_baseline(rev: str, where: Path) -> dict[str, object]:
+    """The sweep of git revision `rev` as modules under `where` (on sys.path): its
+    run_chunk, run_sweep and local cluster helpers."""
+    import importlib
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    for path, name in BASELINE_MODULES.items():
+        text = subprocess.run(["git", "-C", str(root), "show", f"{rev}:{path}"],
+                              capture_output=True, text=True, check=True).stdout
+        for other, other_name in BASELINE_MODULES.items():
+            dotted = other.removesuffix(".py").replace("/", ".")
+            text = text.replace(f"from {dotted} import", f"from {other_name} import")
+        (where / f"{name}.py").write_text(text)
+    sys.path.insert(0, str(where))
+    disp = importlib.import_module("baseline_sim_dispersion")
+    cluster = importlib.import_module("baseline_replay_sweep_cluster")
+    return {"run_chunk": disp.run_chunk, "make_spec": disp.make_spec,
+            "run_sweep": cluster.run_sweep}
+
+
+def compare(rev: str, spec, vehicle, sub: list[int], args: argparse.Namespace) -> None:
+    """This code against revision `rev`, timed in turns round by round: ratios new/old."""
+    from distributed import Client, LocalCluster
+
+    with contextlib.ExitStack() as stack:
+        where = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="bench-base-")))
+        old = load_baseline(rev, where)
+        old_spec = old["make_spec"](spec.base, VARY, args.runs, 0, "normal")
+        tasks = chunks(range(args.runs), DEFAULT_CHUNK_RUNS)
+        cache = ProbeCache()
+        figures: dict[str, dict[str, Callable[[], object]]] = {
+            "fast path, in process": {
+                "old": lambda: [old["run_chunk"](old_spec, vehicle, idx) for idx in tasks],
+                "new": lambda: [run_chunk(spec, vehicle, idx, cache=cache) for idx in tasks]},
+            f"exact batch path ({len(sub)} runs)": {
+                "old": lambda: old["run_chunk"](old_spec, vehicle, sub, method="exact"),
+                "new": lambda: run_chunk(spec, vehicle, sub, method="exact")},
+        }
+        runs = {"fast path, in process": args.runs}
+        if not args.no_cluster:
+            # One cluster for both: the workers import the old modules through PYTHONPATH.
+            env = dict(WORKER_ENV, PYTHONPATH=os.pathsep.join(
+                [str(where), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
+            import dask
+
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": env}):
+                cluster = stack.enter_context(LocalCluster(
+                    n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                    dashboard_address=None, silence_logs=logging.ERROR,
+                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}))
+            client = stack.enter_context(Client(cluster))
+            tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="bench-sweep-")))
+
+            def sweep_with(fn: Callable[..., object], sp: object) -> Callable[[], object]:
+                def go() -> object:
+                    out = tmp / "r.csv"
+                    fn(sp, vehicle, out, client=client, progress=None)
+                    out.unlink()
+                    return None
+                return go
+
+            figures["run_sweep, LocalCluster 2 worker processes x 1 thread"] = {
+                "old": sweep_with(old["run_sweep"], old_spec),
+                "new": sweep_with(run_sweep, spec)}
+            runs["run_sweep, LocalCluster 2 worker processes x 1 thread"] = args.runs
+        for label, impls in figures.items():
+            n = runs.get(label, len(sub))
+            wall: dict[str, list[float]] = {"old": [], "new": []}
+            cpu: dict[str, list[float]] = {"old": [], "new": []}
+            for rnd in range(args.repeats + 1):  # round 0: warm-up (probe tables, imports)
+                for which, fn in impls.items():
+                    c0, t0 = time.process_time(), time.perf_counter()
+                    fn()
+                    if rnd:
+                        wall[which].append(time.perf_counter() - t0)
+                        cpu[which].append(time.process_time() - c0)
+            ratios = [o / w for o, w in zip(wall["old"], wall["new"], strict=True)]
+            line = (f"{label}: old ({rev}) {n / statistics.median(wall['old']):7.1f} "
+                    f"[{spread(wall['old'], n)}], new {n / statistics.median(wall['new']):7.1f}"
+                    f" [{spread(wall['new'], n)}] flights/s; speed new/old, wall: median "
+                    f"{statistics.median(ratios):.3f} (rounds "
+                    + ", ".join(f"{r:.2f}" for r in ratios) + ")")
+            if "cluster" not in label.lower():  # this process's CPU time: less load noise
+                cr = [o / w for o, w in zip(cpu["old"], cpu["new"], strict=True)]
+                line += (f", CPU time: median {statistics.median(cr):.3f} "
+                         f"(range {min(cr):.2f}-{max(cr):.2f})")
+            print(line, flush=True)
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
 
 
 def cpu_steal() -> float:

@@ -29,6 +29,7 @@ import math
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -62,7 +63,7 @@ def magnus_omega(X1: Array, X2: Array, h_s: float | Array, out: Array | None = N
     are optional reused buffers: a fresh array per call page-faults when the allocator
     hands freed memory back at once (as in dask's workers, `sweep.cluster.WORKER_ENV`).
     """
-    h = h_s if np.isscalar(h_s) else np.asarray(h_s)[:, None, None]
+    h: Any = h_s if np.isscalar(h_s) else np.asarray(h_s)[:, None, None]
     out = np.empty_like(X1) if out is None else out
     work = np.empty_like(X1) if work is None else work
     np.matmul(X2, X1, out=out)
@@ -386,7 +387,7 @@ def _propagate(
     (R, m), out (R, count, m)): their exponents exponentiated together (one scaling for
     the batch), then chained with a run axis."""
     h = dt_s / substeps
-    k = np.arange(first * substeps, (first + count) * substeps)
+    k = cast(Array, np.arange(first * substeps, (first + count) * substeps))
     if np.ndim(z0) == 1:
         return chain(fold_substeps(step_maps(model, k * h, h), substeps), z0)[1:]  # type: ignore[arg-type]
     models: Sequence[AttitudeModel] = model  # type: ignore[assignment]
@@ -494,5 +495,5 @@ def integrate_runs(
         states[:, done + 1 : done + count + 1] = zs[:, :, :-1]
         z = zs[:, -1]
         done += count
-    t = np.arange(n_samples + 1) * dt
+    t = cast(Array, np.arange(n_samples + 1) * dt)
     return [Run(mod, t, states[r], mod.observe(t, states[r])) for r, mod in enumerate(models)]

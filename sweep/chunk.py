@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from sim.vehicle import Vehicle
 from sweep.batch import MAX_BATCH_BYTES, RUNS_PER_BATCH, exact_metrics
@@ -13,7 +14,7 @@ from sweep.metrics import METRIC_NAMES, SweepResults
 from sweep.spec import SweepSpec, run_scenario
 
 
-def run_chunk(spec: SweepSpec, vehicle: Vehicle, indices: Sequence[int],
+def run_chunk(spec: SweepSpec, vehicle: Vehicle, indices: Sequence[int] | NDArray[np.int64],
               *, method: str = "fast", cache: ProbeCache | None = None,
               max_batch_bytes: int = MAX_BATCH_BYTES,
               runs_per_batch: int = RUNS_PER_BATCH) -> SweepResults:

@@ -68,7 +68,7 @@ class SweepOutcome:
     complete: bool  # all n runs present (the file is finalized, sorted)
 
 
-def chunks(indices: Sequence[int], size: int) -> list[np.ndarray]:
+def chunks(indices: Sequence[int] | np.ndarray, size: int) -> list[np.ndarray]:
     """`indices` in consecutive groups of `size` (the last may be shorter)."""
     idx = np.asarray(indices, dtype=np.int64)
     return [idx[k : k + size] for k in range(0, idx.size, size)]

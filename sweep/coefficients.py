@@ -30,7 +30,10 @@ Array = NDArray[np.float64]
 class NodeMatrices(Protocol):
     """Every run's augmented matrices on a fixed set of nodes, in a balanced basis."""
 
-    ratio: Array  # X_balanced = X * ratio, ratio[i, j] = s_j / s_i
+    @property
+    def ratio(self) -> Array:
+        """X_balanced = X * ratio, ratio[i, j] = s_j / s_i."""
+        ...
 
     def get(self, lo: int, hi: int, out: Array) -> None:
         """Nodes lo .. hi-1 of every run, balanced, into `out` (R, hi - lo, m, m)."""

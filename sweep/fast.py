@@ -41,6 +41,7 @@ import json
 import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -103,13 +104,13 @@ class FastPlan:
         """Start times and lengths (s) of the fine steps."""
         h = self.dt_s / self.fine_sub
         k = np.arange(self.split * self.fine_sub)
-        return k * h, np.full(k.size, h)
+        return cast(Array, k * h), np.full(k.size, h)
 
     def coarse_steps(self) -> tuple[Array, Array]:
         """Start times and lengths (s) of the coarse steps."""
         k = np.arange(self.split, self.n_samples, self.coarse)
         ends = np.minimum(k + self.coarse, self.n_samples)
-        return k * self.dt_s, (ends - k) * self.dt_s
+        return cast(Array, k * self.dt_s), cast(Array, (ends - k) * self.dt_s)
 
 
 def make_fast_plan(layout: Layout, duration_s: float, rate_hz: float,
@@ -381,7 +382,7 @@ def fast_metrics(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario
     cache = ProbeCache() if cache is None else cache
     duration, rate = spec.base.duration_s, spec.base.rate_hz
     n = round(duration * rate)
-    t = np.arange(n + 1) * (1.0 / rate)  # as sim.integrate.integrate: the same samples
+    t = cast(Array, np.arange(n + 1) * (1.0 / rate))  # as sim.integrate.integrate
     nodes = gauss_times(t[:-1], np.full(n, 1.0 / rate))  # the fine steps when sub = 1
     out: list[RunMetrics | None] = [None] * len(scenarios)
     for a in range(0, len(scenarios), FAST_RUNS_PER_BATCH):

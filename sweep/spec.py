@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -161,7 +162,7 @@ class SweepSpec:
         C = np.eye(len(self.varies))
         for a, b, rho in self.correlations:
             C[pos[a], pos[b]] = C[pos[b], pos[a]] = rho
-        return np.linalg.cholesky(C)
+        return cast(Array, np.linalg.cholesky(C))
 
     @property
     def varied_fields(self) -> tuple[str, ...]:

@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
         raise InputError(f"--plot: expected a file name ending in .png, got {args.plot!r}")
     sc = load_scenario(args.scenario)
-    overrides: dict[str, float] = {"rate_hz": args.rate or DEFAULT_RATE_HZ}
+    overrides: dict[str, str | float | int | bool] = {"rate_hz": args.rate or DEFAULT_RATE_HZ}
     if args.duration is not None:
         overrides["duration_s"] = args.duration
     base = sc.with_overrides(overrides)
