@@ -294,7 +294,9 @@ def compare(rev: str, spec, vehicle, sub: list[int], args: argparse.Namespace) -
             wall: dict[str, list[float]] = {"old": [], "new": []}
             cpu: dict[str, list[float]] = {"old": [], "new": []}
             for rnd in range(args.repeats + 1):  # round 0: warm-up (probe tables, imports)
-                for which, fn in impls.items():
+                order = ("old", "new") if rnd % 2 else ("new", "old")  # no first-mover bias
+                for which in order:
+                    fn = impls[which]
                     c0, t0 = time.process_time(), time.perf_counter()
                     fn()
                     if rnd:

@@ -150,3 +150,19 @@ def test_uniform_copula_marginal_is_uniform():
     assert stats.kstest(u, stats.uniform(0.5, 1.0).cdf).pvalue > 1e-3
     expected = 6 / math.pi * math.asin(rho / 2)
     assert abs(stats.spearmanr(u, v).statistic - expected) < 5 / math.sqrt(n)
+
+
+def test_sweep_package_imports_sim_only():
+    """The layering of issue 16: every module of `sweep` loads without telemetry, replay or
+    burnout (checked in a fresh interpreter, whose sys.modules is this package's doing)."""
+    import subprocess
+    import sys
+
+    code = ("import pkgutil, importlib, sys, sweep\n"
+            "for m in pkgutil.iter_modules(sweep.__path__):\n"
+            "    importlib.import_module('sweep.' + m.name)\n"
+            "print(sorted({n.split('.')[0] for n in sys.modules} "
+            "& {'telemetry', 'replay', 'burnout'}))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=120)
+    assert res.stdout.strip() == "[]"
