@@ -130,3 +130,26 @@ def test_cluster_affine_path_with_the_scattered_cache(client, nitehawk, tmp_path
     run_sweep(spec, nitehawk, tmp_path / "a.csv", chunk=2, in_process=True, progress=None)
     run_sweep(spec, nitehawk, tmp_path / "b.csv", chunk=2, client=client, progress=None)
     assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+
+
+def test_read_results_reads_only_and_names_the_file_on_junk(nitehawk, tmp_path):
+    """read_results (the API replay may use on a sweep file) leaves the file as it is (no
+    rewrite of a CSV, no .parts directory beside a Parquet file), and a malformed file is
+    one InputError naming it."""
+    spec = tiny(n=3)
+    csv, pq = tmp_path / "r.csv", tmp_path / "r.parquet"
+    run_sweep(spec, nitehawk, csv, in_process=True, progress=None)
+    run_sweep(spec, nitehawk, pq, in_process=True, progress=None)
+    before = csv.read_bytes()
+    for path in (csv, pq):
+        definition, res = read_results(path)
+        assert definition == spec.definition() and list(res.index) == [0, 1, 2]
+    assert csv.read_bytes() == before and not (tmp_path / "r.parquet.parts").exists()
+    junk = tmp_path / "junk.csv"
+    for text, needle in (("t_s,yaw\n0,0\n", "not a burnout sweep results file"),
+                         ("# burnout-sweep/1 {not json\n", "not a burnout sweep results file"),
+                         (before.decode().replace("\n0,", "\nzero,", 1), "expected numbers")):
+        junk.write_text(text)
+        with pytest.raises(InputError, match=needle) as exc:
+            read_results(junk)
+        assert str(junk) in str(exc.value) and "\n" not in str(exc.value)
