@@ -15,7 +15,7 @@ time (the real-time emitter pulls samples from it, and its model can be replaced
 between steps), and `integrate` computes every step's map at once, vectorised, then
 chains them. Both give the same numbers up to rounding.
 
-The sweep (`sweep.batch`, `sweep.fast`) builds on the same pieces, with the
+The Monte Carlo sweep builds on the same pieces, with its
 specialisations as parameters rather than copies: a run axis (`integrate_runs`,
 `chain`), steps of varying length (`gauss_times`, `magnus_omega` with an array of step
 lengths and reused buffers), the substep fold (`fold_substeps`), the batched static
@@ -61,7 +61,7 @@ def magnus_omega(X1: Array, X2: Array, h_s: float | Array, out: Array | None = N
 
     `h_s` is one step length (s) or one per step, (n,). `out` and `work` (both like X1)
     are optional reused buffers: a fresh array per call page-faults when the allocator
-    hands freed memory back at once (as in dask's workers, `sweep.cluster.WORKER_ENV`).
+    hands freed memory back at once (as dask's workers do by default).
     """
     h: Any = h_s if np.isscalar(h_s) else np.asarray(h_s)[:, None, None]
     out = np.empty_like(X1) if out is None else out
