@@ -1,8 +1,10 @@
 """Running a dispersion sweep: chunks of runs as tasks, in process or on a dask cluster.
 
 `run_sweep` splits the run indices still missing from the results file into chunks of
-`chunk` runs; each chunk is one task (`sim.dispersion.run_chunk`, the fast path by
-default: many runs vectorised at once, metrics on the fly).
+`chunk` runs; each chunk is one task (`sweep.chunk.run_chunk`, the fast path by
+default: many runs vectorised at once, metrics on the fly). The fast path's probe
+tables are computed once per sweep and process: the tasks share one `ProbeCache`,
+passed to them explicitly (scattered to each worker once).
 Without a scheduler address it starts a dask.distributed LocalCluster on this machine:
 one single-threaded worker process per core, bound to 127.0.0.1, no dashboard.
 Processes rather than threads: the fast path's inner loop is many small numpy calls,
@@ -14,7 +16,7 @@ installed. `in_process=True` runs the chunks in a plain loop, no dask at all.
 
 Finished chunks come back in completion order (`dask.distributed.as_completed`); each is
 written to the results file at once and a progress line goes to stderr. Draws do not
-depend on chunking (`sim.dispersion.draw`), so a resumed sweep skips the written runs
+depend on chunking (`sweep.spec.draw`), so a resumed sweep skips the written runs
 and computes only the rest.
 """
 
@@ -32,12 +34,15 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from replay.dispersion_report import ResultStore
-from sim.dispersion import SweepResults, SweepSpec, check_draws, run_chunk
 from sim.errors import InputError
 from sim.vehicle import Vehicle
+from sweep.chunk import run_chunk
+from sweep.fast import ProbeCache
+from sweep.metrics import SweepResults
+from sweep.spec import SweepSpec, check_draws
+from sweep.storage import ResultStore
 
-# Runs per task. The fast path (sim.dispersion.fast_metrics) vectorises over the runs of
+# Runs per task. The fast path (sweep.fast.fast_metrics) vectorises over the runs of
 # a task and pays a fixed ~20 ms per task (build_model of three runs to check the affine
 # model), so tasks of a few hundred runs: 10 000 runs are 40 tasks, enough to keep two
 # to a few dozen workers busy.
@@ -63,7 +68,7 @@ class SweepOutcome:
     complete: bool  # all n runs present (the file is finalized, sorted)
 
 
-def chunks(indices: Sequence[int], size: int) -> list[np.ndarray]:
+def chunks(indices: Sequence[int] | np.ndarray, size: int) -> list[np.ndarray]:
     """`indices` in consecutive groups of `size` (the last may be shorter)."""
     idx = np.asarray(indices, dtype=np.int64)
     return [idx[k : k + size] for k in range(0, idx.size, size)]
@@ -115,14 +120,15 @@ def local_client(workers: int | None = None, *, processes: bool = True) -> Itera
 
 
 @contextmanager
-def remote_client(address: str) -> Iterator[Any]:
-    """A dask Client connected to the scheduler at `address` (tcp://HOST:PORT)."""
+def remote_client(address: str, origin: str = "scheduler") -> Iterator[Any]:
+    """A dask Client connected to the scheduler at `address` (tcp://HOST:PORT); `origin`
+    names the address in errors (the CLI: ``--scheduler``)."""
     from distributed import Client
 
     try:
         client = Client(address, timeout=10)
     except (OSError, TimeoutError) as exc:
-        raise InputError(f"--scheduler: cannot reach {address}: {exc}") from None
+        raise InputError(f"{origin}: cannot reach {address}: {exc}") from None
     try:
         yield client
     finally:
@@ -164,17 +170,23 @@ def execute(
 ) -> None:
     """Run the chunks `tasks`, calling `on_result` as each finishes (completion order).
 
-    With `client` None the chunks run here, one after the other.
+    With `client` None the chunks run here, one after the other, sharing one
+    `ProbeCache`; on a cluster each worker gets its own (scattered with the spec).
     """
     if client is None:
+        cache = ProbeCache()
         for idx in tasks:
-            on_result(run_chunk(spec, vehicle, idx))
+            on_result(run_chunk(spec, vehicle, idx, cache=cache))
         return
     from distributed import as_completed
 
-    # Sent once to every worker rather than pickled into each task.
+    # Sent once to every worker rather than pickled into each task. The cache is a
+    # mutable object each worker keeps for the sweep's tasks: not hashed, so that no
+    # other sweep's scatter shares its key.
     spec_f, vehicle_f = client.scatter([spec, vehicle], broadcast=True)
-    futures = [client.submit(run_chunk, spec_f, vehicle_f, idx, pure=False) for idx in tasks]
+    [cache_f] = client.scatter([ProbeCache()], broadcast=True, hash=False)
+    futures = [client.submit(run_chunk, spec_f, vehicle_f, idx, cache=cache_f, pure=False)
+               for idx in tasks]
     try:
         for fut in as_completed(futures):
             on_result(fut.result())
@@ -203,10 +215,11 @@ def run_sweep(
     `scheduler`, else on a local process cluster (`local_client`). `max_chunks` stops
     after that many chunks (an interruption, for tests): the file then holds them, unsorted.
     """
+    names = spec.origins
     if chunk < 1:
-        raise InputError(f"--chunk: expected a number of runs >= 1, got {chunk}")
+        raise InputError(f"{names.chunk}: expected a number of runs >= 1, got {chunk}")
     check_draws(spec)  # a draw out of a field's range fails before any work
-    store = ResultStore(out, spec.definition(), spec.varied_fields)
+    store = ResultStore(out, spec.definition(), spec.varied_fields, names.out)
     have = store.open()
     missing = np.setdiff1d(np.arange(spec.n), have.index)
     tasks = chunks(missing, chunk)
@@ -224,7 +237,7 @@ def run_sweep(
         elif client is not None:
             execute(spec, vehicle, tasks, on_result, client=client)
         else:
-            ctx = remote_client(scheduler) if scheduler else local_client()
+            ctx = remote_client(scheduler, names.scheduler) if scheduler else local_client()
             with ctx as cl:
                 execute(spec, vehicle, tasks, on_result, client=cl)
     computed = sum(len(t) for t in tasks)
