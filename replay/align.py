@@ -8,9 +8,13 @@ times, t_sim = t_rec + offset_s. Three ways to get it:
   axial specific force after its maximum (thrust falls below drag), or a flight-phase
   transition of the recorded file (e.g. Altus ``boost`` -> ``coast``); a simulation
   without an axial accelerometer starts at burnout (t = 0);
-- auto: the lag that maximises the normalized cross-correlation of the gyro axes over
-  a window, refined to a fraction of a sample by a parabola through the peak. The
-  confidence is the correlation coefficient at that lag (1 = identical shapes).
+- auto: the lag that maximises Pearson's correlation of the gyro axes over their
+  overlap (each overlap's own mean subtracted), refined to a fraction of a sample by a
+  parabola through the peak. The confidence is that r at the chosen lag (1 = identical
+  shapes, 0 = unrelated).
+
+Every grid built over a time span is capped by the number of samples it comes from
+(`grid_rate_hz`), so a gap or a bad stamp cannot turn into a huge allocation.
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ class Alignment:
 
     offset_s: float
     method: str  # "manual", "event", "auto", "none"
-    confidence: float  # normalized correlation peak (auto), 1.0 for manual/event
+    confidence: float  # Pearson r over the overlap at the chosen lag (auto), 1.0 manual/event
     detail: str = ""
 
 
@@ -79,6 +83,7 @@ def common_time_base(a: Trace, b: Trace, offset_s: float = 0.0,
                          f"{b.t_s[-1]:.3f} s)")
     if rate_hz is None:
         rate_hz = min(sample_rate_hz(a), sample_rate_hz(b))
+    rate_hz = grid_rate_hz(t1 - t0, len(a) + len(b), rate_hz)
     n = int(np.floor((t1 - t0) * rate_hz + 1e-9)) + 1
     return t0 + np.arange(n) / rate_hz
 
@@ -181,10 +186,32 @@ def align_event(recorded: Trace, simulated: Trace) -> Alignment:
                      f"({how_sim})")
 
 
+def grid_rate_hz(span_s: float, n_samples: int, rate_hz: float) -> float:
+    """`rate_hz`, lowered where a uniform grid over `span_s` would hold far more points
+    than the `n_samples` it is built from (a long gap): memory stays proportional to the
+    samples whatever the timestamps say."""
+    limit = 4 * n_samples + 4096
+    if span_s * rate_hz > limit:
+        return limit / span_s
+    return rate_hz
+
+
+def _xcorr(a: Array, b: Array, nfft: int, n: int) -> Array:
+    """sum_i a[i] b[i + L] for every lag L (index L + len(a) - 1)."""
+    return np.fft.irfft(np.fft.rfft(a[::-1], nfft) * np.fft.rfft(b, nfft), nfft)[:n]
+
+
 def xcorr_offset(t_rec: Array, y_rec: list[Array], t_sim: Array, y_sim: list[Array],
                  rate_hz: float, max_lag_s: float | None = None) -> tuple[float, float]:
-    """(offset s, confidence) maximising the summed normalized cross-correlation of the
-    paired series; t_sim = t_rec + offset. Both are resampled at `rate_hz` first."""
+    """(offset s, confidence) maximising the Pearson correlation of the paired series
+    over their overlap; t_sim = t_rec + offset. Both are resampled at `rate_hz` first.
+
+    The confidence is Pearson's r over the overlap at the chosen lag: each overlap's own
+    mean is subtracted (not the whole series'), covariances and variances summed over
+    the axes, r = sum cov / sqrt(sum var_rec * sum var_sim). Samples missing in either
+    series (gaps) are left out of every sum."""
+    rate_hz = min(grid_rate_hz(t_rec[-1] - t_rec[0], len(t_rec), rate_hz),
+                  grid_rate_hz(t_sim[-1] - t_sim[0], len(t_sim), rate_hz))
     dt = 1.0 / rate_hz
     ga = np.arange(t_rec[0], t_rec[-1], dt)
     gb = np.arange(t_sim[0], t_sim[-1], dt)
@@ -192,27 +219,30 @@ def xcorr_offset(t_rec: Array, y_rec: list[Array], t_sim: Array, y_sim: list[Arr
         raise InputError("too few samples to cross-correlate")
     n = ga.size + gb.size - 1
     nfft = 1 << (n - 1).bit_length()
-    num = np.zeros(n)
-    ea = np.zeros(n)
-    eb = np.zeros(n)
+    cov = np.zeros(n)
+    var_a = np.zeros(n)
+    var_b = np.zeros(n)
+    count = None
     for ya, yb in zip(y_rec, y_sim, strict=True):
-        a = interp_finite(ga, t_rec, ya)
-        b = interp_finite(gb, t_sim, yb)
-        a = np.nan_to_num(a - np.nanmean(a))
-        b = np.nan_to_num(b - np.nanmean(b))
-        # c[k] = sum_i b[i] a[i - k'] laid out over all lags; energies over the overlap
-        # (running sums) make it a correlation coefficient rather than a raw product.
-        fa, fb = np.fft.rfft(a[::-1], nfft), np.fft.rfft(b, nfft)
-        num += np.fft.irfft(fa * fb, nfft)[:n]
-        ones_a, ones_b = np.ones_like(a), np.ones_like(b)
-        ea += np.fft.irfft(np.fft.rfft((a * a)[::-1], nfft) * np.fft.rfft(ones_b, nfft), nfft)[:n]
-        eb += np.fft.irfft(np.fft.rfft(ones_a[::-1], nfft) * np.fft.rfft(b * b, nfft), nfft)[:n]
-    # index j <-> b index i = j - (len(a)-1) + ia: lag L = j - (len(a) - 1) samples means
-    # b[i + L] lines up with a[i], so t_sim = ga[0] + i dt + L dt.
+        a = interp_finite(ga, t_rec, ya, 2.5 / rate_hz + 2.5 * _period(t_rec))
+        b = interp_finite(gb, t_sim, yb, 2.5 / rate_hz + 2.5 * _period(t_sim))
+        ma, mb = np.isfinite(a).astype(float), np.isfinite(b).astype(float)
+        # Centred on the whole mean first only for precision; the overlap means below
+        # are what make it Pearson's r.
+        a = np.where(ma > 0, a - np.nanmean(a), 0.0) if ma.any() else np.zeros_like(a)
+        b = np.where(mb > 0, b - np.nanmean(b), 0.0) if mb.any() else np.zeros_like(b)
+        cnt = _xcorr(ma, mb, nfft, n)
+        sa, sb = _xcorr(a, mb, nfft, n), _xcorr(ma, b, nfft, n)
+        cnt_safe = np.maximum(np.round(cnt), 1.0)
+        cov += _xcorr(a, b, nfft, n) - sa * sb / cnt_safe
+        var_a += _xcorr(a * a, mb, nfft, n) - sa * sa / cnt_safe
+        var_b += _xcorr(ma, b * b, nfft, n) - sb * sb / cnt_safe
+        count = cnt if count is None else np.minimum(count, cnt)
     lags = np.arange(n) - (ga.size - 1)
-    overlap = np.minimum(np.minimum(lags + ga.size, gb.size) - np.maximum(lags, 0), ga.size)
-    r = num / np.sqrt(np.maximum(ea * eb, 1e-300))
+    overlap = np.round(count) if count is not None else np.zeros(n)
+    r = cov / np.sqrt(np.maximum(var_a * var_b, 1e-300))
     valid = overlap >= max(8, min(ga.size, gb.size) // 4)  # keep enough overlap to mean it
+    valid &= (var_a > 0) & (var_b > 0)
     if max_lag_s is not None:
         off_all = ga[0] - gb[0] - lags * dt
         valid &= np.abs(off_all) <= max_lag_s
@@ -228,6 +258,10 @@ def xcorr_offset(t_rec: Array, y_rec: list[Array], t_sim: Array, y_sim: list[Arr
     # a[i] (time ga[0] + i dt) pairs with b[i + L] (time gb[0] + (i + L) dt)
     offset = gb[0] + lag * dt - ga[0]
     return float(offset), float(np.clip(r[j], -1.0, 1.0))
+
+
+def _period(t: Array) -> float:
+    return float(np.median(np.diff(t))) if t.size > 1 else 0.0
 
 
 def align_auto(recorded: Trace, simulated: Trace, channels: tuple[str, ...] = GYRO,

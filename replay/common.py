@@ -25,17 +25,17 @@ ACCEL = ("accel_x_m_s2", "accel_y_m_s2", "accel_z_m_s2")
 
 
 def finish(path: str, t_s: Array, channels: dict[str, Array], metadata: dict[str, str],
-           warnings: list[str] | None = None) -> Trace:
-    """A Trace from raw columns: NaN times dropped, sorted, duplicate times removed, counted."""
+           warnings: list[str] | None = None, time_unit_known: bool = True) -> Trace:
+    """A Trace from raw columns: the time base checked first (`replay.timebase`: corrupt
+    stamps, resets, epoch or unknown units), then sorted, duplicate times removed, counted.
+    `time_unit_known` False lets a time column in ms/us/ns be recognised (CSV files)."""
+    from replay.timebase import clean_times, on_time_base
+
     warns = list(warnings or [])
-    t = np.asarray(t_s, dtype=float)
-    cols = {k: np.asarray(v, dtype=float) for k, v in channels.items()}
-    keep = np.isfinite(t)
-    n_nan_t = int(np.count_nonzero(~keep))
-    if n_nan_t:
-        warns.append(f"{n_nan_t} rows without a time dropped")
-    t = t[keep]
-    cols = {k: v[keep] for k, v in cols.items()}
+    tb = clean_times(np.asarray(t_s, dtype=float), unit_known=time_unit_known)
+    warns += tb.warnings
+    t = tb.t_s
+    cols = {k: np.asarray(v, dtype=float)[tb.index] for k, v in channels.items()}
     if t.size == 0:
         raise InputError(f"{path}: no samples with a valid time")
     n_unsorted = int(np.count_nonzero(np.diff(t) < 0))
@@ -57,10 +57,20 @@ def finish(path: str, t_s: Array, channels: dict[str, Array], metadata: dict[str
         warns.append(f"{total_missing} missing values ({worst})")
     meta = dict(metadata)
     meta.setdefault("source", str(path))
-    meta.update(rows_time_missing=str(n_nan_t), rows_unsorted=str(n_unsorted),
-                rows_duplicated=str(n_dup), values_missing=str(total_missing),
-                warnings=json.dumps(warns))
+    if "phases" in meta and (tb.scale != 1.0 or tb.raw_start):
+        meta["phases"] = json.dumps([(on_time_base(float(tp), tb), n)
+                                     for tp, n in json.loads(meta["phases"])])
+    meta.update(tb.metadata)
+    meta.update({k: str(v) for k, v in tb.counts.items()})
+    meta.update(rows_unsorted=str(n_unsorted), rows_duplicated=str(n_dup),
+                values_missing=str(total_missing), warnings=json.dumps(warns))
     return Trace(t, cols, {}, meta)
+
+
+def add_warnings(trace: Trace, more: list[str]) -> None:
+    """Append warning lines to a trace's metadata (see `warnings_of`)."""
+    if more:
+        trace.metadata["warnings"] = json.dumps(warnings_of(trace) + list(more))
 
 
 def warnings_of(trace: Trace) -> list[str]:

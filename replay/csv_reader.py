@@ -53,11 +53,13 @@ class ColumnMap:
     time_scale: float
     channels: dict[str, tuple[str, float]]  # channel name -> (column, factor to SI)
     phase: str | None = None
+    time_unit_given: bool = False  # False: a ms/us/ns time column is recognised and converted
 
 
 def parse_column_map(text: str) -> ColumnMap:
     """Parse ``t=time,gx=gyro_x:deg_s,...`` (see the module docstring). InputError if bad."""
     time: tuple[str, float] | None = None
+    time_given = False
     chans: dict[str, tuple[str, float]] = {}
     phase = None
     for item in filter(None, (s.strip() for s in text.split(","))):
@@ -70,6 +72,7 @@ def parse_column_map(text: str) -> ColumnMap:
             if unit and unit not in _TIME_SCALE:
                 raise InputError(f"--columns: time unit must be s, ms or us, got {unit!r}")
             time = (col, _TIME_SCALE[unit or "s"])
+            time_given = bool(unit)
         elif key in ("gx", "gy", "gz"):
             if unit and unit not in _GYRO_SCALE:
                 raise InputError(f"--columns: {key}: gyro unit must be rad_s or deg_s, "
@@ -85,7 +88,7 @@ def parse_column_map(text: str) -> ColumnMap:
             raise InputError(f"--columns: unknown key {key!r} (t, gx, gy, gz, ax, ay, az, phase)")
     if time is None:
         raise InputError("--columns: no time column given (t=COLUMN)")
-    return ColumnMap(time[0], time[1], chans, phase)
+    return ColumnMap(time[0], time[1], chans, phase, time_given)
 
 
 CATS_MAP = ColumnMap("ts", 1.0, {
@@ -178,6 +181,7 @@ def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = 
         icol_g = index[group_col] if group_col else None
         iphase = index[cmap.phase] if cmap.phase else None
         need = max(cols + [i for i in (icol_g, iphase) if i is not None]) + 1
+        cut_tail = _cut_short(path)
         # One array('d') per column and group: 8 bytes a value, not a Python float each.
         groups: dict[str, tuple[list, list[str]]] = {}
         bad_rows = 0
@@ -185,8 +189,15 @@ def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = 
         nan = float("nan")
         fast = _fast_numeric(path, cols) if icol_g is None and iphase is None else None
         if fast is not None:
+            if cut_tail and fast.shape[0] > 1:
+                fast = fast[:-1]
+            else:
+                cut_tail = False
             groups[""] = ([fast[:, j] for j in range(fast.shape[1])], [])
+        last_key: str | None = None
+        lineno = 1
         for lineno, row in enumerate(reader if fast is None else (), start=2):
+            last_key = None
             if not row or (row[0].startswith("#")):
                 continue
             if len(row) < need:
@@ -211,6 +222,18 @@ def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = 
                 col_arr.append(v)
             if iphase is not None:
                 g[1].append(row[iphase].strip())
+            last_key = key
+        tail_warning = ""
+        if cut_tail and fast is None and last_key is not None and len(groups[last_key][0][0]) > 1:
+            # The last line has no newline: the logger stopped mid-row, so its last cell
+            # may be cut ("25.82" read as "2"): never trust it.
+            for col_arr in groups[last_key][0]:
+                col_arr.pop()
+            if iphase is not None:
+                groups[last_key][1].pop()
+            tail_warning = f"last row (line {lineno}) not ended by a newline: cut short, dropped"
+        elif cut_tail and fast is not None:
+            tail_warning = "last row not ended by a newline: cut short, dropped"
     if not groups:
         raise InputError(f"{path}: no readable rows" + (f" (first bad: {first_bad})"
                                                         if first_bad else ""))
@@ -221,6 +244,8 @@ def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = 
                  for j, (name, (_, factor)) in enumerate(cmap.channels.items())}
         meta = {"format": fmt, "source": str(path), "rows_bad": str(bad_rows)}
         warns = [f"{bad_rows} unreadable rows dropped (first: {first_bad})"] if bad_rows else []
+        if tail_warning:
+            warns.append(tail_warning)
         if key:
             meta["imu"] = key
         if phase_names:
@@ -232,8 +257,22 @@ def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = 
                     trans.append((float(t[i]), phase_names[i]))
                     last = phase_names[i]
             meta["phases"] = json.dumps(trans)
-        out[key] = finish(str(path), t, chans, meta, warns)
+        out[key] = finish(str(path), t, chans, meta, warns,
+                          time_unit_known=cmap.time_unit_given)
     return out
+
+
+def _cut_short(path: Path) -> bool:
+    """True when the file does not end with a newline (its last row may be cut)."""
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, 2)
+            if fh.tell() == 0:
+                return False
+            fh.seek(-1, 2)
+            return fh.read(1) not in (b"\n", b"\r")
+    except OSError:
+        return False
 
 
 def _fast_numeric(path: Path, cols: list[int]) -> np.ndarray | None:
@@ -265,4 +304,14 @@ def read_altus(path: str | Path) -> Trace:
 def read_generic(path: str | Path, columns: str | ColumnMap | None = None) -> Trace:
     """A CSV with a header, mapped by `columns` (text or ColumnMap) or recognised by name."""
     cmap = parse_column_map(columns) if isinstance(columns, str) else columns
-    return _read(Path(path), cmap, "csv")[""]
+    p = Path(path)
+    if cmap is None:
+        header, _, fh = _open_rows(p)
+        fh.close()
+        cmap = _auto_map(p, header)
+    if not any(c.startswith("gyro_") for c in cmap.channels):
+        found = ", ".join(c for _, (c, _f) in cmap.channels.items()) or "none"
+        raise InputError(f"{p}: no gyro column (expected gyro_x_rad_s, gyro_y_rad_s, "
+                         f"gyro_z_rad_s, *_deg_s or a --columns map with gx, gy, gz; "
+                         f"found: {found[:200]})")
+    return _read(p, cmap, "csv")[""]

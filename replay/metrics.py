@@ -4,7 +4,9 @@ Per axis (x = roll, y, z transverse; rad/s):
 - ``rms_residual_rad_s``: sqrt(mean((rec - sim)^2)) over the samples where both exist;
 - ``peak_rad_s``: max |value| of each trace;
 - ``dominant_hz``: the frequency of the largest short-time spectrum bin (Hann window
-  of `segment_s`, DC excluded), per segment (a series) and its median;
+  of `segment_s`, DC excluded) on a uniform resampling of the trace, per segment (a
+  series) and its median over the segments that carry a signal (gaps, flat and quiet
+  segments ignored);
 - ``zero_crossing_hz``: `sim.analysis.oscillation_frequency_hz` at the middle of the
   trace (full periods between zero crossings).
 Coning envelope: for rate traces, the running maximum (`sim.analysis.running_max`,
@@ -44,36 +46,78 @@ def peak(x: Array) -> float:
     return float(v.max()) if v.size else math.nan
 
 
-def dominant_frequency(t_s: Array, y: Array, segment_s: float = 0.5) -> tuple[Array, Array]:
+def uniform(t_s: Array, y: Array, gap_periods: float = 2.5) -> tuple[Array, Array]:
+    """(t, y) on a uniform grid at the median sample period: linear interpolation, NaN
+    across gaps longer than `gap_periods` periods. Already uniform data (steps within 1 %
+    of the median) comes back as is. The grid holds at most 4x the samples (plus 4096):
+    a long gap lowers the grid rate rather than the memory bound."""
+    t = np.asarray(t_s, dtype=float)
+    v = np.asarray(y, dtype=float)
+    if t.size < 3:
+        return t, v
+    d = np.diff(t)
+    dt = float(np.median(d))
+    if dt <= 0:
+        return t, v
+    if np.all(np.abs(d - dt) <= 0.01 * dt):
+        return t, v
+    span = float(t[-1] - t[0])
+    dt = max(dt, span / (4 * t.size + 4096))
+    grid = t[0] + np.arange(int(span / dt) + 1) * dt
+    ok = np.isfinite(v)
+    if np.count_nonzero(ok) < 2:
+        return grid, np.full(grid.size, np.nan)
+    tt, vv = t[ok], v[ok]
+    out = np.interp(grid, tt, vv)
+    j = np.clip(np.searchsorted(tt, grid), 1, tt.size - 1)
+    out[(tt[j] - tt[j - 1]) > gap_periods * dt] = np.nan
+    return grid, out
+
+
+def dominant_frequency(t_s: Array, y: Array, segment_s: float = 0.5,
+                       min_signal: float = 0.1) -> tuple[Array, Array]:
     """(segment centre times s, frequency Hz of the largest non-DC short-time spectrum bin).
 
-    Hann-windowed segments of `segment_s`, half overlapping, each mean-removed; NaN for
-    a segment without oscillation. Computed a block of segments at a time, so memory
-    stays bounded on hour-long records.
+    The series is first put on a uniform grid (`uniform`): an FFT of samples taken at
+    uneven times reads a wrong frequency. Hann-windowed segments of `segment_s`, half
+    overlapping, each mean-removed. NaN for a segment without signal: one that spans a
+    gap (missing samples), is flat, or whose RMS is under `min_signal` times the 90th
+    percentile of the segments' RMS (a quiet stretch's noise peak is no oscillation of
+    the flight). Computed a block of segments at a time, so memory stays bounded on
+    hour-long records.
     """
-    t = np.asarray(t_s, dtype=float)
+    t, yv = uniform(t_s, y)
     fs = 1.0 / float(np.median(np.diff(t)))
-    nper = max(8, min(len(t), round(segment_s * fs)))
+    nper = max(8, min(len(t), round(segment_s * fs), 1 << 16))
     step = max(1, nper // 2)
-    v = np.nan_to_num(np.asarray(y, dtype=float) - np.nanmean(y))
+    finite = np.isfinite(yv)
+    v = np.where(finite, yv - (np.nanmean(yv) if finite.any() else 0.0), 0.0)
     # Zero padding to 8x the segment interpolates the spectrum: the peak is read on a
     # grid finer than 1/segment_s (its resolution is still about 1/segment_s).
     nfft = 1 << (8 * nper - 1).bit_length()
     f = np.fft.rfftfreq(nfft, 1.0 / fs)
     low = f < 1.0 / segment_s  # DC and its window leakage: a trim, not an oscillation
     frames = np.lib.stride_tricks.sliding_window_view(v, nper)[::step]  # a view, no copy
+    holes = np.lib.stride_tricks.sliding_window_view(~finite, nper)[::step]
     win = np.hanning(nper + 2)[1:-1]
     out = np.empty(frames.shape[0])
+    seg_rms = np.empty(frames.shape[0])
     tol = 1e-12 * max(1.0, float(np.abs(v).max()) if v.size else 1.0)
     for i0 in range(0, frames.shape[0], 256):
         block = frames[i0:i0 + 256]
-        block = (block - block.mean(axis=1, keepdims=True)) * win
-        mag = np.abs(np.fft.rfft(block, nfft, axis=1))
+        block = block - block.mean(axis=1, keepdims=True)
+        seg_rms[i0:i0 + len(block)] = np.sqrt(np.mean(block * block, axis=1))
+        mag = np.abs(np.fft.rfft(block * win, nfft, axis=1))
         mag[:, low] = 0.0
         best = np.argmax(mag, axis=1)
         fb = f[best]
         fb[mag[np.arange(len(best)), best] <= tol] = np.nan  # no oscillation
+        fb[holes[i0:i0 + 256].any(axis=1)] = np.nan  # a gap: no spectrum to read
         out[i0:i0 + len(best)] = fb
+    ok = np.isfinite(out)
+    if ok.any():
+        ref = float(np.percentile(seg_rms[ok], 90))
+        out[seg_rms < min_signal * ref] = np.nan
     centres = t[0] + (np.arange(frames.shape[0]) * step + nper / 2) / fs
     return centres, out
 
@@ -170,7 +214,9 @@ def _zc(t: Array, y: Array) -> float:
 
 
 def _median(x: Array) -> float:
-    return float(np.median(x)) if x.size else math.nan
+    """Median over the segments with a signal (NaN ones ignored); NaN when none."""
+    v = x[np.isfinite(x)]
+    return float(np.median(v)) if v.size else math.nan
 
 
 def compare(recorded: Trace, simulated: Trace | None, *, segment_s: float = 0.5,

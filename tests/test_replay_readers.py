@@ -122,7 +122,8 @@ def test_generic_csv_column_map(tmp_path):
 
 @pytest.mark.parametrize("text, match", [
     ("a,b,c\n1,2,3\n", "no time column"),
-    ("t_s,x\nfoo,1\nbar,2\n", "no readable rows.*line 2"),
+    ("t_s,gyro_x_rad_s\nfoo,1\nbar,2\n", "no readable rows.*line 2"),
+    ("t_s,x,accel_x_m_s2\n0,1,2\n", "no gyro column.*found: x, accel_x_m_s2"),
     ("", "empty file"),
 ])
 def test_csv_bad_inputs(tmp_path, text, match):
