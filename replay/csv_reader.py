@@ -103,7 +103,7 @@ ALTUS_MAP = ColumnMap("time", 1.0, {
 
 def _open_rows(path: Path) -> tuple[list[str], Iterator[list[str]], io.TextIOBase]:
     try:
-        fh = open(path, newline="", encoding="utf-8", errors="replace")  # noqa: SIM115
+        fh = open(path, newline="", encoding="utf-8-sig", errors="replace")  # noqa: SIM115
     except OSError as exc:
         raise InputError(f"{path}: cannot open: {exc.strerror}") from None
     reader = _rows(path, csv.reader(fh))
@@ -242,7 +242,9 @@ def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = 
         t = np.asarray(arrays[0], dtype=float) * cmap.time_scale
         chans = {name: np.asarray(arrays[j + 1], dtype=float) * factor
                  for j, (name, (_, factor)) in enumerate(cmap.channels.items())}
-        meta = {"format": fmt, "source": str(path), "rows_bad": str(bad_rows)}
+        meta = {"format": fmt, "source": str(path), "rows_bad": str(bad_rows),
+                "choice": f"time {cmap.time!r}, " + ", ".join(
+                    f"{n} {c!r}" for n, (c, _f) in cmap.channels.items())}
         warns = [f"{bad_rows} unreadable rows dropped (first: {first_bad})"] if bad_rows else []
         if tail_warning:
             warns.append(tail_warning)

@@ -29,7 +29,24 @@ def guess_format(path: str | Path) -> str:
 def load_recording(path: str | Path, fmt: str | None = None, columns: str | None = None,
                    imu: str | None = None) -> Trace:
     """The gyro trace of a recorded file. `imu` picks a CATS IMU id, a MAVLink message,
-    a ULog topic or an MCAP topic; the default is the first (CATS) or best source."""
+    a ULog topic or an MCAP topic; the default is the first (CATS) or best source.
+    The trace's metadata says what was chosen and why (``choice``) and carries the
+    reader's and the plausibility checks' warnings (`replay.plausibility`)."""
+    from replay.common import GYRO, add_warnings
+    from replay.plausibility import check
+
+    trace = _read_recording(path, fmt, columns, imu)
+    if not any(c in trace.channels for c in GYRO):
+        cands = trace.metadata.get("candidates")
+        raise InputError(f"{path}: no gyro channel (expected {', '.join(GYRO)}; found "
+                         f"{', '.join(trace.channels) or 'none'}"
+                         f"{'; candidates: ' + cands if cands else ''})")
+    add_warnings(trace, check(trace))
+    return trace
+
+
+def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
+                    imu: str | None) -> Trace:
     if not Path(path).is_file():
         raise InputError(f"{path}: no such file")
     fmt = fmt or ("csv" if columns else guess_format(path))
@@ -42,6 +59,10 @@ def load_recording(path: str | Path, fmt: str | None = None, columns: str | None
         key = imu or next(iter(traces))
         if key not in traces:
             raise InputError(f"{path}: no IMU {key!r} (IMUs: {', '.join(traces)})")
+        cands = ", ".join(f"{k} ({len(v)} samples)" for k, v in traces.items())
+        traces[key].metadata.update(
+            candidates=cands, choice=f"IMU {key} ({'--imu' if imu else 'the first in the file'}"
+                                     f"; IMUs: {cands}), columns Gx, Gy, Gz, Ax, Ay, Az")
         return traces[key]
     if fmt == "altus":
         from replay.csv_reader import read_altus
@@ -71,6 +92,11 @@ def load_recording(path: str | Path, fmt: str | None = None, columns: str | None
     if key not in traces:
         raise InputError(f"{path}: no topic {key!r} (topics: {', '.join(traces)})")
     tr = traces[key]
+    gyro_topics = [k for k, v in traces.items() if "gyro_x_rad_s" in v.channels]
+    why = ("--imu" if imu else "burnout's /imu/gyro" if key == "/imu/gyro"
+           else "first topic with gyro_x_rad_s" if key in gyro_topics else "first topic")
+    tr.metadata.update(candidates=", ".join(f"{k} ({len(v)} samples)" for k, v in traces.items()),
+                       choice=f"topic {key} ({why}; time from {tr.metadata.get('time_field')})")
     if "/imu/accel" in traces and key == "/imu/gyro":  # burnout's recorder: merge the accel
         from replay.align import resample
 

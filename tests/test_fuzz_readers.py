@@ -1,7 +1,7 @@
 """Fuzzing every file reader with mutated files: a result or an InputError, nothing else.
 
 For each format a small valid file is written by the format's own tools (the writers
-of test_replay_helpers: pymavlink's encoder, mcap's Writer, the ULog and DataFlash
+of tests/helpers/replay_files.py: pymavlink's encoder, mcap's Writer, the ULog and DataFlash
 specs byte by byte; CSV as text), then mutated many times: cut at a random offset,
 bits flipped, bytes inserted, deleted or overwritten, a span duplicated elsewhere, and
 4- or 8-byte runs set to huge values (length fields that lie). Every reader of that
@@ -29,8 +29,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_replay_helpers import ROOT, write_dataflash, write_mcap, write_tlog, write_ulog
+from helpers.replay_files import CATS_ABSENT, CATS_LOG, write_dataflash, write_mcap, write_tlog, write_ulog
 
+from replay.common import warnings_of
 from replay.csv_reader import read_altus, read_cats, read_generic, sniff
 from replay.load import load_recording
 from replay.mavlink_reader import read_dataflash, read_tlog
@@ -40,7 +41,6 @@ from sim.errors import InputError
 from telemetry.mcap_reader import read_messages, recover
 from telemetry.playback import frames_from_mcap, frames_from_tlog, load_frames
 
-CATS_LOG = ROOT.parent / "shared" / "flightlogs" / "cats_hedy_imu.csv"
 HANG_GUARD_S = 20.0  # per read of a file of a few kB: a hang guard, not a benchmark
 MEMORY_SLACK_BYTES = 32 * 2**20  # plus 100x the file: a lying length asks for GBs
 
@@ -233,7 +233,7 @@ def test_mutated_files(fmt, tmp_path, traced):
 def test_mutated_real_flight_log(tmp_path, traced):
     """The head of the real CATS log (read where it lies; copies only in tmp_path)."""
     if not CATS_LOG.is_file():
-        pytest.skip(f"{CATS_LOG} not present")
+        pytest.skip(CATS_ABSENT)
     with open(CATS_LOG, "rb") as fh:
         head = fh.read(64 * 1024)
     head = head[: head.rfind(b"\n") + 1]
@@ -272,8 +272,11 @@ def test_csv_field_past_the_csv_limit(tmp_path):
 def test_csv_nul_bytes_and_bom(tmp_path):
     p = tmp_path / "nul.csv"
     p.write_bytes(b"\xef\xbb\xbft_s,gyro_x_rad_s\n0,1\x00\n1,2\n\x00\x00\n")
-    with contextlib.suppress(InputError):  # either outcome, but nothing else
-        read_generic(p)
+    # The BOM is not part of the first column's name; a NUL byte spoils its row only.
+    tr = read_generic(p)
+    assert list(tr.t_s) == [1.0]
+    assert list(tr.channels["gyro_x_rad_s"]) == [2.0]
+    assert any("unreadable rows" in w for w in warnings_of(tr))
 
 
 def _zstd_chunk_mcap(path: Path, claimed: int | None = None) -> None:

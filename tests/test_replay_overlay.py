@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_replay_helpers import ROOT, rerun_env
+from helpers.replay_files import ROOT, rerun_env
 
 from burnout.cli import main
 from telemetry.npz_log import write_npz

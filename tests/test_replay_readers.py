@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_replay_helpers import ROOT, write_dataflash, write_mcap, write_tlog, write_ulog
+from helpers.replay_files import CATS_ABSENT, CATS_LOG, ROOT, write_dataflash, write_mcap, write_tlog, write_ulog
 
 from replay.common import warnings_of
 from replay.csv_reader import read_altus, read_cats, read_generic, sniff
@@ -24,7 +24,7 @@ from replay.mcap_reader import read_mcap
 from replay.ulog_reader import read_ulog
 from sim.errors import InputError
 
-CATS = ROOT.parent / "shared" / "flightlogs" / "cats_hedy_imu.csv"
+CATS = CATS_LOG
 FIXTURES = ROOT / "fixtures"
 DEG = math.pi / 180
 
@@ -38,8 +38,7 @@ def _signal(n: int = 200, dt: float = 0.004) -> tuple[np.ndarray, np.ndarray]:
 # ----- CSV ----------------------------------------------------------------------------
 
 
-@pytest.mark.skipif(not CATS.is_file(), reason=f"real flight log absent: {CATS} (the shared "
-                    "flightlogs folder is not part of the repository)")
+@pytest.mark.skipif(not CATS.is_file(), reason=CATS_ABSENT)
 def test_cats_real_log_counts_and_units():
     with open(CATS, newline="") as fh:
         rows = list(csv.DictReader(fh))

@@ -1,4 +1,4 @@
-"""Independent writers for the replay tests (no tests here): files built by the formats' own
+"""Independent writers for the replay tests: files built by the formats' own
 (pymavlink's encoder, mcap's Writer) or byte by byte from a published spec (ULog),
 never by inverting our readers."""
 
@@ -13,7 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
+# The real flight logs live beside the clone (../shared/flightlogs), never inside it;
+# BURNOUT_FLIGHTLOGS points elsewhere for a checkout laid out differently.
+FLIGHTLOGS = Path(os.environ.get("BURNOUT_FLIGHTLOGS") or ROOT.parent / "shared" / "flightlogs")
+CATS_LOG = FLIGHTLOGS / "cats_hedy_imu.csv"
+CATS_ABSENT = (f"real flight log absent: {CATS_LOG} (the shared flightlogs folder sits beside "
+               "the clone in CI and is not part of the repository)")
 
 
 def rerun_env(tmp: Path) -> dict[str, str]:
