@@ -23,6 +23,7 @@ missing values.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 from array import array
@@ -231,9 +232,11 @@ def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = 
                 col_arr.pop()
             if iphase is not None:
                 groups[last_key][1].pop()
-            tail_warning = f"last row (line {lineno}) not ended by a newline: cut short, dropped"
+            tail_warning = (f"last row (line {lineno}) cut short (no newline, its last cell "
+                            "shorter than the column's): dropped")
         elif cut_tail and fast is not None:
-            tail_warning = "last row not ended by a newline: cut short, dropped"
+            tail_warning = ("last row cut short (no newline, its last cell shorter than the "
+                            "column's): dropped")
     if not groups:
         raise InputError(f"{path}: no readable rows" + (f" (first bad: {first_bad})"
                                                         if first_bad else ""))
@@ -265,16 +268,42 @@ def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = 
 
 
 def _cut_short(path: Path) -> bool:
-    """True when the file does not end with a newline (its last row may be cut)."""
+    """True when the last row looks cut short: the file does not end with a newline and
+    that row has fewer cells than the rows before it, or its last cell is under half the
+    usual length, or has fewer decimals than that column always has ("25.82" cut to "2").
+    A complete last row without a newline (common) is kept."""
     try:
         with open(path, "rb") as fh:
             fh.seek(0, 2)
-            if fh.tell() == 0:
+            size = fh.tell()
+            if size == 0:
                 return False
-            fh.seek(-1, 2)
-            return fh.read(1) not in (b"\n", b"\r")
+            fh.seek(max(0, size - 65536))
+            tail = fh.read()
     except OSError:
         return False
+    if tail.endswith((b"\n", b"\r")):
+        return False
+    lines = [ln.rstrip(b"\r") for ln in tail.split(b"\n")]
+    prev = [ln for ln in lines[1:-1] if ln and not ln.startswith(b"#")][-200:]
+    if len(prev) < 3:
+        return False
+    cells = [ln.split(b",") for ln in prev]
+    last = lines[-1].split(b",")
+    width = int(np.median([len(c) for c in cells]))
+    if len(last) < width:
+        return True
+    col = [c[-1].strip() for c in cells if len(c) == len(last)]
+    if not col:
+        return False
+    cell = last[-1].strip()
+    if len(cell) < 0.5 * float(np.median([len(c) for c in col])):
+        return True
+    decimals = {len(c.partition(b".")[2]) if b"." in c else -1 for c in col}
+    if len(decimals) == 1:
+        d = decimals.pop()
+        return (len(cell.partition(b".")[2]) if b"." in cell else -1) < d
+    return False
 
 
 def _fast_numeric(path: Path, cols: list[int]) -> np.ndarray | None:
@@ -289,28 +318,42 @@ def _fast_numeric(path: Path, cols: list[int]) -> np.ndarray | None:
     return data if data.shape[0] else None
 
 
-def read_cats(path: str | Path) -> dict[str, Trace]:
-    """A CATS IMU export: one Trace per IMU id (``IMU0``, ``IMU1``, ...), in file order."""
-    traces = _read(Path(path), CATS_MAP, "cats", group_col="id")
+def _with_extra(cmap: ColumnMap, extra: tuple[str, ...]) -> ColumnMap:
+    """`cmap` reading the further columns `extra` too (as channels of the same name)."""
+    if not extra:
+        return cmap
+    known = {c for c, _ in cmap.channels.values()}
+    more = {c: (c, 1.0) for c in extra if c not in known and c not in cmap.channels}
+    return dataclasses.replace(cmap, channels={**cmap.channels, **more})
+
+
+def read_cats(path: str | Path, extra: tuple[str, ...] = ()) -> dict[str, Trace]:
+    """A CATS IMU export: one Trace per IMU id (``IMU0``, ``IMU1``, ...), in file order.
+    `extra` names further columns to read as channels."""
+    traces = _read(Path(path), _with_extra(CATS_MAP, extra), "cats", group_col="id")
     counts = json.dumps({k: len(v) for k, v in traces.items()})
     for tr in traces.values():
         tr.metadata["imu_sample_counts"] = counts
     return traces
 
 
-def read_altus(path: str | Path) -> Trace:
-    """An Altus Metrum TeleMega/EasyMega CSV export (see the module docstring)."""
-    return _read(Path(path), ALTUS_MAP, "altus")[""]
+def read_altus(path: str | Path, extra: tuple[str, ...] = ()) -> Trace:
+    """An Altus Metrum TeleMega/EasyMega CSV export (see the module docstring); `extra`
+    names further columns (``height``, ``pressure``...) to read as channels."""
+    return _read(Path(path), _with_extra(ALTUS_MAP, extra), "altus")[""]
 
 
-def read_generic(path: str | Path, columns: str | ColumnMap | None = None) -> Trace:
-    """A CSV with a header, mapped by `columns` (text or ColumnMap) or recognised by name."""
+def read_generic(path: str | Path, columns: str | ColumnMap | None = None,
+                 extra: tuple[str, ...] = ()) -> Trace:
+    """A CSV with a header, mapped by `columns` (text or ColumnMap) or recognised by name;
+    `extra` names further columns to read as channels."""
     cmap = parse_column_map(columns) if isinstance(columns, str) else columns
     p = Path(path)
     if cmap is None:
         header, _, fh = _open_rows(p)
         fh.close()
         cmap = _auto_map(p, header)
+    cmap = _with_extra(cmap, extra)
     if not any(c.startswith("gyro_") for c in cmap.channels):
         found = ", ".join(c for _, (c, _f) in cmap.channels.items()) or "none"
         raise InputError(f"{p}: no gyro column (expected gyro_x_rad_s, gyro_y_rad_s, "

@@ -101,46 +101,92 @@ def mode_shapes_figure(cases: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray
     plt.close(fig)
 
 
-def overlay_figure(t_s: np.ndarray, recorded: dict[str, np.ndarray],
-                   simulated: dict[str, np.ndarray] | None, envelope: tuple[np.ndarray,
-                   np.ndarray | None, str, float], spectrum: dict[str, tuple[np.ndarray,
-                   np.ndarray]], phases: list[tuple[float, str]], path: str | Path,
-                   title: str = "") -> None:
-    """Write a PNG of the replay overlay: one panel per gyro axis (recorded, simulated,
-    residual, rad/s), the coning envelope with its threshold, the dominant frequency (Hz);
-    phases as vertical lines. `envelope` is (recorded, simulated or None, unit, threshold)."""
+def comparison_figure(flights: list, band, path: str | Path, title: str = "") -> None:
+    """Write a PNG of a replay comparison (`replay.session.Flight` list, optional
+    `replay.session.Band`): one panel per gyro axis focused on the compared window
+    (each recording, the simulation, the residual of a single recording, the band),
+    the coning envelopes, the dominant frequency, and a last panel with the whole of
+    the first recording (|gyro|, rad/s) with the compared window shaded. Times on the
+    simulation's time base (s); flight phases as dotted lines; every series named."""
     plt = _pyplot()
-    axes_names = [a for a in ("x", "y", "z") if a in recorded]
-    fig, axs = plt.subplots(len(axes_names) + 2, 1, figsize=(10, 2.2 * (len(axes_names) + 2)),
-                            sharex=True)
+    from replay.metrics import coning_envelope, dominant_frequency
+
+    first = flights[0]
+    axes_names = [a for a in ("x", "y", "z") if f"gyro_{a}_rad_s" in first.recorded.channels]
+    n_rows = len(axes_names) + 3
+    fig, axs = plt.subplots(n_rows, 1, figsize=(10, 2.1 * n_rows))
+    lo = min(float(fl.t_s[0]) for fl in flights)
+    hi = max(float(fl.t_s[-1]) for fl in flights)
+    single = len(flights) == 1
     for ax, name in zip(axs, axes_names, strict=False):
-        ax.plot(t_s, recorded[name], lw=0.7, label="recorded")
-        if simulated is not None and name in simulated:
-            ax.plot(t_s, simulated[name], lw=0.7, label="simulated")
-            ax.plot(t_s, recorded[name] - simulated[name], lw=0.5, color="0.5", label="residual")
+        ch = f"gyro_{name}_rad_s"
+        if band is not None and name in band.lo:
+            ax.fill_between(band.t_s, band.lo[name], band.hi[name], color="tab:orange",
+                            alpha=0.25, lw=0, label=f"simulated 5-95 % ({band.runs} runs)")
+        for k, fl in enumerate(flights):
+            if ch in fl.recorded.channels:
+                ax.plot(fl.t_s, fl.recorded.channels[ch], lw=0.7,
+                        color="tab:blue" if single else f"C{(k + 2) % 10}",
+                        label=f"{fl.label} {name}")
+        sim = first.simulated
+        if sim is not None and ch in sim.channels:
+            ax.plot(first.t_s, sim.channels[ch], lw=0.8, color="tab:orange",
+                    label=f"simulated {name}")
+            if single:
+                ax.plot(first.t_s, first.recorded.channels[ch] - sim.channels[ch], lw=0.5,
+                        color="0.5", label=f"residual {name}")
         ax.set_ylabel(f"gyro {name} (rad/s)")
-    env_r, env_s, unit, thr = envelope
     ax = axs[len(axes_names)]
-    ax.plot(t_s, env_r, lw=0.8, label="recorded")
-    if env_s is not None:
-        ax.plot(t_s, env_s, lw=0.8, label="simulated")
+    unit = first.metrics.envelope_unit
+    for k, fl in enumerate(flights):
+        env, _ = coning_envelope(fl.recorded, angle=False)
+        ax.plot(fl.t_s, env, lw=0.8, color="tab:blue" if single else f"C{(k + 2) % 10}",
+                label=f"{fl.label} envelope")
+    if first.simulated is not None:
+        ax.plot(first.t_s, coning_envelope(first.simulated, angle=False)[0], lw=0.8,
+                color="tab:orange", label="simulated envelope")
+    thr = first.metrics.envelope_threshold
     ax.axhline(thr, color="tab:red", lw=0.8, ls="--", label=f"threshold {thr:.3g} {unit}")
     ax.set_ylabel(f"envelope ({unit})")
-    ax = axs[-1]
-    for key, (ts, hz) in spectrum.items():
-        ax.plot(ts, hz, marker=".", lw=0.6, label=key)
+    ax = axs[len(axes_names) + 1]
+    for k, fl in enumerate(flights):
+        for name in axes_names:
+            ch = f"gyro_{name}_rad_s"
+            ts, hz = dominant_frequency(fl.t_s, fl.recorded.channels[ch])
+            ax.plot(ts, hz, marker=".", lw=0.5, ms=3, color=f"C{(3 * k + 'xyz'.index(name)) % 10}",
+                    label=f"{fl.label} {name}")
     ax.set_ylabel("dominant f (Hz)")
-    ax.set_xlabel("time, simulation time base (s)")
+    for a in axs[:-1]:
+        a.set_xlim(lo, hi)
+    axs[-2].set_xlabel("time, simulation time base (s): the compared window")
+    whole = axs[-1]
+    src = first.source
+    t_all = src.t_s + first.alignment.offset_s
+    mag = np.sqrt(sum(np.nan_to_num(src.channels[f"gyro_{a}_rad_s"]) ** 2 for a in axes_names))
+    step = max(1, len(t_all) // 20000)  # drawn decimated: the whole flight is context
+    whole.plot(t_all[::step], mag[::step], lw=0.6, color="tab:blue",
+               label=f"{first.label} |gyro|, whole log")
+    whole.axvspan(lo, hi, color="tab:orange", alpha=0.2, label="compared window")
+    whole.set_ylabel("|gyro| (rad/s)")
+    whole.set_xlabel("time, simulation time base (s): the whole recording")
+    from replay.common import phases_of
+
+    phases = [(tp + first.alignment.offset_s, n) for tp, n in phases_of(src)]
     for a in axs:
         a.grid(True, lw=0.3)
-        for t, _name in phases:
-            a.axvline(t, color="0.3", lw=0.6, ls=":")
-        a.legend(loc="upper right", fontsize=7)
-    for t, name in phases:
-        axs[0].annotate(name, (t, 1.0), xycoords=("data", "axes fraction"), fontsize=7,
-                        va="bottom")
+        x0, x1 = a.get_xlim()
+        for t, _n in phases:
+            if x0 <= t <= x1:
+                a.axvline(t, color="0.3", lw=0.6, ls=":")
+        a.legend(loc="upper right", fontsize=6, ncol=2)
+    for t, n in phases:
+        whole.annotate(n, (t, 1.0), xycoords=("data", "axes fraction"), fontsize=6,
+                       va="bottom")
+    start = first.metrics.source.get("time_origin_utc")
+    if start:
+        title = f"{title}  (log start {start})" if title else f"log start {start}"
     if title:
-        fig.suptitle(title)
+        fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

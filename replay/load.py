@@ -27,15 +27,21 @@ def guess_format(path: str | Path) -> str:
 
 
 def load_recording(path: str | Path, fmt: str | None = None, columns: str | None = None,
-                   imu: str | None = None) -> Trace:
+                   imu: str | None = None, channels: tuple[str, ...] = ()) -> Trace:
     """The gyro trace of a recorded file. `imu` picks a CATS IMU id, a MAVLink message,
     a ULog topic or an MCAP topic; the default is the first (CATS) or best source.
     The trace's metadata says what was chosen and why (``choice``) and carries the
-    reader's and the plausibility checks' warnings (`replay.plausibility`)."""
+    reader's and the plausibility checks' warnings (`replay.plausibility`). `channels`
+    names further numeric columns or fields to keep (CSV columns are read for them);
+    InputError listing what the file has when one is absent."""
     from replay.common import GYRO, add_warnings
     from replay.plausibility import check
 
-    trace = _read_recording(path, fmt, columns, imu)
+    trace = _read_recording(path, fmt, columns, imu, tuple(channels))
+    missing = [c for c in channels if c not in trace.channels]
+    if missing:
+        raise InputError(f"--channels: {path}: no channel {missing[0]!r} (has: "
+                         f"{', '.join(trace.channels)[:300]})")
     if not any(c in trace.channels for c in GYRO):
         cands = trace.metadata.get("candidates")
         raise InputError(f"{path}: no gyro channel (expected {', '.join(GYRO)}; found "
@@ -46,7 +52,7 @@ def load_recording(path: str | Path, fmt: str | None = None, columns: str | None
 
 
 def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
-                    imu: str | None) -> Trace:
+                    imu: str | None, extra: tuple[str, ...] = ()) -> Trace:
     if not Path(path).is_file():
         raise InputError(f"{path}: no such file")
     fmt = fmt or ("csv" if columns else guess_format(path))
@@ -55,7 +61,10 @@ def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
     if fmt == "cats":
         from replay.csv_reader import read_cats
 
-        traces = read_cats(path)
+        try:
+            traces = read_cats(path, extra)
+        except InputError as exc:
+            raise _extra_hint(exc, extra) from None
         key = imu or next(iter(traces))
         if key not in traces:
             raise InputError(f"{path}: no IMU {key!r} (IMUs: {', '.join(traces)})")
@@ -67,11 +76,17 @@ def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
     if fmt == "altus":
         from replay.csv_reader import read_altus
 
-        return read_altus(path)
+        try:
+            return read_altus(path, extra)
+        except InputError as exc:
+            raise _extra_hint(exc, extra) from None
     if fmt == "csv":
         from replay.csv_reader import read_generic
 
-        return read_generic(path, columns)
+        try:
+            return read_generic(path, columns, extra)
+        except InputError as exc:
+            raise _extra_hint(exc, extra) from None
     if fmt == "tlog":
         from replay.mavlink_reader import read_tlog
 
@@ -103,6 +118,14 @@ def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
         acc = resample(traces["/imu/accel"], tr.t_s)
         tr.channels.update({k: v for k, v in acc.channels.items() if k.startswith("accel_")})
     return tr
+
+
+def _extra_hint(exc: InputError, extra: tuple[str, ...]) -> InputError:
+    """A missing --channels column named as such."""
+    text = str(exc)
+    if extra and any(f"no column {c!r}" in text for c in extra):
+        return InputError(f"--channels: {text}")
+    return exc
 
 
 def remap_axes(trace: Trace, spec: str) -> Trace:

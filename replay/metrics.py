@@ -122,6 +122,34 @@ def dominant_frequency(t_s: Array, y: Array, segment_s: float = 0.5,
     return centres, out
 
 
+def spectrogram(t_s: Array, y: Array, segment_s: float = 0.5, max_frames: int = 600,
+                max_bins: int = 512) -> tuple[Array, Array, Array]:
+    """(frame centre times s, frequencies Hz, power (bins x frames)) of `y` on a uniform
+    grid (`uniform`): Hann segments of `segment_s`, at most `max_frames` of them spread
+    over the trace and `max_bins` frequency rows (adjacent bins max-pooled), so its size
+    is fixed whatever the length of the log. Gaps read as zero."""
+    t, v = uniform(t_s, y)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    nper = int(max(8, min(len(t), round(segment_s * fs), 1 << 14)))
+    v = np.nan_to_num(v - (np.nanmean(v) if np.isfinite(v).any() else 0.0))
+    n_frames = max(1, min(max_frames, len(v) - nper + 1))
+    starts = np.linspace(0, len(v) - nper, n_frames).astype(np.int64)
+    win = np.hanning(nper + 2)[1:-1]
+    power = np.empty((nper // 2 + 1, n_frames))
+    for i0 in range(0, n_frames, 64):
+        idx = starts[i0:i0 + 64, None] + np.arange(nper)
+        seg = v[idx]
+        seg = (seg - seg.mean(axis=1, keepdims=True)) * win
+        power[:, i0:i0 + 64] = (np.abs(np.fft.rfft(seg, axis=1)) ** 2).T
+    f = np.fft.rfftfreq(nper, 1.0 / fs)
+    if f.size > max_bins:
+        k = -(-f.size // max_bins)
+        m = f.size // k * k
+        power = power[:m].reshape(m // k, k, n_frames).max(axis=1)
+        f = f[:m].reshape(m // k, k)[:, 0]
+    return t[0] + (starts + nper / 2) / fs, f, power
+
+
 def coning_envelope(trace: Trace, window_s: float = 0.5, angle: bool | None = None
                     ) -> tuple[Array, str]:
     """(envelope, unit): total angle deg for angle traces, transverse rate rad/s else.
@@ -170,6 +198,10 @@ class Metrics:
     envelope_peak_simulated: float | None
     alignment: dict[str, object] = field(default_factory=dict)
     samples: int = 0
+    warnings: list[str] = field(default_factory=list)
+    source: dict[str, str] = field(default_factory=dict)  # file, choice, absolute start
+    outside_band: dict[str, float] = field(default_factory=dict)  # axis -> fraction
+    window_s: tuple[float, float] | None = None  # compared window, simulation time base
 
     def to_json(self) -> str:
         """JSON with NaN written as null."""
@@ -201,7 +233,37 @@ class Metrics:
                     f"{self.envelope_threshold:g} {u}: recorded "
                     f"{f(self.first_exceed_recorded_s, '.3f')} s, simulated "
                     f"{f(self.first_exceed_simulated_s, '.3f')} s")
+        if self.outside_band:
+            rows.append("outside the simulated 5-95 % band: " + ", ".join(
+                f"{ax} {f(100 * v if math.isfinite(v) else v, '.1f')} %"
+                for ax, v in self.outside_band.items()))
         return "\n".join(rows)
+
+    def report(self) -> str:
+        """The full text: source and choice, alignment with its confidence, the compared
+        window, the table, and every warning (one line each, never cut)."""
+        a = self.alignment
+        lines = []
+        if self.source:
+            lines.append(f"recorded: {self.source.get('file', '')} "
+                         f"({self.source.get('format', '')})")
+            if self.source.get("choice"):
+                lines.append(f"  used: {self.source['choice']}")
+            if self.source.get("time_origin_utc"):
+                lines.append(f"  log start (absolute): {self.source['time_origin_utc']} "
+                             f"(Unix {self.source.get('time_origin_unix_s')} s); times are "
+                             "relative to it")
+        if a:
+            off = float(a.get("offset_s", 0.0))  # type: ignore[arg-type]
+            conf = float(a.get("confidence", math.nan))  # type: ignore[arg-type]
+            lines.append(f"alignment: {a.get('method')}, offset {off:+.4f} s, confidence "
+                         f"{conf:.3f}" + (f"; {a['detail']}" if a.get("detail") else ""))
+        if self.window_s:
+            lines.append(f"compared window: {self.window_s[0]:.3f} .. {self.window_s[1]:.3f} s "
+                         f"({self.samples} samples)")
+        lines.append(self.table())
+        lines += [f"warning: {w}" for w in self.warnings]
+        return "\n".join(lines)
 
 
 def _zc(t: Array, y: Array) -> float:
@@ -221,7 +283,9 @@ def _median(x: Array) -> float:
 
 def compare(recorded: Trace, simulated: Trace | None, *, segment_s: float = 0.5,
             envelope_window_s: float = 0.5, threshold: float | None = None,
-            alignment: dict[str, object] | None = None) -> Metrics:
+            alignment: dict[str, object] | None = None, warnings: list[str] | None = None,
+            source: dict[str, str] | None = None,
+            outside_band: dict[str, float] | None = None) -> Metrics:
     """Metrics of `recorded` (and against `simulated`, on the same time base) per axis."""
     if simulated is not None and not np.array_equal(recorded.t_s, simulated.t_s):
         raise ValueError("compare() needs both traces on one time base (see align.resample)")
@@ -258,4 +322,6 @@ def compare(recorded: Trace, simulated: Trace | None, *, segment_s: float = 0.5,
         first_exceed_simulated_s=first_exceed(t, env_s, thr) if env_s is not None else None,
         envelope_peak_recorded=peak(env_r),
         envelope_peak_simulated=peak(env_s) if env_s is not None else None,
-        alignment=dict(alignment or {}), samples=len(t))
+        alignment=dict(alignment or {}), samples=len(t), warnings=list(warnings or []),
+        source=dict(source or {}), outside_band=dict(outside_band or {}),
+        window_s=(float(t[0]), float(t[-1])) if len(t) else None)

@@ -2,14 +2,20 @@
 
 Entity paths (timeline ``time``, a duration in seconds on the simulation's time base):
 
-    /recorded/gyro/{x,y,z}    recorded gyro, rad/s (after alignment)
+    /recorded/gyro/{x,y,z}    recorded gyro, rad/s (after alignment); with several
+                              recordings /recorded/<name>/gyro/{x,y,z}, one per file
     /simulated/gyro/{x,y,z}   simulated gyro, rad/s (when a simulation is given)
-    /residual/gyro/{x,y,z}    recorded - simulated, rad/s
-    /envelope/{recorded,simulated}  coning envelope (see replay.metrics)
+    /residual/gyro/{x,y,z}    recorded - simulated, rad/s (/residual/<name>/... likewise)
+    /band/gyro/{x,y,z}/{lo,hi}  the 5 and 95 % of the simulated band (--vary), rad/s
+    /envelope/{recorded,simulated,<name>}  coning envelope (see replay.metrics)
     /envelope/threshold       the threshold line
     /spectrum/{recorded,simulated}/{x,y,z}  dominant frequency per STFT segment, Hz
+    /spectrogram/recorded/{x,y,z}  short-time power spectrum (static image: frequency
+                              up, time right, dB), its axes described in .../axes
+    /channels/<name>          further numeric channels (--channels)
     /phases                   flight-phase transitions and burnout (TextLog)
-    /metrics                  the metrics table (TextDocument, static)
+    /metrics                  the metrics report (markdown code block, static): source,
+                              choices, alignment and confidence, table, warnings
 
 The blueprint has one TimeSeriesView per axis (recorded, simulated, residual), one for
 the envelope and one for the dominant frequency, and a text log of the phases. All
@@ -21,7 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import subprocess
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +38,20 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 AXES = ("x", "y", "z")
 COLORS = {"recorded": (31, 119, 180), "simulated": (255, 127, 14), "residual": (120, 120, 120),
-          "threshold": (214, 39, 40)}
+          "threshold": (214, 39, 40), "band": (255, 187, 120)}
+_PALETTE = ((44, 160, 44), (148, 103, 189), (140, 86, 75), (227, 119, 194), (23, 190, 207),
+            (188, 189, 34), (127, 127, 127))
+
+
+@dataclass(frozen=True)
+class OtherFlight:
+    """A further recording drawn over the same simulation (`OverlayData.others`)."""
+
+    label: str
+    t_s: Array
+    recorded: dict[str, Array]           # axis -> rad/s
+    simulated: dict[str, Array] | None   # the simulation on this flight's time base
+    envelope: Array
 
 
 @dataclass(frozen=True)
@@ -50,6 +69,11 @@ class OverlayData:
     phases: list[tuple[float, str]]
     metrics_text: str
     title: str = "burnout replay"
+    label: str = "recorded"              # the (first) recording's name, for legends
+    others: tuple[OtherFlight, ...] = ()
+    band: tuple[Array, dict[str, Array], dict[str, Array], str] | None = None  # t, lo, hi, label
+    spectrograms: dict[str, tuple[Array, Array, Array]] = field(default_factory=dict)
+    channels: dict[str, tuple[Array, Array]] = field(default_factory=dict)  # name -> (t, y)
 
 
 def _series(rec: rr.RecordingStream, path: str, t: Array, y: Array) -> int:
@@ -66,45 +90,99 @@ def _style(rec: rr.RecordingStream, path: str, name: str, color: tuple[int, int,
            recording=rec)
 
 
-def blueprint(has_sim: bool) -> rrb.Blueprint:
-    """One TimeSeriesView per axis, then envelope and dominant frequency, then phases."""
+def entity_name(label: str) -> str:
+    """A recording's label as one entity path part (letters, digits, '_', '-', '.')."""
+    return "".join(ch if ch.isalnum() or ch in "_-." else "_" for ch in label) or "flight"
+
+
+def _flight_paths(data: OverlayData) -> list[str]:
+    """The prefix under /recorded and /residual of each flight ("" for a single one)."""
+    if not data.others:
+        return [""]
+    return ["/" + entity_name(data.label)] + ["/" + entity_name(o.label) for o in data.others]
+
+
+def blueprint(has_sim: bool, data: OverlayData | None = None) -> rrb.Blueprint:
+    """One TimeSeriesView per axis, then envelope, dominant frequency, channels and the
+    spectrograms; phases and metrics at the side."""
+    prefixes = _flight_paths(data) if data is not None else [""]
     views = []
     for ax in AXES:
-        contents = [f"/recorded/gyro/{ax}"]
+        contents = [f"/recorded{p}/gyro/{ax}" for p in prefixes]
         if has_sim:
-            contents += [f"/simulated/gyro/{ax}", f"/residual/gyro/{ax}"]
+            contents += [f"/simulated/gyro/{ax}"] + [f"/residual{p}/gyro/{ax}" for p in prefixes]
+        if data is not None and data.band is not None:
+            contents += [f"/band/gyro/{ax}/**"]
         views.append(rrb.TimeSeriesView(origin="/", contents=contents, name=f"gyro {ax} (rad/s)"))
     views.append(rrb.TimeSeriesView(origin="/envelope", name="coning envelope"))
     views.append(rrb.TimeSeriesView(origin="/spectrum", name="dominant frequency (Hz)"))
+    if data is not None and data.channels:
+        views.append(rrb.TimeSeriesView(origin="/channels", name="other channels"))
+    if data is not None and data.spectrograms:
+        views.append(rrb.Horizontal(*(rrb.Spatial2DView(
+            origin=f"/spectrogram/{key}", name=f"spectrogram {key} (Hz up, time right)")
+            for key in data.spectrograms)))
     side = rrb.Vertical(rrb.TextLogView(origin="/phases", name="phases"),
-                        rrb.TextDocumentView(origin="/metrics", name="metrics"))
-    return rrb.Blueprint(rrb.Horizontal(rrb.Vertical(*views), side, column_shares=[4, 1]),
+                        rrb.TextDocumentView(origin="/metrics", name="metrics"),
+                        row_shares=[1, 3])
+    return rrb.Blueprint(rrb.Horizontal(rrb.Vertical(*views), side, column_shares=[3, 2]),
                          collapse_panels=True)
+
+
+def _gray(power: Array) -> np.ndarray:
+    """A spectrogram (freq x time power) as an 8-bit image, dB scaled over 60 dB, low
+    frequencies at the bottom."""
+    db = 10 * np.log10(np.maximum(power, 1e-300))
+    top = float(np.nanmax(db)) if np.isfinite(db).any() else 0.0
+    img = np.clip((db - (top - 60.0)) / 60.0, 0.0, 1.0)
+    return (255 * img[::-1]).astype(np.uint8)
 
 
 def write_rrd(data: OverlayData, path: str | Path, application_id: str = "burnout_replay"
               ) -> dict[str, int]:
     """Write the overlay to `path`; returns samples sent per entity path."""
     rec = rr.RecordingStream(application_id)
-    rec.save(str(path), default_blueprint=blueprint(data.simulated is not None))
+    rec.save(str(path), default_blueprint=blueprint(data.simulated is not None, data))
     counts: dict[str, int] = {}
+    flights = [(data.label, data.t_s, data.recorded, data.simulated)] + [
+        (o.label, o.t_s, o.recorded, o.simulated) for o in data.others]
+    for k, ((label, t, recd, simd), pre) in enumerate(zip(flights, _flight_paths(data),
+                                                         strict=True)):
+        color = COLORS["recorded"] if k == 0 else _PALETTE[(k - 1) % len(_PALETTE)]
+        for ax in AXES:
+            if ax in recd:
+                p = f"/recorded{pre}/gyro/{ax}"
+                _style(rec, p, f"{label} {ax}", color)
+                counts[p] = _series(rec, p, t, recd[ax])
+            if simd is not None and ax in simd and ax in recd:
+                p = f"/residual{pre}/gyro/{ax}"
+                _style(rec, p, f"residual {label} - simulated {ax}", COLORS["residual"])
+                counts[p] = _series(rec, p, t, recd[ax] - simd[ax])
     t = data.t_s
-    for ax in AXES:
-        if ax in data.recorded:
-            p = f"/recorded/gyro/{ax}"
-            _style(rec, p, f"recorded {ax}", COLORS["recorded"])
-            counts[p] = _series(rec, p, t, data.recorded[ax])
-        if data.simulated is not None and ax in data.simulated:
-            p = f"/simulated/gyro/{ax}"
-            _style(rec, p, f"simulated {ax}", COLORS["simulated"])
-            counts[p] = _series(rec, p, t, data.simulated[ax])
-            if ax in data.recorded:
-                p = f"/residual/gyro/{ax}"
-                _style(rec, p, f"residual {ax}", COLORS["residual"])
-                counts[p] = _series(rec, p, t, data.recorded[ax] - data.simulated[ax])
+    if data.simulated is not None:
+        # The simulation on the union of the flights' windows: the first flight's base,
+        # widened by the others' where they reach further.
+        for ax in AXES:
+            if ax in data.simulated:
+                p = f"/simulated/gyro/{ax}"
+                _style(rec, p, f"simulated {ax}", COLORS["simulated"])
+                counts[p] = _series(rec, p, t, data.simulated[ax])
+    if data.band is not None:
+        tb, lo, hi, blabel = data.band
+        for ax in AXES:
+            if ax in lo:
+                for name, vals in (("lo", lo[ax]), ("hi", hi[ax])):
+                    p = f"/band/gyro/{ax}/{name}"
+                    _style(rec, p, f"{blabel}: {'5' if name == 'lo' else '95'} % {ax}",
+                           COLORS["band"])
+                    counts[p] = _series(rec, p, tb, vals)
     unit = data.envelope_unit
-    _style(rec, "/envelope/recorded", f"recorded ({unit})", COLORS["recorded"])
+    _style(rec, "/envelope/recorded", f"{data.label} ({unit})", COLORS["recorded"])
     counts["/envelope/recorded"] = _series(rec, "/envelope/recorded", t, data.envelope_recorded)
+    for k, o in enumerate(data.others):
+        p = f"/envelope/{entity_name(o.label)}"
+        _style(rec, p, f"{o.label} ({unit})", _PALETTE[k % len(_PALETTE)])
+        counts[p] = _series(rec, p, o.t_s, o.envelope)
     if data.envelope_simulated is not None:
         _style(rec, "/envelope/simulated", f"simulated ({unit})", COLORS["simulated"])
         counts["/envelope/simulated"] = _series(rec, "/envelope/simulated", t,
@@ -114,14 +192,29 @@ def write_rrd(data: OverlayData, path: str | Path, application_id: str = "burnou
                                             np.full(2, data.threshold))
     for key, (ts, hz) in data.spectrum.items():
         p = f"/spectrum/{key}"
+        _style(rec, p, f"dominant f {key.replace('recorded', data.label)}",
+               COLORS["simulated"] if key.startswith("simulated") else COLORS["recorded"])
         counts[p] = _series(rec, p, ts, hz)
+    for name, (ts, y) in data.channels.items():
+        p = f"/channels/{entity_name(name)}"
+        _style(rec, p, f"{data.label} {name}", COLORS["recorded"])
+        counts[p] = _series(rec, p, ts, y)
+    for key, (ts, fs, power) in data.spectrograms.items():
+        p = f"/spectrogram/{key}"
+        rr.log(p, rr.Image(_gray(power), color_model="L"), static=True, recording=rec)
+        rr.log(f"{p}/axes", rr.TextDocument(
+            f"{key}: frequency 0 .. {fs[-1]:.1f} Hz upwards, time {ts[0]:.2f} .. {ts[-1]:.2f} s "
+            "rightwards, power in dB over 60 dB"), static=True, recording=rec)
+        counts[p] = int(power.shape[1])
     if data.phases:
         ts = np.array([p[0] for p in data.phases])
         rr.send_columns("/phases", indexes=[rr.TimeColumn("time", duration=ts)],
                         columns=rr.TextLog.columns(text=[p[1] for p in data.phases]),
                         recording=rec)
         counts["/phases"] = len(data.phases)
-    rr.log("/metrics", rr.TextDocument(data.metrics_text, media_type="text/plain"),
+    # Markdown with the table in a code block: monospace, no wrapping of the columns.
+    rr.log("/metrics", rr.TextDocument(f"```text\n{data.metrics_text}\n```",
+                                       media_type="text/markdown"),
            static=True, recording=rec)
     rec.flush()
     rec.disconnect()

@@ -1,29 +1,29 @@
 """`burnout replay`: read a recorded flight gyro trace, align it with a simulation, compare.
 
-Prints the alignment and a metrics table; writes the overlay to an .rrd (Rerun), a PNG
+Prints what was read and chosen, the alignment and a metrics table (one row per flight
+and axis for several recordings); writes the overlay to an .rrd (Rerun), a PNG
 (matplotlib) and the metrics as JSON on request. Without --sim/--scenario the recorded
-trace is shown alone with its own metrics.
+trace is shown alone with its own metrics. --vary draws a band of simulations.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import signal
 from pathlib import Path
 
 from burnout.commands.common import positive_float
 from sim.errors import InputError
 
-LOW_CONFIDENCE = 0.3  # below this the correlation peak is hardly above chance for noisy logs
-
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("replay", help="compare a recorded flight gyro trace with a simulation",
-                       description="Read a recorded gyro trace (CSV, CATS, Altus Metrum, "
-                       ".tlog, DataFlash .bin, ULog, MCAP), align it with a simulation and "
+    p = sub.add_parser("replay", help="compare recorded flight gyro traces with a simulation",
+                       description="Read recorded gyro traces (CSV, CATS, Altus Metrum, "
+                       ".tlog, DataFlash .bin, ULog, MCAP), align each with a simulation and "
                        "report per-axis metrics; optionally write a Rerun .rrd, a PNG, JSON.")
-    p.add_argument("recorded", metavar="RECORDED", help="recorded log file")
+    p.add_argument("recorded", metavar="RECORDED", nargs="+",
+                   help="recorded log file(s): several are each aligned on the same event and "
+                        "overlaid")
     p.add_argument("--format", choices=("csv", "cats", "altus", "tlog", "bin", "ulog", "mcap"),
                    help="file format (default: from the suffix and CSV header)")
     p.add_argument("--columns", metavar="MAP",
@@ -33,10 +33,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--axes", metavar="MAP",
                    help="recorded axes into the simulation's body frame (x along the thrust), "
                         "e.g. x=-y,y=x,z=z for a CATS board mounted with y along the rocket")
+    p.add_argument("--channels", metavar="NAMES",
+                   help="further numeric columns/fields to draw as time series, comma-separated "
+                        "(e.g. height,pressure for an Altus export)")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--sim", metavar="FILE", help="simulation to compare with (.npz, .csv, .mcap)")
     src.add_argument("--scenario", metavar="NAME", help="run this scenario to compare with")
     p.add_argument("--sensors", metavar="PRESET", help="with --scenario: simulate the instruments")
+    p.add_argument("--vary", metavar="FIELD=DIST", action="append", default=[],
+                   help="with --scenario: draw this field (as burnout sweep --vary) in --runs "
+                        "simulations and draw their 5-95 %% band; repeatable")
+    p.add_argument("--runs", type=int, default=16, metavar="N",
+                   help="simulations for the --vary band (default 16)")
+    p.add_argument("--seed", type=int, default=0, metavar="N",
+                   help="seed of the --vary draws (default 0)")
     p.add_argument("--align", default="auto", metavar="auto|event|OFFSET_S",
                    help="auto (cross-correlation), event (burnout), or an offset in s added to "
                         "the recorded times (default auto)")
@@ -47,7 +57,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         " or 5 deg/s)")
     p.add_argument("--rrd", metavar="OUT.rrd", help="write the Rerun overlay")
     p.add_argument("--png", metavar="OUT.png", help="draw the overlay with matplotlib")
-    p.add_argument("--json", metavar="OUT.json", help="write the metrics as JSON")
+    p.add_argument("--json", metavar="OUT.json",
+                   help="write the metrics as JSON (a list, one per recording, for several)")
     p.add_argument("--spawn", action="store_true", help="open the overlay in the Rerun viewer")
     p.add_argument("--serve", action="store_true",
                    help="serve the overlay to the web viewer on 127.0.0.1 until Ctrl-C")
@@ -64,86 +75,70 @@ def _check_suffix(flag: str, value: str | None, suffix: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from replay.align import Alignment, align_auto, align_event, common_time_base, resample
-    from replay.common import phases_of, warnings_of
     from replay.load import load_recording, load_simulation, remap_axes, simulate_scenario
-    from replay.metrics import compare, coning_envelope, dominant_frequency
+    from replay.session import compare_flight, flights_table, parse_offset, unique_labels
 
     for flag, value, suffix in (("--rrd", args.rrd, ".rrd"), ("--png", args.png, ".png"),
                                 ("--json", args.json, ".json")):
         _check_suffix(flag, value, suffix)
-    rec = load_recording(args.recorded, args.format, args.columns, args.imu)
-    if args.axes:
-        rec = remap_axes(rec, args.axes)
-    print(f"recorded: {args.recorded} ({rec.metadata.get('format')}"
-          f"{', ' + rec.metadata['imu'] if 'imu' in rec.metadata else ''}): {len(rec)} samples, "
-          f"{rec.t_s[0]:.3f} .. {rec.t_s[-1]:.3f} s")
-    for w in warnings_of(rec):
-        print(f"warning: {w}")
+    if args.align not in ("auto", "event"):
+        parse_offset(args.align)  # a bad offset fails before any file is read
+    if args.vary and not args.scenario:
+        raise InputError("--vary: needs --scenario (the scenario whose fields are drawn)")
+    channels = tuple(c.strip() for c in (args.channels or "").split(",") if c.strip())
+    labels = unique_labels(args.recorded)
+    recs = []
+    for path, label in zip(args.recorded, labels, strict=True):
+        rec = load_recording(path, args.format, args.columns, args.imu, channels)
+        if args.axes:
+            rec = remap_axes(rec, args.axes)
+        _describe(path, rec)
+        recs.append((label, rec))
     sim = None
     if args.sim:
         sim = load_simulation(args.sim)
     elif args.scenario:
         sim = simulate_scenario(args.scenario, args.sensors)
-    if sim is None:
-        alignment = Alignment(0.0, "none", 1.0, "no simulation")
-        if args.align not in ("auto", "event"):
-            alignment = Alignment(_offset(args.align), "manual", 1.0)
-        t = rec.t_s + alignment.offset_s
-        rec_c = resample(rec, t, alignment.offset_s)
-        sim_c = None
+    band = None
+    if args.vary:
+        from replay.band import simulate_band
+
+        band = simulate_band(args.scenario, args.vary, args.runs, args.seed)
+        print(f"band: 5-95 % of {band.runs} simulations ({band.label})")
+    flights = [compare_flight(label, rec, sim, args.align, max_lag_s=args.max_lag,
+                              threshold=args.threshold, band=band) for label, rec in recs]
+    for fl in flights:
+        a = fl.alignment
+        pre = f"{fl.label}: " if len(flights) > 1 else ""
+        print(f"{pre}alignment: {a.method}, offset {a.offset_s:+.4f} s, confidence "
+              f"{a.confidence:.3f}{'; ' + a.detail if a.detail else ''}")
+        for w in fl.warnings[len(_reader_warnings(fl)):]:
+            print(f"{pre}warning: {w}")
+    if len(flights) == 1:
+        print(flights[0].metrics.table())
     else:
-        if args.align == "auto":
-            alignment = align_auto(rec, sim, max_lag_s=args.max_lag)
-        elif args.align == "event":
-            alignment = align_event(rec, sim)
-        else:
-            alignment = Alignment(_offset(args.align), "manual", 1.0)
-        t = common_time_base(rec, sim, alignment.offset_s)
-        rec_c = resample(rec, t, alignment.offset_s)
-        sim_c = resample(sim, t)
-    print(f"alignment: {alignment.method}, offset {alignment.offset_s:+.4f} s, confidence "
-          f"{alignment.confidence:.3f}{'; ' + alignment.detail if alignment.detail else ''}")
-    if alignment.method == "auto" and alignment.confidence < LOW_CONFIDENCE:
-        print(f"warning: low alignment confidence ({alignment.confidence:.2f} < "
-              f"{LOW_CONFIDENCE}): the traces share little shape; try --align event or an offset")
-    metrics = compare(rec_c, sim_c, threshold=args.threshold,
-                      alignment={"method": alignment.method, "offset_s": alignment.offset_s,
-                                 "confidence": alignment.confidence,
-                                 "detail": alignment.detail})
-    print(metrics.table())
+        print(flights_table(flights))
     if args.json:
-        _write(args.json, lambda p: Path(p).write_text(metrics.to_json() + "\n"))
+        import json
+
+        text = (flights[0].metrics.to_json() if len(flights) == 1 else
+                "[\n" + ",\n".join(fl.metrics.to_json() for fl in flights) + "\n]")
+        json.loads(text)  # a list of the same objects, valid JSON
+        _write(args.json, lambda p: Path(p).write_text(text + "\n"))
     if (args.serve or args.spawn) and not args.rrd:
         import tempfile
 
         args.rrd = str(Path(tempfile.mkdtemp(prefix="burnout-replay-")) / "overlay.rrd")
-    if args.rrd or args.png:
-        axes = ("x", "y", "z")
-        recd = {a: rec_c.channels[f"gyro_{a}_rad_s"] for a in axes
-                if f"gyro_{a}_rad_s" in rec_c.channels}
-        simd = ({a: sim_c.channels[f"gyro_{a}_rad_s"] for a in axes
-                 if f"gyro_{a}_rad_s" in sim_c.channels} if sim_c is not None else None)
-        angle = False  # a recorded gyro gives rates: compare rate envelopes
-        env_r, unit = coning_envelope(rec_c, angle=angle)
-        env_s = coning_envelope(sim_c, angle=angle)[0] if sim_c is not None else None
-        spectrum = {f"recorded/{a}": dominant_frequency(t, v) for a, v in recd.items()}
-        if simd:
-            spectrum.update({f"simulated/{a}": dominant_frequency(t, v) for a, v in simd.items()})
-        phases = [(tp + alignment.offset_s, name) for tp, name in phases_of(rec)]
-        title = f"{Path(args.recorded).name} vs {args.sim or args.scenario or 'nothing'}"
-        if args.rrd:
-            from replay.overlay import OverlayData, write_rrd
+    title = (f"{', '.join(labels)} vs {args.sim or args.scenario or 'nothing'}")
+    if args.rrd:
+        from replay.overlay import write_rrd
 
-            data = OverlayData(t, recd, simd, env_r, env_s, unit, metrics.envelope_threshold,
-                               spectrum, phases, metrics.table(), title)
-            _write(args.rrd, lambda p: write_rrd(data, p))
-        if args.png:
-            from replay.figures import overlay_figure
+        data = _overlay_data(flights, band, channels, title)
+        _write(args.rrd, lambda p: write_rrd(data, p))
+    if args.png:
+        from replay.figures import comparison_figure
 
-            _write(args.png, lambda p: overlay_figure(
-                t, recd, simd, (env_r, env_s, unit, metrics.envelope_threshold), spectrum,
-                phases, p, title))
+        _write(args.png, lambda p: comparison_figure(flights, band, p, title))
     if args.spawn:
         from replay.overlay import spawn_viewer
 
@@ -169,15 +164,62 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _offset(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise InputError(f"--align: expected auto, event or an offset in seconds, got {text!r}"
-                         ) from None
-    if not math.isfinite(v):
-        raise InputError(f"--align: offset must be finite, got {text!r}")
-    return v
+def _reader_warnings(fl) -> list[str]:
+    from replay.common import warnings_of
+
+    return warnings_of(fl.source)
+
+
+def _describe(path: str, rec) -> None:
+    """What was read and chosen, then the reader's and the plausibility warnings."""
+    from replay.common import warnings_of
+
+    meta = rec.metadata
+    print(f"recorded: {path} ({meta.get('format')}"
+          f"{', ' + meta['imu'] if 'imu' in meta else ''}): {len(rec)} samples, "
+          f"{rec.t_s[0]:.3f} .. {rec.t_s[-1]:.3f} s"
+          + (f" from {meta['time_origin_utc']}" if "time_origin_utc" in meta else ""))
+    if meta.get("choice"):
+        print(f"  used: {meta['choice']}")
+    for w in warnings_of(rec):
+        print(f"warning: {w}")
+
+
+def _overlay_data(flights, band, channels: tuple[str, ...], title: str):
+    """The Rerun overlay's data: the first flight in full, the others as overlays."""
+    from replay.common import phases_of
+    from replay.metrics import coning_envelope, dominant_frequency, spectrogram
+    from replay.overlay import OtherFlight, OverlayData
+
+    def gyro(tr) -> dict:
+        return {a: tr.channels[f"gyro_{a}_rad_s"] for a in "xyz"
+                if f"gyro_{a}_rad_s" in tr.channels}
+
+    first = flights[0]
+    t = first.t_s
+    recd = gyro(first.recorded)
+    simd = gyro(first.simulated) if first.simulated is not None else None
+    env_r, unit = coning_envelope(first.recorded, angle=False)  # recorded gyros give rates
+    env_s = coning_envelope(first.simulated, angle=False)[0] if simd is not None else None
+    spectrum = {f"recorded/{a}": dominant_frequency(t, v) for a, v in recd.items()}
+    if simd:
+        spectrum.update({f"simulated/{a}": dominant_frequency(t, v) for a, v in simd.items()})
+    grams = {f"recorded/{a}": spectrogram(first.source.t_s + first.alignment.offset_s,
+                                          first.source.channels[f"gyro_{a}_rad_s"])
+             for a in recd}
+    phases = [(tp + first.alignment.offset_s, name) for tp, name in phases_of(first.source)]
+    others = tuple(OtherFlight(fl.label, fl.t_s, gyro(fl.recorded),
+                               gyro(fl.simulated) if fl.simulated is not None else None,
+                               coning_envelope(fl.recorded, angle=False)[0])
+                   for fl in flights[1:])
+    chans = {f"{fl.label}/{c}" if len(flights) > 1 else c:
+             (fl.source.t_s + fl.alignment.offset_s, fl.source.channels[c])
+             for fl in flights for c in channels if c in fl.source.channels}
+    text = "\n\n".join(fl.metrics.report() for fl in flights)
+    band_t = (band.t_s, band.lo, band.hi, band.label) if band is not None else None
+    return OverlayData(t, recd, simd, env_r, env_s, unit, first.metrics.envelope_threshold,
+                       spectrum, phases, text, title, first.label, others, band_t, grams,
+                       chans)
 
 
 def _write(path: str, fn) -> None:
