@@ -19,7 +19,6 @@ integers past float range, format definitions missing the fields read).
 from __future__ import annotations
 
 import base64
-import contextlib
 import json
 import struct
 import time
@@ -29,7 +28,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers.replay_files import CATS_ABSENT, CATS_LOG, write_dataflash, write_mcap, write_tlog, write_ulog
+from helpers.replay_files import (
+    CATS_ABSENT,
+    CATS_LOG,
+    write_dataflash,
+    write_mcap,
+    write_tlog,
+    write_ulog,
+)
 
 from replay.common import warnings_of
 from replay.csv_reader import read_altus, read_cats, read_generic, sniff

@@ -14,7 +14,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers.replay_files import CATS_ABSENT, CATS_LOG, ROOT, write_dataflash, write_mcap, write_tlog, write_ulog
+from helpers.replay_files import (
+    CATS_ABSENT,
+    CATS_LOG,
+    ROOT,
+    write_dataflash,
+    write_mcap,
+    write_tlog,
+    write_ulog,
+)
 
 from replay.common import warnings_of
 from replay.csv_reader import read_altus, read_cats, read_generic, sniff
