@@ -166,13 +166,14 @@ def _auto_map(path: Path, header: list[str]) -> ColumnMap:
     return ColumnMap(tcol, 1.0, chans)
 
 
-def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = None
-          ) -> dict[str, Trace]:
+def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = None,
+          extra: tuple[str, ...] = ()) -> dict[str, Trace]:
     header, reader, fh = _open_rows(path)
     with fh:
         if cmap is None:
             cmap = _auto_map(path, header)
         index = {h: i for i, h in enumerate(header)}
+        cmap = _with_extra(cmap, tuple(c for c in extra if c in index))  # those it has
         wanted = [cmap.time, *(c for c, _ in cmap.channels.values())]
         for col in wanted + ([cmap.phase] if cmap.phase else []):
             if col not in index:
@@ -329,8 +330,8 @@ def _with_extra(cmap: ColumnMap, extra: tuple[str, ...]) -> ColumnMap:
 
 def read_cats(path: str | Path, extra: tuple[str, ...] = ()) -> dict[str, Trace]:
     """A CATS IMU export: one Trace per IMU id (``IMU0``, ``IMU1``, ...), in file order.
-    `extra` names further columns to read as channels."""
-    traces = _read(Path(path), _with_extra(CATS_MAP, extra), "cats", group_col="id")
+    `extra` names further columns to read as channels (those the file has)."""
+    traces = _read(Path(path), CATS_MAP, "cats", group_col="id", extra=extra)
     counts = json.dumps({k: len(v) for k, v in traces.items()})
     for tr in traces.values():
         tr.metadata["imu_sample_counts"] = counts
@@ -340,7 +341,7 @@ def read_cats(path: str | Path, extra: tuple[str, ...] = ()) -> dict[str, Trace]
 def read_altus(path: str | Path, extra: tuple[str, ...] = ()) -> Trace:
     """An Altus Metrum TeleMega/EasyMega CSV export (see the module docstring); `extra`
     names further columns (``height``, ``pressure``...) to read as channels."""
-    return _read(Path(path), _with_extra(ALTUS_MAP, extra), "altus")[""]
+    return _read(Path(path), ALTUS_MAP, "altus", extra=extra)[""]
 
 
 def read_generic(path: str | Path, columns: str | ColumnMap | None = None,
@@ -353,10 +354,9 @@ def read_generic(path: str | Path, columns: str | ColumnMap | None = None,
         header, _, fh = _open_rows(p)
         fh.close()
         cmap = _auto_map(p, header)
-    cmap = _with_extra(cmap, extra)
     if not any(c.startswith("gyro_") for c in cmap.channels):
         found = ", ".join(c for _, (c, _f) in cmap.channels.items()) or "none"
         raise InputError(f"{p}: no gyro column (expected gyro_x_rad_s, gyro_y_rad_s, "
                          f"gyro_z_rad_s, *_deg_s or a --columns map with gx, gy, gz; "
                          f"found: {found[:200]})")
-    return _read(p, cmap, "csv")[""]
+    return _read(p, cmap, "csv", extra=extra)[""]

@@ -32,16 +32,12 @@ def load_recording(path: str | Path, fmt: str | None = None, columns: str | None
     a ULog topic or an MCAP topic; the default is the first (CATS) or best source.
     The trace's metadata says what was chosen and why (``choice``) and carries the
     reader's and the plausibility checks' warnings (`replay.plausibility`). `channels`
-    names further numeric columns or fields to keep (CSV columns are read for them);
-    InputError listing what the file has when one is absent."""
+    names further numeric columns or fields to keep (CSV columns are read for them
+    where the file has them; the caller checks which it got)."""
     from replay.common import GYRO, add_warnings
     from replay.plausibility import check
 
     trace = _read_recording(path, fmt, columns, imu, tuple(channels))
-    missing = [c for c in channels if c not in trace.channels]
-    if missing:
-        raise InputError(f"--channels: {path}: no channel {missing[0]!r} (has: "
-                         f"{', '.join(trace.channels)[:300]})")
     if not any(c in trace.channels for c in GYRO):
         cands = trace.metadata.get("candidates")
         raise InputError(f"{path}: no gyro channel (expected {', '.join(GYRO)}; found "
@@ -61,10 +57,7 @@ def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
     if fmt == "cats":
         from replay.csv_reader import read_cats
 
-        try:
-            traces = read_cats(path, extra)
-        except InputError as exc:
-            raise _extra_hint(exc, extra) from None
+        traces = read_cats(path, extra)
         key = imu or next(iter(traces))
         if key not in traces:
             raise InputError(f"{path}: no IMU {key!r} (IMUs: {', '.join(traces)})")
@@ -76,17 +69,11 @@ def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
     if fmt == "altus":
         from replay.csv_reader import read_altus
 
-        try:
-            return read_altus(path, extra)
-        except InputError as exc:
-            raise _extra_hint(exc, extra) from None
+        return read_altus(path, extra)
     if fmt == "csv":
         from replay.csv_reader import read_generic
 
-        try:
-            return read_generic(path, columns, extra)
-        except InputError as exc:
-            raise _extra_hint(exc, extra) from None
+        return read_generic(path, columns, extra)
     if fmt == "tlog":
         from replay.mavlink_reader import read_tlog
 
@@ -118,14 +105,6 @@ def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
         acc = resample(traces["/imu/accel"], tr.t_s)
         tr.channels.update({k: v for k, v in acc.channels.items() if k.startswith("accel_")})
     return tr
-
-
-def _extra_hint(exc: InputError, extra: tuple[str, ...]) -> InputError:
-    """A missing --channels column named as such."""
-    text = str(exc)
-    if extra and any(f"no column {c!r}" in text for c in extra):
-        return InputError(f"--channels: {text}")
-    return exc
 
 
 def remap_axes(trace: Trace, spec: str) -> Trace:

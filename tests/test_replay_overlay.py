@@ -139,3 +139,62 @@ def test_cli_low_confidence_warns(tmp_path, capsys):
             t, *rng.standard_normal((3, t.size)), strict=True)) + "\n")
     assert main(["replay", str(rec), "--sim", str(tmp_path / "a.npz")]) == 0
     assert "warning: low alignment confidence" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_cli_several_recordings_band_spectrogram_channels(tmp_path, env, capsys):
+    """Two recordings of the same flight (tlog, Altus) against case5 with a --vary band of
+    3 runs: each flight's series under its own name, the band's 5 and 95 % lines with one
+    row per simulated sample, a spectrogram image per axis, the extra channel, a JSON
+    list, and the metrics document holding each flight's confidence and warnings."""
+    rrd, js = tmp_path / "m.rrd", tmp_path / "m.json"
+    tlog, altus = FIXTURES / "synthetic_case5.tlog", FIXTURES / "synthetic_case5_altus.csv"
+    rc = main(["replay", str(tlog), str(altus), "--scenario", "case5", "--align", "event",
+               "--vary", "roll_rate_scale=normal(1,0.05)", "--runs", "3", "--channels",
+               "state", "--rrd", str(rrd), "--json", str(js)])
+    out = capsys.readouterr().out
+    assert rc == 0
+    res = subprocess.run([str(RERUN), "rrd", "verify", str(rrd)], env=env, capture_output=True,
+                         text=True, timeout=60)
+    assert res.returncode == 0 and "verified without error" in (res.stdout + res.stderr)
+    m = json.loads(js.read_text())
+    assert isinstance(m, list) and len(m) == 2
+    assert [x["source"]["file"] for x in m] == [str(tlog), str(altus)]
+    # one table row per flight and axis
+    assert sum(line.startswith(("synthetic_case5.tlog ", "synthetic_case5_altus.csv "))
+               for line in out.splitlines()) == 6
+    counts = _rrd_counts(rrd)
+    for name, flight in (("synthetic_case5.tlog", m[0]), ("synthetic_case5_altus.csv", m[1])):
+        for ax in "xyz":
+            assert 0.9 * flight["samples"] <= counts[f"/recorded/{name}/gyro/{ax}"] \
+                <= flight["samples"]
+            assert counts[f"/residual/{name}/gyro/{ax}"] == counts[f"/recorded/{name}/gyro/{ax}"]
+        assert set(flight["outside_band"]) == set("xyz")
+        assert all(0.0 <= v <= 1.0 for v in flight["outside_band"].values())
+    sim_samples = 6001  # case5: 6 s at 1000 Hz, the band on the simulation's own time base
+    for ax in "xyz":
+        assert counts[f"/band/gyro/{ax}/lo"] == counts[f"/band/gyro/{ax}/hi"] == sim_samples
+        assert counts[f"static:/spectrogram/recorded/{ax}"] == 1
+    altus_rows = sum(1 for line in altus.read_text().splitlines()[1:] if line.strip())
+    assert 0.9 * altus_rows <= counts["/channels/synthetic_case5_altus.csv_state"] <= altus_rows
+    from rerun.chunk import RrdReader
+
+    text = ""
+    for chunk in RrdReader(rrd).stream():
+        if chunk.entity_path == "/metrics":
+            text = str(chunk.to_record_batch().to_pylist())
+    assert text.count("confidence 1.000") == 2 and "rows out of time order sorted" in text
+
+
+def test_align_event_failure_lists_the_sources(tmp_path, capsys):
+    """--align event on a source without an accelerometer names the other sources."""
+    from helpers.replay_files import write_tlog
+
+    t = np.arange(0.0, 3.0, 0.01)
+    g = np.column_stack([np.sin(t), np.cos(t), t])
+    p = tmp_path / "att.tlog"
+    write_tlog(p, t, g, kind="ATTITUDE")
+    assert main(["replay", str(p), "--scenario", "case5", "--align", "event"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--align event" in err and "ATTITUDE x300" in err
+    assert "--imu" in err

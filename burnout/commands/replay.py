@@ -94,6 +94,10 @@ def run(args: argparse.Namespace) -> int:
             rec = remap_axes(rec, args.axes)
         _describe(path, rec)
         recs.append((label, rec))
+    for c in channels:
+        if not any(c in rec.channels for _, rec in recs):
+            raise InputError(f"--channels: no recording has {c!r} ({recs[0][0]} has: "
+                             f"{', '.join(recs[0][1].channels)[:300]})")
     sim = None
     if args.sim:
         sim = load_simulation(args.sim)
