@@ -62,10 +62,14 @@ def interp_finite(t_new: Array, t: Array, y: Array, max_gap_s: float | None = No
 def resample(trace: Trace, t_new: Array, offset_s: float = 0.0, gap_factor: float = 2.5
              ) -> Trace:
     """`trace` shifted by `offset_s` and linearly interpolated onto `t_new` (s); gaps
-    longer than `gap_factor` median sample intervals become NaN."""
+    longer than `gap_factor` usual sample intervals (the larger of the median and the
+    95th percentile) become NaN."""
     t = trace.t_s + offset_s
     t_new = np.asarray(t_new, dtype=float)
-    gap = gap_factor * float(np.median(np.diff(t))) if t.size > 1 else None
+    # against the usual longest step (95th percentile), so a bursty logger's regular
+    # long step is not a gap
+    gap = (gap_factor * max(float(np.median(np.diff(t))), float(np.percentile(np.diff(t), 95)))
+           if t.size > 1 else None)
     return Trace(t_new, {k: interp_finite(t_new, t, v, gap) for k, v in trace.channels.items()},
                  dict(trace.units), dict(trace.metadata))
 

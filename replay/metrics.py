@@ -49,7 +49,8 @@ def peak(x: Array) -> float:
 def uniform(t_s: Array, y: Array, gap_periods: float = 2.5) -> tuple[Array, Array]:
     """(t, y) on a uniform grid at the median sample period: linear interpolation, NaN
     across gaps longer than `gap_periods` periods. Already uniform data (steps within 1 %
-    of the median) comes back as is. The grid holds at most 4x the samples (plus 4096):
+    of the median) comes back as is; a gap is a step beyond `gap_periods` times the
+    larger of the median and the 95th percentile step. The grid holds at most 4x the samples (plus 4096):
     a long gap lowers the grid rate rather than the memory bound."""
     t = np.asarray(t_s, dtype=float)
     v = np.asarray(y, dtype=float)
@@ -70,7 +71,9 @@ def uniform(t_s: Array, y: Array, gap_periods: float = 2.5) -> tuple[Array, Arra
     tt, vv = t[ok], v[ok]
     out = np.interp(grid, tt, vv)
     j = np.clip(np.searchsorted(tt, grid), 1, tt.size - 1)
-    out[(tt[j] - tt[j - 1]) > gap_periods * dt] = np.nan
+    # A gap is long against the usual longest step (95th percentile), not the median:
+    # a bursty logger's regular long step is no gap.
+    out[(tt[j] - tt[j - 1]) > gap_periods * max(dt, float(np.percentile(d, 95)))] = np.nan
     return grid, out
 
 

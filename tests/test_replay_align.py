@@ -138,3 +138,85 @@ def test_dominant_frequency_tracks_a_step():
     y = np.where(t < 2, np.sin(2 * np.pi * 3 * t), np.sin(2 * np.pi * 11 * t))
     tt, f = dominant_frequency(t, y, 0.5)
     assert np.all(np.abs(f[tt < 1.7] - 3) < 0.5) and np.all(np.abs(f[tt > 2.3] - 11) < 0.5)
+
+
+def test_auto_confidence_is_pearson_r_over_the_overlap():
+    """The documented confidence: Pearson's r over the overlap, each overlap's own mean
+    subtracted. The recorded trace is a window of the simulated one plus a constant, on a
+    trend: at the true lag r is 1 (np.corrcoef on the overlapping samples, the reference),
+    whatever the whole series' means."""
+    t_sim = np.arange(0.0, 10.0, 0.01)
+    y_sim = np.sin(2 * np.pi * 1.3 * t_sim) + 0.5 * t_sim
+    offset = 3.0  # t_sim = t_rec + offset
+    t_rec = np.arange(0.0, 3.0, 0.01)
+    y_rec = np.interp(t_rec + offset, t_sim, y_sim) + 2.0
+    sim = Trace(t_sim, {"gyro_x_rad_s": y_sim})
+    rec = Trace(t_rec, {"gyro_x_rad_s": y_rec})
+    a = align_auto(rec, sim, channels=("gyro_x_rad_s",))
+    assert a.offset_s == pytest.approx(offset, abs=0.01)
+    overlap = np.interp(t_rec + a.offset_s, t_sim, y_sim)
+    assert a.confidence == pytest.approx(np.corrcoef(y_rec, overlap)[0, 1], abs=2e-3)
+    assert a.confidence > 0.999
+
+
+def _cats_times() -> np.ndarray | None:
+    from helpers.replay_files import CATS_LOG
+
+    if not CATS_LOG.is_file():
+        return None
+    return np.loadtxt(CATS_LOG, delimiter=",", skiprows=1, usecols=(0,))
+
+
+def _patterns() -> dict[str, np.ndarray]:
+    """Irregular timestamp patterns: random jitter, dropouts, a mixed rate; and the real
+    flight log's own timestamps, jittered and with gaps cut out."""
+    rng = np.random.default_rng(15)
+    out = {
+        "jittered": np.cumsum(rng.uniform(0.001, 0.007, 3000)),
+        "gaps": np.delete(np.arange(0, 12, 0.004), np.r_[500:900, 1500:1520, 2200:2600]),
+        "two rates": np.concatenate([np.arange(0, 4, 0.008), 4 + np.arange(0, 4, 0.003)]),
+        # a bursty logger: two samples 2 ms apart, then 8 ms (median 2 ms, mean 4 ms)
+        "bursty": np.cumsum(np.tile([0.002, 0.002, 0.008], 1000)),
+    }
+    cats = _cats_times()
+    if cats is not None:
+        c = cats[:3000]
+        c = c + rng.uniform(-0.003, 0.003, c.size)  # the 100 Hz log's pattern, jittered
+        out["cats jittered"] = np.sort(np.delete(c, np.r_[800:950, 2000:2010]))
+    return out
+
+
+@pytest.mark.parametrize("name", ["jittered", "gaps", "two rates", "bursty", "cats jittered"])
+def test_dominant_frequency_on_irregular_timestamps(name):
+    """A pure 20 Hz sine sampled at irregular real-world times reads 20 Hz (reference:
+    the sine's own frequency; tolerance 0.3 Hz, a sixth of the 2 Hz resolution of the
+    0.5 s segments). On the bursty pattern the naive FFT of the samples as if uniform
+    at the median rate (what replay did) reads about 2x off: the pattern tells."""
+    pats = _patterns()
+    if name not in pats:
+        from helpers.replay_files import CATS_ABSENT
+
+        pytest.skip(CATS_ABSENT)
+    t = pats[name]
+    y = np.sin(2 * np.pi * 20.0 * t)
+    tr = Trace(t, {"gyro_x_rad_s": y})
+    m = compare(tr, None)
+    assert m.axes["x"].dominant_recorded_hz == pytest.approx(20.0, abs=0.3)
+    fs = 1.0 / np.median(np.diff(t))
+    spec = np.abs(np.fft.rfft((y - y.mean()) * np.hanning(y.size)))
+    naive = np.fft.rfftfreq(y.size, 1.0 / fs)[np.argmax(spec[1:]) + 1]
+    if name == "bursty":
+        assert abs(naive - 20.0) > 2.0
+
+
+def test_dominant_frequency_ignores_flat_and_gap_segments():
+    """One flat stretch and one gap no longer turn the whole axis into '-': the median
+    is over the segments with a signal (11 Hz sine, reference its frequency)."""
+    t = np.delete(np.arange(0, 10, 0.002), np.r_[2000:2600])
+    y = np.sin(2 * np.pi * 11.0 * t)
+    y[(t > 6) & (t < 7.5)] = 0.0
+    c, f = dominant_frequency(t, y, 0.5)
+    assert np.isnan(f[(c > 6.3) & (c < 7.2)]).all()  # flat: no signal
+    assert np.isnan(f[(c > 4.1) & (c < 5.1)]).all()  # inside the gap
+    m = compare(Trace(t, {"gyro_x_rad_s": y}), None)
+    assert m.axes["x"].dominant_recorded_hz == pytest.approx(11.0, abs=0.3)

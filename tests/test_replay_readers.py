@@ -299,3 +299,22 @@ def test_dataflash_byte_built(tmp_path):
     (tmp_path / "junk.bin").write_bytes(b"junk" * 30)
     with pytest.raises(InputError, match=r"junk\.bin: not a DataFlash log: .* at byte 0"):
         read_dataflash(tmp_path / "junk.bin")
+
+
+def test_ulog_prefers_the_raw_highest_rate_gyro_and_says_so(tmp_path):
+    """The issue's log: vehicle_angular_velocity at 50 Hz and sensor_combined at 250 Hz;
+    the raw 250 Hz one is used, and the choice and the candidates are in the metadata."""
+    from helpers.replay_files import write_ulog_topics
+
+    t_fast = np.arange(0, 4, 0.004)
+    t_slow = np.arange(0, 4, 0.02)
+    g = lambda t: np.column_stack([np.sin(3 * t), np.cos(3 * t), 0 * t])  # noqa: E731
+    p = tmp_path / "two.ulg"
+    write_ulog_topics(p, {"vehicle_angular_velocity": (t_slow, g(t_slow)),
+                          "sensor_combined": (t_fast, g(t_fast))})
+    tr = read_ulog(p)
+    assert tr.metadata["topic"] == "sensor_combined" and len(tr) == t_fast.size
+    assert "250 Hz; raw gyro at the highest rate" in tr.metadata["choice"]
+    assert "vehicle_angular_velocity[0] 50 Hz" in tr.metadata["candidates"]
+    forced = read_ulog(p, "vehicle_angular_velocity")
+    assert len(forced) == t_slow.size and "--imu" in forced.metadata["choice"]

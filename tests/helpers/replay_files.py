@@ -120,3 +120,31 @@ def write_dataflash(path: Path, t_s: np.ndarray, gyro: np.ndarray) -> None:
             out += b"\xa3\x95\x81" + struct.pack("<QB6f", round(t * 1e6), inst, *g,
                                                  0.0, 0.0, -9.8 - inst)
     path.write_bytes(bytes(out))
+
+
+_ULOG_FORMATS = {
+    "sensor_combined": ("uint64_t timestamp;float[3] gyro_rad;float[3] accelerometer_m_s2;",
+                        "<Q3f3f", lambda g: (*g, 0.0, 0.0, -9.8)),
+    "vehicle_angular_velocity": ("uint64_t timestamp;float[3] xyz;", "<Q3f", tuple),
+    "sensor_gyro": ("uint64_t timestamp;float x;float y;float z;", "<Q3f", tuple),
+}
+
+
+def write_ulog_topics(path: Path, topics: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+    """A ULog with several topics (same spec as `write_ulog`), each its own msg_id and
+    instance 0, data messages interleaved in time order as a logger writes them."""
+    out = bytearray(b"ULog\x01\x12\x35" + bytes([1]) + struct.pack("<Q", 0))
+    out += _ulog_msg(b"B", bytes(16) + bytes(24))
+    for name in topics:
+        out += _ulog_msg(b"F", f"{name}:{_ULOG_FORMATS[name][0]}".encode())
+    out += _ulog_msg(b"I", bytes([len("char[5] ver_sw")]) + b"char[5] ver_swhello")
+    msgs = []
+    for msg_id, (name, (t_s, gyro)) in enumerate(topics.items(), start=1):
+        out += _ulog_msg(b"A", struct.pack("<BH", 0, msg_id) + name.encode())
+        _, pack, vals = _ULOG_FORMATS[name]
+        for t, g in zip(t_s, gyro, strict=True):
+            body = struct.pack(pack, round(t * 1e6), *vals(tuple(float(v) for v in g)))
+            msgs.append((t, msg_id, _ulog_msg(b"D", struct.pack("<H", msg_id) + body)))
+    for _, _, m in sorted(msgs, key=lambda x: (x[0], x[1])):
+        out += m
+    path.write_bytes(bytes(out))
