@@ -48,10 +48,10 @@ def peak(x: Array) -> float:
 
 def uniform(t_s: Array, y: Array, gap_periods: float = 2.5) -> tuple[Array, Array]:
     """(t, y) on a uniform grid at the median sample period: linear interpolation, NaN
-    across gaps longer than `gap_periods` periods. Already uniform data (steps within 1 %
-    of the median) comes back as is; a gap is a step beyond `gap_periods` times the
-    larger of the median and the 95th percentile step. The grid holds at most 4x the samples (plus 4096):
-    a long gap lowers the grid rate rather than the memory bound."""
+    across gaps. Already uniform data (steps within 1 % of the median) comes back as
+    is; a gap is a step beyond `gap_periods` times the larger of the median and the 95th
+    percentile step. The grid holds at most 4x the samples (plus 4096): a long gap
+    lowers the grid rate rather than the memory bound."""
     t = np.asarray(t_s, dtype=float)
     v = np.asarray(y, dtype=float)
     if t.size < 3:
