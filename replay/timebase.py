@@ -8,9 +8,10 @@ proportion to the number of samples:
 
 1. non-finite times are dropped;
 2. isolated outliers are dropped: a time further than `OUTLIER_PERIODS` median sample
-   periods from the running median of its 7 neighbours (file order) is a corrupt
-   stamp, not a sample (a median filter keeps real steps and gaps, which shift every
-   later sample, and rejects up to three bad stamps in a row);
+   periods from the median of the 7 stamps around it (file order) is a corrupt stamp,
+   not a sample (a median keeps real steps and gaps, which shift every later sample,
+   and rejects up to three bad stamps in a row); only stamps next to a step that large
+   are examined;
 3. the log is split into segments at a time reset (a step back of more than
    `OUTLIER_PERIODS` periods) or a jump forward of more than `SPLIT_PERIODS` periods
    and `SPLIT_MIN_S`; the segment with the most samples is kept;
@@ -64,14 +65,28 @@ def median_period(t: Array) -> float:
 
 
 def _outliers(t: Array, period: float) -> NDArray[np.bool_]:
-    from scipy.ndimage import median_filter
-
+    """Stamps further than OUTLIER_PERIODS periods from the median of the 7 around them
+    (mirrored at the ends). Only samples next to a large step are examined: a clean log
+    costs one pass."""
+    bad = np.zeros(t.size, dtype=bool)
     if t.size < 8 or period <= 0:
-        return np.zeros(t.size, dtype=bool)
-    # mirror: at the edges the window reflects the neighbours, so a bad first or last
-    # stamp still faces three good ones on each side.
-    ref = median_filter(t, size=7, mode="mirror")
-    return np.abs(t - ref) > OUTLIER_PERIODS * period
+        return bad
+    lim = OUTLIER_PERIODS * period
+    step = np.abs(np.diff(t)) > lim
+    near = np.zeros(t.size, dtype=bool)
+    near[:-1] |= step
+    near[1:] |= step
+    cand = np.nonzero(near)[0]
+    if cand.size == 0:
+        return bad
+    # the window of each candidate, mirrored at the edges ("mirror": -1 -> 1, n -> n-2)
+    idx = cand[:, None] + np.arange(-3, 4)
+    idx = np.abs(idx)
+    over = idx > t.size - 1
+    idx[over] = 2 * (t.size - 1) - idx[over]
+    ref = np.median(t[idx], axis=1)
+    bad[cand] = np.abs(t[cand] - ref) > lim
+    return bad
 
 
 def _segments(t: Array, period: float) -> tuple[int, int, int]:
@@ -82,6 +97,11 @@ def _segments(t: Array, period: float) -> tuple[int, int, int]:
     lengths = np.diff(edges)
     k = int(np.argmax(lengths))
     return int(edges[k]), int(edges[k + 1]), int(lengths.size)
+
+
+def _sorted(t: Array) -> Array:
+    """`t` sorted (no copy when it already is, as nearly every log)."""
+    return t if t.size < 2 or bool(np.all(t[1:] >= t[:-1])) else np.sort(t)
 
 
 def _guess_unit(period: float) -> tuple[float, str] | None:
@@ -105,7 +125,7 @@ def clean_times(t_raw: Array, unit_known: bool = True) -> TimeBase:
     if counts["rows_time_missing"]:
         warns.append(f"{counts['rows_time_missing']} rows without a valid time dropped")
     tt = t[idx]
-    period = median_period(np.sort(tt)) if tt.size > 1 else 0.0
+    period = median_period(_sorted(tt)) if tt.size > 1 else 0.0
     bad = _outliers(tt, period)
     if np.any(bad):
         n = int(np.count_nonzero(bad))
@@ -139,24 +159,26 @@ def clean_times(t_raw: Array, unit_known: bool = True) -> TimeBase:
             warns.append(f"time base looks like Unix epoch in {unit} (start {when}): times "
                          "shown relative to the log's start")
         elif not unit_known:
-            guess = _guess_unit(median_period(np.sort(tt)))
+            raw_period = median_period(_sorted(tt))
+            guess = _guess_unit(raw_period)
             if guess is not None:
                 scale, unit = guess
                 meta = {"time_unit": unit}
-                warns.append(f"time base looks like {unit} (median period "
-                             f"{median_period(np.sort(tt)):.6g} would be under "
-                             f"{MIN_RATE_HZ:g} Hz in s): converted to s")
+                warns.append(f"time base looks like {unit} (median period {raw_period:.6g} "
+                             f"would be under {MIN_RATE_HZ:g} Hz in s): converted to s")
     # The start subtracted in the raw unit first: ns since 1970 lose precision once scaled.
     t_out = (tt - raw_start) * scale if (scale != 1.0 or raw_start) else tt
     if t_out.size > 2:
-        p = median_period(np.sort(t_out))
-        d = np.diff(np.sort(t_out))
+        ts = _sorted(t_out)
+        d = np.diff(ts)
+        pos = d[d > 0]
+        p = float(np.median(pos)) if pos.size else 0.0
         gaps = np.nonzero(d > GAP_PERIODS * p)[0] if p > 0 else np.array([], dtype=int)
         if gaps.size:
             counts["time_gaps"] = int(gaps.size)
             g = int(gaps[np.argmax(d[gaps])])
             warns.append(f"{gaps.size} gaps longer than {GAP_PERIODS:g} median periods kept as "
-                         f"gaps (largest {d[g]:.3g} s after t = {np.sort(t_out)[g]:.3f} s)")
+                         f"gaps (largest {d[g]:.3g} s after t = {ts[g]:.3f} s)")
     return TimeBase(idx.astype(np.int64), t_out, scale, raw_start, warns, counts, meta)
 
 
