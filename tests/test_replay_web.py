@@ -119,22 +119,36 @@ def _color_pixels(img: np.ndarray, rgb: tuple[int, int, int], tol: int = 40) -> 
     return int(np.sum(np.all(np.abs(img[..., :3].astype(int) - rgb) < tol, axis=-1)))
 
 
+ONE = ([str(FIXTURES / "synthetic_case5_altus.csv"), "--format", "altus"],
+       ("recorded", "simulated"))
+# Two recordings and a --vary band: the second flight's palette colour and the band's
+# colour must be drawn too.
+SEVERAL = ([str(FIXTURES / "synthetic_case5_altus.csv"), str(FIXTURES / "synthetic_case5.tlog"),
+            "--align", "event", "--vary", "roll_rate_scale=normal(1,0.05)", "--runs", "3"],
+           ("recorded", "simulated", "second", "band"))
+
+
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (.ci/run installs it)")
-def test_served_overlay_draws_traces_in_a_browser(tmp_path):
-    """`burnout replay --serve` on the synthetic Altus fixture against case5, opened in
-    headless Chromium: the screenshot holds many pixels of the recorded (blue) and
-    simulated (orange) trace colours in the plot area, i.e. the traces were drawn, not
-    only the page frame (an empty viewer has neither colour)."""
+@pytest.mark.parametrize("files, colours", [ONE, SEVERAL], ids=["one", "several+band"])
+def test_served_overlay_draws_traces_in_a_browser(tmp_path, files, colours):
+    """`burnout replay --serve` on the synthetic fixtures against case5, opened in
+    headless Chromium: the screenshot holds many pixels of each expected trace colour
+    (recorded blue, simulated orange; with two recordings and a band, the second
+    recording's green and the band's light orange) in the plot area, i.e. the traces
+    were drawn, not only the page frame (an empty viewer has none of them)."""
+    from replay.overlay import _PALETTE
+
+    palette = {**COLORS, "second": _PALETTE[0]}
     web, grpc = _free_port(), _free_port()
     env = dict(os.environ, XDG_CONFIG_HOME=str(tmp_path / "cfg"))
     subprocess.run([sys.executable, "-m", "rerun", "analytics", "disable"], env=env,
                    capture_output=True, timeout=60, check=False)
     server = subprocess.Popen(
-        [sys.executable, "-m", "burnout", "replay", str(FIXTURES / "synthetic_case5_altus.csv"),
-         "--format", "altus", "--scenario", "case5", "--serve", "--web-port", str(web),
+        [sys.executable, "-m", "burnout", "replay", *files,
+         "--scenario", "case5", "--serve", "--web-port", str(web),
          "--grpc-port", str(grpc)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
-        deadline = time.monotonic() + 90
+        deadline = time.monotonic() + 150  # the band runs its simulations first
         while time.monotonic() < deadline:
             try:
                 urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=2).read(100)
@@ -142,24 +156,23 @@ def test_served_overlay_draws_traces_in_a_browser(tmp_path):
             except OSError:
                 time.sleep(0.5)
         else:
-            pytest.fail("the web viewer did not come up within 90 s")
+            pytest.fail("the web viewer did not come up within 150 s")
         # The viewer compiles its WebAssembly and then streams the recording: screenshot
         # every 2 s until the traces are drawn (or the time is up); the check is on the
         # last screenshot.
         shots = _screenshots(web_viewer_url(web, grpc), tmp_path)
-        counts, loaded = (0, 0), False
+        counts, loaded = tuple(0 for _ in colours), False
         try:
             for img in shots:
                 loaded = _loaded(img)
-                plot = img[40:-60, : int(img.shape[1] * 0.78)]  # the time-series panels
-                counts = (_color_pixels(plot, COLORS["recorded"]),
-                          _color_pixels(plot, COLORS["simulated"]))
+                plot = img[40:-60, : int(img.shape[1] * 0.6)]  # the time-series panels
+                counts = tuple(_color_pixels(plot, palette[c]) for c in colours)
                 if min(counts) > 500:
                     break
         finally:
             shots.close()  # stops the browser
         assert loaded, f"the viewer never left its loading page in {LOAD_TIMEOUT_S:g} s"
-        assert counts[0] > 500 and counts[1] > 500, counts
+        assert min(counts) > 500, dict(zip(colours, counts, strict=True))
     finally:
         server.terminate()
         server.wait(timeout=30)
