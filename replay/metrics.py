@@ -264,9 +264,27 @@ class Metrics:
         if self.window_s:
             lines.append(f"compared window: {self.window_s[0]:.3f} .. {self.window_s[1]:.3f} s "
                          f"({self.samples} samples)")
-        lines.append(self.table())
+        lines.append(self.narrow_table())
         lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)
+
+    def narrow_table(self) -> str:
+        """The per-axis figures in two tables under 50 columns (a side panel's width), then
+        the envelope and band lines."""
+        def f(v: float | None, fmt: str = ".4f") -> str:
+            return "-" if v is None or not math.isfinite(v) else format(v, fmt)
+
+        rows = [f"{'axis':<5}{'rms resid':>11}{'peak rec':>10}{'peak sim':>10}  (rad/s)"]
+        rows += [f"{ax:<5}{f(m.rms_residual_rad_s):>11}{f(m.peak_recorded_rad_s):>10}"
+                 f"{f(m.peak_simulated_rad_s):>10}" for ax, m in self.axes.items()]
+        rows.append(f"{'axis':<5}{'f dom rec':>10}{'f dom sim':>10}{'f zc rec':>10}"
+                    f"{'f zc sim':>10}  (Hz)")
+        rows += [f"{ax:<5}{f(m.dominant_recorded_hz, '.2f'):>10}"
+                 f"{f(m.dominant_simulated_hz, '.2f'):>10}"
+                 f"{f(m.zero_crossing_recorded_hz, '.2f'):>10}"
+                 f"{f(m.zero_crossing_simulated_hz, '.2f'):>10}" for ax, m in self.axes.items()]
+        rows += self.table().splitlines()[1 + len(self.axes):]
+        return "\n".join(rows)
 
 
 def _zc(t: Array, y: Array) -> float:

@@ -115,13 +115,15 @@ def blueprint(has_sim: bool, data: OverlayData | None = None) -> rrb.Blueprint:
             contents += [f"/band/gyro/{ax}/**"]
         views.append(rrb.TimeSeriesView(origin="/", contents=contents, name=f"gyro {ax} (rad/s)"))
     views.append(rrb.TimeSeriesView(origin="/envelope", name="coning envelope"))
-    views.append(rrb.TimeSeriesView(origin="/spectrum", name="dominant frequency (Hz)"))
+    spectra = [rrb.TimeSeriesView(origin="/spectrum", name="dominant frequency (Hz)")]
+    if data is not None:
+        # Tabs: each spectrogram gets the panel's whole size when picked.
+        spectra += [rrb.Spatial2DView(origin=f"/spectrogram/{key}",
+                                      name=f"spectrogram {key.split('/')[-1]} (Hz up, time right)")
+                    for key in data.spectrograms]
+    views.append(rrb.Tabs(*spectra) if len(spectra) > 1 else spectra[0])
     if data is not None and data.channels:
         views.append(rrb.TimeSeriesView(origin="/channels", name="other channels"))
-    if data is not None and data.spectrograms:
-        views.append(rrb.Horizontal(*(rrb.Spatial2DView(
-            origin=f"/spectrogram/{key}", name=f"spectrogram {key} (Hz up, time right)")
-            for key in data.spectrograms)))
     side = rrb.Vertical(rrb.TextLogView(origin="/phases", name="phases"),
                         rrb.TextDocumentView(origin="/metrics", name="metrics"),
                         row_shares=[1, 3])
@@ -134,8 +136,11 @@ def _gray(power: Array) -> np.ndarray:
     frequencies at the bottom."""
     db = 10 * np.log10(np.maximum(power, 1e-300))
     top = float(np.nanmax(db)) if np.isfinite(db).any() else 0.0
-    img = np.clip((db - (top - 60.0)) / 60.0, 0.0, 1.0)
-    return (255 * img[::-1]).astype(np.uint8)
+    img = np.clip((db - (top - 60.0)) / 60.0, 0.0, 1.0)[::-1]
+    # Few frequency rows (a 0.5 s segment at 100 Hz has 26) would draw a thin stripe:
+    # rows repeated to about half the width.
+    rep = max(1, round(0.5 * img.shape[1] / max(1, img.shape[0])))
+    return (255 * np.repeat(img, rep, axis=0)).astype(np.uint8)
 
 
 def write_rrd(data: OverlayData, path: str | Path, application_id: str = "burnout_replay"
