@@ -227,6 +227,11 @@ def _long(args, tmp: Path) -> None:
     print(f"  send_columns: {fast * 1e6:.3f} us/sample ({per / fast:.0f}x faster)")
     print(f"  one-hour total (read, align, resample + metrics, write): "
           f"{sum(r[1] for r in results[:4]):.2f} s")
+    # In-run baseline for the read: numpy's parser alone on the same file, so the cost of
+    # the time-base and plausibility checks reads as a ratio whatever the machine's load.
+    _stage("baseline: np.loadtxt alone", lambda: np.loadtxt(
+        csv_path, delimiter=",", skiprows=1, dtype=float, ndmin=2), results)
+    print(f"  read / np.loadtxt: {results[0][1] / results[-1][1]:.2f}")
 
 
 if __name__ == "__main__":

@@ -100,6 +100,7 @@ def sample_rate_hz(trace: Trace) -> float:
 
 
 def _smooth(y: Array, n: int) -> Array:
+    n = min(n, y.size)  # a window never longer than the series, whatever its time step
     if n <= 1:
         return y
     yy = np.where(np.isfinite(y), y, 0.0)

@@ -35,7 +35,9 @@ def finish(path: str, t_s: Array, channels: dict[str, Array], metadata: dict[str
     tb = clean_times(np.asarray(t_s, dtype=float), unit_known=time_unit_known)
     warns += tb.warnings
     t = tb.t_s
-    cols = {k: np.asarray(v, dtype=float)[tb.index] for k, v in channels.items()}
+    whole = tb.index.size == np.size(t_s)  # nothing dropped: no copy of every channel
+    cols = {k: np.asarray(v, dtype=float) if whole else np.asarray(v, dtype=float)[tb.index]
+            for k, v in channels.items()}
     if t.size == 0:
         raise InputError(f"{path}: no samples with a valid time")
     n_unsorted = int(np.count_nonzero(np.diff(t) < 0))

@@ -150,7 +150,8 @@ def spectrogram(t_s: Array, y: Array, segment_s: float = 0.5, max_frames: int = 
         m = f.size // k * k
         power = power[:m].reshape(m // k, k, n_frames).max(axis=1)
         f = f[:m].reshape(m // k, k)[:, 0]
-    return t[0] + (starts + nper / 2) / fs, f, power
+    centres: Array = t[0] + (starts + nper / 2) / fs
+    return centres, f.astype(float), power
 
 
 def coning_envelope(trace: Trace, window_s: float = 0.5, angle: bool | None = None

@@ -106,7 +106,7 @@ def blueprint(has_sim: bool, data: OverlayData | None = None) -> rrb.Blueprint:
     """One TimeSeriesView per axis, then envelope, dominant frequency, channels and the
     spectrograms; phases and metrics at the side."""
     prefixes = _flight_paths(data) if data is not None else [""]
-    views = []
+    views: list[rrb.Container | rrb.View] = []
     for ax in AXES:
         contents = [f"/recorded{p}/gyro/{ax}" for p in prefixes]
         if has_sim:
@@ -115,7 +115,8 @@ def blueprint(has_sim: bool, data: OverlayData | None = None) -> rrb.Blueprint:
             contents += [f"/band/gyro/{ax}/**"]
         views.append(rrb.TimeSeriesView(origin="/", contents=contents, name=f"gyro {ax} (rad/s)"))
     views.append(rrb.TimeSeriesView(origin="/envelope", name="coning envelope"))
-    spectra = [rrb.TimeSeriesView(origin="/spectrum", name="dominant frequency (Hz)")]
+    spectra: list[rrb.View] = [rrb.TimeSeriesView(origin="/spectrum",
+                                                  name="dominant frequency (Hz)")]
     if data is not None:
         # Tabs: each spectrogram gets the panel's whole size when picked.
         spectra += [rrb.Spatial2DView(origin=f"/spectrogram/{key}",
