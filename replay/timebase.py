@@ -7,11 +7,12 @@ reader's times pass through `clean_times` first, which only ever allocates in
 proportion to the number of samples:
 
 1. non-finite times are dropped;
-2. isolated outliers are dropped: a time further than `OUTLIER_PERIODS` median sample
-   periods from the median of the 7 stamps around it (file order) is a corrupt stamp,
-   not a sample (a median keeps real steps and gaps, which shift every later sample,
-   and rejects up to three bad stamps in a row); only stamps next to a step that large
-   are examined;
+2. isolated outliers are dropped: a time out of order by more than `OUTLIER_PERIODS`
+   median sample periods against one of its 3 neighbours on either side (file order),
+   and that far from the median of the 7 stamps around it, is a corrupt stamp, not a
+   sample (real steps and gaps shift every later sample and stay in order; up to three
+   bad stamps in a row are rejected); only stamps next to a step that large are
+   examined;
 3. the log is split into segments at a time reset (a step back of more than
    `OUTLIER_PERIODS` periods) or a jump forward of more than `SPLIT_PERIODS` periods
    and `SPLIT_MIN_S`; the segment with the most samples is kept;
@@ -65,9 +66,11 @@ def median_period(t: Array) -> float:
 
 
 def _outliers(t: Array, period: float) -> NDArray[np.bool_]:
-    """Stamps further than OUTLIER_PERIODS periods from the median of the 7 around them
-    (mirrored at the ends). Only samples next to a large step are examined: a clean log
-    costs one pass."""
+    """Stamps out of order by more than OUTLIER_PERIODS periods against one of the 3
+    before or after them, and that far from the median of the 7 around them (mirrored
+    at the ends). Both tests: a monotonic run (a slow pad phase, a gap) is never out of
+    order, and at a time reset the median sits with the samples on the stamp's side.
+    Only samples next to a large step are examined: a clean log costs one pass."""
     bad = np.zeros(t.size, dtype=bool)
     if t.size < 8 or period <= 0:
         return bad
@@ -79,13 +82,20 @@ def _outliers(t: Array, period: float) -> NDArray[np.bool_]:
     cand = np.nonzero(near)[0]
     if cand.size == 0:
         return bad
-    # the window of each candidate, mirrored at the edges ("mirror": -1 -> 1, n -> n-2)
-    idx = cand[:, None] + np.arange(-3, 4)
-    idx = np.abs(idx)
+    offs = np.arange(-3, 4)
+    raw = cand[:, None] + offs
+    inside = (raw >= 0) & (raw < t.size)
+    win = t[np.clip(raw, 0, t.size - 1)]
+    centre = t[cand]
+    after = np.where(inside & (offs > 0), win, np.inf).min(axis=1)
+    before = np.where(inside & (offs < 0), win, -np.inf).max(axis=1)
+    disorder = (centre > after + lim) | (centre < before - lim)
+    # the window mirrored at the edges ("mirror": -1 -> 1, n -> n-2) for the median
+    idx = np.abs(raw)
     over = idx > t.size - 1
     idx[over] = 2 * (t.size - 1) - idx[over]
     ref = np.median(t[idx], axis=1)
-    bad[cand] = np.abs(t[cand] - ref) > lim
+    bad[cand] = disorder & (np.abs(centre - ref) > lim)
     return bad
 
 

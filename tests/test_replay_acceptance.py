@@ -375,3 +375,18 @@ def test_sample_rate_change_warned(tmp_path):
     tr = load_recording(p)
     assert any(w.startswith("sample rate changes") and "10 .. 100 Hz" in w
                for w in warnings_of(tr)), warnings_of(tr)
+
+
+def test_slow_pad_phase_and_reset_are_not_outliers():
+    """What the outlier check must keep: a slow pad phase (1 Hz, as some flight computers
+    log before launch) before the 100 Hz flight, and a clock reset (two power-ups in one
+    file: the longer run is kept, the other counted)."""
+    from replay.timebase import clean_times
+
+    pad = np.concatenate([np.arange(0.0, 10.0, 1.0), 10 + np.arange(0, 20, 0.01)])
+    tb = clean_times(pad)
+    assert tb.t_s.size == pad.size and tb.counts["rows_time_outlier"] == 0
+    reset = np.concatenate([np.arange(0, 5, 0.01), np.arange(0, 12, 0.01)])
+    tb = clean_times(reset)
+    assert tb.counts["rows_time_outlier"] == 0 and tb.counts["time_segments"] == 2
+    assert tb.t_s.size == 1200 and tb.counts["rows_other_segments"] == 500
