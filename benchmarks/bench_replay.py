@@ -155,9 +155,9 @@ def _write_flight(path: Path, duration_s: float, rate_hz: float, offset_s: float
 
 
 def _long(args, tmp: Path) -> None:
-    from replay.align import align_auto, resample
+    from replay.align import align_auto
     from replay.csv_reader import read_generic
-    from replay.metrics import compare, coning_envelope, dominant_frequency
+    from replay.metrics import coning_envelope, dominant_frequency
     from replay.overlay import OverlayData, write_rrd
 
     offset = -1234.5678
@@ -187,13 +187,12 @@ def _long(args, tmp: Path) -> None:
     print(f"  offset {a.offset_s:.5f} s (true {offset:.5f}), error {err_ms:.3f} ms, "
           f"confidence {a.confidence:.3f}")
 
-    def resample_all():
-        t = rec.t_s + a.offset_s
-        return resample(rec, t, a.offset_s), t
-
     def resample_and_metrics():
-        rc, tt = resample_all()
-        return rc, tt, compare(rc, None)
+        # as `burnout replay LONG.csv --align OFFSET` does (replay.session)
+        from replay.session import compare_flight
+
+        fl = compare_flight("long", rec, None, repr(a.offset_s))
+        return fl.recorded, fl.t_s, fl.metrics
 
     rec_c, t, _m = _stage("resample + metrics", resample_and_metrics, results)
     env_r, unit = coning_envelope(rec_c, angle=False)

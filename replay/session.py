@@ -112,8 +112,9 @@ def compare_flight(label: str, recorded: Trace, simulated: Trace | None, how: st
     alignment = align(recorded, simulated, how, max_lag_s)
     warns = list(warnings_of(recorded))
     if simulated is None:
+        # on its own samples, shifted: no interpolation needed
         t = recorded.t_s + alignment.offset_s
-        rec_c = resample(recorded, t, alignment.offset_s)
+        rec_c = Trace(t, dict(recorded.channels), dict(recorded.units), dict(recorded.metadata))
         sim_c = None
     else:
         t = common_time_base(recorded, simulated, alignment.offset_s)
