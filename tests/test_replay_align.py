@@ -220,3 +220,20 @@ def test_dominant_frequency_ignores_flat_and_gap_segments():
     assert np.isnan(f[(c > 4.1) & (c < 5.1)]).all()  # inside the gap
     m = compare(Trace(t, {"gyro_x_rad_s": y}), None)
     assert m.axes["x"].dominant_recorded_hz == pytest.approx(11.0, abs=0.3)
+
+
+def test_spectrogram_shows_both_tones_as_lines():
+    """Two tones (6.4 Hz coning and 20 Hz, the second stronger) over 30 s at 1 kHz with
+    jittered stamps: in every frame the strongest row is at 20 Hz and the strongest below
+    15 Hz at 6.4 Hz, within one 2 Hz bin (reference: the tones' own frequencies); the
+    image keeps its fixed size whatever the length."""
+    from replay.metrics import spectrogram
+
+    rng = np.random.default_rng(4)
+    t = np.cumsum(rng.uniform(0.0008, 0.0012, 30_000))
+    y = 0.4 * np.sin(2 * np.pi * 6.4 * t) + np.sin(2 * np.pi * 20.0 * t)
+    ts, f, power = spectrogram(t, y, 0.5, max_frames=100)
+    assert power.shape == (f.size, 100) and ts.size == 100
+    assert np.all(np.abs(f[np.argmax(power, axis=0)] - 20.0) <= 2.0)
+    low = f < 15
+    assert np.all(np.abs(f[low][np.argmax(power[low], axis=0)] - 6.4) <= 2.0)

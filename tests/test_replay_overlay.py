@@ -72,6 +72,10 @@ def test_cli_overlay_rrd_verified_and_read_back(tmp_path, env, sim_npz, capsys):
     m = json.loads(js.read_text())
     n = m["samples"]  # common time base: 100 Hz over the overlap 0 .. 5.998 s (the sim's end)
     assert n == 600
+    # the reader's repairs and the choice travel with the metrics
+    assert "1 rows out of time order sorted" in m["warnings"]
+    assert m["source"]["format"] == "altus" and "gyro_roll" in m["source"]["choice"]
+    assert m["window_s"] == [pytest.approx(0.0, abs=0.01), pytest.approx(5.99, abs=0.01)]
     for ax in "xyz":
         # dropouts (0.12 + 0.09 + 0.25 s of the 6 s at 100 Hz) are gaps, not points
         assert 540 <= counts[f"/recorded/gyro/{ax}"] < n
