@@ -85,7 +85,10 @@ def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
     if fmt == "ulog":
         from replay.ulog_reader import read_ulog
 
-        return read_ulog(path, imu)
+        topic, _, inst = (imu or "").partition(":")  # --imu sensor_gyro:1 picks instance 1
+        if inst and not inst.isdigit():
+            raise InputError(f"--imu: expected TOPIC or TOPIC:INSTANCE, got {imu!r}")
+        return read_ulog(path, topic or None, int(inst) if inst else None)
     from replay.mcap_reader import read_mcap
 
     traces = read_mcap(path)

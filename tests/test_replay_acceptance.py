@@ -390,3 +390,45 @@ def test_slow_pad_phase_and_reset_are_not_outliers():
     tb = clean_times(reset)
     assert tb.counts["rows_time_outlier"] == 0 and tb.counts["time_segments"] == 2
     assert tb.t_s.size == 1200 and tb.counts["rows_other_segments"] == 500
+
+
+def _altus_variant(tmp_path: Path, column: str, fn) -> Path:
+    lines = (FIXTURES / "synthetic_case5_altus.csv").read_text().splitlines()
+    names = lines[0].lstrip("#").split(",")
+    i = names.index(column)
+    out = [lines[0]]
+    for line in lines[1:]:
+        cells = line.split(",")
+        if len(cells) > i and cells[i]:
+            cells[i] = fn(cells[i])
+        out.append(",".join(cells))
+    p = tmp_path / "altus.csv"
+    p.write_text("\n".join(out) + "\n")
+    return p
+
+
+@pytest.mark.parametrize("case", ["epoch", "us", "dead"])
+def test_altus_fixture_variants(tmp_path, case):
+    """The synthetic Altus fixture (no real log needed) in an epoch time base, in us, and
+    with a dead pitch gyro: the times come back as the fixture's own (relative for the
+    epoch one, the phases moved with them) and the warning is given."""
+    ref = load_recording(FIXTURES / "synthetic_case5_altus.csv")
+    if case == "epoch":
+        p = _altus_variant(tmp_path, "time", lambda c: f"{float(c) + EPOCH_S:.4f}")
+    elif case == "us":
+        p = _altus_variant(tmp_path, "time", lambda c: str(round(float(c) * 1e6)))
+    else:
+        p = _altus_variant(tmp_path, "gyro_pitch", lambda c: "0.000")
+    tr = load_recording(p)
+    w = warnings_of(tr)
+    if case == "epoch":
+        np.testing.assert_allclose(tr.t_s, ref.t_s - ref.t_s[0], atol=1e-3)
+        ref_ph = json.loads(ref.metadata["phases"])
+        assert json.loads(tr.metadata["phases"])[1][0] == pytest.approx(
+            ref_ph[1][0] - ref.t_s[0], abs=1e-3)
+        assert any("Unix epoch in s" in x for x in w)
+    elif case == "us":
+        np.testing.assert_allclose(tr.t_s, ref.t_s, atol=1e-6)
+        assert any("looks like us" in x for x in w)
+    else:
+        assert any(x.startswith("dead or stuck axis: gyro_y_rad_s is 0") for x in w)

@@ -29,7 +29,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--columns", metavar="MAP",
                    help="generic CSV column map, e.g. t=time,gx=wx:deg_s,gy=wy:deg_s,gz=wz:deg_s")
     p.add_argument("--imu", metavar="ID",
-                   help="which IMU/source: CATS id (IMU0), MAVLink message, ULog or MCAP topic")
+                   help="which IMU/source: CATS id (IMU0), MAVLink message, ULog topic[:instance] "
+                        "or MCAP topic")
     p.add_argument("--axes", metavar="MAP",
                    help="recorded axes into the simulation's body frame (x along the thrust), "
                         "e.g. x=-y,y=x,z=z for a CATS board mounted with y along the rocket")
