@@ -163,7 +163,8 @@ def _auto_map(path: Path, header: list[str]) -> ColumnMap:
             chans[h[: -len("_deg_s")] + "_rad_s"] = (h, DEG)
         else:
             chans[h] = (h, 1.0)
-    return ColumnMap(tcol, 1.0, chans)
+    # a name that says seconds is trusted; others (time, ts, timestamp) may hold ms or us
+    return ColumnMap(tcol, 1.0, chans, time_unit_given=tcol in ("t_s", "time_s"))
 
 
 def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = None,
