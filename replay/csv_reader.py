@@ -23,6 +23,7 @@ missing values.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 from array import array
@@ -53,11 +54,13 @@ class ColumnMap:
     time_scale: float
     channels: dict[str, tuple[str, float]]  # channel name -> (column, factor to SI)
     phase: str | None = None
+    time_unit_given: bool = False  # False: a ms/us/ns time column is recognised and converted
 
 
 def parse_column_map(text: str) -> ColumnMap:
     """Parse ``t=time,gx=gyro_x:deg_s,...`` (see the module docstring). InputError if bad."""
     time: tuple[str, float] | None = None
+    time_given = False
     chans: dict[str, tuple[str, float]] = {}
     phase = None
     for item in filter(None, (s.strip() for s in text.split(","))):
@@ -70,6 +73,7 @@ def parse_column_map(text: str) -> ColumnMap:
             if unit and unit not in _TIME_SCALE:
                 raise InputError(f"--columns: time unit must be s, ms or us, got {unit!r}")
             time = (col, _TIME_SCALE[unit or "s"])
+            time_given = bool(unit)
         elif key in ("gx", "gy", "gz"):
             if unit and unit not in _GYRO_SCALE:
                 raise InputError(f"--columns: {key}: gyro unit must be rad_s or deg_s, "
@@ -85,7 +89,7 @@ def parse_column_map(text: str) -> ColumnMap:
             raise InputError(f"--columns: unknown key {key!r} (t, gx, gy, gz, ax, ay, az, phase)")
     if time is None:
         raise InputError("--columns: no time column given (t=COLUMN)")
-    return ColumnMap(time[0], time[1], chans, phase)
+    return ColumnMap(time[0], time[1], chans, phase, time_given)
 
 
 CATS_MAP = ColumnMap("ts", 1.0, {
@@ -100,7 +104,7 @@ ALTUS_MAP = ColumnMap("time", 1.0, {
 
 def _open_rows(path: Path) -> tuple[list[str], Iterator[list[str]], io.TextIOBase]:
     try:
-        fh = open(path, newline="", encoding="utf-8", errors="replace")  # noqa: SIM115
+        fh = open(path, newline="", encoding="utf-8-sig", errors="replace")  # noqa: SIM115
     except OSError as exc:
         raise InputError(f"{path}: cannot open: {exc.strerror}") from None
     reader = _rows(path, csv.reader(fh))
@@ -159,16 +163,18 @@ def _auto_map(path: Path, header: list[str]) -> ColumnMap:
             chans[h[: -len("_deg_s")] + "_rad_s"] = (h, DEG)
         else:
             chans[h] = (h, 1.0)
-    return ColumnMap(tcol, 1.0, chans)
+    # a name that says seconds is trusted; others (time, ts, timestamp) may hold ms or us
+    return ColumnMap(tcol, 1.0, chans, time_unit_given=tcol in ("t_s", "time_s"))
 
 
-def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = None
-          ) -> dict[str, Trace]:
+def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = None,
+          extra: tuple[str, ...] = ()) -> dict[str, Trace]:
     header, reader, fh = _open_rows(path)
     with fh:
         if cmap is None:
             cmap = _auto_map(path, header)
         index = {h: i for i, h in enumerate(header)}
+        cmap = _with_extra(cmap, tuple(c for c in extra if c in index))  # those it has
         wanted = [cmap.time, *(c for c, _ in cmap.channels.values())]
         for col in wanted + ([cmap.phase] if cmap.phase else []):
             if col not in index:
@@ -178,6 +184,7 @@ def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = 
         icol_g = index[group_col] if group_col else None
         iphase = index[cmap.phase] if cmap.phase else None
         need = max(cols + [i for i in (icol_g, iphase) if i is not None]) + 1
+        cut_tail = _cut_short(path)
         # One array('d') per column and group: 8 bytes a value, not a Python float each.
         groups: dict[str, tuple[list, list[str]]] = {}
         bad_rows = 0
@@ -185,8 +192,15 @@ def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = 
         nan = float("nan")
         fast = _fast_numeric(path, cols) if icol_g is None and iphase is None else None
         if fast is not None:
+            if cut_tail and fast.shape[0] > 1:
+                fast = fast[:-1]
+            else:
+                cut_tail = False
             groups[""] = ([fast[:, j] for j in range(fast.shape[1])], [])
+        last_key: str | None = None
+        lineno = 1
         for lineno, row in enumerate(reader if fast is None else (), start=2):
+            last_key = None
             if not row or (row[0].startswith("#")):
                 continue
             if len(row) < need:
@@ -211,6 +225,20 @@ def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = 
                 col_arr.append(v)
             if iphase is not None:
                 g[1].append(row[iphase].strip())
+            last_key = key
+        tail_warning = ""
+        if cut_tail and fast is None and last_key is not None and len(groups[last_key][0][0]) > 1:
+            # The last line has no newline: the logger stopped mid-row, so its last cell
+            # may be cut ("25.82" read as "2"): never trust it.
+            for col_arr in groups[last_key][0]:
+                col_arr.pop()
+            if iphase is not None:
+                groups[last_key][1].pop()
+            tail_warning = (f"last row (line {lineno}) cut short (no newline, its last cell "
+                            "shorter than the column's): dropped")
+        elif cut_tail and fast is not None:
+            tail_warning = ("last row cut short (no newline, its last cell shorter than the "
+                            "column's): dropped")
     if not groups:
         raise InputError(f"{path}: no readable rows" + (f" (first bad: {first_bad})"
                                                         if first_bad else ""))
@@ -219,8 +247,12 @@ def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = 
         t = np.asarray(arrays[0], dtype=float) * cmap.time_scale
         chans = {name: np.asarray(arrays[j + 1], dtype=float) * factor
                  for j, (name, (_, factor)) in enumerate(cmap.channels.items())}
-        meta = {"format": fmt, "source": str(path), "rows_bad": str(bad_rows)}
+        meta = {"format": fmt, "source": str(path), "rows_bad": str(bad_rows),
+                "choice": f"time {cmap.time!r}, " + ", ".join(
+                    f"{n} {c!r}" for n, (c, _f) in cmap.channels.items())}
         warns = [f"{bad_rows} unreadable rows dropped (first: {first_bad})"] if bad_rows else []
+        if tail_warning:
+            warns.append(tail_warning)
         if key:
             meta["imu"] = key
         if phase_names:
@@ -232,8 +264,48 @@ def _read(path: Path, cmap: ColumnMap | None, fmt: str, group_col: str | None = 
                     trans.append((float(t[i]), phase_names[i]))
                     last = phase_names[i]
             meta["phases"] = json.dumps(trans)
-        out[key] = finish(str(path), t, chans, meta, warns)
+        out[key] = finish(str(path), t, chans, meta, warns,
+                          time_unit_known=cmap.time_unit_given)
     return out
+
+
+def _cut_short(path: Path) -> bool:
+    """True when the last row looks cut short: the file does not end with a newline and
+    that row has fewer cells than the rows before it, or its last cell is under half the
+    usual length, or has fewer decimals than that column always has ("25.82" cut to "2").
+    A complete last row without a newline (common) is kept."""
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, 2)
+            size = fh.tell()
+            if size == 0:
+                return False
+            fh.seek(max(0, size - 65536))
+            tail = fh.read()
+    except OSError:
+        return False
+    if tail.endswith((b"\n", b"\r")):
+        return False
+    lines = [ln.rstrip(b"\r") for ln in tail.split(b"\n")]
+    prev = [ln for ln in lines[1:-1] if ln and not ln.startswith(b"#")][-200:]
+    if len(prev) < 3:
+        return False
+    cells = [ln.split(b",") for ln in prev]
+    last = lines[-1].split(b",")
+    width = int(np.median([len(c) for c in cells]))
+    if len(last) < width:
+        return True
+    col = [c[-1].strip() for c in cells if len(c) == len(last)]
+    if not col:
+        return False
+    cell = last[-1].strip()
+    if len(cell) < 0.5 * float(np.median([len(c) for c in col])):
+        return True
+    decimals = {len(c.partition(b".")[2]) if b"." in c else -1 for c in col}
+    if len(decimals) == 1:
+        d = decimals.pop()
+        return (len(cell.partition(b".")[2]) if b"." in cell else -1) < d
+    return False
 
 
 def _fast_numeric(path: Path, cols: list[int]) -> np.ndarray | None:
@@ -248,21 +320,44 @@ def _fast_numeric(path: Path, cols: list[int]) -> np.ndarray | None:
     return data if data.shape[0] else None
 
 
-def read_cats(path: str | Path) -> dict[str, Trace]:
-    """A CATS IMU export: one Trace per IMU id (``IMU0``, ``IMU1``, ...), in file order."""
-    traces = _read(Path(path), CATS_MAP, "cats", group_col="id")
+def _with_extra(cmap: ColumnMap, extra: tuple[str, ...]) -> ColumnMap:
+    """`cmap` reading the further columns `extra` too (as channels of the same name)."""
+    if not extra:
+        return cmap
+    known = {c for c, _ in cmap.channels.values()}
+    more = {c: (c, 1.0) for c in extra if c not in known and c not in cmap.channels}
+    return dataclasses.replace(cmap, channels={**cmap.channels, **more})
+
+
+def read_cats(path: str | Path, extra: tuple[str, ...] = ()) -> dict[str, Trace]:
+    """A CATS IMU export: one Trace per IMU id (``IMU0``, ``IMU1``, ...), in file order.
+    `extra` names further columns to read as channels (those the file has)."""
+    traces = _read(Path(path), CATS_MAP, "cats", group_col="id", extra=extra)
     counts = json.dumps({k: len(v) for k, v in traces.items()})
     for tr in traces.values():
         tr.metadata["imu_sample_counts"] = counts
     return traces
 
 
-def read_altus(path: str | Path) -> Trace:
-    """An Altus Metrum TeleMega/EasyMega CSV export (see the module docstring)."""
-    return _read(Path(path), ALTUS_MAP, "altus")[""]
+def read_altus(path: str | Path, extra: tuple[str, ...] = ()) -> Trace:
+    """An Altus Metrum TeleMega/EasyMega CSV export (see the module docstring); `extra`
+    names further columns (``height``, ``pressure``...) to read as channels."""
+    return _read(Path(path), ALTUS_MAP, "altus", extra=extra)[""]
 
 
-def read_generic(path: str | Path, columns: str | ColumnMap | None = None) -> Trace:
-    """A CSV with a header, mapped by `columns` (text or ColumnMap) or recognised by name."""
+def read_generic(path: str | Path, columns: str | ColumnMap | None = None,
+                 extra: tuple[str, ...] = ()) -> Trace:
+    """A CSV with a header, mapped by `columns` (text or ColumnMap) or recognised by name;
+    `extra` names further columns to read as channels."""
     cmap = parse_column_map(columns) if isinstance(columns, str) else columns
-    return _read(Path(path), cmap, "csv")[""]
+    p = Path(path)
+    if cmap is None:
+        header, _, fh = _open_rows(p)
+        fh.close()
+        cmap = _auto_map(p, header)
+    if not any(c.startswith("gyro_") for c in cmap.channels):
+        found = ", ".join(c for _, (c, _f) in cmap.channels.items()) or "none"
+        raise InputError(f"{p}: no gyro column (expected gyro_x_rad_s, gyro_y_rad_s, "
+                         f"gyro_z_rad_s, *_deg_s or a --columns map with gx, gy, gz; "
+                         f"found: {found[:200]})")
+    return _read(p, cmap, "csv", extra=extra)[""]
