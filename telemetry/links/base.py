@@ -1,0 +1,102 @@
+"""The common base of the byte transports: link URLs, the `Link` interface, local addresses.
+
+No MAVLink here: the links carry bytes. One module per transport beside this one.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import socket
+from dataclasses import dataclass
+
+LINK_KINDS = ("udpout", "udpin", "tcpin", "tcp", "serial")
+DEFAULT_MAVLINK = "udpout:127.0.0.1:14550"  # where ground stations listen by convention
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A parsed link URL. For serial, `host` is the device path and `port` the baud rate."""
+
+    kind: str
+    host: str
+    port: int
+
+    @property
+    def url(self) -> str:
+        return f"{self.kind}:{self.host}:{self.port}"
+
+
+def parse_endpoint(url: str) -> Endpoint:
+    """'udpout:127.0.0.1:14550' -> Endpoint. Raises ValueError with a one-line reason."""
+    kind, sep, rest = url.partition(":")
+    if not sep or kind not in LINK_KINDS:
+        raise ValueError(
+            f"expected KIND:HOST:PORT with KIND one of {', '.join(LINK_KINDS)}, got {url!r}"
+        )
+    host, sep, port_text = rest.rpartition(":")
+    if not sep:
+        raise ValueError(f"expected {kind}:HOST:PORT, got {url!r}")
+    try:
+        port = int(port_text)
+    except ValueError:
+        what = "a baud rate" if kind == "serial" else "a port number"
+        raise ValueError(f"expected {what} after the last ':', got {url!r}") from None
+    if kind == "serial":
+        if not host or port <= 0:
+            raise ValueError(f"expected serial:DEVICE:BAUD with BAUD > 0, got {url!r}")
+    else:
+        host = host or "127.0.0.1"
+        if not 0 <= port <= 65535 or (port == 0 and kind in ("udpout", "tcp")):
+            raise ValueError(f"expected a port in 1..65535, got {url!r}")
+    return Endpoint(kind, host, port)
+
+
+class Link:
+    """Base class: a byte transport. Sources identify peers so that parsers stay separate."""
+
+    endpoint: Endpoint
+    bytes_per_s: float | None = None  # bandwidth limit, None for network links
+
+    def __init__(self) -> None:
+        self.sent_frames = 0
+        self.dropped_frames = 0  # every frame not sent, for whatever reason
+        self.refused_frames = 0  # of which the OS refused (full buffer, port unreachable)
+        self.received_bytes = 0
+
+    def send(self, data: bytes) -> bool:
+        """Queue one frame; False when it was dropped (link full or no peer yet)."""
+        raise NotImplementedError
+
+    def poll(self) -> list[tuple[object, bytes]]:
+        """(source, bytes) received since the last call; never blocks."""
+        raise NotImplementedError
+
+    def can_send(self, nbytes: int) -> bool:
+        """Whether a frame of `nbytes` would go out now (bandwidth-limited links)."""
+        return True
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+    @property
+    def state(self) -> str:
+        """A short human description for the status line."""
+        raise NotImplementedError
+
+    @property
+    def connected(self) -> bool:
+        """True when there is someone to send to."""
+        return True
+
+
+def local_address_for(host: str) -> str:
+    """The address to bind to reach `host`: loopback for a loopback host (127.x,
+    'localhost', ::1 resolved), else all interfaces (0.0.0.0), since reaching another
+    machine is what the user asked for."""
+    try:
+        infos = socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)
+    except OSError:
+        return "0.0.0.0"
+    addrs = {info[4][0] for info in infos}
+    return "127.0.0.1" if addrs and all(ipaddress.ip_address(a).is_loopback
+                                        for a in addrs) else "0.0.0.0"
