@@ -1,3 +1,5 @@
+"""`python -m burnout`: the `burnout` tool (signals are handled from main's first line)."""
+
 import sys
 
 from burnout.cli import main

@@ -1,8 +1,11 @@
 """Entry point of the `burnout` tool: parses the subcommand and hands over.
 
 Each subcommand lives in its own module under `burnout.commands` with
-`add_parser(subparsers)` and `run(args) -> int`. Input errors (`sim.errors.InputError`,
-bad flags) end in one line on stderr and exit status 2, never a traceback.
+`add_parser(subparsers)` and `run(args) -> int`; heavy libraries (scipy, dask, rerun,
+matplotlib) are imported inside `run`, so `burnout --help` and `burnout scenarios`
+start at once. Input errors (`sim.errors.InputError`, bad flags) end in one line on
+stderr and exit status 2, never a traceback. SIGINT and SIGTERM are handled from the
+first line (`burnout.signals`).
 """
 
 from __future__ import annotations
@@ -12,10 +15,9 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from burnout.commands import modes, play, replay, run, scenarios, simulate, sweep
-from sim.errors import InputError
+from burnout.signals import StopRequest
 
-COMMANDS = (scenarios, simulate, run, modes, sweep, replay, play)
+COOPERATIVE = ("run",)  # commands that poll args.stop and finalise by themselves
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -25,26 +27,56 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def package_version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("burnout")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+class _Version(argparse.Action):
+    """--version, reading the package metadata only when asked (start-up stays fast)."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> NoReturn:
+        parser.exit(0, f"burnout {package_version()}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full command-line parser."""
+    from burnout.commands import modes, play, replay, run, scenarios, simulate, sweep
+
     parser = OneLineParser(prog="burnout", description=__doc__.splitlines()[0] if __doc__ else "")
+    parser.add_argument("--version", action=_Version, nargs=0,
+                        help="show the program's version number and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
-    for cmd in COMMANDS:
+    for cmd in (scenarios, simulate, run, modes, sweep, replay, play):
         cmd.add_parser(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the tool; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    stop = StopRequest()
+    previous = stop.install()
     try:
-        return int(args.run(args))
-    except InputError as exc:
-        print(f"burnout: error: {exc}", file=sys.stderr)
-        return 2
+        from sim.errors import InputError
+
+        args = build_parser().parse_args(argv)
+        args.stop = stop.cooperative() if args.command in COOPERATIVE else None
+        if args.stop is None:
+            stop.raising()
+        try:
+            return int(args.run(args))
+        except InputError as exc:
+            print(f"burnout: error: {exc}", file=sys.stderr)
+            return 2
     except KeyboardInterrupt:
         return 130
+    finally:
+        stop.restore(previous)
 
 
 if __name__ == "__main__":

@@ -52,10 +52,12 @@ import re
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from telemetry.links import Link
+
+if TYPE_CHECKING:  # numpy is imported where a Generator is made: start-up stays fast
+    import numpy as np
 
 JITTER_KINDS = ("normal", "uniform", "exponential")
 DEFAULT_REORDER_WINDOW = 3
@@ -599,6 +601,8 @@ class FaultyLink(Link):
 
 def fault_rngs(seed: int, n: int) -> list[np.random.Generator]:
     """One independent Generator per link, from the run's seed (SeedSequence spawn)."""
+    import numpy as np
+
     return [np.random.default_rng(s) for s in np.random.SeedSequence([seed, 0xFA17]).spawn(n)]
 
 

@@ -8,6 +8,13 @@ t0 + (t_i - t_start) / speed on the monotonic clock. A tlog's frames are split b
 MAVLink length fields (v1 0xFE, v2 0xFD with the signature flag); they are forwarded as
 recorded, CRC and all, so a corrupt frame in the log reaches the ground station as it
 was (that is what a replay of a bad link should do).
+
+A recording made by a ground station (a MAVProxy or QGroundControl .tlog) also holds
+the station's own frames: `ground_station_frames` finds them (system id 255, any system
+whose HEARTBEAT says MAV_TYPE_GCS, component 190 = MAV_COMP_ID_MISSIONPLANNER) so that
+`burnout play` can leave them out. `resequence_frames` renumbers the frames of each
+(system, component) consecutively, for recordings made before burnout numbered its
+frames (every frame had sequence number 0).
 """
 
 from __future__ import annotations
@@ -21,9 +28,14 @@ from pathlib import Path
 
 from sim.errors import InputError
 from telemetry.links import Link
+from telemetry.mavlink_frames import frame_header, resequence
 from telemetry.pacing import Pacer
 
 _TICK_HZ = 1e6  # the pacer's index is the frame time in microseconds
+GCS_SYSIDS = frozenset({255})  # QGroundControl, MAVProxy, Mission Planner by default
+GCS_COMPID = 190  # MAV_COMP_ID_MISSIONPLANNER: "component for the GCS"
+MAV_TYPE_GCS = 6
+HEARTBEAT_ID = 0
 
 
 @dataclass(frozen=True)
@@ -109,6 +121,53 @@ def load_frames(path: str | Path) -> tuple[list[Frame], str]:
         return frames, (f"{p}: {rest} trailing bytes after frame {len(frames)} could not be "
                         "framed and were not played" if rest else "")
     raise InputError(f"{p}: expected a .mcap (burnout run) or .tlog recording")
+
+
+def _heartbeat_type(data: bytes) -> int | None:
+    # HEARTBEAT payload: custom_mode (uint32), then type (uint8).
+    offset = 10 if data[:1] == b"\xfd" else 6
+    return data[offset + 4] if len(data) > offset + 4 else None
+
+
+def ground_station_frames(frames: Sequence[Frame]) -> list[bool]:
+    """For each frame, whether a ground station sent it (see the module docstring)."""
+    gcs_systems = set(GCS_SYSIDS)
+    headers = [frame_header(f.data) for f in frames]
+    for f, h in zip(frames, headers, strict=True):
+        if h is not None and h[3] == HEARTBEAT_ID and _heartbeat_type(f.data) == MAV_TYPE_GCS:
+            gcs_systems.add(h[1])
+    return [h is not None and (h[1] in gcs_systems or h[2] == GCS_COMPID) for h in headers]
+
+
+def vehicle_frames(frames: Sequence[Frame]) -> tuple[list[Frame], int]:
+    """The frames not sent by a ground station, and how many were left out."""
+    gcs = ground_station_frames(frames)
+    kept = [f for f, g in zip(frames, gcs, strict=True) if not g]
+    return kept, len(frames) - len(kept)
+
+
+def resequence_frames(frames: Sequence[Frame]) -> tuple[list[Frame], int]:
+    """Frames renumbered 0, 1, 2... (mod 256) per (system, component), CRC recomputed,
+    and how many could not be (a message id the common dialect lacks: no CRC extra;
+    they are kept as recorded). Every link gets every frame, so one numbering serves
+    all links. A signed frame loses its signature (it covers the sequence number)."""
+    next_seq: dict[tuple[int, int], int] = {}
+    out: list[Frame] = []
+    kept = 0
+    for f in frames:
+        h = frame_header(f.data)
+        new = None
+        if h is not None:
+            key = (h[1], h[2])
+            seq = next_seq.get(key, 0)
+            new = resequence(f.data, seq)
+            if new is not None:
+                next_seq[key] = (seq + 1) % 256
+        if new is None:
+            kept += 1
+            new = f.data
+        out.append(Frame(f.t_s, new))
+    return out, kept
 
 
 def select(frames: Sequence[Frame], start_s: float | None, end_s: float | None) -> list[Frame]:

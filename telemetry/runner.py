@@ -7,6 +7,10 @@ datagram, the recorder queues it, and the vehicle answers whatever arrived. A
 PARAM_SET retunes the Stepper at once, so the change shows from the next sample.
 
 Time in every sink is simulated time since boot (sample k is at k / rate).
+
+Start-up order: the links open and the vehicle sends its first HEARTBEAT (MAV_STATE_BOOT)
+before the model is built (which imports scipy and takes most of the start-up), so a
+ground station sees the vehicle at once.
 """
 
 from __future__ import annotations
@@ -25,13 +29,10 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 from sim.errors import InputError
-from sim.integrate import Stepper
-from sim.model import build_model
 from sim.scenario import Scenario
-from sim.vehicle import load_vehicle
 from telemetry import udp_plain
 from telemetry.faults import (
     FaultAssignment,
@@ -43,11 +44,12 @@ from telemetry.faults import (
     fault_rngs,
     parse_fault_option,
 )
-from telemetry.links import Link, local_address_for, open_link, parse_endpoint
+from telemetry.links import DEFAULT_MAVLINK, Link, local_address_for, open_link, parse_endpoint
 from telemetry.pacing import Pacer, PacerStats
-from telemetry.sensors import accel_position_m, attitude_of, make_instruments
 
-DEFAULT_MAVLINK = "udpout:127.0.0.1:14550"
+if TYPE_CHECKING:
+    from telemetry.mavlink_vehicle import MavlinkVehicle
+
 GCS_TIMEOUT_S = 5.0
 SWITCH_INTERVAL_S = 2e-4
 
@@ -147,18 +149,11 @@ class Runner:
     """A configured run: links are open after construction (so their ports are known)."""
 
     def __init__(self, config: RunConfig, *, status_stream: TextIO | None = None) -> None:
-        from telemetry.mavlink_vehicle import MavlinkVehicle, VehicleConfig
+        from telemetry.mavlink_vehicle import VehicleConfig
 
         self.config = config
         self.status_stream = status_stream if status_stream is not None else sys.stderr
         sc = config.scenario
-        self.vehicle_model = load_vehicle(config.vehicle_file or sc.vehicle)
-        self.model = build_model(self.vehicle_model, sc)
-        # Prefetch: the next chunk of samples is computed on a worker thread while the
-        # pacer sleeps, so no sample's deadline pays a whole chunk (1-2 ms elastic).
-        self.stepper = Stepper(self.model, 1.0 / sc.rate_hz, prefetch=config.prefetch)
-        self.instruments = make_instruments(self.stepper, self.vehicle_model, sc, config.sensors,
-                                            faults=self._sensor_faults())
         if config.mavlink_version not in (1, 2):
             raise InputError(f"--mavlink-version: expected 1 or 2, got {config.mavlink_version}")
         if config.signing_key is not None and config.mavlink_version != 2:
@@ -175,6 +170,7 @@ class Runner:
         self.links: list[Link] = []
         self._t_link_s = 0.0
         self.fault_events = 0
+        self.stepper = None
         try:
             rngs = fault_rngs(sc.seed, len(endpoints))
             for ep, spec, rng in zip(endpoints, fault_specs, rngs, strict=True):
@@ -194,7 +190,7 @@ class Runner:
                 "arbitrary_moment": sc.arbitrary_moment, "vibratory_scale": sc.vibratory_scale,
             }
             try:
-                self.vehicle = MavlinkVehicle(
+                self.vehicle = _make_vehicle(
                     self.links,
                     VehicleConfig(sysid=config.sysid, mavlink_version=config.mavlink_version,
                                   hil=config.hil, rates_hz=config.stream_rates,
@@ -206,6 +202,10 @@ class Runner:
                 )
             except ValueError as exc:
                 raise InputError(f"--stream: {exc}") from None
+            # The vehicle is there (booting) before the model is: one heartbeat now.
+            self.vehicle.heartbeat()
+            self._build_model()
+            self.vehicle.sensor_faults = self.sensor_faults
             # Last, once every input is known good: no stray file for a bad flag.
             if config.mcap:
                 from telemetry.mcap_recorder import McapRecorder
@@ -222,9 +222,28 @@ class Runner:
             self._close_links()
             if getattr(self, "udp", None) is not None:
                 self.udp.close()
+            if self.stepper is not None:
+                self.stepper.close()
             raise
         self._tty = config.status == "auto" and self.status_stream.isatty()
         self.pacer = Pacer(sc.rate_hz, config.speed)
+
+    def _build_model(self) -> None:
+        """The vehicle model, the integrator and the instruments (imports scipy)."""
+        from sim.integrate import Stepper
+        from sim.model import build_model
+        from sim.vehicle import load_vehicle
+        from telemetry.sensors import make_instruments
+
+        config, sc = self.config, self.config.scenario
+        self.vehicle_model = load_vehicle(config.vehicle_file or sc.vehicle)
+        self.model = build_model(self.vehicle_model, sc)
+        self.sensor_faults = self._sensor_faults()
+        # Prefetch: the next chunk of samples is computed on a worker thread while the
+        # pacer sleeps, so no sample's deadline pays a whole chunk (1-2 ms elastic).
+        self.stepper = Stepper(self.model, 1.0 / sc.rate_hz, prefetch=config.prefetch)
+        self.instruments = make_instruments(self.stepper, self.vehicle_model, sc, config.sensors,
+                                            faults=self.sensor_faults)
 
     def _fault_specs(self, urls: list[str]):
         c = self.config
@@ -274,7 +293,7 @@ class Runner:
             "sensors": {"preset": c.sensors or "ideal", "seed": str(sc.seed),
                         "faults": "; ".join(t for t in (sc.sensor_faults, c.sensor_faults)
                                             if t.strip()),
-                        "accel_position_m": json.dumps(accel_position_m(self.vehicle_model))},
+                        "accel_position_m": json.dumps(_accel_position_m(self.vehicle_model))},
             "software": software_versions(),
             "run": {"rate_hz": repr(sc.rate_hz), "duration_s": repr(sc.duration_s),
                     "speed": "max" if c.speed is None else repr(c.speed),
@@ -286,6 +305,8 @@ class Runner:
     # ----- callbacks --------------------------------------------------------------
 
     def _retune(self, name: str, value: float | bool) -> bool:
+        if self.stepper is None:
+            return False  # the model is not built yet: nothing to retune
         try:
             model = self.stepper.model.retuned(**{name: value})
         except (InputError, ValueError):
@@ -295,7 +316,7 @@ class Runner:
 
     def log(self, text: str) -> None:
         """An event: to stderr (one line) and to the recording."""
-        t = self.stepper.t_s
+        t = self.stepper.t_s if self.stepper is not None else 0.0
         self._log_lines.append(text)
         if self.recorder is not None:
             self.recorder.log(t, text)
@@ -303,23 +324,34 @@ class Runner:
             prefix = "\r\x1b[K" if self._tty_active() else ""
             print(f"{prefix}burnout: t={t:.3f} s: {text}", file=self.status_stream, flush=True)
 
+    def _event(self, text: str) -> None:
+        """A milestone of the run: STATUSTEXT to the ground stations and a /log entry in
+        the recording (the start line and the summary say it on stderr already)."""
+        self.vehicle.statustext(text, log=False)
+        if self.recorder is not None:
+            self.recorder.log(self.vehicle.t_s, text)
+
     def _tty_active(self) -> bool:
         return getattr(self, "_tty", False)
 
     # ----- status -----------------------------------------------------------------
 
     def _link_state(self) -> str:
-        parts = [lk.state for lk in self.links]
-        seen = self.vehicle.gcs_last_seen
-        if seen is not None and time.monotonic() - seen < GCS_TIMEOUT_S:
-            parts.append("GCS heartbeat")
+        parts = []
+        now = time.monotonic()
+        for lk, seen in zip(self.links, self.vehicle.gcs_seen_on, strict=True):
+            gcs = ("GCS heartbeat" if seen is not None and now - seen < GCS_TIMEOUT_S
+                   else "GCS lost" if seen is not None else "no GCS yet")
+            refused = getattr(lk, "inner", lk).refused_frames
+            parts.append(f"{lk.state} ({gcs}, {refused} refused by the OS)")
         return "; ".join(parts) or "no MAVLink"
 
     def _status(self, k: int, final: bool = False) -> None:
         if self.config.status == "off":
             return
         st = self.pacer.stats()
-        line = (f"t={self.stepper.t_s:7.3f} s  samples={st.samples}  late={st.late}  "
+        line = (f"t={self.stepper.t_s:7.3f} s  samples={st.samples}  "
+                f"late={st.late} (>{self.pacer.late_threshold_s * 1e3:.2f} ms after due)  "
                 f"max late={st.max_lateness_s * 1e3:.2f} ms  links: {self._link_state()}")
         if self._tty:
             end = "\n" if final else ""
@@ -327,11 +359,25 @@ class Runner:
         else:
             print(f"burnout: {line}", file=self.status_stream, flush=True)
 
+    def start_line(self) -> str:
+        """One line for the start of a run: what runs, where it goes, how to watch it."""
+        c, sc = self.config, self.config.scenario
+        speed = "as fast as possible" if c.speed is None else (
+            "real time" if c.speed == 1 else f"{c.speed:g}x real time")
+        where = ", ".join(c.mavlink) or "no MAVLink"
+        if c.udp:
+            where += f", plain UDP {c.udp} ({c.udp_format})"
+        rec = f"MCAP {c.mcap}" if c.mcap else "no recording"
+        watch = "; ".join(w for w in (watch_hint(lk.endpoint.url) for lk in self.links) if w)
+        return (f"run {sc.name}: {sc.duration_s:g} s at {sc.rate_hz:g} Hz, {speed}; MAVLink "
+                f"{where}; {rec}" + (f"; watch: {watch}" if watch else ""))
+
     # ----- the loop ---------------------------------------------------------------
 
     def run(self, stop: threading.Event | None = None) -> RunSummary:
         """Run to the end of the scenario (or until `stop` is set / Ctrl-C); finalise."""
         from telemetry.mavlink_vehicle import mav
+        from telemetry.sensors import attitude_of
 
         stop = stop or threading.Event()
         sc = self.config.scenario
@@ -350,13 +396,17 @@ class Runner:
             # The recorder thread may hold the GIL for a whole switch interval (5 ms by
             # default) when the loop wakes up: a short interval bounds that wait.
             sys.setswitchinterval(SWITCH_INTERVAL_S)
+        # A signal during start-up (before the loop): no flight, straight to finalising.
+        interrupted = stop.is_set()
         try:
             v.heartbeat()  # MAV_STATE_BOOT: the vehicle is there, the flight not yet
             v.service()
-            v.set_state(mav.MAV_STATE_ACTIVE)
-            obs, rd = self.instruments.first()  # before t0: sample 0 is not late
-            self.pacer.start()
-            for k in range(n + 1):
+            if not interrupted:
+                self._event(f"burnout {sc.name}: {sc.duration_s:g} s at {sc.rate_hz:g} Hz")
+                v.set_state(mav.MAV_STATE_ACTIVE)
+                obs, rd = self.instruments.first()  # before t0: sample 0 is not late
+                self.pacer.start()
+            for k in range(0 if interrupted else n + 1):
                 if k:
                     obs, rd = self.instruments.advance()
                 att = attitude_of(obs)
@@ -365,6 +415,8 @@ class Runner:
                 if lateness is not None:
                     lateness.append(late)
                 t = float(obs.t_s)
+                if k == 0:
+                    self._event("motor burnout: t = 0 s, free flight begins")
                 v.on_sample(t, obs, rd, att)
                 if self.udp is not None:
                     flags = udp_plain.FLAG_IDEAL if self.config.sensors is None else 0
@@ -391,6 +443,8 @@ class Runner:
             gc.unfreeze()
         samples = self.pacer.samples
         try:
+            self._event(f"end of run{' (interrupted)' if interrupted else ''}: {samples} "
+                        f"samples, t = {v.t_s:.3f} s")
             v.set_state(mav.MAV_STATE_STANDBY)
             self._linger(stop)
         except KeyboardInterrupt:
@@ -456,6 +510,42 @@ class Runner:
             lateness_s=lateness,
             faults=faults,
         )
+
+
+def watch_hint(url: str) -> str:
+    """How a ground station connects to the link `url`: the MAVProxy command line and
+    the QGroundControl setting (its default UDP link listens on 14550)."""
+    try:
+        ep = parse_endpoint(url)
+    except ValueError:
+        return ""
+    hp = f"{ep.host}:{ep.port}"
+    # --streamrate -1: keep the vehicle's stream rates (MAVProxy's default 4 Hz replaces
+    # them, README "Ground stations").
+    mp = "mavproxy.py --streamrate -1 --master="
+    if ep.kind == "udpout":
+        qgc = ("QGroundControl listens on UDP 14550 by default" if ep.port == 14550
+               else f"QGroundControl: a UDP comm link listening on port {ep.port}")
+        return f"{mp}udpin:{hp} or {qgc}"
+    if ep.kind == "udpin":
+        return f"{mp}udpout:{hp} or QGroundControl: a UDP comm link with server {hp}"
+    if ep.kind == "tcpin":
+        return f"{mp}tcp:{hp} or QGroundControl: a TCP comm link to {hp}"
+    if ep.kind == "tcp":
+        return f"{mp}tcpin:{hp} (a ground station must listen there)"
+    return f"the ground station on the other end of {ep.host} at {ep.port} baud"
+
+
+def _accel_position_m(vehicle_model) -> tuple[float, float, float]:
+    from telemetry.sensors import accel_position_m
+
+    return accel_position_m(vehicle_model)
+
+
+def _make_vehicle(*args, **kwargs) -> MavlinkVehicle:
+    from telemetry.mavlink_vehicle import MavlinkVehicle
+
+    return MavlinkVehicle(*args, **kwargs)
 
 
 def udp_dropout_flags(rd) -> int:

@@ -294,7 +294,7 @@ def test_fuzz_100k_frames_in_process():
     assert elapsed < HANG_GUARD_S, f"fuzzing took {elapsed:.0f} s: a hang or a blow-up"
     assert grown < MEMORY_GROWTH_BYTES, f"traced memory grew {grown / 2**20:.1f} MiB"
     assert len(v._parsers) <= MAX_PARSERS and len(sv._parsers) <= MAX_PARSERS
-    assert len(v._pending_params) <= len(v.params)
+    assert len(v.table.pending) <= len(v.params)
     # The fuzz reached both the error paths and the handlers (else it tested nothing).
     assert v.parse_errors > 1000 and sv.parse_errors > 1000
     # A reachability check, not a statistic: the counts vary between runs (COMMAND_ACK

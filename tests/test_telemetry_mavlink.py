@@ -80,6 +80,17 @@ class Gcs:
             out += [m for m in self._read() if pred is None or pred(m)]
         return out
 
+    def collect_n(self, n: int, pred: Callable, timeout: float = TIMEOUT) -> list:
+        """The next `n` messages matching `pred` (count-based: no wall-clock window;
+        `timeout` only bounds a vehicle that stopped sending)."""
+        end = time.monotonic() + timeout
+        out = [m for m in self.backlog if pred(m)]
+        self.backlog = []
+        while len(out) < n and time.monotonic() < end:
+            out += [m for m in self._read() if pred(m)]
+        assert len(out) >= n, f"only {len(out)} of {n} messages before the time-out"
+        return out[:n]
+
     def wait_for(self, pred: Callable, timeout: float = TIMEOUT):
         """The first message matching `pred`; later ones stay for the next calls."""
         end = time.monotonic() + timeout
@@ -366,9 +377,10 @@ def test_mavlink1_selectable(session):
 
 def test_scaled_imu_clipping_flagged_once(session):
     _, g = session(overrides={"roll_rate_scale": 2.0})  # 55 rad/s > 32.767
-    txt = g.of("STATUSTEXT")
+    # The run's own events (start, burnout) come first; then the clipping, once.
+    txt = g.wait_for(lambda m: m.get_type() == "STATUSTEXT" and "clipped" in m.text)
     assert "clipped" in txt.text
-    imu = g.collect(0.5, lambda m: m.get_type() in ("SCALED_IMU", "STATUSTEXT"))
+    imu = g.collect_n(12, lambda m: m.get_type() in ("SCALED_IMU", "STATUSTEXT"))
     assert [m for m in imu if m.get_type() == "STATUSTEXT"] == []
     assert {m.xgyro for m in imu} == {32767}
 
@@ -381,8 +393,11 @@ def test_heartbeat_status_follows_the_run():
     g = Gcs(s, None, False)
     states = [m.system_status for m in g.collect(0.3, lambda m: m.get_type() == "HEARTBEAT")]
     g.close()
-    assert states[:2] == [m2.MAV_STATE_BOOT, m2.MAV_STATE_ACTIVE]
-    assert states[-1] == m2.MAV_STATE_STANDBY and m2.MAV_STATE_BOOT not in states[2:]
+    # BOOT from the moment the links are open (before the model is built) until the
+    # flight starts, then ACTIVE, and STANDBY at the end; never BOOT again.
+    boots = next(i for i, st in enumerate(states) if st != m2.MAV_STATE_BOOT)
+    assert boots >= 1 and states[boots] == m2.MAV_STATE_ACTIVE
+    assert states[-1] == m2.MAV_STATE_STANDBY and m2.MAV_STATE_BOOT not in states[boots:]
 
 
 class PtySock:

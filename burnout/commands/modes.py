@@ -5,12 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
-import numpy as np
-
 from burnout.commands.common import positive_float
 from sim.errors import InputError
-from sim.units import N_M_PER_LBF_IN
-from sim.vehicle import load_vehicle
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -30,6 +26,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from sim.units import N_M_PER_LBF_IN
+    from sim.vehicle import load_vehicle
+
     if not 1 <= args.count <= 12:
         raise InputError(f"--count: expected 1 to 12, got {args.count}")
     if args.plot and not args.plot.lower().endswith(".png"):

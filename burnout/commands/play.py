@@ -13,9 +13,7 @@ import threading
 
 from burnout.commands.run import _speed
 from sim.errors import InputError
-from telemetry.links import open_link, parse_endpoint
-from telemetry.playback import load_frames, play, select
-from telemetry.runner import DEFAULT_MAVLINK
+from telemetry.links import DEFAULT_MAVLINK
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -39,10 +37,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--loop", action="store_true", help="start again at the end (Ctrl-C stops)")
     p.add_argument("--start", type=float, metavar="S", help="seconds after the first frame")
     p.add_argument("--end", type=float, metavar="S", help="seconds after the first frame")
+    p.add_argument("--resequence", action="store_true",
+                   help="renumber the frames' sequence numbers (per system and component) "
+                        "for recordings made before burnout numbered them; CRCs recomputed")
+    p.add_argument("--all-systems", action="store_true",
+                   help="also play frames a ground station sent (system id 255, a GCS "
+                        "heartbeat, component 190), which a .tlog holds; left out by default")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from telemetry.links import open_link, parse_endpoint
+    from telemetry.playback import load_frames, play, resequence_frames, select, vehicle_frames
+
     if args.start is not None and args.end is not None and args.end < args.start:
         raise InputError(f"--end: expected a time after --start ({args.start}), got {args.end}")
     suffix = args.log.lower().rsplit(".", 1)[-1]
@@ -55,6 +62,19 @@ def run(args: argparse.Namespace) -> int:
                                        args.axes), ""
     if note:
         print(f"burnout: warning: {note}", file=sys.stderr)
+    if not args.all_systems:
+        frames, left_out = vehicle_frames(frames)
+        if left_out:
+            print(f"burnout: {left_out} frames sent by a ground station left out "
+                  "(--all-systems plays them)", file=sys.stderr)
+        if not frames:
+            raise InputError(f"{args.log}: every frame was sent by a ground station "
+                             "(--all-systems plays them)")
+    if args.resequence:
+        frames, unknown = resequence_frames(frames)
+        if unknown:
+            print(f"burnout: warning: {unknown} frames of message ids unknown to the common "
+                  "dialect kept their sequence numbers", file=sys.stderr)
     chosen = select(frames, args.start, args.end)
     links = []
     try:

@@ -9,14 +9,19 @@ import argparse
 import signal
 import sys
 import threading
+from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from burnout.commands.common import assignment, positive_float
 from burnout.commands.simulate import resolve_scenario
 from sim.errors import InputError
-from telemetry.faults import FaultAssignment, FaultSpecError, parse_fault_option
-from telemetry.pacing import parse_speed
-from telemetry.runner import DEFAULT_MAVLINK, RunConfig, Runner, default_mcap_path, describe
+from telemetry.links import DEFAULT_MAVLINK
+from telemetry.pacing import check_paced_rate, parse_speed
+
+if TYPE_CHECKING:
+    from telemetry.faults import FaultAssignment
+    from telemetry.runner import RunConfig
 
 
 def _speed(text: str) -> float | None:
@@ -40,10 +45,25 @@ def _rate(text: str) -> tuple[str, float]:
 
 
 def _faults(text: str) -> FaultAssignment:
+    from telemetry.faults import FaultSpecError, parse_fault_option
+
     try:
         return parse_fault_option(text)
     except FaultSpecError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def sensor_presets() -> list[str]:
+    """The packaged sensor presets (file names, read without importing the sensor models)."""
+    folder = resources.files("sim").joinpath("data", "sensors")
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def _streams_help() -> str:
+    from telemetry.mavlink_streams import STREAMS
+
+    return ", ".join(f"{s.name} {s.default_hz:g}" + (" (--hil)" if s.hil_only else "")
+                     for s in STREAMS)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -53,6 +73,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Run a scenario in real time: MAVLink to ground stations, optional "
         "plain UDP, and an MCAP recording. Defaults: scenario 'normal' (6 s at 1000 Hz), "
         f"real time, {DEFAULT_MAVLINK}, recording under runs/.",
+        epilog=f"Streams and default rates (Hz): {_streams_help()}; HEARTBEAT 1. A ground "
+        "station's rate request (REQUEST_DATA_STREAM, SET_MESSAGE_INTERVAL) replaces them: "
+        "use 'mavproxy.py --streamrate -1' to keep them. The status line counts as late a "
+        "sample released more than a quarter period (at least 0.25 ms) after its deadline.",
     )
     p.add_argument("scenario", nargs="?", default="normal",
                    help="packaged scenario name or a scenario .toml file")
@@ -67,14 +91,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-mavlink", action="store_true", help="no MAVLink endpoint at all")
     p.add_argument("--mavlink-version", type=int, choices=(1, 2), default=2)
     p.add_argument("--stream", type=_rate, action="append", default=[], metavar="MESSAGE=HZ",
-                   help="rate of one stream, e.g. ATTITUDE=100 (0 = off), repeatable")
+                   help="rate of one stream, e.g. ATTITUDE=100 (0 = off), repeatable; "
+                   "streams and defaults below")
     p.add_argument("--udp", metavar="HOST:PORT", help="also send plain UDP datagrams")
     p.add_argument("--udp-format", choices=("binary", "json"), default="binary")
     rec = p.add_mutually_exclusive_group()
     rec.add_argument("--mcap", metavar="FILE",
                      help="recording file (default runs/DATE-SCENARIO.mcap)")
     rec.add_argument("--no-mcap", action="store_true", help="do not record")
-    p.add_argument("--sensors", metavar="PRESET", help="sensor preset (default: ideal sensors)")
+    p.add_argument("--sensors", metavar="PRESET",
+                   help=f"sensor preset: {', '.join(sensor_presets())} or a preset .toml "
+                   "file (default: ideal sensors)")
     p.add_argument("--hil", action="store_true",
                    help="also send HIL_SENSOR and HIL_STATE_QUATERNION")
     p.add_argument("--sysid", type=int, default=1, metavar="N", help="MAVLink system id (1..255)")
@@ -111,9 +138,16 @@ def _signing_key(path: str | None) -> bytes | None:
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:
     """The RunConfig the command line describes (raises InputError on bad values)."""
+    from telemetry.runner import RunConfig, default_mcap_path
+
     if args.seed is not None:
         args.overrides = [*args.overrides, ("seed", str(args.seed))]
     sc = resolve_scenario(args)
+    try:
+        check_paced_rate(sc.rate_hz, args.speed)
+    except ValueError as exc:
+        flag = "--rate" if args.rate is not None else f"{args.scenario}: field 'rate_hz'"
+        raise InputError(f"{flag}: {exc}") from None
     if args.no_mavlink:
         mavlink: tuple[str, ...] = ()
     else:
@@ -131,20 +165,33 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
 
 
 def run(args: argparse.Namespace) -> int:
-    config = config_from_args(args)
-    runner = Runner(config)
-    stop = threading.Event()
+    from telemetry.runner import Runner, describe
 
-    def on_interrupt(_sig, _frame) -> None:
-        # The first Ctrl-C or SIGTERM ends the run between two samples, like the end of
-        # the scenario: every sample sent is recorded and the MCAP file is finalised. A
-        # second Ctrl-C is the user insisting: KeyboardInterrupt (still finalised).
-        if stop.is_set():
-            raise KeyboardInterrupt
-        stop.set()
+    stop = getattr(args, "stop", None)
+    previous: dict = {}
+    if stop is None:  # called without burnout.cli.main: handle the signals here
+        stop = threading.Event()
 
-    previous = {sig: signal.signal(sig, on_interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
+        def on_interrupt(_sig, _frame) -> None:
+            # The first Ctrl-C or SIGTERM ends the run between two samples, like the end
+            # of the scenario: every sample sent is recorded and the MCAP file is
+            # finalised. A second one is the user insisting: KeyboardInterrupt (still
+            # finalised).
+            if stop.is_set():
+                raise KeyboardInterrupt
+            stop.set()
+
+        previous = {sig: signal.signal(sig, on_interrupt)
+                    for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
+        config = config_from_args(args)
+        if stop.is_set():
+            # Ctrl-C while starting, before any link or file is open: nothing to finalise.
+            print("burnout: interrupted before the run started", file=sys.stderr)
+            return 130
+        runner = Runner(config)
+        print(f"burnout: {runner.start_line()}", file=sys.stderr, flush=True)
+        # A signal from here on ends the run at once and finalises the recording.
         summary = runner.run(stop)
     finally:
         for sig, handler in previous.items():

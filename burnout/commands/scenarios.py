@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 
-from sim.scenario import load_scenario, packaged_scenario_names
-
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -19,6 +17,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from sim.scenario import load_scenario, packaged_scenario_names
+
     rows = [load_scenario(n) for n in packaged_scenario_names()]
     if args.json:
         print(

@@ -7,21 +7,9 @@ import dataclasses
 import json
 from pathlib import Path
 
-import numpy as np
-
 from burnout.commands.common import assignment, positive_float
-from sim.analysis import oscillation_frequency_hz
 from sim.errors import InputError
-from sim.instruments import InstrumentSuite
 from sim.scenario import Scenario, load_scenario
-from sim.sensors.faults import apply_sensor_faults, parse_sensor_faults
-from sim.simulation import simulate
-from sim.vehicle import load_vehicle
-from telemetry.csv_log import write_csv
-from telemetry.npz_log import write_npz
-from telemetry.trace import Trace
-
-WRITERS = {".csv": write_csv, ".npz": write_npz}
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -76,7 +64,21 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
 
 
 def run(args: argparse.Namespace) -> int:
-    for flag, value, suffixes in (("--out", args.out, WRITERS), ("--plot", args.plot, (".png",))):
+    # Imported here: the command line starts without scipy (burnout --help, scenarios).
+    import numpy as np
+
+    from sim.analysis import oscillation_frequency_hz
+    from sim.instruments import InstrumentSuite
+    from sim.sensors.faults import apply_sensor_faults, parse_sensor_faults
+    from sim.simulation import simulate
+    from sim.vehicle import load_vehicle
+    from telemetry.csv_log import write_csv
+    from telemetry.npz_log import write_npz
+    from telemetry.trace import Trace
+
+    writers = {".csv": write_csv, ".npz": write_npz}
+    checks = (("--out", args.out, tuple(writers)), ("--plot", args.plot, (".png",)))
+    for flag, value, suffixes in checks:
         if value is not None and Path(value).suffix.lower() not in suffixes:
             raise InputError(
                 f"{flag}: expected a file name ending in {' or '.join(suffixes)}, got {value!r}"
@@ -120,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"yaw oscillation frequency at 2.0 s: {f:.3f} Hz")
     if args.out:
         try:
-            WRITERS[Path(args.out).suffix.lower()](trace, args.out)
+            writers[Path(args.out).suffix.lower()](trace, args.out)
         except OSError as exc:
             raise InputError(f"--out: cannot write {args.out}: {exc.strerror}") from None
         print(f"wrote {args.out}")

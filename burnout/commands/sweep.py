@@ -9,12 +9,7 @@ import tempfile
 from pathlib import Path
 
 from burnout.commands.common import positive_float
-from replay.dispersion_report import SUFFIXES, summary_table, sweep_figure
-from replay.sweep_cluster import DEFAULT_CHUNK_RUNS, run_sweep
-from sim.dispersion import make_spec, summarize
 from sim.errors import InputError
-from sim.scenario import load_scenario
-from sim.vehicle import load_vehicle
 
 
 def _int(what: str, minimum: int):
@@ -62,8 +57,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                             "one worker process per core")
     where.add_argument("--in-process", action="store_true", help="run without dask")
     p.add_argument("--chunk", type=_int("a number of runs per task", 1), metavar="RUNS",
-                   default=DEFAULT_CHUNK_RUNS,
-                   help=f"runs per task (default {DEFAULT_CHUNK_RUNS})")
+                   help="runs per task (default: replay.sweep_cluster.DEFAULT_CHUNK_RUNS, "
+                        "256)")
     p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     p.set_defaults(run=run)
 
@@ -72,6 +67,15 @@ DEFAULT_RATE_HZ = 200.0
 
 
 def run(args: argparse.Namespace) -> int:
+    # Imported here: the command line starts without scipy and dask (burnout --help).
+    from replay.dispersion_report import SUFFIXES, summary_table, sweep_figure
+    from replay.sweep_cluster import DEFAULT_CHUNK_RUNS, run_sweep
+    from sim.dispersion import make_spec, summarize
+    from sim.scenario import load_scenario
+    from sim.vehicle import load_vehicle
+
+    if args.chunk is None:
+        args.chunk = DEFAULT_CHUNK_RUNS
     if args.out is not None and Path(args.out).suffix.lower() not in SUFFIXES:
         raise InputError(f"--out: expected a file name ending in .csv or .parquet, "
                          f"got {args.out!r}")

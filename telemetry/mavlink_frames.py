@@ -1,0 +1,186 @@
+"""Frame building: MAVLink encoders with a sequence number of their own per link, the
+parsers for what arrives, signing state, and frames for a recorded trace.
+
+pymavlink advances `seq` only in `MAVLink.send()`; the vehicle packs frames itself
+(`msg.pack`) so that one message can go to several links and to the recorder, so the
+counter is kept here: every destination has its own encoder, and each frame packed for
+it takes the next sequence number (mod 256). Ground stations compute link loss from
+the gaps, per (link, system, component).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+from collections.abc import Callable, Iterable, Sequence
+
+from pymavlink.dialects.v10 import common as mavlink1
+from pymavlink.dialects.v20 import common as mavlink2
+
+from telemetry.mavlink_streams import HIGHRES_FIELDS
+
+mav = mavlink2  # constants are the same in both dialects
+SIGNING_EPOCH_UNIX_S = 1420070400  # 2015-01-01 UTC
+V2_SIGNED = 0x01  # incompat flag: a 13-byte signature follows the CRC
+
+
+def signing_timestamp(clock: Callable[[], float] = time.time) -> int:
+    """MAVLink signing timestamp: 10 us units since 2015-01-01 UTC, from `clock()`
+    (Unix seconds; injectable so a seeded test does not depend on the wall clock)."""
+    return int((clock() - SIGNING_EPOCH_UNIX_S) * 1e5)
+
+
+def make_encoder(version: int, sysid: int, compid: int, *, signing_key: bytes | None = None,
+                 link_id: int = 0, clock: Callable[[], float] = time.time):
+    """A pymavlink encoder (MAVLink 1 or 2) for one destination, signing if a key is given."""
+    dialect = mavlink2 if version == 2 else mavlink1
+    enc = dialect.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+    if signing_key is not None:
+        if version != 2:
+            raise ValueError("signing needs MAVLink 2")
+        enc.signing.secret_key = signing_key
+        enc.signing.link_id = link_id
+        enc.signing.timestamp = signing_timestamp(clock)
+        enc.signing.sign_outgoing = True
+    return enc
+
+
+def pack(msg, enc) -> bytes:
+    """`msg` as a frame from `enc`, taking enc's next sequence number."""
+    frame = bytes(msg.pack(enc))
+    enc.seq = (enc.seq + 1) % 256
+    return frame
+
+
+class Sequencer:
+    """One encoder per destination (`n` links, then the recorder): per-destination
+    sequence numbers and signing timestamps. `pack_for(msg, dests)` returns the frame
+    for each destination; unsigned destinations at the same sequence number share one
+    packing (their bytes are identical)."""
+
+    def __init__(self, n: int, version: int, sysid: int, compid: int, *,
+                 signing_key: bytes | None = None, link_id: int = 0,
+                 clock: Callable[[], float] = time.time) -> None:
+        self.encoders = [make_encoder(version, sysid, compid, signing_key=signing_key,
+                                      link_id=link_id, clock=clock) for _ in range(n)]
+        self.signed = signing_key is not None
+
+    def pack_for(self, msg, dests: Iterable[int]) -> list[tuple[int, bytes]]:
+        out: list[tuple[int, bytes]] = []
+        by_seq: dict[int, bytes] = {}
+        for i in dests:
+            enc = self.encoders[i]
+            frame = None if self.signed else by_seq.get(enc.seq)
+            if frame is None:
+                seq = enc.seq
+                frame = pack(msg, enc)
+                by_seq[seq] = frame
+            else:
+                enc.seq = (enc.seq + 1) % 256
+            out.append((i, frame))
+        return out
+
+
+def frame_header(frame: bytes) -> tuple[int, int, int, int] | None:
+    """(seq, sysid, compid, msgid) of a MAVLink 1 or 2 frame, None if too short."""
+    if len(frame) >= 10 and frame[0] == 0xFD:
+        return frame[4], frame[5], frame[6], frame[7] | (frame[8] << 8) | (frame[9] << 16)
+    if len(frame) >= 6 and frame[0] == 0xFE:
+        return frame[2], frame[3], frame[4], frame[5]
+    return None
+
+
+def resequence(frame: bytes, seq: int) -> bytes | None:
+    """`frame` with sequence number `seq` and its CRC recomputed; None when that cannot be
+    done (unknown message id: no CRC extra; or not a whole frame). A signed MAVLink 2
+    frame loses its signature (it covers the sequence number and no key is at hand)."""
+    hdr = frame_header(frame)
+    if hdr is None:
+        return None
+    msgid = hdr[3]
+    msgtype = mavlink2.mavlink_map.get(msgid)
+    if msgtype is None:
+        return None
+    buf = bytearray(frame)
+    if buf[0] == 0xFD:
+        end = 10 + buf[1]
+        if len(buf) < end + 2:
+            return None
+        buf[2] &= ~V2_SIGNED & 0xFF
+        buf[4] = seq
+        del buf[end + 2:]
+    else:
+        end = 6 + buf[1]
+        if len(buf) < end + 2:
+            return None
+        buf[2] = seq
+        del buf[end + 2:]
+    crc = mavlink2.x25crc(bytes(buf[1:end]))
+    crc.accumulate(struct.pack("B", msgtype.crc_extra))
+    buf[end:end + 2] = struct.pack("<H", crc.crc)
+    return bytes(buf)
+
+
+class BoundedStamps(dict):
+    """Signing stream timestamps, at most MAX_SIGNING_STREAMS per parser: a peer naming
+    ever new streams in forged frames cannot grow them; the oldest stream is forgotten
+    (its next frame must then be within a minute of the newest good timestamp)."""
+
+    MAX_SIGNING_STREAMS = 64
+
+    def __setitem__(self, key, value) -> None:
+        if key not in self and len(self) >= self.MAX_SIGNING_STREAMS:
+            del self[next(iter(self))]
+        super().__setitem__(key, value)
+
+
+def make_parser(signing_key: bytes | None, clock: Callable[[], float] = time.time):
+    """A robust MAVLink 1 and 2 parser for one peer, checking signatures if keyed."""
+    p = mavlink2.MAVLink(None)  # parses MAVLink 1 and 2 alike
+    p.robust_parsing = True
+    if signing_key is not None:
+        p.signing.secret_key = signing_key
+        # pymavlink takes a new stream's first timestamp if it is at most a minute
+        # behind this one: left at 0, a signed frame captured any time ago replays.
+        p.signing.timestamp = signing_timestamp(clock)
+        # It also stores a timestamp per (link id, system, component) that any
+        # signed frame with a good CRC names, before checking the signature.
+        p.signing.stream_timestamps = BoundedStamps()
+        # Accept unsigned frames at parse level: reads are allowed unsigned,
+        # writes are checked by the vehicle with get_signed().
+        p.signing.allow_unsigned_callback = lambda _mav, _msgid: True
+    return p
+
+
+def imu_trace_frames(t_s: Sequence[float], gyro_rad_s: Sequence[Sequence[float]],
+                     accel_m_s2: Sequence[Sequence[float]] | None = None, *, sysid: int = 1,
+                     compid: int = 1) -> list[tuple[float, bytes]]:
+    """MAVLink 2 frames that put a recorded gyro trace on the wire as this vehicle would:
+    one HIGHRES_IMU per sample (body rates rad/s, accelerations m/s^2 where recorded) and
+    a HEARTBEAT (rocket, ACTIVE) every second, as (time s, frame bytes) in time order,
+    with consecutive sequence numbers.
+    A sample whose gyro is NaN (a dropout in the recording) is not sent; a NaN
+    acceleration is sent as 0 with its fields_updated bits cleared (marked not valid)."""
+    enc = make_encoder(2, sysid, compid)
+    out: list[tuple[float, bytes]] = []
+    t0 = float(t_s[0]) if len(t_s) else 0.0
+    next_beat = t0
+    for i, t in enumerate(t_s):
+        t = float(t)
+        if t >= next_beat:
+            beat = enc.heartbeat_encode(mav.MAV_TYPE_ROCKET, mav.MAV_AUTOPILOT_GENERIC, 0, 0,
+                                        mav.MAV_STATE_ACTIVE)
+            out.append((t, pack(beat, enc)))
+            next_beat += 1.0
+        g = [float(v) for v in gyro_rad_s[i]]
+        if any(math.isnan(v) for v in g):
+            continue
+        a = [float(v) for v in accel_m_s2[i]] if accel_m_s2 is not None else [math.nan] * 3
+        fields = HIGHRES_FIELDS
+        if any(math.isnan(v) for v in a):
+            a, fields = [0.0, 0.0, 0.0], HIGHRES_FIELDS & ~0x7  # bits 0-2: x/y/z acc
+        us = max(0, round((t - t0) * 1e6))
+        msg = enc.highres_imu_encode(us, *a, *g, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, fields)
+        out.append((t, pack(msg, enc)))
+    return out

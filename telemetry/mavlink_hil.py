@@ -1,0 +1,25 @@
+"""Hardware-in-the-loop messages: HIL_SENSOR (what a flight computer's IMU driver reads)
+and HIL_STATE_QUATERNION (the ground truth), both in SI units in the body frame."""
+
+from __future__ import annotations
+
+import math
+
+INT16_MAX = 32767
+HIL_SENSOR_RESET = 1 << 31  # fields_updated bit 31: the simulation (re)started
+G0_M_S2 = 9.80665  # standard gravity: the mg unit of the int16 fields
+
+
+def hil_sensor(enc, us: int, gyro_rad_s, accel_m_s2, fields: int, first: bool):
+    """HIL_SENSOR at `us` (us since boot); `first` sets the reset bit."""
+    bits = fields | (HIL_SENSOR_RESET if first else 0)
+    return enc.hil_sensor_encode(us, *accel_m_s2, *gyro_rad_s, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                 0.0, bits)
+
+
+def hil_state_quaternion(enc, us: int, q, gyro_rad_s, accel_m_s2):
+    """HIL_STATE_QUATERNION: attitude quaternion, body rates (rad/s), accelerations in mg
+    (int16, clipped; a NaN acceleration is sent as 0). No position or velocity."""
+    mg = [max(-INT16_MAX, min(INT16_MAX, round(a / G0_M_S2 * 1e3))) if math.isfinite(a) else 0
+          for a in accel_m_s2]
+    return enc.hil_state_quaternion_encode(us, list(q), *gyro_rad_s, 0, 0, 0, 0, 0, 0, 0, 0, *mg)

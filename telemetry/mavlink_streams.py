@@ -1,0 +1,190 @@
+"""The vehicle's periodic messages: which streams exist, their default rates, their
+schedule on simulated time, and how one sample becomes each stream's message.
+
+Streams are scheduled on simulated time (time since boot = simulated time, in every
+timestamp), so `--speed 4` sends them four times as often per wall second, and
+`--speed max` as fast as the simulation runs. A stream cannot be faster than the
+sample rate: it is sent at most once per sample.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import common as mav
+
+from telemetry.mavlink_hil import G0_M_S2, INT16_MAX, hil_sensor, hil_state_quaternion
+
+if TYPE_CHECKING:  # the models import scipy: not needed to put a frame on the wire
+    from telemetry.sensors import Attitude, Readings
+
+
+@dataclass(frozen=True)
+class StreamSpec:
+    """One periodic message: its name, id, default rate (Hz) and rate parameter name."""
+
+    name: str
+    msgid: int
+    default_hz: float
+    param: str
+    hil_only: bool = False
+
+
+STREAMS: tuple[StreamSpec, ...] = (
+    StreamSpec("SYSTEM_TIME", mav.MAVLINK_MSG_ID_SYSTEM_TIME, 1.0, "SR_SYSTEM_TIME"),
+    StreamSpec("ATTITUDE", mav.MAVLINK_MSG_ID_ATTITUDE, 50.0, "SR_ATTITUDE"),
+    StreamSpec("ATTITUDE_QUATERNION", mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 50.0, "SR_ATT_QUAT"),
+    StreamSpec("HIGHRES_IMU", mav.MAVLINK_MSG_ID_HIGHRES_IMU, 100.0, "SR_HIGHRES_IMU"),
+    StreamSpec("SCALED_IMU", mav.MAVLINK_MSG_ID_SCALED_IMU, 25.0, "SR_SCALED_IMU"),
+    StreamSpec("SYS_STATUS", mav.MAVLINK_MSG_ID_SYS_STATUS, 1.0, "SR_SYS_STATUS"),
+    StreamSpec("EXTENDED_SYS_STATE", mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 1.0, "SR_EXT_STATE"),
+    StreamSpec("HIL_SENSOR", mav.MAVLINK_MSG_ID_HIL_SENSOR, 250.0, "SR_HIL_SENSOR", True),
+    StreamSpec(
+        "HIL_STATE_QUATERNION", mav.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 50.0, "SR_HIL_STATE_Q",
+        True,
+    ),
+)
+STREAM_BY_NAME = {s.name: s for s in STREAMS}
+STREAM_BY_ID = {s.msgid: s for s in STREAMS}
+HEARTBEAT_HZ = 1.0
+
+# REQUEST_DATA_STREAM groups (deprecated protocol, still sent by older tools).
+DATA_STREAM_GROUPS: dict[int, tuple[str, ...]] = {
+    mav.MAV_DATA_STREAM_ALL: tuple(s.name for s in STREAMS),
+    mav.MAV_DATA_STREAM_RAW_SENSORS: ("HIGHRES_IMU", "SCALED_IMU", "HIL_SENSOR"),
+    mav.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYSTEM_TIME", "SYS_STATUS", "EXTENDED_SYS_STATE"),
+    mav.MAV_DATA_STREAM_POSITION: ("HIL_STATE_QUATERNION",),
+    mav.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE", "ATTITUDE_QUATERNION"),
+}
+
+HIGHRES_FIELDS = 0x3F  # xacc yacc zacc xgyro ygyro zgyro updated
+BANDWIDTH_SHARE = 0.8  # of a serial line's byte rate the streams may use
+
+
+def default_rates(hil: bool) -> dict[str, float]:
+    """Default rate (Hz) of each stream; HIL messages are off unless `hil`."""
+    return {s.name: (s.default_hz if (hil or not s.hil_only) else 0.0) for s in STREAMS}
+
+
+class StreamSchedule:
+    """Stream rates (Hz, 0 = off) and which stream is due at a simulated time.
+
+    The n-th message of a stream is due at n / hz: interval indices are compared, never
+    accumulated, so a rate change or a late sample cannot drift the schedule.
+    """
+
+    def __init__(self, defaults: dict[str, float], frame_len: Callable[[str], int],
+                 heartbeat_len: int) -> None:
+        self.defaults = dict(defaults)
+        self.rates = dict(defaults)
+        self._frame_len = frame_len
+        self._heartbeat_len = heartbeat_len
+        self._last_index: dict[str, int] = {}
+
+    def set_rate(self, name: str, hz: float, t_s: float) -> None:
+        """Set a stream's rate from simulated time `t_s` on: the new schedule starts at
+        its next multiple of the interval (no burst now)."""
+        self.rates[name] = max(0.0, float(hz))
+        self._last_index[name] = math.floor(t_s * self.rates[name] + 1e-6)
+
+    def due(self, name: str, t_s: float) -> bool:
+        hz = self.rates[name]
+        if hz <= 0:
+            return False
+        idx = math.floor(t_s * hz + 1e-6)
+        last = self._last_index.get(name)
+        if last is not None and idx <= last:
+            return False
+        self._last_index[name] = idx
+        return True
+
+    def bytes_per_s(self) -> float:
+        """Bytes per second the configured streams and heartbeat need."""
+        return HEARTBEAT_HZ * self._heartbeat_len + sum(
+            hz * self._frame_len(n) for n, hz in self.rates.items())
+
+    def fit(self, limits: Sequence[float]) -> str | None:
+        """Lower every stream rate in proportion when they do not fit the slowest of the
+        bandwidth-limited links (bytes/s); returns a note saying so, or None."""
+        if not limits:
+            return None
+        budget = BANDWIDTH_SHARE * min(limits)
+        need = self.bytes_per_s()
+        if need <= budget:
+            return None
+        hb = need - sum(hz * self._frame_len(n) for n, hz in self.rates.items())
+        factor = max(0.0, (budget - hb)) / max(need - hb, 1e-9)
+        for n in self.rates:
+            self.rates[n] *= factor
+        return (
+            f"streams need {need:.0f} B/s but the slowest bandwidth-limited link carries "
+            f"{min(limits):.0f} B/s: rates lowered by a factor {factor:.3f} to "
+            + ", ".join(f"{n} {hz:.1f} Hz" for n, hz in self.rates.items() if hz > 0)
+        )
+
+
+class StreamEncoder:
+    """Turns the current sample into each stream's message (None: nothing to send).
+
+    Attitude: roll, pitch, yaw relative to the burnout flight path (see
+    `telemetry.sensors`), not a NED attitude; rates and accelerations in the body frame
+    (x along the rocket axis). `status(name, t_s, rd)` builds SYS_STATUS and
+    EXTENDED_SYS_STATE; `warn(text)` reports a one-off problem (SCALED_IMU clipping).
+    """
+
+    def __init__(self, enc, unix_at_boot_s: float, status: Callable[..., object],
+                 warn: Callable[[str], None]) -> None:
+        self.enc = enc
+        self.unix_at_boot_s = unix_at_boot_s
+        self.status = status
+        self.warn = warn
+        self._clip_reported = False
+        self._hil_first = True
+
+    def encode(self, name: str, t_s: float, rd: Readings, att: Attitude):
+        e = self.enc
+        ms = round(t_s * 1e3)
+        us = round(t_s * 1e6)
+        if name in ("SYS_STATUS", "EXTENDED_SYS_STATE"):
+            return self.status(name, t_s, rd)
+        if name == "SYSTEM_TIME":
+            return e.system_time_encode(int((self.unix_at_boot_s + t_s) * 1e6), ms)
+        gyro = tuple(rd.gyro_rad_s)
+        accel = tuple(rd.accel_m_s2)
+        fields = HIGHRES_FIELDS
+        if not rd.all_valid:  # a sensor dropout (sim.sensors.faults): those fields not updated
+            fields = rd.highres_imu_fields_updated()
+            gyro = tuple(v if ok else 0.0 for v, ok in zip(gyro, rd.gyro_valid, strict=True))
+            accel = tuple(v if ok else 0.0 for v, ok in zip(accel, rd.accel_valid, strict=True))
+            if name in ("HIGHRES_IMU", "HIL_SENSOR", "SCALED_IMU") and not fields:
+                return None  # nothing to report: the IMU is silent
+        gx, gy, gz = gyro
+        ax, ay, az = accel
+        if name == "ATTITUDE":
+            return e.attitude_encode(ms, att.roll_rad, att.pitch_rad, att.yaw_rad, gx, gy, gz)
+        if name == "ATTITUDE_QUATERNION":
+            return e.attitude_quaternion_encode(ms, *att.q, gx, gy, gz)
+        if name == "HIGHRES_IMU":
+            return e.highres_imu_encode(
+                us, ax, ay, az, gx, gy, gz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, fields
+            )
+        if name == "SCALED_IMU":
+            raw = [g * 1e3 for g in gyro] + [a / G0_M_S2 * 1e3 for a in accel]
+            if fields != HIGHRES_FIELDS or not all(math.isfinite(v) for v in raw):
+                return None  # int16 fields cannot say "missing" or NaN: skip the message
+            clipped = [max(-INT16_MAX, min(INT16_MAX, round(v))) for v in raw]
+            if not self._clip_reported and any(abs(v) > INT16_MAX for v in raw):
+                self._clip_reported = True
+                self.warn("SCALED_IMU clipped at int16 (+-32.767 rad/s, +-32.767 g); "
+                          "use HIGHRES_IMU")
+            gxi, gyi, gzi, axi, ayi, azi = clipped
+            return e.scaled_imu_encode(ms, axi, ayi, azi, gxi, gyi, gzi, 0, 0, 0)
+        if name == "HIL_SENSOR":
+            first, self._hil_first = self._hil_first, False
+            return hil_sensor(e, us, gyro, accel, fields, first)
+        if name == "HIL_STATE_QUATERNION":
+            return hil_state_quaternion(e, us, att.q, gyro, accel)
+        raise KeyError(name)  # pragma: no cover - STREAMS and this table are kept together
