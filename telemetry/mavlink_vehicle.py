@@ -146,6 +146,10 @@ class MavlinkVehicle:
         self._sample: tuple[Observation, Readings, Attitude] | None = None
         self._parsers: OrderedDict[tuple[int, object], object] = OrderedDict()
         self._reply_to: tuple[int, ...] = self._all
+        # Frames sent before a recorder is set (bounded), for set_recorder(); None when
+        # on_frame is given here or set_recorder() was called.
+        self._early: deque[tuple[float, bytes, str]] | None = (
+            deque(maxlen=256) if on_frame is None else None)
         self._unix_at_boot = clock()
         self.streams = StreamEncoder(self.enc, self._unix_at_boot, self._status_message,
                                      lambda text: self.statustext(text,
@@ -313,13 +317,25 @@ class MavlinkVehicle:
         self.counts[name] = self.counts.get(name, 0) + 1
         n = len(self.links)
         dests = self._all if to is None else to
-        if self.on_frame is None:  # nothing records: the recorder's encoder stays idle
+        if self.on_frame is None and self._early is None:  # nothing records
             dests = [i for i in dests if i < n]
         for i, frame in self.sequencer.pack_for(msg, dests):
             if i < n:
                 self.links[i].send(frame)
             elif self.on_frame is not None:
                 self.on_frame(self.t_s, frame, name)
+            elif self._early is not None:
+                self._early.append((self.t_s, frame, name))
+
+    def set_recorder(self, on_frame: Callable[[float, bytes, str], None] | None) -> None:
+        """Who records the frames from now on (None: nobody). The frames sent before
+        (the boot heartbeat goes out before the recording is open) are handed over
+        first, so the recording holds every frame that went out."""
+        early, self._early = self._early, None
+        self.on_frame = on_frame
+        if on_frame is not None and early:
+            for t_s, frame, name in early:
+                on_frame(t_s, frame, name)
 
     def _reply(self, msg) -> None:
         """Answer the request being handled: to its link (and to the recorder)."""

@@ -17,10 +17,11 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-# The highest sample rate per wall-clock second the real-time loop was measured to hold
-# (docs/benchmarks.md, "Pacing": p99 lateness 0.47-0.9 ms at 1 kHz, 3.0 ms at 1.5 kHz
-# with 91 % of a core, and at 2 kHz the loop saturates the core and falls behind).
-PACED_CEILING_HZ = 1500.0
+# The sample rate per wall-clock second at which the real-time loop was measured to
+# saturate a core (docs/benchmarks.md, "Pacing": p99 lateness 0.47-0.9 ms at 1 kHz,
+# 3.0 ms at 1.5 kHz with 91 % of a core, 14 ms at 2 kHz with the core saturated). Above
+# it the loop cannot keep up at all: refused.
+PACED_CEILING_HZ = 2000.0
 
 
 def check_paced_rate(rate_hz: float, speed: float | None) -> None:
@@ -32,9 +33,9 @@ def check_paced_rate(rate_hz: float, speed: float | None) -> None:
     if per_wall_s > PACED_CEILING_HZ:
         raise ValueError(
             f"{rate_hz:g} Hz at speed {speed:g} is {per_wall_s:g} samples per wall second; "
-            f"the real-time loop holds at most {PACED_CEILING_HZ:g} (measured in "
-            "docs/benchmarks.md: p99 under 1 ms at 1 kHz, 3 ms at 1.5 kHz, saturated at "
-            "2 kHz); lower the rate or the speed, or use --speed max")
+            f"the real-time loop holds at most {PACED_CEILING_HZ:g} (docs/benchmarks.md: p99 "
+            "lateness under 1 ms at 1 kHz, 3 ms at 1.5 kHz, the core saturated at 2 kHz); "
+            "lower the rate or the speed, or use --speed max")
 
 
 @dataclass(frozen=True)

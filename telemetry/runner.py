@@ -207,7 +207,9 @@ class Runner:
             self._build_model()
             self.vehicle.sensor_faults = self.sensor_faults
             # Last, once every input is known good: no stray file for a bad flag.
-            if config.mcap:
+            if not config.mcap:
+                self.vehicle.set_recorder(None)
+            else:
                 from telemetry.mcap_recorder import McapRecorder
 
                 try:
@@ -215,7 +217,7 @@ class Runner:
                                                  on_error=self._recording_failed)
                 except OSError as exc:
                     raise InputError(f"--mcap: cannot write {config.mcap}: {exc}") from None
-                self.vehicle.on_frame = self.recorder.frame
+                self.vehicle.set_recorder(self.recorder.frame)
                 for line in self._log_lines:  # e.g. bandwidth notes from the vehicle
                     self.recorder.log(0.0, line)
         except BaseException:
