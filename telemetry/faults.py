@@ -46,6 +46,7 @@ the run records them in the MCAP channel ``/link/faults``.
 
 from __future__ import annotations
 
+import functools
 import heapq
 import math
 import re
@@ -355,13 +356,14 @@ class FaultyLink(Link):
     as `overflow`).
     """
 
-    def __init__(self, inner: Link, faults: LinkFaults, rng: np.random.Generator,
+    def __init__(self, inner: Link, faults: LinkFaults,
+                 rng: np.random.Generator | Callable[[], np.random.Generator],
                  clock: Callable[[], float],
                  on_fault: Callable[[FaultEvent], None] | None = None) -> None:
         super().__init__()
         self.inner = inner
         self.endpoint = inner.endpoint
-        self.rng = rng
+        self._rng = rng  # a Generator, or a function making one when first needed
         self.clock = clock
         self.on_fault = on_fault
         self.counts = FaultCounts()
@@ -378,6 +380,14 @@ class FaultyLink(Link):
         self._radio_free_s = 0.0
         self.faults = faults
         self.set_faults(faults)
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The Generator of this link's faults (made on first use when given lazily, so
+        a run without faults never imports numpy before its first heartbeat)."""
+        if callable(self._rng):
+            self._rng = self._rng()
+        return self._rng
 
     def __getattr__(self, name: str):
         # Link-specific attributes (a server's `address`, a UDP link's `peer`) are the
@@ -597,6 +607,15 @@ class FaultyLink(Link):
     @property
     def connected(self) -> bool:
         return self.inner.connected
+
+
+def lazy_fault_rngs(seed: int, n: int) -> list[Callable[[], np.random.Generator]]:
+    """`fault_rngs(seed, n)`, each made only when its link first draws (same streams)."""
+    return [functools.partial(_spawned, seed, n, i) for i in range(n)]
+
+
+def _spawned(seed: int, n: int, i: int) -> np.random.Generator:
+    return fault_rngs(seed, n)[i]
 
 
 def fault_rngs(seed: int, n: int) -> list[np.random.Generator]:

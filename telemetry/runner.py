@@ -41,7 +41,7 @@ from telemetry.faults import (
     FaultSpecError,
     FaultyLink,
     assign,
-    fault_rngs,
+    lazy_fault_rngs,
     parse_fault_option,
 )
 from telemetry.links import DEFAULT_MAVLINK, Link, local_address_for, open_link, parse_endpoint
@@ -170,9 +170,10 @@ class Runner:
         self.links: list[Link] = []
         self._t_link_s = 0.0
         self.fault_events = 0
+        self._early_faults: list[dict] | None = []
         self.stepper = None
         try:
-            rngs = fault_rngs(sc.seed, len(endpoints))
+            rngs = lazy_fault_rngs(sc.seed, len(endpoints))
             for ep, spec, rng in zip(endpoints, fault_specs, rngs, strict=True):
                 try:
                     inner = open_link(ep)
@@ -218,8 +219,11 @@ class Runner:
                 except OSError as exc:
                     raise InputError(f"--mcap: cannot write {config.mcap}: {exc}") from None
                 self.vehicle.set_recorder(self.recorder.frame)
+                for event in self._early_faults or ():
+                    self.recorder.fault(event)
                 for line in self._log_lines:  # e.g. bandwidth notes from the vehicle
                     self.recorder.log(0.0, line)
+            self._early_faults = None
         except BaseException:
             self._close_links()
             if getattr(self, "udp", None) is not None:
@@ -276,6 +280,8 @@ class Runner:
         self.fault_events += 1
         if self.recorder is not None:
             self.recorder.fault(event.as_dict())
+        elif self._early_faults is not None:  # the boot heartbeat's, before the MCAP opens
+            self._early_faults.append(event.as_dict())
 
     def _recording_failed(self, error: str) -> None:
         # Called from the recorder's sender thread: the emission goes on.

@@ -57,9 +57,18 @@ HANG_GUARD_S = 120.0  # a hang guard, not a performance figure (100k frames take
 MEMORY_GROWTH_BYTES = 3 * 2**20  # after warm-up; per-frame retention would be far more
 
 
+FIXED_UNIX_S = 1_765_000_000.0  # the clock of every signer here: no wall clock at all
+
+
+def fixed_clock() -> float:
+    """The vehicle's injected clock (Unix s): a test that runs past a minute must not see
+    its signed frames fall outside pymavlink's one-minute timestamp window."""
+    return FIXED_UNIX_S
+
+
 def signing_now() -> int:
-    """MAVLink signing timestamp: 10 us units since 2015-01-01 UTC."""
-    return int((time.time() - 1420070400) * 1e5)
+    """MAVLink signing timestamp of the fixed clock: 10 us units since 2015-01-01 UTC."""
+    return int((fixed_clock() - 1420070400) * 1e5)
 
 
 class MemoryLink(Link):
@@ -94,7 +103,7 @@ def make_vehicle(signing: bool) -> tuple[MavlinkVehicle, MemoryLink, deque[str]]
     log: deque[str] = deque(maxlen=100)  # bounded: the vehicle logs every refusal
     cfg = VehicleConfig(signing_key=KEY if signing else None)
     v = MavlinkVehicle([link], cfg, dict(SCENARIO), on_param=lambda _k, _v: True,
-                       log=log.append)
+                       log=log.append, clock=fixed_clock)
     return v, link, log
 
 
@@ -298,8 +307,8 @@ def test_fuzz_100k_frames_in_process():
     # The fuzz reached both the error paths and the handlers (else it tested nothing).
     assert v.parse_errors > 1000 and sv.parse_errors > 1000
     # A reachability check, not a statistic: the counts vary between runs (COMMAND_ACK
-    # 778-1073 seen, the low one in a clean-clone CI run). Not pinned down; the corpus
-    # embeds wall-clock signing timestamps, so its mutated bytes differ run to run.
+    # 778-1073 seen, the low one in a clean-clone CI run, when signing timestamps still
+    # came from the wall clock; now fixed_clock makes the corpus the same every run).
     assert v.counts.get("PARAM_VALUE", 0) > 1000 and v.counts.get("COMMAND_ACK", 0) > 300
     assert sv.refused > 1000
     # With signing on, nothing unsigned, wrongly signed or damaged changed the vehicle.

@@ -61,8 +61,20 @@ def _free_port() -> int:
 
 def _kept_schedule(summary, duration_s: float, rate_hz: float) -> None:
     assert summary.samples == round(duration_s * rate_hz) + 1  # none skipped
-    # Wall time within 5 % (+0.2 s of start-up) of simulated time at speed 1.
-    assert abs(summary.pacer.elapsed_s - duration_s) < 0.05 * duration_s + 0.2
+    assert not summary.interrupted
+    # Paced, never ahead of the schedule: the last sample is not released before its
+    # deadline (a lower bound that holds on any machine; how late a loaded machine runs
+    # is the pacing benchmark's business, not a test's).
+    assert summary.pacer.elapsed_s >= duration_s - 1.0 / rate_hz
+
+
+def _until(pred, timeout_s: float = 15.0) -> None:
+    """Wait for an event the test cannot be told of (a counter moving, a peer noticed
+    gone); the time-out only bounds a hang."""
+    end = time.monotonic() + timeout_s
+    while not pred():
+        assert time.monotonic() < end, "the event never came"
+        time.sleep(0.02)
 
 
 def _frames_in(sock: socket.socket, seconds: float) -> list:
@@ -73,8 +85,9 @@ def _frames_in(sock: socket.socket, seconds: float) -> list:
 def test_udp_ground_station_away_then_back() -> None:
     port = _free_port()
     run = Background(4.0, mavlink=(f"udpout:127.0.0.1:{port}",))
-    time.sleep(1.5)  # nobody listening: ICMP port unreachable, frames counted as dropped
     link = run.runner.links[0]
+    # Nobody listening: ICMP port unreachable, frames counted as dropped.
+    _until(lambda: link.dropped_frames > 10)
     dropped_while_away = link.dropped_frames
     assert dropped_while_away > 0
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -94,7 +107,7 @@ def test_tcp_client_disconnects_and_reconnects() -> None:
     g1 = Gcs(c1, None, True)
     assert g1.of("HEARTBEAT")
     c1.close()  # the ground station goes away
-    time.sleep(1.0)
+    _until(lambda: not run.runner.links[0].inner.clients)  # and the vehicle noticed
     c2 = socket.create_connection(addr, timeout=5)  # and comes back
     g2 = Gcs(c2, None, True)
     assert g2.of("HIGHRES_IMU")
@@ -116,7 +129,7 @@ def test_tcp_server_goes_away_and_the_vehicle_reconnects() -> None:
     assert Gcs(conn, None, True).of("HEARTBEAT")
     conn.close()
     srv.close()  # the ground station's server is gone
-    time.sleep(1.5)
+    _until(lambda: run.runner.links[0].inner.conn is None)  # the vehicle noticed
     srv2 = socket.socket()
     srv2.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     srv2.bind(("127.0.0.1", port))
@@ -141,8 +154,8 @@ def test_serial_pty_closed_and_reopened(tmp_path) -> None:
     assert g1.of("HEARTBEAT")
     os.close(s1)
     os.close(m1)  # the pseudo-terminal is gone: writes fail, the port is closed
-    time.sleep(1.0)
     serial_link = run.runner.links[0].inner
+    _until(lambda: serial_link.port is None)
     assert serial_link.port is None and not run.runner.links[0].connected
     m2_, s2 = os.openpty()
     link_path.unlink()
@@ -230,6 +243,40 @@ def test_signal_records_every_sample_emitted(tmp_path, sig) -> None:
     assert len(recorded) == max(seqs) + 1
     assert [round(r["t_s"] * 1000) for r in recorded] == list(range(len(recorded)))
     _same_samples(emitted, recorded)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_during_start_up_ends_cleanly_with_a_valid_recording(tmp_path, sig) -> None:
+    """Ctrl-C or SIGTERM while the run is still starting (its first heartbeat is out, the
+    model is being built): handled from the program's first line, so the process ends
+    by itself (no default handler: 143 or a traceback) and the MCAP file is complete."""
+    from telemetry.mcap_reader import read_summary
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(20)
+    path = tmp_path / "early.mcap"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "burnout", "run", "--duration", "30", "--mcap", str(path),
+         "--mavlink", f"udpout:127.0.0.1:{rx.getsockname()[1]}"],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        first = rx.recv(65536)  # the boot heartbeat: sent before the model is built
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+        rx.close()
+    assert first[0] == 0xFD and first[7] == 0  # HEARTBEAT
+    text = err.decode()
+    assert proc.returncode in (0, 130), text
+    assert "Traceback" not in text
+    if path.exists():  # the signal came once the recording was open: it is finished
+        summary = read_summary(path)
+        assert summary is not None
+    else:  # before it opened: nothing written
+        assert "interrupted" in text
 
 
 def test_kill9_everything_up_to_the_last_chunk_is_recoverable(tmp_path) -> None:
@@ -326,7 +373,9 @@ def test_udpin_ground_station_restarted_on_a_new_port(monkeypatch) -> None:
     b.sendto(beat, addr)  # ... so a second station is ignored
     assert Gcs(b, addr, False).collect(0.3) == []
     a.close()  # the first goes away ...
-    time.sleep(1.8)
+    inner = run.runner.links[0].inner
+    # ... and stays silent for the link's timeout (the link's own clock decides).
+    _until(lambda: inner._clock() - inner._peer_seen > UdpInLink.PEER_TIMEOUT_S)
     b.sendto(beat, addr)  # ... and after its timeout the new one is answered
     assert Gcs(b, addr, False).of("HIGHRES_IMU")
     b.close()
