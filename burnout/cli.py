@@ -40,7 +40,9 @@ class _Version(argparse.Action):
     """--version, reading the package metadata only when asked (start-up stays fast)."""
 
     def __call__(self, parser, namespace, values, option_string=None) -> NoReturn:
-        parser.exit(0, f"burnout {package_version()}\n")
+        print(f"burnout {package_version()}")
+        parser.exit(0)
+        raise AssertionError("unreachable")  # parser.exit raises SystemExit
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -44,10 +44,11 @@ from telemetry.faults import (
     lazy_fault_rngs,
     parse_fault_option,
 )
-from telemetry.links import DEFAULT_MAVLINK, Link, local_address_for, open_link, parse_endpoint
+from telemetry.links import DEFAULT_MAVLINK, local_address_for, open_link, parse_endpoint
 from telemetry.pacing import Pacer, PacerStats
 
 if TYPE_CHECKING:
+    from sim.integrate import Stepper
     from telemetry.mavlink_vehicle import MavlinkVehicle
 
 GCS_TIMEOUT_S = 5.0
@@ -167,11 +168,10 @@ class Runner:
             except ValueError as exc:
                 raise InputError(f"--mavlink: {exc}") from None
         fault_specs = self._fault_specs([ep.url for ep in endpoints])
-        self.links: list[Link] = []
+        self.links: list[FaultyLink] = []
         self._t_link_s = 0.0
         self.fault_events = 0
         self._early_faults: list[dict] | None = []
-        self.stepper = None
         try:
             rngs = lazy_fault_rngs(sc.seed, len(endpoints))
             for ep, spec, rng in zip(endpoints, fault_specs, rngs, strict=True):
@@ -226,9 +226,10 @@ class Runner:
             self._early_faults = None
         except BaseException:
             self._close_links()
-            if getattr(self, "udp", None) is not None:
-                self.udp.close()
-            if self.stepper is not None:
+            udp = getattr(self, "udp", None)
+            if udp is not None:
+                udp.close()
+            if getattr(self, "stepper", None) is not None:
                 self.stepper.close()
             raise
         self._tty = config.status == "auto" and self.status_stream.isatty()
@@ -242,6 +243,7 @@ class Runner:
         from telemetry.sensors import make_instruments
 
         config, sc = self.config, self.config.scenario
+        self.stepper: Stepper
         self.vehicle_model = load_vehicle(config.vehicle_file or sc.vehicle)
         self.model = build_model(self.vehicle_model, sc)
         self.sensor_faults = self._sensor_faults()
@@ -313,7 +315,7 @@ class Runner:
     # ----- callbacks --------------------------------------------------------------
 
     def _retune(self, name: str, value: float | bool) -> bool:
-        if self.stepper is None:
+        if not hasattr(self, "stepper"):
             return False  # the model is not built yet: nothing to retune
         try:
             model = self.stepper.model.retuned(**{name: value})
@@ -324,7 +326,8 @@ class Runner:
 
     def log(self, text: str) -> None:
         """An event: to stderr (one line) and to the recording."""
-        t = self.stepper.t_s if self.stepper is not None else 0.0
+        # Before the model is built (a note from the vehicle's constructor): t = 0.
+        t = self.stepper.t_s if hasattr(self, "stepper") else 0.0
         self._log_lines.append(text)
         if self.recorder is not None:
             self.recorder.log(t, text)

@@ -91,6 +91,12 @@ class Gcs:
         assert len(out) >= n, f"only {len(out)} of {n} messages before the time-out"
         return out[:n]
 
+    def barrier(self) -> None:
+        """Wait until the vehicle has handled everything sent before: a PARAM_VALUE round
+        trip (the vehicle answers in order), so what follows is after any change."""
+        self.send(self.mav.param_request_read_encode(1, 1, b"", 0))
+        self.wait_for(lambda m: m.get_type() == "PARAM_VALUE" and m.param_index == 0)
+
     def wait_for(self, pred: Callable, timeout: float = TIMEOUT):
         """The first message matching `pred`; later ones stay for the next calls."""
         end = time.monotonic() + timeout
@@ -248,17 +254,15 @@ def test_ground_station_session(session, kind):
     # A stream-rate parameter: ATTITUDE every 100 ms of simulated time.
     assert g.set_param("SR_ATTITUDE", 10.0).param_value == 10.0
     g.of("ATTITUDE")
-    atts = g.collect(0.6, lambda m: m.get_type() == "ATTITUDE")
-    assert len(atts) >= 2 and spacing_ms(atts) == {100.0}
+    atts = g.collect_n(4, lambda m: m.get_type() == "ATTITUDE")
+    assert spacing_ms(atts) == {100.0}
 
-    # SET_MESSAGE_INTERVAL: HIGHRES_IMU at 20 ms, measured on its timestamps and the wall.
+    # SET_MESSAGE_INTERVAL: HIGHRES_IMU at 20 ms, measured on its timestamps (how the
+    # schedule keeps to the wall clock is the pacing benchmark's business).
     ack = g.command(m2.MAV_CMD_SET_MESSAGE_INTERVAL, m2.MAVLINK_MSG_ID_HIGHRES_IMU, 20000)
     assert ack.result == m2.MAV_RESULT_ACCEPTED
-    t0 = time.monotonic()
-    imu = g.collect(1.0, lambda m: m.get_type() == "HIGHRES_IMU")
-    wall = time.monotonic() - t0
+    imu = g.collect_n(20, lambda m: m.get_type() == "HIGHRES_IMU")
     assert spacing_ms(imu, "time_usec", 1e-3) == {20.0}
-    assert 0.3 * 50 * wall <= len(imu) <= 2 * 50 * wall + 2
     assert g.param_list()["SR_HIGHRES_IMU"] == pytest.approx(50.0)
 
 
@@ -308,17 +312,21 @@ def test_message_interval_disable_restore_and_request_message(session):
     _, g = session()
     hr = m2.MAVLINK_MSG_ID_HIGHRES_IMU
     assert g.command(m2.MAV_CMD_SET_MESSAGE_INTERVAL, hr, -1).result == m2.MAV_RESULT_ACCEPTED
-    assert g.collect(0.3, lambda m: m.get_type() == "HIGHRES_IMU") == []
+    # After the ACK: 15 ATTITUDE (0.3 s of the 50 Hz stream) and no HIGHRES_IMU among them.
+    after = g.collect_n(15, lambda m: m.get_type() in ("ATTITUDE", "HIGHRES_IMU"))
+    assert [m for m in after if m.get_type() == "HIGHRES_IMU"] == []
     assert g.command(m2.MAV_CMD_SET_MESSAGE_INTERVAL, hr, 0).result == m2.MAV_RESULT_ACCEPTED
-    imu = g.collect(0.3, lambda m: m.get_type() == "HIGHRES_IMU")
+    imu = g.collect_n(10, lambda m: m.get_type() == "HIGHRES_IMU")
     assert spacing_ms(imu, "time_usec", 1e-3) == {10.0}  # the 100 Hz default
     # REQUEST_MESSAGE of a disabled stream: exactly one arrives after the ack
     att = m2.MAVLINK_MSG_ID_ATTITUDE
     g.command(m2.MAV_CMD_SET_MESSAGE_INTERVAL, att, -1)
-    g.collect(0.1)
+    g.barrier()
     ack = g.command(m2.MAV_CMD_REQUEST_MESSAGE, att)
     assert ack.result == m2.MAV_RESULT_ACCEPTED
-    assert len(g.collect(0.3, lambda m: m.get_type() == "ATTITUDE")) == 1
+    # Within the next 30 HIGHRES_IMU (0.3 s): the one ATTITUDE asked for, no other.
+    msgs = g.collect_n(31, lambda m: m.get_type() in ("ATTITUDE", "HIGHRES_IMU"))
+    assert sum(m.get_type() == "ATTITUDE" for m in msgs) == 1
     # GET_MESSAGE_INTERVAL answers with MESSAGE_INTERVAL
     g.command(m2.MAV_CMD_GET_MESSAGE_INTERVAL, hr)
     assert g.of("MESSAGE_INTERVAL").interval_us == 10000
@@ -329,12 +337,13 @@ def test_message_interval_disable_restore_and_request_message(session):
 def test_request_data_stream(session):
     _, g = session()
     g.send(g.mav.request_data_stream_encode(1, 1, m2.MAV_DATA_STREAM_EXTRA1, 5, 1))
-    g.collect(0.1)
-    atts = g.collect(0.7, lambda m: m.get_type() == "ATTITUDE_QUATERNION")
-    assert len(atts) >= 2 and spacing_ms(atts) == {200.0}
+    g.barrier()
+    atts = g.collect_n(3, lambda m: m.get_type() == "ATTITUDE_QUATERNION")
+    assert spacing_ms(atts) == {200.0}
     g.send(g.mav.request_data_stream_encode(1, 1, m2.MAV_DATA_STREAM_EXTRA1, 0, 0))
-    g.collect(0.1)
-    assert g.collect(0.4, lambda m: m.get_type() == "ATTITUDE") == []
+    g.barrier()
+    msgs = g.collect_n(40, lambda m: m.get_type() in ("ATTITUDE", "HIGHRES_IMU"))
+    assert [m for m in msgs if m.get_type() == "ATTITUDE"] == []
     assert g.param_list()["SR_ATTITUDE"] == 0.0
 
 
@@ -443,7 +452,7 @@ def test_serial_pty_session_within_bandwidth():
         ack = g.command(m2.MAV_CMD_SET_MESSAGE_INTERVAL, m2.MAVLINK_MSG_ID_ATTITUDE, 40000)
         assert ack.result == m2.MAV_RESULT_ACCEPTED
         g.of("ATTITUDE")
-        assert spacing_ms(g.collect(0.5, lambda m: m.get_type() == "ATTITUDE")) == {40.0}
+        assert spacing_ms(g.collect_n(6, lambda m: m.get_type() == "ATTITUDE")) == {40.0}
     finally:
         g.close()
         v.close()
@@ -500,8 +509,8 @@ def test_hil_mode_messages(session):
     _, g = session("udpout", hil=True)
     hb = g.of("HEARTBEAT")
     assert hb.base_mode & m2.MAV_MODE_FLAG_HIL_ENABLED
-    msgs = g.collect(0.5, lambda m: m.get_type() in ("HIL_SENSOR", "HIL_STATE_QUATERNION",
-                                                      "ATTITUDE"))
+    msgs = g.collect_n(150, lambda m: m.get_type() in ("HIL_SENSOR", "HIL_STATE_QUATERNION",
+                                                        "ATTITUDE"))
     hs = [m for m in msgs if m.get_type() == "HIL_SENSOR"]
     assert hs and all(m.fields_updated & 0x3F == 0x3F for m in hs)
     # bit 31 (reset) only ever on the very first HIL_SENSOR of the run
@@ -535,5 +544,7 @@ def test_hil_first_sensor_message_has_reset_bit():
 
 def test_no_hil_messages_without_hil(session):
     _, g = session()
-    assert g.collect(0.3, lambda m: m.get_type().startswith("HIL_")) == []
+    msgs = g.collect_n(30, lambda m: m.get_type().startswith("HIL_")
+                       or m.get_type() == "HIGHRES_IMU")
+    assert [m for m in msgs if m.get_type().startswith("HIL_")] == []
     assert g.param_list()["SR_HIL_SENSOR"] == 0.0

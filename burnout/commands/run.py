@@ -9,7 +9,6 @@ import argparse
 import signal
 import sys
 import threading
-from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -55,8 +54,10 @@ def _faults(text: str) -> FaultAssignment:
 
 def sensor_presets() -> list[str]:
     """The packaged sensor presets (file names, read without importing the sensor models)."""
-    folder = resources.files("sim").joinpath("data", "sensors")
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    import sim  # the package only: its data folder, not the models (scipy)
+
+    folder = Path(sim.__file__).parent / "data" / "sensors"
+    return sorted(p.stem for p in folder.glob("*.toml"))
 
 
 def _streams_help() -> str:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import os
 import time
+from typing import Any
 
 from telemetry.links.base import Endpoint, Link
 
@@ -28,15 +29,16 @@ class SerialLink(Link):
     def __init__(self, endpoint: Endpoint, clock=time.monotonic) -> None:
         super().__init__()
         self.endpoint = endpoint
-        self.bytes_per_s = endpoint.port / SERIAL_BITS_PER_BYTE
+        self.line_bytes_per_s = endpoint.port / SERIAL_BITS_PER_BYTE
+        self.bytes_per_s = self.line_bytes_per_s
         self._clock = clock
-        self.port = None
+        self.port: Any = None  # a serial.Serial while the device is open
         self.reopened = 0
         try:
             self._open()
         except Exception as exc:
             raise ValueError(f"cannot open serial device {endpoint.host}: {exc}") from None
-        self._budget = self.bytes_per_s * self.BURST_S
+        self._budget = self.line_bytes_per_s * self.BURST_S
         self._last = clock()
         self._next_try = 0.0
 
@@ -70,8 +72,8 @@ class SerialLink(Link):
 
     def _refill(self) -> None:
         now = self._clock()
-        cap = max(self.bytes_per_s * self.BURST_S, 300.0)
-        self._budget = min(cap, self._budget + (now - self._last) * self.bytes_per_s)
+        cap = max(self.line_bytes_per_s * self.BURST_S, 300.0)
+        self._budget = min(cap, self._budget + (now - self._last) * self.line_bytes_per_s)
         self._last = now
 
     def can_send(self, nbytes: int) -> bool:

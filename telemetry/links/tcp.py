@@ -55,7 +55,7 @@ class _TcpConn:
 
     def read(self) -> bytes | None:
         """Bytes available, b'' if none, None when the peer closed."""
-        chunks = []
+        chunks: list[bytes] = []
         for _ in range(64):
             try:
                 data = self.sock.recv(65536)
