@@ -267,7 +267,7 @@ def assign(options: Sequence[FaultAssignment], urls: Sequence[str]) -> list[Link
             continue
         if opt.endpoint not in urls:
             raise FaultSpecError(
-                f"{opt.endpoint!r}@...: no such --mavlink endpoint (have: {', '.join(urls)})")
+                f"{opt.endpoint!r}@...: no such endpoint among the links (have: {', '.join(urls)})")
         if opt.endpoint in own:
             raise FaultSpecError(f"{opt.endpoint!r}: two fault specs for one endpoint")
         own[opt.endpoint] = opt.faults

@@ -55,6 +55,17 @@ GCS_TIMEOUT_S = 5.0
 SWITCH_INTERVAL_S = 2e-4
 
 
+class RunConfigError(InputError):
+    """A bad value of a RunConfig field: `field` names it, `text` says what was expected.
+    The command line maps the field to its flag (burnout/commands/run.py); the library
+    knows no flags."""
+
+    def __init__(self, field: str, text: str) -> None:
+        self.field = field
+        self.text = text
+        super().__init__(f"{field}: {text}")
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """Everything a run needs. Times in s, rates in Hz; speed None = as fast as possible."""
@@ -122,9 +133,9 @@ class _UdpSender:
         try:
             self.addr = udp_plain.parse_hostport(target)
         except ValueError as exc:
-            raise InputError(f"--udp: {exc}") from None
+            raise RunConfigError("udp", str(exc)) from None
         if fmt not in ("binary", "json"):
-            raise InputError(f"--udp-format: expected binary or json, got {fmt!r}")
+            raise RunConfigError("udp_format", f"expected binary or json, got {fmt!r}")
         self.encode = udp_plain.encode_binary if fmt == "binary" else udp_plain.encode_json
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
@@ -156,17 +167,18 @@ class Runner:
         self.status_stream = status_stream if status_stream is not None else sys.stderr
         sc = config.scenario
         if config.mavlink_version not in (1, 2):
-            raise InputError(f"--mavlink-version: expected 1 or 2, got {config.mavlink_version}")
+            raise RunConfigError("mavlink_version",
+                                 f"expected 1 or 2, got {config.mavlink_version}")
         if config.signing_key is not None and config.mavlink_version != 2:
-            raise InputError("--signing-key: signing needs MAVLink 2 (drop --mavlink-version 1)")
+            raise RunConfigError("signing_key", "signing needs MAVLink 2, not MAVLink 1")
         if not 1 <= config.sysid <= 255:
-            raise InputError(f"--sysid: expected 1..255, got {config.sysid}")
+            raise RunConfigError("sysid", f"expected 1..255, got {config.sysid}")
         endpoints = []
         for url in config.mavlink:
             try:
                 endpoints.append(parse_endpoint(url))
             except ValueError as exc:
-                raise InputError(f"--mavlink: {exc}") from None
+                raise RunConfigError("mavlink", str(exc)) from None
         fault_specs = self._fault_specs([ep.url for ep in endpoints])
         self.links: list[FaultyLink] = []
         self._t_link_s = 0.0
@@ -178,7 +190,7 @@ class Runner:
                 try:
                     inner = open_link(ep)
                 except ValueError as exc:
-                    raise InputError(f"--mavlink: {exc}") from None
+                    raise RunConfigError("mavlink", str(exc)) from None
                 # Every link is wrapped (a pass-through without faults) so that the FLT_*
                 # parameters can switch faults on at run time.
                 self.links.append(FaultyLink(inner, spec, rng, self._link_clock, self._on_fault))
@@ -202,7 +214,7 @@ class Runner:
                     link_params=FaultParams(self.links),
                 )
             except ValueError as exc:
-                raise InputError(f"--stream: {exc}") from None
+                raise RunConfigError("stream_rates", str(exc)) from None
             # The vehicle is there (booting) before the model is: one heartbeat now.
             self.vehicle.heartbeat()
             self._build_model()
@@ -217,7 +229,7 @@ class Runner:
                     self.recorder = McapRecorder(config.mcap, self._metadata(),
                                                  on_error=self._recording_failed)
                 except OSError as exc:
-                    raise InputError(f"--mcap: cannot write {config.mcap}: {exc}") from None
+                    raise RunConfigError("mcap", f"cannot write {config.mcap}: {exc}") from None
                 self.vehicle.set_recorder(self.recorder.frame)
                 for event in self._early_faults or ():
                     self.recorder.fault(event)
@@ -262,8 +274,9 @@ class Runner:
             options = [parse_fault_option(t) for t in text.split(";") if t.strip()]
             return assign(options, urls)
         except FaultSpecError as exc:
-            where = "--faults" if c.faults else (
-                f"{c.scenario_origin or c.scenario.name}: field 'link_faults'")
+            if c.faults:
+                raise RunConfigError("faults", str(exc)) from None
+            where = f"{c.scenario_origin or c.scenario.name}: field 'link_faults'"
             raise InputError(f"{where}: {exc}") from None
 
     def _sensor_faults(self):

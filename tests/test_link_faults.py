@@ -363,7 +363,7 @@ def test_per_endpoint_assignment() -> None:
     assert not a[0].active and a[1].loss == 0.2
     both = assign([parse_fault_option("latency=10ms"), *opts], urls)
     assert both[0].latency_s == 0.01 and both[1].loss == 0.2 and both[1].latency_s == 0
-    with pytest.raises(FaultSpecError, match="no such --mavlink endpoint"):
+    with pytest.raises(FaultSpecError, match="no such endpoint among the links"):
         assign([parse_fault_option("udpout:127.0.0.1:9@loss=0.1")], urls)
     with pytest.raises(FaultSpecError, match="two fault specs for all links"):
         assign([parse_fault_option("loss=0.1"), parse_fault_option("dup=0.1")], urls)

@@ -153,7 +153,7 @@ def test_fault_spec_in_the_scenario_file_and_its_errors(tmp_path) -> None:
                                          r"expected a probability"):
         Runner(RunConfig(bad, speed=None, mavlink=(url,), status="off",
                          scenario_origin="flight.toml"))
-    with pytest.raises(InputError, match="no such --mavlink endpoint"):
+    with pytest.raises(InputError, match="no such endpoint among the links"):
         Runner(RunConfig(sc, speed=None, mavlink=(url,), status="off",
                          faults=(parse_fault_option("udpout:127.0.0.1:1@loss=0.1"),)))
     sink.close()

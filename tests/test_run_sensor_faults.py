@@ -93,7 +93,9 @@ def test_highres_imu_and_scaled_imu(runs) -> None:
         ref = imu0[us]
         w = _window(us / 1e6)
         if w is None:
-            assert m.get_msgbuf() == ref.get_msgbuf()
+            # The same message; the frames differ in their sequence numbers (the faulted
+            # run also sends STATUSTEXT as its fault windows open and close).
+            assert m.get_payload() == ref.get_payload()
         elif w == "stuck":
             assert m.zgyro == np.float32(0.1) and m.xgyro == ref.xgyro
         elif w == "dropout":

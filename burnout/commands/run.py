@@ -165,8 +165,14 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     )
 
 
+# RunConfig field -> the flag that sets it, for the library's errors (RunConfigError).
+FLAGS = {"udp": "--udp", "udp_format": "--udp-format", "mavlink_version": "--mavlink-version",
+         "signing_key": "--signing-key", "sysid": "--sysid", "mavlink": "--mavlink",
+         "stream_rates": "--stream", "mcap": "--mcap", "faults": "--faults"}
+
+
 def run(args: argparse.Namespace) -> int:
-    from telemetry.runner import Runner, describe
+    from telemetry.runner import RunConfigError, Runner, describe
 
     stop = getattr(args, "stop", None)
     previous: dict = {}
@@ -190,7 +196,10 @@ def run(args: argparse.Namespace) -> int:
             # Ctrl-C while starting, before any link or file is open: nothing to finalise.
             print("burnout: interrupted before the run started", file=sys.stderr)
             return 130
-        runner = Runner(config)
+        try:
+            runner = Runner(config)
+        except RunConfigError as exc:
+            raise InputError(f"{FLAGS.get(exc.field, exc.field)}: {exc.text}") from None
         print(f"burnout: {runner.start_line()}", file=sys.stderr, flush=True)
         # A signal from here on ends the run at once and finalises the recording.
         summary = runner.run(stop)
