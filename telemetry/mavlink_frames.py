@@ -65,12 +65,18 @@ class Sequencer:
         self.encoders = [make_encoder(version, sysid, compid, signing_key=signing_key,
                                       link_id=link_id, clock=clock) for _ in range(n)]
         self.signed = signing_key is not None
+        self.clock = clock
 
     def pack_for(self, msg, dests: Iterable[int]) -> list[tuple[int, bytes]]:
         out: list[tuple[int, bytes]] = []
         by_seq: dict[int, bytes] = {}
+        # Signing timestamps follow the clock (the spec's rule), not only +1 per frame:
+        # a station connecting an hour into a run must not find them an hour behind.
+        now = signing_timestamp(self.clock) if self.signed else 0
         for i in dests:
             enc = self.encoders[i]
+            if self.signed and enc.signing.timestamp < now:
+                enc.signing.timestamp = now
             frame = None if self.signed else by_seq.get(enc.seq)
             if frame is None:
                 seq = enc.seq
