@@ -109,6 +109,10 @@ class ParamTable:
         return enc.param_value_encode(p.name.encode(), self.value(p), mav.MAV_PARAM_TYPE_REAL32,
                                       len(self.params), index)
 
+    def values(self) -> list[tuple[str, float]]:
+        """(name, value as sent) of every parameter, in index order."""
+        return [(p.name, self.value(p)) for p in self.params]
+
     def find(self, m) -> int | None:
         """Index a PARAM_REQUEST_READ / PARAM_SET names (by index or by name), else None."""
         idx = getattr(m, "param_index", -1)

@@ -7,10 +7,7 @@ and the requests a ground station makes on connect.
   command: COMMAND_ACK UNSUPPORTED, never silence.
 - MISSION_REQUEST_LIST (any mission type): MISSION_COUNT 0, there is no mission.
 - TIMESYNC with tc1 == 0: answered with tc1 = our time since boot (ns), ts1 echoed.
-- FILE_TRANSFER_PROTOCOL: there is no MAVFTP server, so every request gets a NAK at
-  once (FileNotFound for a path, InvalidSession for a session, UnknownCommand else),
-  and a ground station that tries FTP first (MAVProxy fetches `@PARAM/param.pck`) falls
-  back to the parameter protocol without waiting for its time-outs.
+- FILE_TRANSFER_PROTOCOL: `telemetry.mavlink_ftp` (the parameter file only).
 """
 
 from __future__ import annotations
@@ -24,9 +21,11 @@ from pymavlink.dialects.v20 import common as mav
 
 # AUTOPILOT_VERSION capabilities: what this vehicle really does. Parameters are all
 # REAL32 and carried as the float itself, which is both encodings' meaning for REAL32;
-# C_CAST is ArduPilot's (and MAVProxy's default) reading. No FTP server, no missions.
+# C_CAST is ArduPilot's (and MAVProxy's default) reading. COMMAND_INT is handled like
+# COMMAND_LONG; MAVFTP serves @PARAM/param.pck (telemetry.mavlink_ftp). No missions.
 CAPABILITIES_V1 = (mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
-                   | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
+                   | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                   | mav.MAV_PROTOCOL_CAPABILITY_FTP)
 CAPABILITIES_V2 = CAPABILITIES_V1 | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
 UID_SALT = b"burnout sounding-rocket emulator"
 
@@ -36,16 +35,6 @@ UID_SALT = b"burnout sounding-rocket emulator"
 PROTOCOL_VERSION_ID = 300
 PROTOCOL_VERSION_CRC_EXTRA = 217
 
-# MAVFTP (https://mavlink.io/en/services/ftp.html): opcodes and NAK error codes.
-FTP_OP_TERMINATE_SESSION = 1
-FTP_OP_RESET_SESSIONS = 2
-FTP_PATH_OPS = frozenset({3, 4, 8, 10, 13, 14})  # list, open RO, remove, rmdir, rename, crc
-FTP_SESSION_OPS = frozenset({1, 5, 7, 15})  # terminate, read, write, burst read
-FTP_ACK, FTP_NAK = 128, 129
-FTP_ERR_INVALID_SESSION = 4
-FTP_ERR_UNKNOWN_COMMAND = 7
-FTP_ERR_FILE_NOT_FOUND = 10
-FTP_PAYLOAD_BYTES = 251
 
 
 def package_version() -> str:
@@ -114,22 +103,3 @@ def _pymavlink_version() -> str:
         return importlib_metadata.version("pymavlink")
     except importlib_metadata.PackageNotFoundError:
         return "unknown"
-
-
-def ftp_reply_payload(request: bytes) -> list[int]:
-    """The MAVFTP reply to a request payload: ACK for ResetSessions (there is nothing
-    to reset), else a NAK with the error that says why (see the module docstring).
-    The reply's seq is the request's + 1, its session and req_opcode the request's."""
-    req = bytes(request[:12]).ljust(12, b"\0")
-    seq, session, opcode = struct.unpack_from("<HBB", req)
-    if opcode == FTP_OP_RESET_SESSIONS:
-        code, data = FTP_ACK, b""
-    elif opcode in FTP_PATH_OPS:
-        code, data = FTP_NAK, bytes([FTP_ERR_FILE_NOT_FOUND])
-    elif opcode in FTP_SESSION_OPS:
-        code, data = FTP_NAK, bytes([FTP_ERR_INVALID_SESSION])
-    else:
-        code, data = FTP_NAK, bytes([FTP_ERR_UNKNOWN_COMMAND])
-    reply = struct.pack("<HBBBBBBI", (seq + 1) % 65536, session, code, len(data), opcode, 0,
-                        0, 0) + data
-    return list(reply.ljust(FTP_PAYLOAD_BYTES, b"\0"))

@@ -4,7 +4,8 @@ Uses the pymavlink dialect modules directly (never `mavutil`, which switches dia
 and protocol version through environment variables at import time). The concerns live
 beside this module: `mavlink_streams` (what is sent periodically and when),
 `mavlink_params` (the parameter table), `mavlink_requests` (commands and the requests
-of a connecting ground station), `mavlink_hil` (HIL messages), `mavlink_frames`
+of a connecting ground station), `mavlink_ftp` (MAVFTP: the parameter file),
+`mavlink_hil` (HIL messages), `mavlink_frames`
 (encoders, sequence numbers, parsers, signing). This module routes messages between
 them and the links.
 
@@ -37,6 +38,7 @@ from telemetry.mavlink_frames import (
     make_parser,
     signing_timestamp,
 )
+from telemetry.mavlink_ftp import FtpServer, pack_param_file
 from telemetry.mavlink_params import (
     PARAM_VALUE_BYTES,
     PARAMS_PER_SERVICE,
@@ -140,6 +142,7 @@ class MavlinkVehicle:
         self.params = self.table.params
         self.param_index = self.table.index
         self.scenario_values = self.table.scenario_values
+        self.ftp = FtpServer(lambda: pack_param_file(self.table.values()))
         self.state = mav.MAV_STATE_BOOT
         self.t_s = 0.0
         self._hb_index = -1
@@ -456,8 +459,10 @@ class MavlinkVehicle:
                 # at least 1 ns so that the answer is never taken for a request.
                 self._reply(self.enc.timesync_encode(max(1, round(self.t_s * 1e9)), m.ts1))
         elif t == "FILE_TRANSFER_PROTOCOL":
-            self._reply(self.enc.file_transfer_protocol_encode(
-                0, m.get_srcSystem(), m.get_srcComponent(), req.ftp_reply_payload(m.payload)))
+            peer = (link_index, m.get_srcSystem(), m.get_srcComponent())
+            for payload in self.ftp.handle(peer, m.payload):
+                self._reply(self.enc.file_transfer_protocol_encode(
+                    0, m.get_srcSystem(), m.get_srcComponent(), payload))
 
     def _ack(self, m, result: int) -> None:
         self._reply(self.enc.command_ack_encode(m.command, result, 0, 0, m.get_srcSystem(),

@@ -1,13 +1,14 @@
 """Ground stations see a real vehicle (issue 12).
 
 MAVProxy itself (the `mavproxy` package of the test extra) is the ground station of the
-first tests: it must detect the vehicle as a rocket, fetch every parameter without
-waiting for MAVFTP time-outs, and its `link` command must report the loss that is
-really on the wire (0 on loopback; the injected rate with --faults loss=0.1). A
+first tests: it must detect the vehicle as a rocket, fetch every parameter over MAVFTP
+at once (before, it waited for two FTP time-outs), and its `link` command must report
+the loss that is really on the wire (0 on loopback; the injected rate with --faults loss=0.1). A
 pymavlink station checks the rest: consecutive sequence numbers on every link, the
 receiver's gaps equal to the losses /link/faults recorded, and the answers a station
 gets on connect (AUTOPILOT_VERSION, PROTOCOL_VERSION, MISSION_COUNT, TIMESYNC, ACKs
-for unknown commands, MAVFTP NAKs), and SYS_STATUS health during a sensor fault.
+for unknown commands, the MAVFTP parameter file and NAKs), and SYS_STATUS health
+during a sensor fault.
 
 Synchronisation is by events and counts (a line MAVProxy prints, a number of frames);
 time-outs only bound a process that hangs.
@@ -137,18 +138,17 @@ def test_mavproxy_sees_a_rocket_and_fetches_every_parameter_at_once():
     try:
         mp.expect(r"Detected vehicle 1:1")
         n = len(runner.vehicle.params)
-        # On connect MAVProxy asks for @PARAM/param.pck over MAVFTP first: the NAK makes it
-        # fall back to PARAM_REQUEST_LIST at its next 1 s check, not after two time-outs
-        # (11.8 s before this fix).
-        _, m = mp.expect(r"Received (\d+) parameters")
+        # On connect MAVProxy asks for @PARAM/param.pck over MAVFTP first: served in one
+        # burst (before this fix it waited for two FTP time-outs, 11.8 s).
+        _, m = mp.expect(r"Received (\d+) parameters \(ftp\)")
         assert int(m.group(1)) == n
         t_req = mp.send("param fetch")
-        t_done, m = mp.expect(r"Received (\d+) parameters")
+        t_done, m = mp.expect(r"Received (\d+) parameters \(ftp\)")
         assert int(m.group(1)) == n
         # Issue 12's criterion is under 2 s (0.00-0.05 s on a quiet machine; 2.05 s seen
         # with 8 sessions on 2 cores, MAVProxy parsing 1500 frames/s). The bound is
         # generous for load and still catches the regression: without the FTP NAK
-        # MAVProxy waits for two FTP time-outs, 11.8 s.
+        # MAVProxy waited for two FTP time-outs, 11.8 s.
         assert t_done - t_req < 5.0, f"param fetch took {t_done - t_req:.2f} s"
         mp.send("status HEARTBEAT")
         _, m = mp.expect(r"HEARTBEAT \{type : (\d+), autopilot : (\d+)")
@@ -285,7 +285,7 @@ def test_autopilot_version_answers_both_requests_with_real_capabilities():
         assert caps & m2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT  # handled: see the request above
         assert caps & m2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
         assert not caps & m2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-        assert not caps & m2.MAV_PROTOCOL_CAPABILITY_FTP  # no MAVFTP server
+        assert caps & m2.MAV_PROTOCOL_CAPABILITY_FTP  # the parameter file (see below)
         assert not caps & (m2.MAV_PROTOCOL_CAPABILITY_MISSION_INT
                            | m2.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT)
         assert caps == CAPABILITIES_V2
@@ -353,12 +353,14 @@ def _ftp(opcode: int, seq: int, session: int, path: bytes = b"") -> object:
 
 
 @pytest.mark.parametrize("opcode,path,error", [
-    (4, b"@PARAM/param.pck?withdefaults=1", 10),  # OpenFileRO: FileNotFound
+    (4, b"/etc/passwd", 10),  # OpenFileRO of anything but the parameter file: FileNotFound
     (3, b"/", 10),  # ListDirectory: FileNotFound
     (5, b"", 4),  # ReadFile without a session: InvalidSession
+    (15, b"", 4),  # BurstReadFile without a session: InvalidSession
+    (6, b"/x", 7),  # CreateFile (no writes): UnknownCommand
     (99, b"", 7),  # UnknownCommand
 ])
-def test_every_ftp_request_gets_a_nak_at_once(opcode, path, error):
+def test_every_other_ftp_request_gets_a_nak_at_once(opcode, path, error):
     v, (link,) = _vehicle()
     (reply,) = _ask(v, link, _ftp(opcode, 41, 7, path))
     assert reply.get_type() == "FILE_TRANSFER_PROTOCOL"
@@ -366,6 +368,57 @@ def test_every_ftp_request_gets_a_nak_at_once(opcode, path, error):
     seq, session, op, size, req_op = struct.unpack_from("<HBBBB", bytes(reply.payload))
     assert (seq, session, op, req_op) == (42, 7, 129, opcode)  # NAK, seq + 1
     assert size == 1 and reply.payload[12] == error
+
+
+def _ftp_op(reply) -> tuple[int, int, int, int, int, int, bytes]:
+    seq, session, op, size, req_op, burst, _, offset = struct.unpack_from(
+        "<HBBBBBBI", bytes(reply.payload))
+    return seq, session, op, req_op, burst, offset, bytes(reply.payload[12:12 + size])
+
+
+def _ftp_at(opcode: int, session: int, offset: int, size: int = 239):
+    hdr = struct.pack("<HBBBBBBI", 30, session, opcode, size, 0, 0, 0, offset)
+    return GCS.file_transfer_protocol_encode(0, 1, 1, list(hdr.ljust(251, b"\0")))
+
+
+def test_the_parameter_file_downloads_over_ftp_as_mavproxy_decodes_it():
+    from MAVProxy.modules.lib.param_ftp import ftp_param_decode  # the client's decoder
+
+    v, (link,) = _vehicle()
+    (ack,) = _ask(v, link, _ftp(4, 10, 3, b"@PARAM/param.pck?withdefaults=1"))
+    seq, session, op, req_op, _, _, data = _ftp_op(ack)
+    assert (seq, session, op, req_op) == (11, 3, 128, 4)
+    (size,) = struct.unpack("<I", data)
+    blob = b""
+    while True:  # burst reads until the end, as MAVProxy does
+        ops = [_ftp_op(r) for r in _ask(v, link, _ftp_at(15, 3, len(blob)))]
+        if ops[-1][2] == 129:  # past the end: NAK EndOfFile
+            assert ops[-1][6] == bytes([6])
+            break
+        for _, _, op, _, _, off, part in ops:
+            assert op == 128 and off == len(blob)
+            blob += part
+        assert [o[4] for o in ops] == [0] * (len(ops) - 1) + [1]  # burst_complete last
+        if len(ops[-1][6]) < 239:  # a short last packet: the end
+            break
+    assert len(blob) == size
+    decoded = ftp_param_decode(blob)
+    assert [(n.decode(), t) for n, _, t in decoded.params] == [(p.name, 4) for p in v.params]
+    for (_, value, _), p in zip(decoded.params, v.params, strict=True):
+        assert value == pytest.approx(v.param_value(p), rel=1e-7)  # float32 of the value
+    # Closing the session; a read after it is refused.
+    (term,) = _ask(v, link, _ftp(1, 20, 3, b""))
+    assert _ftp_op(term)[2] == 128
+    (late,) = _ask(v, link, _ftp_at(5, 3, 0))
+    assert _ftp_op(late)[2] == 129 and _ftp_op(late)[6] == bytes([4])
+
+
+def test_ftp_sessions_are_bounded():
+    v, (link,) = _vehicle()
+    codes = [_ftp_op(_ask(v, link, _ftp(4, i, i, b"@PARAM/param.pck"))[0])[6]
+             for i in range(10)]
+    assert len(codes[0]) == 4 and codes[:4] == [codes[0]] * 4  # the file size: opened
+    assert codes[4:] == [bytes([5])] * 6  # NoSessionsAvailable
 
 
 def test_sys_status_health_is_cleared_while_a_sensor_fault_window_is_open():
