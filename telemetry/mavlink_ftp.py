@@ -87,8 +87,8 @@ class FtpServer:
         data = req[12:12 + size]
         key = (peer, session)
         if opcode == OP_RESET_SESSIONS:
-            for k in [k for k in self.sessions if k[0] == peer]:
-                del self.sessions[k]
+            for stale in [k for k in self.sessions if k[0] == peer]:
+                del self.sessions[stale]
             return [_reply(seq, session, ACK, opcode)]
         if opcode == OP_OPEN_FILE_RO:
             path = data.split(b"\0", 1)[0].decode("ascii", "replace")
@@ -96,9 +96,9 @@ class FtpServer:
                 return [_nak(seq, session, opcode, ERR_FILE_NOT_FOUND)]
             if key not in self.sessions and len(self.sessions) >= MAX_SESSIONS:
                 return [_nak(seq, session, opcode, ERR_NO_SESSIONS)]
-            blob = self.param_file()  # a snapshot: the values at the time of opening
-            self.sessions[key] = blob
-            return [_reply(seq, session, ACK, opcode, data=struct.pack("<I", len(blob)))]
+            snapshot = self.param_file()  # the values at the time of opening
+            self.sessions[key] = snapshot
+            return [_reply(seq, session, ACK, opcode, data=struct.pack("<I", len(snapshot)))]
         if opcode in SESSION_OPS:
             blob = self.sessions.get(key)
             if blob is None or opcode == 7:  # WriteFile: nothing is open for writing
