@@ -10,18 +10,6 @@ from pathlib import Path
 
 from burnout.commands.common import positive_float
 from sim.errors import InputError
-from sim.scenario import load_scenario
-from sim.vehicle import load_vehicle
-from sweep.cluster import DEFAULT_CHUNK_RUNS, run_sweep
-from sweep.report import summary_table, sweep_figure
-from sweep.spec import Origins, make_spec
-from sweep.stats import summarize
-from sweep.storage import SUFFIXES
-
-# The library names its inputs by parameter; the command line by flag.
-FLAGS = Origins(n="--n", seed="--seed", vary="--vary", correlate="--correlate",
-                duration_s="--duration", rate_hz="--rate", out="--out", chunk="--chunk",
-                scheduler="--scheduler")
 
 
 def _int(what: str, minimum: int):
@@ -69,8 +57,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                             "one worker process per core")
     where.add_argument("--in-process", action="store_true", help="run without dask")
     p.add_argument("--chunk", type=_int("a number of runs per task", 1), metavar="RUNS",
-                   default=DEFAULT_CHUNK_RUNS,
-                   help=f"runs per task (default {DEFAULT_CHUNK_RUNS})")
+                   help="runs per task (default: sweep.cluster.DEFAULT_CHUNK_RUNS, "
+                        "256)")
     p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     p.set_defaults(run=run)
 
@@ -79,6 +67,22 @@ DEFAULT_RATE_HZ = 200.0
 
 
 def run(args: argparse.Namespace) -> int:
+    # Imported here: the command line starts without scipy and dask (burnout --help).
+    from sim.scenario import load_scenario
+    from sim.vehicle import load_vehicle
+    from sweep.cluster import DEFAULT_CHUNK_RUNS, run_sweep
+    from sweep.report import summary_table, sweep_figure
+    from sweep.spec import Origins, make_spec
+    from sweep.stats import summarize
+    from sweep.storage import SUFFIXES
+
+    # The library names its inputs by parameter; the command line by flag.
+    flags = Origins(n="--n", seed="--seed", vary="--vary", correlate="--correlate",
+                    duration_s="--duration", rate_hz="--rate", out="--out", chunk="--chunk",
+                    scheduler="--scheduler")
+
+    if args.chunk is None:
+        args.chunk = DEFAULT_CHUNK_RUNS
     if args.out is not None and Path(args.out).suffix.lower() not in SUFFIXES:
         raise InputError(f"--out: expected a file name ending in .csv or .parquet, "
                          f"got {args.out!r}")
@@ -90,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
         overrides["duration_s"] = args.duration
     base = sc.with_overrides(overrides)
     seed = sc.seed if args.seed is None else args.seed
-    spec = make_spec(base, args.vary, args.n, seed, args.scenario, args.correlate, FLAGS)
+    spec = make_spec(base, args.vary, args.n, seed, args.scenario, args.correlate, flags)
     vehicle = load_vehicle(base.vehicle)
     tmpdir = None
     out = args.out
