@@ -56,14 +56,13 @@ SWITCH_INTERVAL_S = 2e-4
 
 
 class RunConfigError(InputError):
-    """A bad value of a RunConfig field: `field` names it, `text` says what was expected.
-    The command line maps the field to its flag (burnout/commands/run.py); the library
-    knows no flags."""
+    """A bad value of a RunConfig field: the field's name is the error's `origin` (the
+    library argument that carried it), `detail` says what was expected. The command line
+    maps the field to its flag (burnout/commands/run.py, `InputError.renamed`); the
+    library knows no flags."""
 
     def __init__(self, field: str, text: str) -> None:
-        self.field = field
-        self.text = text
-        super().__init__(f"{field}: {text}")
+        super().__init__(text, origin=field)
 
 
 @dataclass(frozen=True)

@@ -141,7 +141,12 @@ def test_mcap_records_the_faulted_readings_and_the_spec(runs) -> None:
 
 
 def test_bad_sensor_fault_spec_names_its_origin() -> None:
+    """The library names the RunConfig field; the command line's table maps it to the flag."""
+    from burnout.cli import FLAG_OF_ARGUMENT
+
     sc = load_scenario("normal")
-    with pytest.raises(InputError, match=r"^--sensor-faults: item 'gyro\.q:nan@1-2'"):
+    with pytest.raises(InputError, match=r"^sensor_faults: item 'gyro\.q:nan@1-2'") as info:
         Runner(RunConfig(sc, speed=None, mavlink=(), status="off",
                          sensor_faults="gyro.q:nan@1-2"))
+    assert str(info.value.renamed(FLAG_OF_ARGUMENT)).startswith(
+        "--sensor-faults: item 'gyro.q:nan@1-2'")

@@ -199,7 +199,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             runner = Runner(config)
         except RunConfigError as exc:
-            raise InputError(f"{FLAGS.get(exc.field, exc.field)}: {exc.text}") from None
+            raise exc.renamed(FLAGS) from None
         print(f"burnout: {runner.start_line()}", file=sys.stderr, flush=True)
         # A signal from here on ends the run at once and finalises the recording.
         summary = runner.run(stop)
