@@ -1,8 +1,8 @@
 """Playback: re-emit a recording's MAVLink frames, byte for byte, with their original timing.
 
 Sources: a burnout MCAP (the `/mavlink/frames` channel holds every frame exactly as it
-was sent, with its send time) or a MAVLink telemetry log (.tlog: each frame preceded by
-an 8-byte big-endian microsecond timestamp, as MAVProxy and QGroundControl write it).
+was sent, with its simulated send time `t_s`) or a MAVLink telemetry log (.tlog: each
+frame preceded by an 8-byte big-endian microsecond timestamp, as MAVProxy and QGroundControl write it).
 Frames go out on the same pacer and transports as `burnout run`: frame i is due at
 t0 + (t_i - t_start) / speed on the monotonic clock. A tlog's frames are split by their
 MAVLink length fields (v1 0xFE, v2 0xFD with the signature flag); they are forwarded as
@@ -57,8 +57,13 @@ def frames_from_mcap(path: str | Path) -> list[Frame]:
                          "(docs/mcap-recovery.md)") from None
     frames = []
     for i, (_topic, log_time_ns, msg) in enumerate(rows):
+        # The send time is the simulated time the frame carries (t_s): the log time is the
+        # wall clock of the run, which a run at --speed 4 compressed. Log time only for a
+        # recording without t_s.
+        t_s = msg.get("t_s") if isinstance(msg, dict) else None
+        t = float(t_s) if isinstance(t_s, int | float) else log_time_ns / 1e9
         try:
-            frames.append(Frame(log_time_ns / 1e9, base64.b64decode(msg["data"], validate=True)))
+            frames.append(Frame(t, base64.b64decode(msg["data"], validate=True)))
         except (KeyError, ValueError, TypeError):
             raise InputError(f"{path}: /mavlink/frames message {i}: expected base64 'data'") \
                 from None

@@ -76,6 +76,10 @@ class RunConfig:
     faults: tuple[FaultAssignment, ...] = ()  # link faults; () = the scenario's link_faults
     sensor_faults: str = ""  # added after the scenario's sensor_faults (--sensor-faults)
     scenario_origin: str = ""  # where the scenario came from, for error messages
+    # Live viewing (telemetry.live); off by default, and then the loop does not pay for it.
+    foxglove: str | None = None  # Foxglove WebSocket server "HOST:PORT" ("" = 127.0.0.1:8765)
+    rerun: bool = False  # spawn a Rerun viewer and stream gyro/attitude to it
+    rerun_connect: str | None = None  # or stream to this Rerun gRPC URL
 
 
 @dataclass
@@ -187,6 +191,8 @@ class Runner:
                 self.links.append(FaultyLink(inner, spec, rng, self._link_clock, self._on_fault))
             self.udp = _UdpSender(config.udp, config.udp_format) if config.udp else None
             self.recorder = None
+            self.live = None
+            self._outputs: list = []
             self._log_lines: list[str] = []
             scenario_values = {
                 "restoring_scale": sc.restoring_scale, "damping_scale": sc.damping_scale,
@@ -215,11 +221,15 @@ class Runner:
                                                  on_error=self._recording_failed)
                 except OSError as exc:
                     raise InputError(f"--mcap: cannot write {config.mcap}: {exc}") from None
-                self.vehicle.on_frame = self.recorder.frame
                 for line in self._log_lines:  # e.g. bandwidth notes from the vehicle
                     self.recorder.log(0.0, line)
+            self.live = self._live_feed()
+            self._connect_outputs()
+            for sink in self.live.sinks if self.live is not None else ():
+                self.log(f"live: {sink.describe()}")
         except BaseException:
             self._close_links()
+            self.close_outputs()  # a live port taken after the recording began, say
             if getattr(self, "udp", None) is not None:
                 self.udp.close()
             raise
@@ -248,13 +258,68 @@ class Runner:
         return (parse_sensor_faults(c.scenario.sensor_faults, where)
                 + parse_sensor_faults(c.sensor_faults, "--sensor-faults"))
 
+    # ----- outputs: the recording and the live viewers (telemetry.live) ------------
+
+    def _live_feed(self):
+        """The live sinks the config asks for, behind one feed; None when there are none."""
+        c = self.config
+        if c.foxglove is None and not c.rerun and c.rerun_connect is None:
+            return None
+        from sim.model import Observation
+        from telemetry.channels import WallClock
+        from telemetry.live import LiveFeed
+
+        sinks: list = []
+        try:
+            if c.foxglove is not None:
+                from telemetry.foxglove_live import FoxgloveLive, parse_hostport
+
+                host, port = parse_hostport(c.foxglove)
+                sinks.append(FoxgloveLive(Observation.names(), host, port))
+            if c.rerun or c.rerun_connect is not None:
+                from telemetry.rerun_live import RerunLive
+
+                sinks.append(RerunLive(spawn=c.rerun_connect is None,
+                                       connect=c.rerun_connect))
+        except BaseException:
+            for sink in sinks:
+                sink.close()
+            raise
+        return LiveFeed(sinks, Observation.names(), WallClock(time.time_ns(), c.speed))
+
+    def _connect_outputs(self) -> None:
+        outs = [o for o in (self.recorder, self.live) if o is not None]
+        self._outputs = outs
+        if len(outs) == 1:
+            self.vehicle.on_frame = outs[0].frame
+        elif outs:
+            def on_frame(t_s: float, frame: bytes, name: str) -> None:
+                for o in outs:
+                    o.frame(t_s, frame, name)
+
+            self.vehicle.on_frame = on_frame
+
+    def _start_clock(self) -> None:
+        """Sample 0 is due now: its wall-clock time dates every recorded and live message."""
+        now_ns = time.time_ns()
+        for o in self._outputs:
+            o.set_time_origin(now_ns, self.config.speed)
+
+    def close_outputs(self) -> None:
+        """Finalise the recording and close the live viewers; idempotent, and safe to call
+        from a signal handler (the MCAP writer finishes the file whatever happens here)."""
+        if getattr(self, "recorder", None) is not None:
+            self.recorder.close()
+        if getattr(self, "live", None) is not None:
+            self.live.close()
+
     def _link_clock(self) -> float:
         return self._t_link_s
 
     def _on_fault(self, event: FaultEvent) -> None:
         self.fault_events += 1
-        if self.recorder is not None:
-            self.recorder.fault(event.as_dict())
+        for o in self._outputs:
+            o.fault(event.as_dict())
 
     def _recording_failed(self, error: str) -> None:
         # Called from the recorder's sender thread: the emission goes on.
@@ -297,8 +362,8 @@ class Runner:
         """An event: to stderr (one line) and to the recording."""
         t = self.stepper.t_s
         self._log_lines.append(text)
-        if self.recorder is not None:
-            self.recorder.log(t, text)
+        for o in getattr(self, "_outputs", ()):  # also called while the vehicle is built
+            o.log(t, text)
         if self.config.status != "off":
             prefix = "\r\x1b[K" if self._tty_active() else ""
             print(f"{prefix}burnout: t={t:.3f} s: {text}", file=self.status_stream, flush=True)
@@ -356,6 +421,8 @@ class Runner:
             v.set_state(mav.MAV_STATE_ACTIVE)
             obs, rd = self.instruments.first()  # before t0: sample 0 is not late
             self.pacer.start()
+            self._start_clock()
+            live = self.live
             for k in range(n + 1):
                 if k:
                     obs, rd = self.instruments.advance()
@@ -376,6 +443,8 @@ class Runner:
                     ))
                 if self.recorder is not None:
                     self.recorder.sample(k, obs, rd, att)
+                if live is not None:
+                    live.sample(k, obs, rd, att)
                 v.service()
                 if stop.is_set():
                     interrupted = True
@@ -425,6 +494,8 @@ class Runner:
             if isinstance(lk, FaultyLink):
                 lk.flush()  # frames still delayed or queued in the radio go out now
         mcap_stats = self.recorder.close() if self.recorder is not None else None
+        if self.live is not None:
+            self.live.close()
         if self.udp is not None:
             self.udp.close()
         self._close_links()
@@ -437,6 +508,10 @@ class Runner:
             notes.append(f"MCAP: {mcap_stats.dropped} samples not recorded ({why})")
         if mcap_stats is not None and mcap_stats.error:
             notes.append(f"MCAP writer failed: {mcap_stats.error}")
+        if self.live is not None and self.live.dropped:
+            notes.append(f"live viewers: {self.live.dropped} samples not sent (behind)")
+        if self.live is not None:
+            notes += [f"live viewer failed: {e}" for e in self.live.errors]
         faults = {lk.endpoint.url: dict(sorted(lk.counts.by_kind.items()))
                   for lk in self.links if isinstance(lk, FaultyLink) and lk.counts.by_kind}
         for url, kinds in faults.items():

@@ -46,13 +46,16 @@ def test_run_recording_complete_ordered_with_schemas_and_raw_frames(tmp_path):
     sc = load_scenario("normal").with_overrides({"duration_s": 0.4, "seed": 42})
     cfg = RunConfig(sc, speed=None, mcap=str(path), status="off",
                     mavlink=(f"udpout:127.0.0.1:{rx.getsockname()[1]}",))
+    before_ns = time.time_ns()
     summary = Runner(cfg).run()
+    after_ns = time.time_ns()
     received = _drain(rx)
     rx.close()
     assert summary.samples == 401 and summary.mcap.dropped == 0
 
     info = read_summary(path)
-    for topic in ("/truth", "/imu/gyro", "/imu/accel", "/attitude", "/mavlink/frames", "/log"):
+    for topic in ("/truth", "/imu/gyro", "/imu/accel", "/attitude", "/tf", "/mavlink/frames",
+                  "/log", "/link/faults"):
         enc, _name, schema, msg_enc = info["schemas"][topic]
         assert (enc, msg_enc) == ("jsonschema", "json")
         assert schema["type"] == "object" and schema["properties"]
@@ -64,9 +67,13 @@ def test_run_recording_complete_ordered_with_schemas_and_raw_frames(tmp_path):
 
     msgs = read_messages(path)
     truth = [(t, d) for topic, t, d in msgs if topic == "/truth"]
-    # every sample once, in order, stamped with simulated time (k / rate)
+    # every sample once, in order, its simulated time (k / rate) in t_s; the log time is
+    # the wall clock: the origin (sample 0, taken during the run by this test's clock)
+    # plus k / rate at --speed max
     assert [round(d["t_s"] * 1000) for _, d in truth] == list(range(401))
-    assert [t for t, _ in truth] == [round(k * 1e6) for k in range(401)]
+    origin = int(info["metadata"]["time"]["origin_unix_ns"])
+    assert before_ns <= origin <= after_ns
+    assert [t for t, _ in truth] == [origin + round(k * 1e6) for k in range(401)]
     # and with the values the model gives
     ref = Stepper(build_model(load_vehicle(sc.vehicle), sc), 1e-3)
     for _ in range(200):

@@ -93,6 +93,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sensor-faults", metavar="SPEC", default="",
                    help="sensor faults, e.g. 'gyro.z:stuck=0.1@2-4;accel:saturate=50@0-' "
                    "(docs/faults-sensors.md); added to the scenario's sensor_faults")
+    # Live viewing (telemetry/foxglove_live.py, telemetry/rerun_live.py)
+    live = p.add_argument_group("live viewing")
+    live.add_argument("--foxglove", nargs="?", const="", default=None, metavar="HOST:PORT",
+                      help="serve the recorded channels live over the Foxglove WebSocket "
+                      "protocol (default 127.0.0.1:8765, loopback only unless a host is "
+                      "given); in Foxglove: Open connection, ws://127.0.0.1:8765")
+    rr = live.add_mutually_exclusive_group()
+    rr.add_argument("--rerun", action="store_true",
+                    help="spawn a Rerun viewer and stream gyro and attitude to it")
+    rr.add_argument("--rerun-connect", metavar="URL",
+                    help="stream gyro and attitude to a running Rerun viewer, e.g. "
+                    "rerun+http://127.0.0.1:9876/proxy")
     p.set_defaults(run=run, rigid=False)
 
 
@@ -127,6 +139,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         linger_s=args.linger or 0.0, faults=tuple(args.faults),
         sensor_faults=args.sensor_faults,
         scenario_origin=str(args.scenario),
+        foxglove=args.foxglove, rerun=args.rerun, rerun_connect=args.rerun_connect,
     )
 
 

@@ -1,0 +1,197 @@
+"""The channels a run publishes, recorded (MCAP) and live (Foxglove): topics, JSON schemas,
+timestamps, and the JSON message of each sample.
+
+One home for what a message looks like, so the recording and the live server carry the
+same channels. All messages are JSON with a JSON Schema (encoding "jsonschema"):
+
+    /truth           every Observation field (units in the names)
+    /imu/gyro        gyro x, y, z (rad/s, body frame), the yaw-gyro trace (rad), `valid`
+    /imu/accel       specific force x, y, z (m/s^2, body frame), `valid`
+    /attitude        roll, pitch, yaw (rad, relative to the flight path) and quaternion
+    /tf              foxglove.FrameTransform: the body frame "rocket" in the flight-path
+                     frame "flight_path" (the attitude quaternion), for Foxglove's 3D panel
+    /mavlink/frames  every MAVLink frame exactly as sent (base64), with its header
+    /log             foxglove.Log: event lines (parameter changes, warnings)
+    /link/faults     every injected link fault (`telemetry.faults.FaultEvent`)
+
+Time: every message keeps the simulated time since boot in its `t_s` field (s). The
+MCAP log and publish times, and the `timestamp` of the Foxglove messages, are wall-clock
+Unix time (ns) of the emission: `WallClock` maps t_s to origin + t_s / speed, where the
+origin is the wall-clock time of sample 0 (a `--speed max` run: origin + t_s).
+
+Numbers that are not finite (a sensor dropout, a NaN fault, a diverged value) are JSON
+`null`, and the schemas say so (`"type": ["number", "null"]`); the `valid` object of the
+IMU channels tells a dropout (false: no reading) from a sensor that reported NaN (true).
+The Foxglove schemas come from the installed foxglove-sdk (`telemetry.foxglove_schemas`),
+with burnout's `t_s` added to their properties.
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+from telemetry.foxglove_schemas import foxglove_jsonschema
+
+TOPICS = ("/truth", "/imu/gyro", "/imu/accel", "/attitude", "/tf", "/mavlink/frames", "/log",
+          "/link/faults")
+SAMPLE_TOPICS = ("/truth", "/imu/gyro", "/imu/accel", "/attitude", "/tf")
+PARENT_FRAME = "flight_path"
+CHILD_FRAME = "rocket"
+LOG_NAME = "burnout"
+# foxglove.Log levels (the SDK's LogLevel values)
+LOG_INFO, LOG_WARNING, LOG_ERROR = 2, 3, 4
+
+_T = {"type": "number", "description": "simulated time since boot, s"}
+_NUM = {"type": ["number", "null"],
+        "description": "null: not a finite number (a sensor dropout or NaN fault)"}
+_INT = {"type": "integer"}
+_BOOL = {"type": "boolean"}
+
+
+def _schema(title: str, props: dict[str, dict], description: str = "") -> dict:
+    out = {"title": title, "type": "object", "properties": props, "required": list(props)}
+    if description:
+        out["description"] = description
+    return out
+
+
+_VALID = ("valid: false where a sensor dropout left no reading (the value is then null); "
+          "true otherwise, also for a sensor that reported NaN (null)")
+
+
+def truth_schema(names: tuple[str, ...]) -> dict:
+    """JSON schema of /truth: one number (or null, when not finite) per Observation field."""
+    return _schema("burnout.Truth", {n: (_T if n == "t_s" else _NUM) for n in names})
+
+
+def _foxglove(name: str) -> dict:
+    s = foxglove_jsonschema(name)
+    return {**s, "properties": {**s["properties"], "t_s": _T}}
+
+
+def schemas(names: tuple[str, ...]) -> dict[str, tuple[str, dict]]:
+    """topic -> (schema name, JSON schema) for a run whose Observation has `names`."""
+    return {
+        "/truth": ("burnout.Truth", truth_schema(names)),
+        "/imu/gyro": ("burnout.Gyro", _schema(
+            "burnout.Gyro",
+            {"t_s": _T, "x_rad_s": _NUM, "y_rad_s": _NUM, "z_rad_s": _NUM, "yaw_gyro_rad": _NUM,
+             "valid": _schema("valid", {"x": _BOOL, "y": _BOOL, "z": _BOOL, "yaw_gyro": _BOOL})},
+            _VALID)),
+        "/imu/accel": ("burnout.Accel", _schema(
+            "burnout.Accel",
+            {"t_s": _T, "x_m_s2": _NUM, "y_m_s2": _NUM, "z_m_s2": _NUM,
+             "valid": _schema("valid", {"x": _BOOL, "y": _BOOL, "z": _BOOL})}, _VALID)),
+        "/attitude": ("burnout.Attitude", _schema(
+            "burnout.Attitude",
+            {"t_s": _T, "roll_rad": _NUM, "pitch_rad": _NUM, "yaw_rad": _NUM,
+             "q": _schema("q", {"w": _NUM, "x": _NUM, "y": _NUM, "z": _NUM})})),
+        "/tf": ("foxglove.FrameTransform", _foxglove("FrameTransform")),
+        "/mavlink/frames": ("burnout.MavlinkFrame", _schema(
+            "burnout.MavlinkFrame",
+            {"t_s": _T, "name": {"type": "string"}, "msgid": _INT, "seq": _INT,
+             "sysid": _INT, "compid": _INT, "mavlink_version": _INT,
+             "data": {"type": "string", "contentEncoding": "base64"}})),
+        "/log": ("foxglove.Log", _foxglove("Log")),
+        "/link/faults": ("burnout.LinkFault", {
+            "title": "burnout.LinkFault", "type": "object",
+            "properties": {"t_s": _T, "endpoint": {"type": "string"},
+                           "kind": {"type": "string"}, "frame": _INT, "seq": _INT,
+                           "msgid": _INT, "delay_s": _NUM, "bits": _NUM, "behind": _NUM,
+                           "queued_bytes": _NUM, "bytes": _NUM},
+            "required": ["t_s", "endpoint", "kind", "frame", "seq", "msgid"]}),
+    }
+
+
+@dataclass(frozen=True)
+class WallClock:
+    """Simulated time -> wall-clock Unix ns: origin_unix_ns + t_s / speed (speed None, as
+    fast as possible: origin + t_s, so a generated log still reads as a flight's time)."""
+
+    origin_unix_ns: int
+    speed: float | None = 1.0
+
+    def ns(self, t_s: float) -> int:
+        return self.origin_unix_ns + max(0, round(t_s * 1e9 / (self.speed or 1.0)))
+
+    def metadata(self) -> dict[str, str]:
+        """The MCAP "time" metadata record: how log_time relates to t_s."""
+        return {"origin_unix_ns": str(self.origin_unix_ns),
+                "speed": "max" if self.speed is None else repr(self.speed),
+                "log_time": "origin_unix_ns + t_s * 1e9 / speed (speed max: 1), ns since "
+                            "the Unix epoch; t_s, the simulated time, is in every message"}
+
+
+def frame_header(frame: bytes) -> dict[str, int]:
+    """msgid, seq, sysid, compid and version from a MAVLink 1 or 2 frame's header."""
+    if frame[:1] == b"\xfd" and len(frame) >= 10:
+        return {"mavlink_version": 2, "seq": frame[4], "sysid": frame[5], "compid": frame[6],
+                "msgid": int.from_bytes(frame[7:10], "little")}
+    if frame[:1] == b"\xfe" and len(frame) >= 6:
+        return {"mavlink_version": 1, "seq": frame[2], "sysid": frame[3], "compid": frame[4],
+                "msgid": frame[5]}
+    return {"mavlink_version": 0, "seq": 0, "sysid": 0, "compid": 0, "msgid": -1}
+
+
+def _f(x: object) -> float | None:
+    v = float(x)  # type: ignore[arg-type]
+    return v if math.isfinite(v) else None  # JSON has no NaN
+
+
+def _stamp(ns: int) -> dict[str, int]:
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def pack_sample(index: int | None, names: tuple[str, ...], obs, rd, att,
+                frames: list, logs: list) -> tuple:
+    """The plain tuple the real-time loop hands over for one sample (cheap: no encoding);
+    index None carries only frames and log lines. `messages` turns it into JSON objects."""
+    if index is None:
+        return (None, None, None, None, None, None, None, None, frames, logs)
+    return (index, tuple([float(getattr(obs, n)) for n in names]), rd.gyro_rad_s,
+            rd.accel_m_s2, rd.yaw_gyro_rad, (att.roll_rad, att.pitch_rad, att.yaw_rad), att.q,
+            (*rd.gyro_valid, rd.yaw_gyro_valid, *rd.accel_valid), frames, logs)
+
+
+def messages(item: tuple, names: tuple[str, ...], clock: WallClock
+             ) -> Iterator[tuple[str, float, int | None, dict]]:
+    """(topic, t_s, sequence or None, JSON object) of every message of one packed sample:
+    its frames and events first (they were sent before it), then the sample's channels
+    (sequence: the sample index; None: the writer numbers them per topic)."""
+    index, values, g, a, yaw_trace, euler, q, valid, frames, logs = item
+    for t_s, frame, name in frames:
+        yield "/mavlink/frames", t_s, None, {
+            "t_s": t_s, "name": name, **frame_header(frame),
+            "data": base64.b64encode(frame).decode()}
+    for t_s, text, level in logs:
+        if t_s is None:  # a fault event (a dict): see McapRecorder.fault
+            yield "/link/faults", text["t_s"], None, text
+        else:
+            yield "/log", t_s, None, {
+                "timestamp": _stamp(clock.ns(t_s)), "level": level, "message": text,
+                "name": LOG_NAME, "file": "", "line": 0, "t_s": t_s}
+    if index is None:
+        return
+    truth = {n: _f(v) for n, v in zip(names, values, strict=True)}
+    t = values[names.index("t_s")]
+    truth["t_s"] = t
+    yield "/truth", t, index, truth
+    yield "/imu/gyro", t, index, {
+        "t_s": t, "x_rad_s": _f(g[0]), "y_rad_s": _f(g[1]), "z_rad_s": _f(g[2]),
+        "yaw_gyro_rad": _f(yaw_trace),
+        "valid": {"x": valid[0], "y": valid[1], "z": valid[2], "yaw_gyro": valid[3]}}
+    yield "/imu/accel", t, index, {
+        "t_s": t, "x_m_s2": _f(a[0]), "y_m_s2": _f(a[1]), "z_m_s2": _f(a[2]),
+        "valid": {"x": valid[4], "y": valid[5], "z": valid[6]}}
+    w, x, y, z = (_f(c) for c in q)
+    yield "/attitude", t, index, {
+        "t_s": t, "roll_rad": _f(euler[0]), "pitch_rad": _f(euler[1]), "yaw_rad": _f(euler[2]),
+        "q": {"w": w, "x": x, "y": y, "z": z}}
+    if None not in (w, x, y, z):  # FrameTransform has no null: no transform this sample
+        yield "/tf", t, index, {
+            "timestamp": _stamp(clock.ns(t)), "parent_frame_id": PARENT_FRAME,
+            "child_frame_id": CHILD_FRAME, "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
+            "rotation": {"x": x, "y": y, "z": z, "w": w}, "t_s": t}
