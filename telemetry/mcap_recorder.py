@@ -19,10 +19,11 @@ silently lost.
 Never a file that is not MCAP: the constructor first puts a finished, empty recording
 (header, schemas, channels, metadata, summary) in place atomically, so a run stopped
 before its writer is up leaves a valid empty MCAP, not 0 bytes. The writer process
-starts with SIGINT and SIGTERM blocked (a Ctrl-C reaches the whole process group) and
-ignores them: it finishes the file when told to (`close()`, safe to call from a signal
-handler and more than once), or when the pipe closes because the parent died (kill -9
-of the emulator alone); only a kill of the whole process group leaves it truncated.
+ignores SIGINT and SIGTERM (a Ctrl-C reaches the whole process group; one that kills it
+while Python boots in it gets a new writer): it finishes the file when told to
+(`close()`, safe to call from a signal handler and more than once), or when the pipe
+closes because the parent died (kill -9 of the emulator alone); only a kill of the
+whole process group leaves it truncated.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import os
 import signal
 import threading
 import time
+import weakref
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -99,29 +101,22 @@ class McapRecorder:
         # Until set_time_origin: now, so that even an empty recording has a real date.
         self.clock = clock or WallClock(time.time_ns())
         ctx = mp.get_context("spawn")  # no fork of a threaded process
-        self._conn, child_conn = ctx.Pipe(duplex=True)
-        self._proc = ctx.Process(
-            target=_writer_main, name="mcap-writer", daemon=True,
-            args=(child_conn, str(self.path), metadata, chunk_size, flush_interval_s,
-                  self._names, self.clock),
-        )
-        # The child inherits the blocked mask through fork and exec: a Ctrl-C while it
-        # boots cannot kill it before it ignores the signals (they stay pending here).
-        old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
-        try:
-            self._proc.start()
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
-        child_conn.close()
+        args = (str(self.path), metadata, chunk_size, flush_interval_s, self._names,
+                self.clock)
+        self._conn, self._proc = _spawn(ctx, args)
         try:
             # While the child boots: a finished empty recording in place, atomically (fails
             # here, in the caller, if the file cannot be written).
             write_empty(self.path, metadata, self._names, self.clock)
-            self._conn.send("go")
-            # Wait until the writer is up (imports, file header): its start-up must not
-            # compete with the first seconds of the real-time run.
-            if not self._conn.poll(60) or self._conn.recv() != "ready":
-                raise OSError("the MCAP writer process did not start")
+            for _attempt in range(3):
+                if self._start_writer():
+                    break
+                # Killed while Python booted in it, before it could ignore signals: a
+                # Ctrl-C reaches the whole process group. This process got it too and
+                # will stop the run; a writer is needed to finish the file: once more.
+                self._conn, self._proc = _spawn(ctx, args)
+            else:
+                raise OSError("the MCAP writer process was killed while starting")
         except BaseException:
             # A bad path, or a signal handler raising while we wait: the child sees the
             # pipe close and finishes (or never touches) the file.
@@ -144,6 +139,27 @@ class McapRecorder:
         self._stats: RecorderStats | None = None
         self._thread = threading.Thread(target=self._send_loop, name="mcap-sender", daemon=True)
         self._thread.start()
+        # A recorder never closed (an exception past the run's cleanup): at interpreter exit
+        # close the pipe first, so that the writer sees it end, finishes the file and exits
+        # (multiprocessing's own exit hook, registered earlier, runs after and joins it).
+        weakref.finalize(self, self._conn.close)
+
+    def _start_writer(self) -> bool:
+        """Tell the booted writer to go and wait until it is up (imports, file header):
+        its start-up must not compete with the first seconds of the real-time run.
+        False if it died before it could say anything (a Ctrl-C kills Python while it
+        boots, with exit code 1: KeyboardInterrupt in its site import)."""
+        try:
+            self._conn.send("go")
+            answer = self._conn.recv() if self._conn.poll(60) else None
+        except (EOFError, OSError):
+            self._proc.join(10)
+            self._conn.close()
+            return False
+        if answer == "ready":
+            return True
+        why = answer.get("error") if isinstance(answer, dict) else "no answer in 60 s"
+        raise OSError(f"the MCAP writer process did not start: {why}")
 
     # ----- real-time side (cheap: no encoding here) -------------------------------
 
@@ -250,6 +266,15 @@ class McapRecorder:
             self._conn.send_bytes(b"")  # end of data
 
 
+def _spawn(ctx, args: tuple):
+    conn, child_conn = ctx.Pipe(duplex=True)
+    proc = ctx.Process(target=_writer_main, name="mcap-writer", daemon=True,
+                       args=(child_conn, *args))
+    proc.start()
+    child_conn.close()
+    return conn, proc
+
+
 def write_empty(path: Path, metadata: dict[str, dict[str, str]], names: tuple[str, ...],
                 clock: WallClock) -> None:
     """A finished MCAP with the schemas, channels and metadata and no message, put in
@@ -273,11 +298,8 @@ def _writer_main(conn, path: str, metadata: dict[str, dict[str, str]], chunk_siz
     """Child process: receive batches, write the MCAP file, report counts at the end."""
     import pickle
 
-    # Ignore first, then unblock (the parent started us with both blocked): a pending
-    # Ctrl-C is discarded, never delivered with the default action.
-    for sig in _SIGNALS:
+    for sig in _SIGNALS:  # the parent decides when the recording ends
         signal.signal(sig, signal.SIG_IGN)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
     try:
         go = conn.recv()  # the parent has put the empty recording in place
     except (EOFError, OSError):

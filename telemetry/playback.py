@@ -2,7 +2,8 @@
 
 Sources: a burnout MCAP (the `/mavlink/frames` channel holds every frame exactly as it
 was sent, with its simulated send time `t_s`) or a MAVLink telemetry log (.tlog: each
-frame preceded by an 8-byte big-endian microsecond timestamp, as MAVProxy and QGroundControl write it).
+frame preceded by an 8-byte big-endian microsecond timestamp, as MAVProxy and
+QGroundControl write it).
 Frames go out on the same pacer and transports as `burnout run`: frame i is due at
 t0 + (t_i - t_start) / speed on the monotonic clock. A tlog's frames are split by their
 MAVLink length fields (v1 0xFE, v2 0xFD with the signature flag); they are forwarded as
