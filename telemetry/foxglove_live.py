@@ -57,7 +57,7 @@ class FoxgloveLive:
         except Exception as exc:  # the port is taken, or the host is not ours
             raise InputError(f"--foxglove: cannot serve on {host}:{port}: {exc}") from None
         self.host = host
-        self.port = self.server.port()
+        self.port = self.server.port
 
     def describe(self) -> str:
         return f"Foxglove: ws://{self.host}:{self.port}"
