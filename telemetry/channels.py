@@ -29,6 +29,7 @@ with burnout's `t_s` added to their properties.
 from __future__ import annotations
 
 import base64
+import json
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -37,7 +38,6 @@ from telemetry.foxglove_schemas import foxglove_jsonschema
 
 TOPICS = ("/truth", "/imu/gyro", "/imu/accel", "/attitude", "/tf", "/mavlink/frames", "/log",
           "/link/faults")
-SAMPLE_TOPICS = ("/truth", "/imu/gyro", "/imu/accel", "/attitude", "/tf")
 PARENT_FRAME = "flight_path"
 CHILD_FRAME = "rocket"
 LOG_NAME = "burnout"
@@ -136,9 +136,14 @@ def frame_header(frame: bytes) -> dict[str, int]:
     return {"mavlink_version": 0, "seq": 0, "sysid": 0, "compid": 0, "msgid": -1}
 
 
-def _f(x: object) -> float | None:
+def _num(x: object) -> str:
+    """A number as JSON text: float repr (what json.dumps writes), null when not finite."""
     v = float(x)  # type: ignore[arg-type]
-    return v if math.isfinite(v) else None  # JSON has no NaN
+    return repr(v) if v - v == 0.0 else "null"  # v - v is NaN for NaN and +-inf
+
+
+def _bool(b: object) -> str:
+    return "true" if b else "false"
 
 
 def _stamp(ns: int) -> dict[str, int]:
@@ -148,7 +153,7 @@ def _stamp(ns: int) -> dict[str, int]:
 def pack_sample(index: int | None, names: tuple[str, ...], obs, rd, att,
                 frames: list, logs: list) -> tuple:
     """The plain tuple the real-time loop hands over for one sample (cheap: no encoding);
-    index None carries only frames and log lines. `messages` turns it into JSON objects."""
+    index None carries only frames and log lines. `Encoder` turns it into JSON."""
     if index is None:
         return (None, None, None, None, None, None, None, None, frames, logs)
     return (index, tuple([float(getattr(obs, n)) for n in names]), rd.gyro_rad_s,
@@ -156,42 +161,60 @@ def pack_sample(index: int | None, names: tuple[str, ...], obs, rd, att,
             (*rd.gyro_valid, rd.yaw_gyro_valid, *rd.accel_valid), frames, logs)
 
 
-def messages(item: tuple, names: tuple[str, ...], clock: WallClock
-             ) -> Iterator[tuple[str, float, int | None, dict]]:
-    """(topic, t_s, sequence or None, JSON object) of every message of one packed sample:
-    its frames and events first (they were sent before it), then the sample's channels
-    (sequence: the sample index; None: the writer numbers them per topic)."""
-    index, values, g, a, yaw_trace, euler, q, valid, frames, logs = item
-    for t_s, frame, name in frames:
-        yield "/mavlink/frames", t_s, None, {
-            "t_s": t_s, "name": name, **frame_header(frame),
-            "data": base64.b64encode(frame).decode()}
-    for t_s, text, level in logs:
-        if t_s is None:  # a fault event (a dict): see McapRecorder.fault
-            yield "/link/faults", text["t_s"], None, text
-        else:
-            yield "/log", t_s, None, {
-                "timestamp": _stamp(clock.ns(t_s)), "level": level, "message": text,
-                "name": LOG_NAME, "file": "", "line": 0, "t_s": t_s}
-    if index is None:
-        return
-    truth = {n: _f(v) for n, v in zip(names, values, strict=True)}
-    t = values[names.index("t_s")]
-    truth["t_s"] = t
-    yield "/truth", t, index, truth
-    yield "/imu/gyro", t, index, {
-        "t_s": t, "x_rad_s": _f(g[0]), "y_rad_s": _f(g[1]), "z_rad_s": _f(g[2]),
-        "yaw_gyro_rad": _f(yaw_trace),
-        "valid": {"x": valid[0], "y": valid[1], "z": valid[2], "yaw_gyro": valid[3]}}
-    yield "/imu/accel", t, index, {
-        "t_s": t, "x_m_s2": _f(a[0]), "y_m_s2": _f(a[1]), "z_m_s2": _f(a[2]),
-        "valid": {"x": valid[4], "y": valid[5], "z": valid[6]}}
-    w, x, y, z = (_f(c) for c in q)
-    yield "/attitude", t, index, {
-        "t_s": t, "roll_rad": _f(euler[0]), "pitch_rad": _f(euler[1]), "yaw_rad": _f(euler[2]),
-        "q": {"w": w, "x": x, "y": y, "z": z}}
-    if None not in (w, x, y, z):  # FrameTransform has no null: no transform this sample
-        yield "/tf", t, index, {
-            "timestamp": _stamp(clock.ns(t)), "parent_frame_id": PARENT_FRAME,
-            "child_frame_id": CHILD_FRAME, "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
-            "rotation": {"x": x, "y": y, "z": z, "w": w}, "t_s": t}
+class Encoder:
+    """JSON bytes of every message of one packed sample, for the recorder and the live
+    server alike. The sample channels go through fixed text templates (json.dumps of a
+    dict per message is most of the writer's time at 1 kHz); frames and events, rarer,
+    through json.dumps. The output is plain JSON that any parser reads (tests check it
+    strictly against the schemas)."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.names = names
+        self.t_index = names.index("t_s")
+        self._truth = ("{" + ",".join(f'"{n}":%s' for n in names) + "}").encode()
+        self._gyro = (b'{"t_s":%s,"x_rad_s":%s,"y_rad_s":%s,"z_rad_s":%s,"yaw_gyro_rad":%s,'
+                      b'"valid":{"x":%s,"y":%s,"z":%s,"yaw_gyro":%s}}')
+        self._accel = (b'{"t_s":%s,"x_m_s2":%s,"y_m_s2":%s,"z_m_s2":%s,'
+                       b'"valid":{"x":%s,"y":%s,"z":%s}}')
+        self._att = (b'{"t_s":%s,"roll_rad":%s,"pitch_rad":%s,"yaw_rad":%s,'
+                     b'"q":{"w":%s,"x":%s,"y":%s,"z":%s}}')
+        self._tf = (b'{"timestamp":{"sec":%d,"nsec":%d},"parent_frame_id":"'
+                    + PARENT_FRAME.encode() + b'","child_frame_id":"' + CHILD_FRAME.encode()
+                    + b'","translation":{"x":0.0,"y":0.0,"z":0.0},'
+                    b'"rotation":{"x":%s,"y":%s,"z":%s,"w":%s},"t_s":%s}')
+
+    def encode(self, item: tuple, clock: WallClock
+               ) -> Iterator[tuple[str, float, int | None, bytes]]:
+        """(topic, t_s, sequence or None, JSON bytes) of every message of one packed
+        sample: its frames and events first (they were sent before it), then the sample's
+        channels (sequence: the sample index; None: the writer numbers them per topic)."""
+        index, values, g, a, yaw_trace, euler, q, valid, frames, logs = item
+        for t_s, frame, name in frames:
+            yield "/mavlink/frames", t_s, None, json.dumps({
+                "t_s": t_s, "name": name, **frame_header(frame),
+                "data": base64.b64encode(frame).decode()}).encode()
+        for t_s, text, level in logs:
+            if t_s is None:  # a fault event (a dict): see McapRecorder.fault
+                yield "/link/faults", text["t_s"], None, json.dumps(
+                    {k: (v if not isinstance(v, float) or math.isfinite(v) else None)
+                     for k, v in text.items()}).encode()
+            else:
+                yield "/log", t_s, None, json.dumps({
+                    "timestamp": _stamp(clock.ns(t_s)), "level": level, "message": text,
+                    "name": LOG_NAME, "file": "", "line": 0, "t_s": t_s}).encode()
+        if index is None:
+            return
+        t = values[self.t_index]
+        ts = repr(float(t)).encode()
+        yield "/truth", t, index, self._truth % tuple([_num(v).encode() for v in values])
+        yield "/imu/gyro", t, index, self._gyro % (
+            ts, *(_num(v).encode() for v in (*g, yaw_trace)),
+            *(_bool(b).encode() for b in valid[:4]))
+        yield "/imu/accel", t, index, self._accel % (
+            ts, *(_num(v).encode() for v in a), *(_bool(b).encode() for b in valid[4:]))
+        qs = [_num(c).encode() for c in q]  # w, x, y, z
+        yield "/attitude", t, index, self._att % (ts, *(_num(v).encode() for v in euler), *qs)
+        if b"null" not in qs:  # FrameTransform has no null: no transform this sample
+            ns = clock.ns(t)
+            yield "/tf", t, index, self._tf % (ns // 1_000_000_000, ns % 1_000_000_000,
+                                               qs[1], qs[2], qs[3], qs[0], ts)

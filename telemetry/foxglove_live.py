@@ -10,10 +10,8 @@ recording's log times. A channel nobody subscribed to is not encoded at all.
 
 from __future__ import annotations
 
-import json
-
 from sim.errors import InputError
-from telemetry.channels import WallClock, messages, schemas
+from telemetry.channels import Encoder, WallClock, schemas
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
@@ -45,7 +43,7 @@ class FoxgloveLive:
                  port: int = DEFAULT_PORT) -> None:
         import foxglove
 
-        self.names = names
+        self.encoder = Encoder(names)
         self.context = foxglove.Context()
         self.channels = {
             topic: foxglove.Channel(topic, schema=schema, context=self.context)
@@ -69,10 +67,10 @@ class FoxgloveLive:
             return
         ns = clock.ns
         for item in items:
-            for topic, t_s, _seq, obj in messages(item, self.names, clock):
+            for topic, t_s, _seq, data in self.encoder.encode(item, clock):
                 ch = live.get(topic)
                 if ch is not None:
-                    ch.log(json.dumps(obj).encode(), log_time=ns(t_s))
+                    ch.log(data, log_time=ns(t_s))
 
     def close(self) -> None:
         self.server.stop()

@@ -43,10 +43,9 @@ from typing import TYPE_CHECKING
 
 from telemetry.channels import (
     LOG_INFO,
-    SAMPLE_TOPICS,
     TOPICS,
+    Encoder,
     WallClock,
-    messages,
     pack_sample,
     schemas,
 )
@@ -368,7 +367,7 @@ class _Writer:
         self.names = names
         self.clock = clock
         self.clock_recorded = False
-        self._sample_topics = frozenset(SAMPLE_TOPICS)
+        self.encoder = Encoder(names)
 
     def item(self, item: tuple) -> None:
         if item[0] == "clock":
@@ -378,10 +377,9 @@ class _Writer:
             return
         ns_of = self.clock.ns
         counts, channels, add = self.counts, self.channels, self.writer.add_message
-        for topic, t_s, seq, obj in messages(item, self.names, self.clock):
+        for topic, t_s, seq, data in self.encoder.encode(item, self.clock):
             ns = ns_of(t_s)
-            add(channels[topic], ns, json.dumps(obj).encode(), ns,
-                counts[topic] if seq is None else seq)
+            add(channels[topic], ns, data, ns, counts[topic] if seq is None else seq)
             counts[topic] += 1
 
     def finish(self) -> None:
