@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sim.errors import InputError
 from telemetry.channels import WallClock
 
 AXES = ("x", "y", "z")
@@ -35,17 +36,21 @@ class RerunLive:
 
         self.rr = rr
         self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-        if save is not None:
-            self.rec.save(save)
-            self.target = save
-        elif connect is not None:
-            self.rec.connect_grpc(connect)
-            self.target = connect
-        elif spawn:
-            self.rec.spawn()
-            self.target = "spawned viewer"
-        else:
-            raise ValueError("RerunLive: give spawn, connect or save")
+        flag = "--rerun-connect" if connect is not None else "--rerun"
+        try:
+            if save is not None:
+                self.rec.save(save)
+                self.target = save
+            elif connect is not None:
+                self.rec.connect_grpc(connect)
+                self.target = connect
+            elif spawn:
+                self.rec.spawn()
+                self.target = "spawned viewer"
+            else:
+                raise ValueError("RerunLive: give spawn, connect or save")
+        except (OSError, RuntimeError) as exc:  # no viewer binary, no display, bad URL
+            raise InputError(f"{flag}: cannot stream to Rerun: {exc}") from None
         self.rows = dict.fromkeys([f"/imu/gyro/{a}" for a in AXES]
                                   + [f"/attitude/{a}" for a in ANGLES] + ["/rocket"], 0)
         for a in AXES:
