@@ -110,7 +110,7 @@ def default_mcap_path(scenario: Scenario, now: datetime | None = None) -> str:
 def software_versions() -> dict[str, str]:
     """Versions of the package and the libraries the recording depends on."""
     out = {"python": platform.python_version()}
-    for dist in ("burnout", "numpy", "scipy", "pymavlink", "mcap"):
+    for dist in ("burnout", "numpy", "scipy", "pymavlink", "mcap", "foxglove-sdk"):
         try:
             out[dist] = importlib_metadata.version(dist)
         except importlib_metadata.PackageNotFoundError:
