@@ -89,6 +89,10 @@ class RunConfig:
     faults: tuple[FaultAssignment, ...] = ()  # link faults; () = the scenario's link_faults
     sensor_faults: str = ""  # added after the scenario's sensor_faults (--sensor-faults)
     scenario_origin: str = ""  # where the scenario came from, for error messages
+    # Live viewing (telemetry.live); off by default, and then the loop does not pay for it.
+    foxglove: str | None = None  # Foxglove WebSocket server "HOST:PORT" ("" = 127.0.0.1:8765)
+    rerun: bool = False  # spawn a Rerun viewer and stream gyro/attitude to it
+    rerun_connect: str | None = None  # or stream to this Rerun gRPC URL
 
 
 @dataclass
@@ -119,7 +123,7 @@ def default_mcap_path(scenario: Scenario, now: datetime | None = None) -> str:
 def software_versions() -> dict[str, str]:
     """Versions of the package and the libraries the recording depends on."""
     out = {"python": platform.python_version()}
-    for dist in ("burnout", "numpy", "scipy", "pymavlink", "mcap"):
+    for dist in ("burnout", "numpy", "scipy", "pymavlink", "mcap", "foxglove-sdk"):
         try:
             out[dist] = importlib_metadata.version(dist)
         except importlib_metadata.PackageNotFoundError:
@@ -195,6 +199,8 @@ class Runner:
                 self.links.append(FaultyLink(inner, spec, rng, self._link_clock, self._on_fault))
             self.udp = _UdpSender(config.udp, config.udp_format) if config.udp else None
             self.recorder = None
+            self.live = None
+            self._outputs: list = []
             self._log_lines: list[str] = []
             scenario_values = {
                 "restoring_scale": sc.restoring_scale, "damping_scale": sc.damping_scale,
@@ -219,9 +225,7 @@ class Runner:
             self._build_model()
             self.vehicle.sensor_faults = self.sensor_faults
             # Last, once every input is known good: no stray file for a bad flag.
-            if not config.mcap:
-                self.vehicle.set_recorder(None)
-            else:
+            if config.mcap:
                 from telemetry.mcap_recorder import McapRecorder
 
                 try:
@@ -229,14 +233,19 @@ class Runner:
                                                  on_error=self._recording_failed)
                 except OSError as exc:
                     raise RunConfigError("mcap", f"cannot write {config.mcap}: {exc}") from None
-                self.vehicle.set_recorder(self.recorder.frame)
-                for event in self._early_faults or ():
-                    self.recorder.fault(event)
                 for line in self._log_lines:  # e.g. bandwidth notes from the vehicle
                     self.recorder.log(0.0, line)
+            self.live = self._live_feed()
+            self._connect_outputs()
+            for event in self._early_faults or ():  # the boot heartbeat's, before any output
+                for o in self._outputs:
+                    o.fault(event)
             self._early_faults = None
+            for sink in self.live.sinks if self.live is not None else ():
+                self.log(f"live: {sink.describe()}")
         except BaseException:
             self._close_links()
+            self.close_outputs()  # a live port taken after the recording began, say
             udp = getattr(self, "udp", None)
             if udp is not None:
                 udp.close()
@@ -291,14 +300,74 @@ class Runner:
                                     c.scenario_origin or c.scenario.name, "sensor_faults")
                 + self._extra_sensor_faults)
 
+    # ----- outputs: the recording and the live viewers (telemetry.live) ------------
+
+    def _live_feed(self):
+        """The live sinks the config asks for, behind one feed; None when there are none."""
+        c = self.config
+        if c.foxglove is None and not c.rerun and c.rerun_connect is None:
+            return None
+        from sim.model import Observation
+        from telemetry.channels import WallClock
+        from telemetry.live import LiveFeed
+
+        sinks: list = []
+        try:
+            if c.foxglove is not None:
+                from telemetry.foxglove_live import FoxgloveLive, parse_hostport
+
+                host, port = parse_hostport(c.foxglove)
+                sinks.append(FoxgloveLive(Observation.names(), host, port))
+            if c.rerun or c.rerun_connect is not None:
+                from telemetry.rerun_live import RerunLive
+
+                sinks.append(RerunLive(spawn=c.rerun_connect is None,
+                                       connect=c.rerun_connect))
+        except BaseException:
+            for sink in sinks:
+                sink.close()
+            raise
+        return LiveFeed(sinks, Observation.names(), WallClock(time.time_ns(), c.speed))
+
+    def _connect_outputs(self) -> None:
+        """Hand the vehicle's frames (those sent before included) to the recording and the
+        live viewers."""
+        outs = [o for o in (self.recorder, self.live) if o is not None]
+        self._outputs = outs
+        if not outs:
+            self.vehicle.set_recorder(None)
+        elif len(outs) == 1:
+            self.vehicle.set_recorder(outs[0].frame)
+        else:
+            def on_frame(t_s: float, frame: bytes, name: str) -> None:
+                for o in outs:
+                    o.frame(t_s, frame, name)
+
+            self.vehicle.set_recorder(on_frame)
+
+    def _start_clock(self) -> None:
+        """Sample 0 is due now: its wall-clock time dates every recorded and live message."""
+        now_ns = time.time_ns()
+        for o in self._outputs:
+            o.set_time_origin(now_ns, self.config.speed)
+
+    def close_outputs(self) -> None:
+        """Finalise the recording and close the live viewers; idempotent, and safe to call
+        from a signal handler (the MCAP writer finishes the file whatever happens here)."""
+        if getattr(self, "recorder", None) is not None:
+            self.recorder.close()
+        if getattr(self, "live", None) is not None:
+            self.live.close()
+
     def _link_clock(self) -> float:
         return self._t_link_s
 
     def _on_fault(self, event: FaultEvent) -> None:
         self.fault_events += 1
-        if self.recorder is not None:
-            self.recorder.fault(event.as_dict())
-        elif self._early_faults is not None:  # the boot heartbeat's, before the MCAP opens
+        if self._outputs:
+            for o in self._outputs:
+                o.fault(event.as_dict())
+        elif self._early_faults is not None:  # the boot heartbeat's, before any output opens
             self._early_faults.append(event.as_dict())
 
     def _recording_failed(self, error: str) -> None:
@@ -345,8 +414,8 @@ class Runner:
         # Before the model is built (a note from the vehicle's constructor): t = 0.
         t = self.stepper.t_s if hasattr(self, "stepper") else 0.0
         self._log_lines.append(text)
-        if self.recorder is not None:
-            self.recorder.log(t, text)
+        for o in getattr(self, "_outputs", ()):  # also called while the vehicle is built
+            o.log(t, text)
         if self.config.status != "off":
             prefix = "\r\x1b[K" if self._tty_active() else ""
             print(f"{prefix}burnout: t={t:.3f} s: {text}", file=self.status_stream, flush=True)
@@ -355,8 +424,8 @@ class Runner:
         """A milestone of the run: STATUSTEXT to the ground stations and a /log entry in
         the recording (the start line and the summary say it on stderr already)."""
         self.vehicle.statustext(text, log=False)
-        if self.recorder is not None:
-            self.recorder.log(self.vehicle.t_s, text)
+        for o in self._outputs:
+            o.log(self.vehicle.t_s, text)
 
     def _tty_active(self) -> bool:
         return getattr(self, "_tty", False)
@@ -433,6 +502,8 @@ class Runner:
                 v.set_state(mav.MAV_STATE_ACTIVE)
                 obs, rd = self.instruments.first()  # before t0: sample 0 is not late
                 self.pacer.start()
+                self._start_clock()
+            live = self.live
             for k in range(0 if interrupted else n + 1):
                 if k:
                     obs, rd = self.instruments.advance()
@@ -455,6 +526,8 @@ class Runner:
                     ))
                 if self.recorder is not None:
                     self.recorder.sample(k, obs, rd, att)
+                if live is not None:
+                    live.sample(k, obs, rd, att)
                 v.service()
                 if stop.is_set():
                     interrupted = True
@@ -506,6 +579,8 @@ class Runner:
             if isinstance(lk, FaultyLink):
                 lk.flush()  # frames still delayed or queued in the radio go out now
         mcap_stats = self.recorder.close() if self.recorder is not None else None
+        if self.live is not None:
+            self.live.close()
         if self.udp is not None:
             self.udp.close()
         self._close_links()
@@ -518,6 +593,10 @@ class Runner:
             notes.append(f"MCAP: {mcap_stats.dropped} samples not recorded ({why})")
         if mcap_stats is not None and mcap_stats.error:
             notes.append(f"MCAP writer failed: {mcap_stats.error}")
+        if self.live is not None and self.live.dropped:
+            notes.append(f"live viewers: {self.live.dropped} samples not sent (behind)")
+        if self.live is not None:
+            notes += [f"live viewer failed: {e}" for e in self.live.errors]
         faults = {lk.endpoint.url: dict(sorted(lk.counts.by_kind.items()))
                   for lk in self.links if isinstance(lk, FaultyLink) and lk.counts.by_kind}
         for url, kinds in faults.items():
