@@ -42,7 +42,8 @@ def test_hostport_parsing():
     assert parse_hostport("[::1]:9002") == ("::1", 9002)
     from sim.errors import InputError
 
-    with pytest.raises(InputError, match="--foxglove"):
+    # The library names the RunConfig field; the command line says --foxglove.
+    with pytest.raises(InputError, match=r"^foxglove: "):
         parse_hostport("host:port")
 
 
@@ -123,7 +124,7 @@ def test_foxglove_port_taken_is_one_line_error(tmp_path):
     first = _runner(tmp_path, foxglove="127.0.0.1:0")
     port = first.live.sinks[0].port
     try:
-        with pytest.raises(InputError, match=f"--foxglove: cannot serve on 127.0.0.1:{port}"):
+        with pytest.raises(InputError, match=rf"^foxglove: cannot serve on 127\.0\.0\.1:{port}"):
             _runner(tmp_path / "b", foxglove=f"127.0.0.1:{port}")
     finally:
         first.close_outputs()

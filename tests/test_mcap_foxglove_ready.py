@@ -277,8 +277,12 @@ def test_sigterm_right_after_start_never_leaves_an_invalid_file(tmp_path):
 def test_sigterm_after_the_first_output_leaves_a_valid_file(tmp_path):
     proc = _run(tmp_path)
     try:
-        first = proc.stderr.readline()  # the run is under way (its first status line)
-        assert first, "no output"
+        # The run is under way at its first status line ("burnout: t= ..."): the start
+        # line comes before the first sample, so it does not count.
+        first = b""
+        while not first.startswith(b"burnout: t="):
+            first = proc.stderr.readline()
+            assert first, "no status line"
         proc.send_signal(signal.SIGTERM)
         rest: list[bytes] = []
         t = threading.Thread(target=lambda: rest.append(proc.stderr.read()))

@@ -48,7 +48,9 @@ def test_mcap_frames_played_back_byte_for_byte_at_their_spacing(tmp_path):
     played to a UDP socket at real speed: the datagrams are those frames, in order, byte
     for byte (the recorder's copy is independent of the player), and their arrival times
     keep the recorded spacing: the whole span within 50 ms and the median per-frame
-    timing error under 2 ms (a shared, noisy machine)."""
+    timing error under 10 ms (a shared machine: under load the player's wake-ups were seen
+    4.7 ms late in median; a player that ignored the spacing would be off by the whole
+    span, and the span check holds it to 50 ms)."""
     mcap = tmp_path / "run.mcap"
     rec = subprocess.run([sys.executable, "-m", "burnout", "run", "--duration", "1",
                           "--speed", "max", "--mavlink", "udpout:127.0.0.1:9", "--mcap",
@@ -70,7 +72,7 @@ def test_mcap_frames_played_back_byte_for_byte_at_their_spacing(tmp_path):
     t_rec = np.array([t for t, _d in recorded]) - recorded[0][0]
     t_got = np.array([t for t, _d in got]) - got[0][0]
     assert abs(t_got[-1] - t_rec[-1]) < 0.05
-    assert np.median(np.abs(t_got - t_rec)) < 2e-3
+    assert np.median(np.abs(t_got - t_rec)) < 10e-3
 
 
 def test_tlog_frames_match_pymavlink_parsing():
