@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from sim.elastic import modal_coupling
 from sim.moments import (
     BodyFixedMoment,
+    CentrifugalMoment,
     Coefficients,
     FixedMoment,
     MomentTerm,
@@ -161,6 +162,7 @@ class AttitudeModel:
             roll_rate_rad_s=self.roll_rate(t),
             roll_angle_rad=s.roll_angle_rad + self.roll_rate.integral(t),
             thrust_n=v.thrust_n(t),
+            dynamic_pressure_ratio=dynamic_pressure_ratio(v, t),
         )
 
     def matrices(self, t_s: ArrayLike) -> tuple[Array, Array]:
@@ -305,6 +307,41 @@ def resonant_roll_profile(vehicle: Vehicle, scenario: Scenario) -> Profile:
     return Profile(tuple(t), tuple(p), "hold")
 
 
+def dynamic_pressure_ratio(vehicle: Vehicle, t_s: ArrayLike) -> Array:
+    """q(t) / q(0) from the shape of the vehicle's unscaled restoring curve (the f1 proxy:
+    at the nearly constant coast Mach number the restoring moment scales with q)."""
+    k = vehicle.restoring_n_m_rad
+    k0 = float(k(np.zeros(1))[0])
+    if k0 == 0:  # no air at burnout: nothing aerodynamic at any time
+        return np.zeros_like(np.asarray(t_s, dtype=float))
+    return np.asarray(k(t_s) / k0, dtype=float)
+
+
+def roll_equation_profile(vehicle: Vehicle, scenario: Scenario) -> Profile:
+    """The roll rate from the vehicle's roll equation Ixx p' = g(t) (L0 - Lp0 p), g = q/q0.
+
+    Both moments scale with the dynamic pressure, so with G(t) = integral of g the rate is
+    in closed form: p = p_ss + (p0 - p_ss) exp(-Lp0 G(t) / Ixx), p0 = the roll table's
+    initial rate times roll_rate_scale, p_ss = the equilibrium times roll_rate_scale and
+    roll_equilibrium_scale. Decoupled from pitch and yaw (no induced roll moment), so a
+    resonance can be passed through, not held. Tabulated on a 0.01 s grid, held after.
+    """
+    if vehicle.roll_equilibrium_rad_s is None or vehicle.roll_damping_n_m_s_rad is None:
+        from sim.errors import InputError
+
+        raise InputError(f"{vehicle.source_file}: roll_profile 'equation' needs "
+                         "roll.equilibrium_rate_rad_s and roll.damping_lb_ft_s_rad")
+    t_end = max(scenario.duration_s, 1.0) + 1.0
+    t = np.linspace(0.0, t_end, int(np.ceil(t_end / 0.01)) + 1)
+    g = dynamic_pressure_ratio(vehicle, t)
+    G = np.concatenate([[0.0], np.cumsum(0.5 * (g[1:] + g[:-1]) * np.diff(t))])
+    p0 = scenario.roll_rate_scale * float(vehicle.roll_rate_rad_s(np.zeros(1))[0])
+    pss = (scenario.roll_rate_scale * scenario.roll_equilibrium_scale
+           * vehicle.roll_equilibrium_rad_s)
+    p = pss + (p0 - pss) * np.exp(-vehicle.roll_damping_n_m_s_rad * G / vehicle.ixx_kg_m2)
+    return Profile(tuple(t), tuple(p), "hold")
+
+
 def build_model(
     vehicle: Vehicle, scenario: Scenario, elastic: ElasticCoupling | None = None
 ) -> AttitudeModel:
@@ -314,15 +351,21 @@ def build_model(
     """
     if scenario.roll_profile == "resonant":
         roll = resonant_roll_profile(vehicle, scenario)
+    elif scenario.roll_profile == "equation":
+        roll = roll_equation_profile(vehicle, scenario)
     else:
         roll = vehicle.roll_rate_rad_s.scaled(scenario.roll_rate_scale)
     terms: list[MomentTerm] = []
-    if scenario.bent_payload:
+    if scenario.bent_payload and scenario.bent_payload_law == "centrifugal":
+        terms.append(CentrifugalMoment(vehicle.bent_payload_mass_moment_kg_m2,
+                                       vehicle.bent_payload_body_angle_rad))
+    elif scenario.bent_payload:
         terms.append(
             BodyFixedMoment(vehicle.bent_payload_moment_n_m, vehicle.bent_payload_body_angle_rad)
         )
     if scenario.arbitrary_moment:
-        terms.append(FixedMoment(vehicle.arbitrary_moment_n_m, vehicle.arbitrary_direction_rad))
+        terms.append(FixedMoment(vehicle.arbitrary_moment_n_m, vehicle.arbitrary_direction_rad,
+                                 law=scenario.arbitrary_moment_law))
     # With the modal source the vibration comes out of the modes alone (none when rigid).
     if scenario.vibratory != "none" and scenario.vibratory_source == "printed":
         vib = vehicle.vibratory

@@ -25,7 +25,9 @@ class Coefficients:
 
     stiffness_n_m_rad: -57.3 f1(t) (scaled), damping_n_m_s_rad: f2(t) (scaled),
     jet_damping_n_m_s_rad: the jet part of f2 alone, roll_rate_rad_s: p = r1',
-    roll_angle_rad: r1, thrust_n: tailoff thrust.
+    roll_angle_rad: r1, thrust_n: tailoff thrust, dynamic_pressure_ratio: q(t) / q(0),
+    read from the vehicle's (unscaled) restoring curve, whose shape is the dynamic
+    pressure's at the nearly constant coast Mach number (the f1 proxy).
     """
 
     t_s: Array
@@ -35,6 +37,7 @@ class Coefficients:
     roll_rate_rad_s: Array
     roll_angle_rad: Array
     thrust_n: Array
+    dynamic_pressure_ratio: Array
 
 
 class MomentTerm(Protocol):
@@ -69,19 +72,48 @@ class BodyFixedMoment:
 
 
 @dataclass(frozen=True)
+class CentrifugalMoment:
+    """The bent payload as physics has it: a payload mass m offset e from the axis, a
+    distance l from the mass center, feels m e p^2 outward in the rolling body, a moment
+    m e l p^2 fixed in the body at the instantaneous roll rate p (Case 1).
+
+    In the rigid-body equations this is the product of inertia m e l of a tilted
+    principal axis; it does not depend on the air and persists in vacuum.
+    mass_moment_kg_m: m e l (kg m^2).
+    """
+
+    mass_moment_kg_m2: float
+    body_angle_rad: float = 0.0
+    name: str = "bent_payload"
+
+    def moment(self, c: Coefficients) -> tuple[Array, Array]:
+        m = self.mass_moment_kg_m2 * c.roll_rate_rad_s**2
+        a = c.roll_angle_rad + self.body_angle_rad
+        return m * np.cos(a), m * np.sin(a)
+
+    def stiffness(self, c: Coefficients) -> None:
+        return None
+
+
+@dataclass(frozen=True)
 class FixedMoment:
     """A constant moment fixed in the non-rolling aeroballistic frame (Case 2).
 
     magnitude_n_m about the axis at `direction_rad` from y toward z (0: pitch axis y,
-    pi/2: yaw axis z). A stand-in for magnus or lee-side vorticity moments.
+    pi/2: yaw axis z). A stand-in for magnus or lee-side vorticity moments: with
+    `law` ``"dynamic-pressure"`` (default) it is an aerodynamic moment, magnitude_n_m at
+    burnout times q(t) / q(0), and vanishes in vacuum; ``"constant"`` holds it (the
+    earlier reading, kept as a sensitivity: in vacuum its trim runs away).
     """
 
     magnitude_n_m: float
     direction_rad: float
+    law: Literal["dynamic-pressure", "constant"] = "dynamic-pressure"
     name: str = "arbitrary"
 
     def moment(self, c: Coefficients) -> tuple[Array, Array]:
-        one = np.ones_like(c.t_s)
+        one = (c.dynamic_pressure_ratio if self.law == "dynamic-pressure"
+               else np.ones_like(c.t_s))
         return (
             self.magnitude_n_m * np.cos(self.direction_rad) * one,
             self.magnitude_n_m * np.sin(self.direction_rad) * one,

@@ -19,7 +19,9 @@ from sim.errors import InputError
 
 SCENARIO_FORMAT = "burnout-scenario/1"
 
-RollProfileKind = Literal["vehicle", "resonant"]
+RollProfileKind = Literal["vehicle", "resonant", "equation"]
+BentPayloadLaw = Literal["centrifugal", "constant"]
+ArbitraryLaw = Literal["dynamic-pressure", "constant"]
 VibratoryKind = Literal["none", "continuous", "loose-joint"]
 VibratoryCoupling = Literal["restoring-angle", "as-printed"]
 VibratoryFrame = Literal["aeroballistic", "body"]
@@ -45,9 +47,19 @@ class Scenario:
     restoring_scale: float = 1.0
     damping_scale: float = 1.0
     # "vehicle": the vehicle file's roll-rate table; "resonant": the roll rate follows
-    # the pitch natural frequency sqrt(k(t) / (Iyy - Ixx)) (roll-pitch lock-in).
+    # the pitch natural frequency sqrt(k(t) / (Iyy - Ixx)) (roll-pitch lock-in, prescribed:
+    # a sensitivity); "equation": the vehicle's roll equation (roll forcing and damping
+    # scaling with the dynamic pressure) from the table's initial rate.
     roll_profile: RollProfileKind = "vehicle"
     roll_rate_scale: float = 1.0
+    # Roll equation only: times the vehicle's equilibrium (fin-cant) spin rate.
+    roll_equilibrium_scale: float = 1.0
+    # "centrifugal": the bent payload's moment is m e l p^2 at the instantaneous roll rate;
+    # "constant": the paper's 195 lb-ft held whatever the roll rate (sensitivity).
+    bent_payload_law: BentPayloadLaw = "centrifugal"
+    # "dynamic-pressure": the arbitrary moment is aerodynamic (200 lb-ft at burnout times
+    # q(t)/q(0)); "constant": held into vacuum (sensitivity).
+    arbitrary_moment_law: ArbitraryLaw = "dynamic-pressure"
     bent_payload: bool = False
     arbitrary_moment: bool = False
     vibratory: VibratoryKind = "none"
@@ -104,7 +116,7 @@ class Scenario:
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"{origin}: field '{name}': expected a positive number, got {v}")
         nonneg = ("restoring_scale", "damping_scale", "roll_rate_scale", "vibratory_scale",
-                  "structural_damping_ratio")
+                  "structural_damping_ratio", "roll_equilibrium_scale")
         for name in nonneg:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -114,10 +126,6 @@ class Scenario:
         if not (math.isfinite(self.joint_stiffness_scale) and self.joint_stiffness_scale > 0):
             raise InputError(f"{origin}: field 'joint_stiffness_scale': expected a number > 0, "
                              f"got {self.joint_stiffness_scale}")
-        if self.restoring_scale == 0:
-            raise InputError(
-                f"{origin}: field 'restoring_scale': expected > 0 (no restoring moment)"
-            )
         for f in fields(self):
             if f.type in ("float",) and not math.isfinite(getattr(self, f.name)):
                 raise InputError(f"{origin}: field '{f.name}': expected a finite number")
@@ -131,6 +139,8 @@ class Scenario:
 
 _LITERALS: dict[str, tuple[str, ...]] = {
     "RollProfileKind": get_args(RollProfileKind),
+    "BentPayloadLaw": get_args(BentPayloadLaw),
+    "ArbitraryLaw": get_args(ArbitraryLaw),
     "VibratoryKind": get_args(VibratoryKind),
     "VibratoryCoupling": get_args(VibratoryCoupling),
     "VibratoryFrame": get_args(VibratoryFrame),

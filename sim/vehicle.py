@@ -79,6 +79,10 @@ class Vehicle:
     structure: StructureTable | None
     sources: dict[str, str]
     raw: dict[str, Any]
+    # Roll equation Ixx p' = (q/q0) (L0 - Lp0 p) (both None when the file gives none):
+    # the equilibrium spin rate L0/Lp0 (rad/s) and the roll damping Lp0 at burnout (N m s).
+    roll_equilibrium_rad_s: float | None = None
+    roll_damping_n_m_s_rad: float | None = None
     _modes_cache: dict[tuple[float | None, int], Modes] = field(
         default_factory=dict, repr=False, compare=False)
 
@@ -92,6 +96,12 @@ class Vehicle:
         if key not in self._modes_cache:
             self._modes_cache[key] = self.structure.modes(joint_stiffness_n_m_rad, n_modes=n_modes)
         return self._modes_cache[key]
+
+    @property
+    def bent_payload_mass_moment_kg_m2(self) -> float:
+        """m e l of the bent payload: payload mass, lateral offset, arm to the mass center."""
+        return (self.payload_mass_kg * self.bent_payload_offset_m
+                * (self.cg_from_nose_m - self.payload_cg_station_m))
 
     @property
     def nozzle_arm_m(self) -> float:
@@ -292,6 +302,10 @@ def parse_vehicle(text: str, file: str, folder: Path | None = None) -> Vehicle:
         load_stations_m=(r.vector("aero.load_stations_in", u.M_PER_IN, 2)
                          if r.has("aero.load_stations_in") else ()),
         structure=_structure(r, folder),
+        roll_equilibrium_rad_s=(r.scalar("roll.equilibrium_rate_rad_s", positive=True)
+                                if r.has("roll.equilibrium_rate_rad_s") else None),
+        roll_damping_n_m_s_rad=(r.scalar("roll.damping_lb_ft_s_rad", lbft, positive=True)
+                                if r.has("roll.damping_lb_ft_s_rad") else None),
         sources=r.sources,
         raw=doc,
     )

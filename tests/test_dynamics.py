@@ -57,19 +57,30 @@ def test_constant_moment_trim(nitehawk):
     assert abs(o.pitch_rad[-1]) < 1e-6 * m / k
 
 
-def test_quasi_static_trim_follows_falling_stiffness(nitehawk):
-    """With the real, slowly falling k(t), the moment's own response follows M / k(t)
-    (quasi-static trim, paper-model.md). The equations are linear, so Case 2 minus the
-    normal flight is the response to the arbitrary moment alone, from rest. Tolerance 2 %:
-    the trim lags the falling stiffness by c k' / k^2 ~ 0.3 %, and the onset transient has
-    decayed by e^-3 at 4 s."""
-    case2 = simulate(load_scenario("case2"), vehicle=nitehawk).observation
+@pytest.mark.parametrize("law", ["constant", "dynamic-pressure"])
+def test_quasi_static_trim_follows_falling_stiffness(nitehawk, law):
+    """With the real, slowly falling k(t), the moment's own response follows M(t) / k(t)
+    (quasi-static trim, paper-model.md): M / k(t) for a held moment, the constant M0 / k0
+    for an aerodynamic one (M and k both scale with q). The equations are linear, so Case 2
+    minus the normal flight is the response to the arbitrary moment alone, from rest.
+    Tolerance 2 %: the trim lags the falling stiffness by c k' / k^2 ~ 0.3 %, and the
+    onset transient has decayed by e^-3 at 4 s."""
+    case2 = simulate(load_scenario("case2").with_overrides({"arbitrary_moment_law": law}),
+                     vehicle=nitehawk).observation
     normal = simulate(load_scenario("normal"), vehicle=nitehawk).observation
     forced = case2.yaw_rad - normal.yaw_rad
+    k = nitehawk.restoring_n_m_rad
     for t0 in (4.0, 5.0, 6.0):
         i = int(case2.t_s.searchsorted(t0))
-        trim = nitehawk.arbitrary_moment_n_m / nitehawk.restoring_n_m_rad(np.array([t0]))[0]
-        assert forced[i] == pytest.approx(trim, rel=0.02)
+        if law == "constant":
+            trim = nitehawk.arbitrary_moment_n_m / k(np.array([t0]))[0]
+            assert forced[i] == pytest.approx(trim, rel=0.02)
+        else:
+            # The onset transient is here as large as the (constant) trim: compare the
+            # mean over +-1 s, which holds about two periods of it (2 %).
+            trim = nitehawk.arbitrary_moment_n_m / k(np.zeros(1))[0]
+            sel = np.abs(case2.t_s - t0) <= 1.0
+            assert np.mean(forced[sel]) == pytest.approx(trim, rel=0.02)
 
 
 @pytest.mark.parametrize("p_kind", ["off-resonance", "resonance"])
@@ -84,7 +95,8 @@ def test_body_fixed_forced_response(nitehawk, p_kind):
     veh = dataclasses.replace(
         constant_vehicle(nitehawk, stiffness=k, damping=c, roll_rate=p), bent_payload_moment_n_m=m
     )
-    run = integrate(build_model(veh, quiet(bent_payload=True)), 40.0, 400.0)
+    run = integrate(build_model(veh, quiet(bent_payload=True, bent_payload_law="constant")),
+                    40.0, 400.0)
     o = run.observation
     expected = m / abs(k - i_t * p * p + 1j * c * p)
     tail = o.t_s > 38.0
@@ -124,7 +136,9 @@ def _paper_rhs(vehicle, scenario):
     I r2'' = -Ixx p r3' + 57.3 r2 f1 - r2' f2 + M2_perturbing, and the yaw row with the
     opposite gyroscopic sign; f1 and f2 from the vehicle's tables, perturbations from the
     paper's definitions (bent payload fixed in the rolling body, arbitrary moment fixed in
-    the aeroballistic frame).
+    the aeroballistic frame), with the forcing laws physics gives them: the bent payload's
+    centrifugal m e l p^2 (payload mass, 0.143 in offset, 5.5 ft arm) and the arbitrary
+    moment's 200 lb-ft times the dynamic pressure ratio q/q0 = f1(t)/f1(0).
     """
     ixx, iyy, izz = vehicle.ixx_kg_m2, vehicle.iyy_kg_m2, vehicle.izz_kg_m2
 
@@ -140,11 +154,15 @@ def _paper_rhs(vehicle, scenario):
         m2 = m3 = 0.0
         if scenario.bent_payload:
             a = phi + vehicle.bent_payload_body_angle_rad
-            m2 += vehicle.bent_payload_moment_n_m * math.cos(a)
-            m3 += vehicle.bent_payload_moment_n_m * math.sin(a)
+            arm = vehicle.cg_from_nose_m - vehicle.payload_cg_station_m
+            mb = vehicle.payload_mass_kg * vehicle.bent_payload_offset_m * arm * p * p
+            m2 += mb * math.cos(a)
+            m3 += mb * math.sin(a)
         if scenario.arbitrary_moment:
-            m2 += vehicle.arbitrary_moment_n_m * math.cos(vehicle.arbitrary_direction_rad)
-            m3 += vehicle.arbitrary_moment_n_m * math.sin(vehicle.arbitrary_direction_rad)
+            q = vehicle.restoring_n_m_rad(ta)[0] / vehicle.restoring_n_m_rad(np.zeros(1))[0]
+            ma = vehicle.arbitrary_moment_n_m * q
+            m2 += ma * math.cos(vehicle.arbitrary_direction_rad)
+            m3 += ma * math.sin(vehicle.arbitrary_direction_rad)
         a2 = (-ixx * p * w3 - k * r2 - f2 * w2 + m2) / iyy
         a3 = (ixx * p * w2 - k * r3 - f2 * w3 + m3) / izz
         return [w2, w3, a2, a3]
@@ -283,17 +301,26 @@ def test_stepper_equals_batch_and_retune_takes_effect(nitehawk):
     assert np.max(np.abs(after - run.observation.yaw_rad[501:])) > 1e-4  # and it took effect
 
 
-def test_lock_in_diverges_and_normal_does_not(nitehawk):
+@pytest.mark.parametrize("law", ["centrifugal", "constant"])
+def test_prescribed_resonance_grows(nitehawk, law):
     """Resonance (paper Fig. 5b: 'highly divergent when the roll rate coincides with the
-    pitch frequency'): with the roll rate held at the pitch frequency the bent-payload
-    response grows as damping falls (steady amplitude M / (c p)); the normal flight's
-    envelope at 6 s stays below its initial value."""
-    lock = simulate("lock-in", vehicle=nitehawk).observation
-    norm = simulate("normal", vehicle=nitehawk).observation
-    env_lock = running_max(lock.t_s, lock.total_angle_deg, 0.6)
-    env_norm = running_max(norm.t_s, norm.total_angle_deg, 0.6)
-    assert env_lock[-1] > 2.0 * env_lock[lock.t_s.searchsorted(2.0)]
-    assert env_norm[-1] < env_norm[0]
+    pitch frequency'), prescribed: with the roll rate held at the pitch frequency the
+    steady response of a body-fixed moment is M / (c p) (the closed form of
+    test_body_fixed_forced_response at resonance). From 2 s to 6 s, c p falls by 10x and
+    m e l p^2 / (c p) rises by 2.2x: the forced response (the run minus the same run
+    without the moment: the equations are linear) must rise by more than 1.5x in both
+    readings, and more with the moment held than with it falling as p^2."""
+    env = {}
+    sc = load_scenario("lock-in")
+    base = simulate(sc.with_overrides({"bent_payload": False}), vehicle=nitehawk).observation
+    for lw in ("centrifugal", "constant"):
+        o = simulate(sc.with_overrides({"bent_payload_law": lw}), vehicle=nitehawk).observation
+        forced = np.degrees(np.hypot(o.pitch_rad - base.pitch_rad, o.yaw_rad - base.yaw_rad))
+        env[lw] = running_max(o.t_s, forced, 0.6)
+        t = o.t_s
+    e = env[law]
+    assert e[-1] > 1.5 * e[t.searchsorted(2.0)]
+    assert env["constant"][-1] > env["centrifugal"][-1]
 
 
 def test_step_maps_long_after_burnout_stay_exact_and_finite():

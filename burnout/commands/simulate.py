@@ -11,6 +11,7 @@ import numpy as np
 
 from burnout.commands.common import assignment, positive_float
 from sim.analysis import oscillation_frequency_hz
+from sim.coning import exo_cone_of, predict_vacuum_s
 from sim.errors import InputError
 from sim.instruments import InstrumentSuite
 from sim.scenario import Scenario, load_scenario
@@ -118,6 +119,10 @@ def run(args: argparse.Namespace) -> int:
     if sc.duration_s >= 2.5:
         f = oscillation_frequency_hz(obs.t_s, obs.yaw_rad, 2.0)
         print(f"yaw oscillation frequency at 2.0 s: {f:.3f} Hz")
+    model = result.model
+    t_vac = predict_vacuum_s(lambda t: model.coefficients(t).stiffness_n_m_rad,
+                             lambda t: model.coefficients(t).damping_n_m_s_rad)
+    print(exo_cone_of(obs, vehicle.ixx_kg_m2, vehicle.iyy_kg_m2, t_vac).summary())
     if args.out:
         try:
             WRITERS[Path(args.out).suffix.lower()](trace, args.out)
