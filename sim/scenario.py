@@ -74,6 +74,12 @@ class Scenario:
     n_modes: int = 2  # bending modes per plane in the elastic model
     structural_damping_ratio: float = 0.0  # the paper neglects it (assumption 5)
     joint_stiffness_scale: float = 1.0  # times the vehicle's loose-joint spring
+    # The two-body model of the loose joint (sim.twobody): the joint mode's damping ratio
+    # (0 = the paper's assumption 5), a free-play dead-band (rad), and whether
+    # `burnout simulate` also runs it.
+    joint_damping_ratio: float = 0.0
+    joint_free_play_rad: float = 0.0
+    two_body: bool = False
     modal_initial: ModalInitial = "static"
     # "paper": Eqs. (5)-(6) as written (loads follow the rigid angle; feedback through the
     # thrust); "full": the elastic incidence loads the body too (see sim.elastic).
@@ -116,7 +122,8 @@ class Scenario:
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"{origin}: field '{name}': expected a positive number, got {v}")
         nonneg = ("restoring_scale", "damping_scale", "roll_rate_scale", "vibratory_scale",
-                  "structural_damping_ratio", "roll_equilibrium_scale")
+                  "structural_damping_ratio", "roll_equilibrium_scale", "joint_damping_ratio",
+                  "joint_free_play_rad")
         for name in nonneg:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
