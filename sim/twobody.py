@@ -8,7 +8,9 @@ point J (the payload attachment station) by a spherical joint carrying
 - a bending damper c_b = 2 zeta k_b / w_j, w_j the non-spinning joint frequency (so
   `joint_damping_ratio` is the mode's damping ratio; 0 is the paper's assumption 5);
 - a torsion spring and damper holding the payload's roll to the main body's (the paper's
-  assumption 3, infinite torsional rigidity, approximated: `torsion_factor` x k_b).
+  assumption 3, infinite torsional rigidity, approximated: `torsion_factor` x k_b, 1 by
+  default, which puts the torsion mode near 5x the bending one, far above the roll rate;
+  stiffer only shortens the step).
 
 Inertial frame, x along the initial flight path. No external force acts (aerodynamic
 loads enter as moments on the main body), so the system mass center stays put and the
@@ -61,7 +63,7 @@ class TwoBodyParams:
     joint_damping_ratio: float = 0.0
     free_play_rad: float = 0.0
     payload_offset_m: float = 0.0
-    torsion_factor: float = 10.0
+    torsion_factor: float = 1.0
 
     @property
     def reduced_mass_kg(self) -> float:
@@ -430,7 +432,8 @@ class TwoBodyRun:
     main_cone_deg / payload_cone_deg: angle between each body's axis and the total
     angular momentum; bend_deg: angle between the two axes; main_angle_deg: the main
     body's axis from the flight path (the total angle); spin_rad_s: the main body's
-    rate about its own axis; angular_momentum: (n, 3) kg m^2/s; energy_j, power_w.
+    rate about its own axis; angular_momentum: (n, 3) kg m^2/s; energy_j, power_w;
+    params: the mass model and joint of the run.
     """
 
     t_s: Array
@@ -443,12 +446,28 @@ class TwoBodyRun:
     angular_momentum: Array
     energy_j: Array
     power_w: Array
+    params: TwoBodyParams
 
-    def summary(self) -> str:
-        return (f"two-body (payload on the joint), at {self.t_s[-1]:g} s: main-body cone "
-                f"{self.main_cone_deg[-1]:.2f} deg, payload cone {self.payload_cone_deg[-1]:.2f} "
-                f"deg, bend {self.bend_deg[-1]:.2f} deg (max {self.bend_deg.max():.2f}), spin "
-                f"{self.spin_rad_s[-1]:.2f} rad/s")
+    def final(self, span_s: float = 1.0) -> tuple[float, float, float]:
+        """(main-body cone, payload cone, bend) in deg, means over the last `span_s`."""
+        last = self.t_s >= self.t_s[-1] - span_s
+        return (float(np.mean(self.main_cone_deg[last])),
+                float(np.mean(self.payload_cone_deg[last])), float(np.mean(self.bend_deg[last])))
+
+    def summary(self, instruments_in: str = "") -> str:
+        main, payload, bend = self.final()
+        where = f"; the gyros are in the {instruments_in}" if instruments_in else ""
+        return (f"two-body (payload on the joint), last second to {self.t_s[-1]:g} s: main-body "
+                f"cone {main:.2f} deg, payload cone {payload:.2f} deg, bend {bend:.2f} deg "
+                f"(max {self.bend_deg.max():.2f}), spin {self.spin_rad_s[-1]:.2f} rad/s{where}")
+
+
+def instrument_body(vehicle: Vehicle) -> str:
+    """Which body the vehicle file puts the gyros in: "payload" forward of the joint."""
+    table = vehicle.structure
+    if table is None or table.joint_station_m is None:
+        return "main body"
+    return "payload" if vehicle.gyro_station_m < table.joint_station_m else "main body"
 
 
 def integrate_two_body(model: TwoBodyModel, y0: TwoBodyState, duration_s: float,
@@ -502,14 +521,17 @@ def readings(model: TwoBodyModel, t_s: Array, states: Array) -> TwoBodyRun:
         out[4, i] = float(np.asarray(y[8:11]) @ xa)
         out[5, i] = e
         out[6, i] = pw
-    return TwoBodyRun(t_s, states, out[0], out[1], out[2], out[3], out[4], H, out[5], out[6])
+    return TwoBodyRun(t_s, states, out[0], out[1], out[2], out[3], out[4], H, out[5], out[6],
+                      model.params)
 
 
 def simulate_two_body(vehicle: Vehicle, scenario: Scenario, duration_s: float | None = None,
                       *, vacuum: bool = False, sample_hz: float = 100.0) -> TwoBodyRun:
     """The scenario's flight with the payload on the joint, from burnout (aerodynamic moments
     on unless `vacuum`), for `duration_s` (default the scenario's). The step resolves the
-    fastest of spin, joint and torsion frequencies (0.3 rad a step, at most 1 ms)."""
+    fastest of spin, joint and torsion frequencies (0.5 rad a step, at most 2.5 ms: RK4's
+    phase error per step is then (h w)^5 / 120 < 3e-4 of a radian; the tests hold the
+    invariants at finer steps)."""
     params = two_body_params(vehicle, scenario)
     model = TwoBodyModel(params, None if vacuum else aerodynamic_moment(vehicle, scenario))
     y0 = initial_state(vehicle, scenario)
@@ -522,7 +544,7 @@ def _step(params: TwoBodyParams, y0: TwoBodyState, sample_hz: float) -> tuple[fl
     w_t = math.sqrt(params.torsion_factor * params.joint_stiffness_n_m_rad / pt)
     w_max = max(w_t, params.joint_frequency_rad_s,
                 math.sqrt(_dot(y0.omega_a_rad_s, y0.omega_a_rad_s)))
-    per_sample = max(1, math.ceil((1.0 / sample_hz) / min(1e-3, 0.3 / w_max)))
+    per_sample = max(1, math.ceil((1.0 / sample_hz) / min(2.5e-3, 0.5 / w_max)))
     return 1.0 / sample_hz / per_sample, per_sample
 
 

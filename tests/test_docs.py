@@ -2,20 +2,43 @@
 
 from __future__ import annotations
 
+import ast
 import importlib.util
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
+SCRIPT = ROOT / "docs" / "paper_comparison.py"
 
 
+@pytest.mark.slow
 def test_paper_comparison_is_current():
     """docs/paper-comparison.md equals what docs/paper_comparison.py measures now: a change to
-    the model that moves a quoted figure fails here until the doc is regenerated."""
-    spec = importlib.util.spec_from_file_location("paper_comparison",
-                                                  ROOT / "docs" / "paper_comparison.py")
+    the model that moves a quoted figure or flips a computed verdict fails here until the
+    doc is regenerated."""
+    spec = importlib.util.spec_from_file_location("paper_comparison", SCRIPT)
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mod  # dataclasses look their module up there
     spec.loader.exec_module(mod)
     assert mod.main(["--check"]) == 0
+
+
+def test_verdicts_are_computed_not_typed():
+    """Every Row's verdict (its fourth argument) is an expression evaluated from measured
+    numbers and stated thresholds, never a bare string literal: so the freshness test
+    above guards the verdicts as well as the numbers."""
+    tree = ast.parse(SCRIPT.read_text(encoding="utf-8"))
+    rows = [n for n in ast.walk(tree)
+            if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "Row"]
+    assert len(rows) >= 20
+    for call in rows:
+        verdict = call.args[3] if len(call.args) > 3 else next(
+            k.value for k in call.keywords if k.arg == "verdict")
+        assert not (isinstance(verdict, ast.Constant) and isinstance(verdict.value, str)), (
+            f"line {call.lineno}: verdict is a literal {verdict.value!r}")
+        assert not isinstance(verdict, ast.JoinedStr) or any(
+            isinstance(v, ast.FormattedValue) for v in verdict.values), (
+            f"line {call.lineno}: verdict is an f-string with nothing computed in it")

@@ -122,12 +122,17 @@ def test_frequency_scales_with_sqrt_restoring_scale(nitehawk):
 
 
 def test_rigid_frequency_at_two_seconds(nitehawk):
-    """Paper (Fig. 7 discussion): the rigid-body frequency at 2.0 s is 2.5 Hz. The vehicle
-    file's f1 is calibrated to this, so the test checks the pipeline (file -> SI -> model
-    -> integrator -> measurement), not the model's evidence. Tolerance 2 %: the zero-
-    crossing estimate over 1.5-2.5 s averages a frequency that falls with k(t), and the
-    gyroscopic split is 0.013 Hz."""
-    assert _frequency_at_2s(nitehawk) == pytest.approx(2.5, rel=0.02)
+    """The measured pitch frequency at 2.0 s equals the damped oscillator's closed form
+    sqrt(k/I - (c/2I)^2) / 2 pi with the vehicle's own k(2 s), c(2 s) (not the paper's
+    2.5 Hz, which the f1 curve is calibrated to). Tolerance 2 %: the zero-crossing fit over
+    1.5-2.5 s follows a frequency that falls with k(t), and the gyroscopic split
+    Ixx p / 2I is 0.013 Hz."""
+    t2 = np.array([2.0])
+    k = nitehawk.restoring_n_m_rad(t2)[0]
+    c = nitehawk.aero_damping_n_m_s_rad(t2)[0] + nitehawk.jet_damping_n_m_s_rad(t2)[0]
+    i = nitehawk.iyy_kg_m2
+    closed = math.sqrt(k / i - (c / (2 * i)) ** 2) / (2 * math.pi)
+    assert _frequency_at_2s(nitehawk) == pytest.approx(closed, rel=0.02)
 
 
 def _paper_rhs(vehicle, scenario):

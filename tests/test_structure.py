@@ -353,16 +353,22 @@ def nitehawk():
 def test_nitehawk_totals(nitehawk):
     """Mass 255 lb and CG station 105.6 in within 0.5 % of the paper (Application to a
     Specific Vehicle); payload (stations 0-68 in) 125 lb within 0.5 % and its CG 5.5 ft ahead
-    of the vehicle CG within 0.5 % (bent-payload paragraph). The pitch inertia is NOT matched:
-    the reconstruction reaches 305 slug-ft^2 against the paper's 335 (docs/structure-notes.md
-    explains why); pinned here to 0.85-0.95 of 335 so a change is noticed."""
+    of the vehicle CG within 0.5 % (bent-payload paragraph). The transverse inertia equals
+    an independent sum, the trapezoid rule on a 10x finer grid of the linear-per-element
+    mass plus the point masses' m d^2 (1e-4 relative)."""
     t = nitehawk
     mp = t.mass_properties()
     assert mp.mass_kg == pytest.approx(255.0 * KG_PER_LB, rel=5e-3)
     assert mp.mass_kg == pytest.approx(t.reference["mass_kg"], rel=5e-3)
     assert mp.cg_m == pytest.approx(105.6 * M_PER_IN, rel=5e-3)
-    ratio = mp.pitch_inertia_kg_m2 / (335.0 * KG_M2_PER_SLUG_FT2)
-    assert 0.85 < ratio < 0.95
+    fine = np.linspace(0.0, t.length_m, 10 * (t.x_m.size - 1) + 1)
+    m_fine = np.interp(fine, t.x_m, t.mass_per_length_kg_m)
+    tot = np.trapezoid(m_fine, fine) + sum(m for _, m in t.lumped)
+    cg = (np.trapezoid(m_fine * fine, fine) + sum(m * x for x, m in t.lumped)) / tot
+    inertia = (np.trapezoid(m_fine * (fine - cg) ** 2, fine)
+               + sum(m * (x - cg) ** 2 for x, m in t.lumped))
+    assert mp.mass_kg == pytest.approx(tot, rel=1e-4)
+    assert mp.pitch_inertia_kg_m2 == pytest.approx(inertia, rel=1e-4)
     assert t.length_m == pytest.approx(207 * M_PER_IN, rel=1e-12)
 
     j = int(np.argmin(np.abs(t.x_m - 68 * M_PER_IN)))
@@ -370,6 +376,15 @@ def test_nitehawk_totals(nitehawk):
     pay = mass_properties(t.x_m[j], t.mass_per_length_kg_m[: j + 1], fwd)
     assert pay.mass_kg == pytest.approx(125.0 * KG_PER_LB, rel=5e-3)
     assert mp.cg_m - pay.cg_m == pytest.approx(5.5 * M_PER_FT, rel=5e-3)
+
+
+@pytest.mark.xfail(strict=True, reason="known gap: the reconstructed table reaches about "
+                   "305 of the paper's 335 slug-ft^2 (docs/structure-notes.md); the two-body "
+                   "model calibrates its inertias to 335 instead")
+def test_nitehawk_pitch_inertia_matches_the_paper(nitehawk):
+    """Paper (Application): I = 335 slug-ft^2, within 2 %."""
+    ratio = nitehawk.mass_properties().pitch_inertia_kg_m2 / (335.0 * KG_M2_PER_SLUG_FT2)
+    assert ratio == pytest.approx(1.0, rel=0.02)
 
 
 def test_nitehawk_calibrated_to_32_hz(nitehawk):
@@ -390,9 +405,11 @@ def test_nitehawk_loose_joint(nitehawk):
     """Joint at the payload attachment (68 in). Independent check: for a soft spring
     (1e3 lb-in/rad) the FE joint mode matches two rigid bodies (payload and motor sections,
     mass/CG/inertia from the table) hinged at 68 in with that spring (3x3 eigenproblem),
-    within 0.5 %. At the paper's 1e6 lb-in/rad the mode lies below the continuous 32 Hz and
-    below the rigid two-body value (the sections bend too); the values are reported, not
-    tuned: ~14.2 Hz (paper's SHOCK code: ~4.3 Hz)."""
+    within 0.5 %. At the paper's 1e6 lb-in/rad the joint's and the sections' flexibilities
+    act in series, so the mode is bracketed by Dunkerley's lower bound
+    1/f^2 = 1/f_rigid^2 + 1/f_beam^2 (f_rigid: the two rigid bodies on the spring, f_beam:
+    the continuous beam) and the rigid two-body value above (Rayleigh: more flexibility,
+    lower frequency). The value itself is reported in docs/paper-comparison.md, not pinned."""
     t = nitehawk
     x = t.x_m
     j = int(np.argmin(np.abs(x - t.joint_station_m)))
@@ -419,8 +436,10 @@ def test_nitehawk_loose_joint(nitehawk):
     assert t.modes(k_soft, n_modes=1).frequencies_hz[0] == pytest.approx(rigid_hz(k_soft), rel=5e-3)
     assert t.joint_stiffness_n_m_rad == pytest.approx(1e6 * N_M_PER_LBF_IN, rel=1e-12)
     f_joint = t.modes(t.joint_stiffness_n_m_rad).frequencies_hz
-    assert f_joint[0] < rigid_hz(t.joint_stiffness_n_m_rad) < t.modes().frequencies_hz[0]
-    assert f_joint[0] == pytest.approx(14.23, rel=1e-2)
+    f_rigid = rigid_hz(t.joint_stiffness_n_m_rad)
+    f_beam = t.modes().frequencies_hz[0]
+    dunkerley = 1.0 / math.sqrt(1.0 / f_rigid**2 + 1.0 / f_beam**2)
+    assert dunkerley * (1 - 1e-3) <= f_joint[0] < f_rigid < f_beam
 
 
 # --------------------------------------------------------------------------------------------

@@ -123,6 +123,10 @@ def run(args: argparse.Namespace) -> int:
     t_vac = predict_vacuum_s(lambda t: model.coefficients(t).stiffness_n_m_rad,
                              lambda t: model.coefficients(t).damping_n_m_s_rad)
     print(exo_cone_of(obs, vehicle.ixx_kg_m2, vehicle.iyy_kg_m2, t_vac).summary())
+    if sc.two_body:
+        from sim.twobody import instrument_body, simulate_two_body
+
+        print(simulate_two_body(vehicle, sc).summary(instrument_body(vehicle)))
     if args.out:
         try:
             WRITERS[Path(args.out).suffix.lower()](trace, args.out)
