@@ -46,6 +46,8 @@ BATCH_RTOL = 1e-12
 def _spec(name: str, varies: list[str], n: int, *, duration: float, rigid: bool | None = None,
           seed: int = 3):
     over: dict[str, object] = {"duration_s": duration, "rate_hz": 200.0}
+    if name == "lock-in":  # the growing case: the 195 lb-ft held (issue 13's sensitivity)
+        over["bent_payload_law"] = "constant"
     if rigid is not None:
         over["rigid"] = rigid
     base = load_scenario(name).with_overrides(over)  # type: ignore[arg-type]
@@ -195,7 +197,8 @@ def test_run_metrics_on_lock_in(nitehawk):
     1 kHz run of the same flight to 2 ms, where the 1 kHz total angle reads 5 deg (0.02 deg);
     peak and exit are the trace's max and last value; the frequency is the 2 s reading."""
     sc = load_scenario("lock-in").with_overrides({"rigid": True, "duration_s": 6.0,
-                                                  "rate_hz": 200.0})
+                                                  "rate_hz": 200.0,
+                                                  "bent_payload_law": "constant"})
     run = simulate(sc, vehicle=nitehawk)
     m = run_metrics(run)
     fine = simulate(sc.with_overrides({"rate_hz": 1000.0}), vehicle=nitehawk).observation
