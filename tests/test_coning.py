@@ -167,3 +167,32 @@ def test_cone_helper_removes_a_roll_rate_component():
     mid = (t > 1) & (t < 4)
     expected = math.degrees(math.atan(400.0 * 0.01 / (2.0 * p)))
     np.testing.assert_allclose(th[mid], expected, rtol=1e-6)
+
+
+def test_predicted_vacuum_time_is_the_exponential_tail(nitehawk):
+    """Past Table 1's 6 s the damping (and f1, the same shape) continue the last segment's
+    exponential decay, so both fall below 1e-4 of burnout at
+    t = 6 + ln(1e4 v6 / v0) / a with a = ln(v5 / v6) (closed form from the table); the
+    predictor reads it to its 0.05 s grid. `burnout simulate` names it when a run stops
+    short."""
+    from sim.coning import predict_vacuum_s
+
+    model = build_model(nitehawk, Scenario(rigid=True))
+    t_pred = predict_vacuum_s(lambda t: model.coefficients(t).stiffness_n_m_rad,
+                              lambda t: model.coefficients(t).damping_n_m_s_rad)
+    closed = []
+    for prof in (nitehawk.restoring_n_m_rad, nitehawk.aero_damping_n_m_s_rad):
+        v = prof.values
+        a = math.log(v[-2] / v[-1])
+        closed.append(6.0 + math.log(1e4 * v[-1] / v[0]) / a)
+    assert t_pred == pytest.approx(max(closed), abs=0.06)
+
+
+@pytest.mark.parametrize("field", ["joint_damping_ratio", "joint_free_play_rad",
+                                   "roll_equilibrium_scale"])
+def test_new_fields_reject_negative_values(field):
+    """Bad input names the field (sim.errors.InputError, exit 2 at the CLI)."""
+    from sim.errors import InputError
+
+    with pytest.raises(InputError, match=field):
+        Scenario().with_overrides({field: "-1"})
