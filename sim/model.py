@@ -254,7 +254,8 @@ class AttitudeModel:
         # at the centre of pressure, a static margin aft; the jet-damping force is the
         # jet-damping moment's force at the nozzle. Unscaled stiffness: the scales are
         # uncertainty on the moment coefficients, not on the force.
-        k0 = v.restoring_n_m_rad(t)
+        # restoring_scale = 0 is the vacuum: no air, so no aerodynamic force either.
+        k0 = v.restoring_n_m_rad(t) * (0.0 if self.scenario.restoring_scale == 0 else 1.0)
         normal = k0 / v.static_margin_m
         jet_force = c.jet_damping_n_m_s_rad / v.nozzle_arm_m
         q_area = k0 / (v.normal_force_slope_per_rad * v.static_margin_m)

@@ -23,8 +23,9 @@ restoring moment k(t) (x_A x X) and the damping moment -c(t) w_transverse of the
 vehicle's f1, f2 curves, and the arbitrary moment if the scenario has it.
 
 Units SI; angles in rad. Integrated by classical fourth-order Runge-Kutta at a fixed
-step (a pure-Python right-hand side on 3-vectors: numpy's per-call overhead on 3x3
-arrays would dominate).
+step, one run at a time: the vector algebra is on plain 3-tuples (numpy's per-call
+overhead on 3-vectors would dominate) and only the 6x6 solve uses numpy. About 0.15 ms
+a step, i.e. 8-16 s of CPU for 60 s of flight (docs/paper-comparison.md's last rows).
 """
 
 from __future__ import annotations
@@ -144,8 +145,10 @@ def _inertia_world(R: tuple[Vec, Vec, Vec], ix: float, it: float) -> Array:
                      for i in range(3)])
 
 
-def _skew(v: Vec) -> Array:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+def _spin_inertia(e: Vec, ix: float, it: float, w: Vec) -> Vec:
+    """I w for the inertia it 1 + (ix - it) e e^T (body axis e in the world)."""
+    f = (ix - it) * _dot(e, w)
+    return (it * w[0] + f * e[0], it * w[1] + f * e[1], it * w[2] + f * e[2])
 
 
 # ------------------------------------------------------------------------------- the state
@@ -179,6 +182,10 @@ class TwoBodyModel:
     params: TwoBodyParams
     external: ExternalMoment | None = None
 
+    def __post_init__(self) -> None:
+        # The damper rate needs an eigen-solve: once per model, not per right-hand side.
+        object.__setattr__(self, "_damping", self.params.joint_damping_n_m_s_rad)
+
     def _joint(self, RA, RB, wa: Vec, wb: Vec) -> tuple[Vec, float, float]:
         """Moment of the joint on the payload (world; the main body gets its opposite), the
         springs' energy (J) and the dampers' dissipated power (W).
@@ -210,7 +217,7 @@ class TwoBodyModel:
         dw = (wb[0] - wa[0], wb[1] - wa[1], wb[2] - wa[2])
         dpar = _dot(dw, xa)
         dperp = (dw[0] - dpar * xa[0], dw[1] - dpar * xa[1], dw[2] - dpar * xa[2])
-        cb = p.joint_damping_n_m_s_rad
+        cb: float = self._damping  # type: ignore[attr-defined]
         ct = p.torsion_factor * cb
         for i in range(3):
             tau[i] -= cb * dperp[i] + ct * dpar * xa[i]
@@ -226,8 +233,6 @@ class TwoBodyModel:
         ra = _apply(RA, (p.main_to_joint_m, 0.0, 0.0))
         rb = _apply(RB, (p.payload_to_joint_m, -p.payload_offset_m, 0.0))
         mu = p.reduced_mass_kg
-        IA = _inertia_world(RA, p.main_polar_kg_m2, p.main_transverse_kg_m2)
-        IB = _inertia_world(RB, p.payload_polar_kg_m2, p.payload_transverse_kg_m2)
         ca = _cross(wa, _cross(wa, ra))
         cbv = _cross(wb, _cross(wb, rb))
         dc = (ca[0] - cbv[0], ca[1] - cbv[1], ca[2] - cbv[2])
@@ -235,18 +240,24 @@ class TwoBodyModel:
         ext: Vec = (0.0, 0.0, 0.0)
         if self.external is not None:
             ext = self.external(t_s, (RA[0][0], RA[1][0], RA[2][0]), wa)
-        ha = IA @ np.array(wa)
-        hb = IB @ np.array(wb)
-        ga = _cross(wa, tuple(ha))  # type: ignore[arg-type]
-        gb = _cross(wb, tuple(hb))  # type: ignore[arg-type]
+        xa, xb = _col(RA, 0), _col(RB, 0)
+        ga = _cross(wa, _spin_inertia(xa, p.main_polar_kg_m2, p.main_transverse_kg_m2, wa))
+        gb = _cross(wb, _spin_inertia(xb, p.payload_polar_kg_m2, p.payload_transverse_kg_m2, wb))
         ra_dc = _cross(ra, dc)
         rb_dc = _cross(rb, dc)
-        Sa, Sb = _skew(ra), _skew(rb)
+        # Blocks from I = it 1 + (ix - it) e e^T and [a][b] = b a^T - (a . b) 1.
+        va, vb = np.array(ra), np.array(rb)
+        ea, eb = np.array(xa), np.array(xb)
+        eye = np.eye(3)
         M = np.empty((6, 6))
-        M[:3, :3] = IA - mu * (Sa @ Sa)
-        M[:3, 3:] = mu * (Sa @ Sb)
-        M[3:, :3] = mu * (Sb @ Sa)
-        M[3:, 3:] = IB - mu * (Sb @ Sb)
+        M[:3, :3] = ((p.main_transverse_kg_m2 + mu * _dot(ra, ra)) * eye
+                     + (p.main_polar_kg_m2 - p.main_transverse_kg_m2) * np.outer(ea, ea)
+                     - mu * np.outer(va, va))
+        M[:3, 3:] = mu * (np.outer(vb, va) - _dot(ra, rb) * eye)
+        M[3:, :3] = M[:3, 3:].T
+        M[3:, 3:] = ((p.payload_transverse_kg_m2 + mu * _dot(rb, rb)) * eye
+                     + (p.payload_polar_kg_m2 - p.payload_transverse_kg_m2) * np.outer(eb, eb)
+                     - mu * np.outer(vb, vb))
         rhs = np.array([
             -tau_b[0] + ext[0] - ga[0] - mu * ra_dc[0],
             -tau_b[1] + ext[1] - ga[1] - mu * ra_dc[1],
