@@ -253,7 +253,7 @@ def test_ground_station_session(session, kind):
 
 def test_refused_parameter_keeps_value_and_is_answered(session):
     _, g = session()
-    echo = g.set_param("RESTORING_SCALE", 0.0)  # the scenario refuses 0
+    echo = g.set_param("RESTORING_SCALE", -1.0)  # the scenario refuses < 0 (0 is vacuum)
     assert echo.param_value == 1.0
     echo = g.set_param("BENT_PAYLOAD", 0.5)  # a bool takes 0 or 1 only
     assert echo.param_value == 0.0
