@@ -142,3 +142,24 @@ def test_energy_sink_is_far_too_slow_here(nitehawk):
     sigma = energy_sink_growth_per_s(power, theta, H, prm.polar_kg_m2, prm.transverse_kg_m2)
     assert power > 0
     assert 1.0 / sigma > 86400.0
+
+
+def test_free_play_period_is_the_dead_band_closed_form(nitehawk):
+    """A joint with free-play delta, no spin, no damping: in the gap no moment acts, so the
+    relative tilt rate stays v0 (linearised planar dynamics M theta'' = 0); outside, a
+    spring at w_j. The period is T = 2 pi / w_j + 4 delta / v0 (the crossings of the gap
+    at v0 plus one full spring cycle). The relative rate changes sign only at the turning
+    points, twice a period. Tolerance 1 % (small angles: 0.03 rad at most)."""
+    delta, v0 = 0.02, 0.3
+    p = _params(nitehawk, 0.076, 0.0, free_play=delta)
+    y0 = TwoBodyState((1.0, 0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                      (0.0, v0, 0.0))
+    run = integrate_two_body(TwoBodyModel(p), y0, 3.0, 5e-4)
+    rel = run.states[:, 12] - run.states[:, 9]
+    z = zero_crossings(run.t_s, rel)
+    period = 2.0 * float(np.mean(np.diff(z)))
+    closed = 2 * math.pi / p.joint_frequency_rad_s + 4 * delta / v0
+    assert period == pytest.approx(closed, rel=1e-2)
+    # The dead-band law is conservative; RK4 loses its order where the moment's slope jumps
+    # (each entry into the spring), which leaves about 1e-5 over 11 entries at 0.5 ms.
+    assert np.ptp(run.energy_j) / run.energy_j[0] < 1e-4
