@@ -163,3 +163,20 @@ def test_free_play_period_is_the_dead_band_closed_form(nitehawk):
     # The dead-band law is conservative; RK4 loses its order where the moment's slope jumps
     # (each entry into the spring), which leaves about 1e-5 over 11 entries at 0.5 ms.
     assert np.ptp(run.energy_j) / run.energy_j[0] < 1e-4
+
+
+@pytest.mark.slow
+def test_whirl_self_limits_at_the_joint_frequency(nitehawk):
+    """The whirl feeds on the spin: with the total angular momentum conserved, it grows until
+    the spin has fallen to where zeta (p - w_j) no longer drives it, i.e. p near w_j
+    (within 5 %: the whirl frequency is gyroscopically above w_j), then holds a steady bend
+    (last 10 s constant within 2 %). Vacuum, 7.6e4 lb-in/rad, 5 %, p0 = 27.7 rad/s, 60 s
+    at a 2 ms step; angular momentum conserved to 1e-6 throughout."""
+    prm = _params(nitehawk, 0.076, 0.05)
+    run = integrate_two_body(TwoBodyModel(prm), _spinning(27.7), 60.0, 2e-3, sample_every=10)
+    H = run.angular_momentum
+    assert np.abs(H - H[0]).max() / np.linalg.norm(H[0]) < 1e-6
+    assert run.spin_rad_s[-1] == pytest.approx(prm.joint_frequency_rad_s, rel=0.05)
+    assert run.spin_rad_s[-1] < 27.7 * 0.9
+    late = run.bend_deg[run.t_s > 50.0]
+    assert np.ptp(late) < 0.02 * late.mean() and late.mean() > 1.0
