@@ -465,9 +465,14 @@ class TwoBodyRun:
         return (float(np.mean(self.main_cone_deg[last])),
                 float(np.mean(self.payload_cone_deg[last])), float(np.mean(self.bend_deg[last])))
 
-    def summary(self, instruments_in: str = "") -> str:
+    def summary(self, instruments_in: str = "", vacuum_s: float = float("nan")) -> str:
+        """One line; `vacuum_s` (when the aerodynamic moments are gone) flags a run that
+        ends in the air, where the cones against the total angular momentum are not yet
+        exo-atmospheric ones."""
         main, payload, bend = self.final()
         where = f"; the gyros are in the {instruments_in}" if instruments_in else ""
+        if self.t_s[-1] < vacuum_s:
+            where += f" (still in the air: vacuum at about {vacuum_s:.0f} s)"
         return (f"two-body (payload on the joint), last second to {self.t_s[-1]:g} s: main-body "
                 f"cone {main:.2f} deg, payload cone {payload:.2f} deg, bend {bend:.2f} deg "
                 f"(max {self.bend_deg.max():.2f}), spin {self.spin_rad_s[-1]:.2f} rad/s{where}")

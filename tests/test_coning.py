@@ -196,3 +196,28 @@ def test_new_fields_reject_negative_values(field):
 
     with pytest.raises(InputError, match=field):
         Scenario().with_overrides({field: "-1"})
+
+
+def test_simulate_summary_reports_the_exo_cone(capsys, nitehawk):
+    """`burnout simulate` prints the exo cone once the run reaches vacuum (with the same
+    number the metric gives on the same run) and says so, with the duration needed, when it
+    does not; the two-body line names each body's cone and the bend."""
+    import re
+
+    from burnout.cli import main
+    from sim.simulation import simulate
+
+    assert main(["simulate", "normal", "--rigid", "--duration", "30", "--rate", "200"]) == 0
+    out = capsys.readouterr().out
+    m = re.search(r"exo cone ([0-9.]+) deg \(at vacuum", out)
+    assert m is not None
+    sc = load_scenario("normal").with_overrides({"rigid": "true", "duration_s": "30",
+                                                 "rate_hz": "200"})
+    cone = exo_cone_of(simulate(sc, vehicle=nitehawk).observation, nitehawk.ixx_kg_m2,
+                       nitehawk.iyy_kg_m2)
+    assert float(m.group(1)) == pytest.approx(cone.cone_deg, abs=0.006)
+    assert main(["simulate", "normal", "--rigid", "--duration", "2", "--rate", "200",
+                 "--set", "two_body=true"]) == 0
+    out = capsys.readouterr().out
+    assert "vacuum not reached in this run (needs about 30 s)" in out
+    assert re.search(r"main-body cone [0-9.]+ deg, payload cone [0-9.]+ deg, bend", out)

@@ -126,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
     if sc.two_body:
         from sim.twobody import instrument_body, simulate_two_body
 
-        print(simulate_two_body(vehicle, sc).summary(instrument_body(vehicle)))
+        print(simulate_two_body(vehicle, sc).summary(instrument_body(vehicle), t_vac))
     if args.out:
         try:
             WRITERS[Path(args.out).suffix.lower()](trace, args.out)
