@@ -27,9 +27,28 @@ def guess_format(path: str | Path) -> str:
 
 
 def load_recording(path: str | Path, fmt: str | None = None, columns: str | None = None,
-                   imu: str | None = None) -> Trace:
+                   imu: str | None = None, channels: tuple[str, ...] = ()) -> Trace:
     """The gyro trace of a recorded file. `imu` picks a CATS IMU id, a MAVLink message,
-    a ULog topic or an MCAP topic; the default is the first (CATS) or best source."""
+    a ULog topic or an MCAP topic; the default is the first (CATS) or best source.
+    The trace's metadata says what was chosen and why (``choice``) and carries the
+    reader's and the plausibility checks' warnings (`replay.plausibility`). `channels`
+    names further numeric columns or fields to keep (CSV columns are read for them
+    where the file has them; the caller checks which it got)."""
+    from replay.common import GYRO, add_warnings
+    from replay.plausibility import check
+
+    trace = _read_recording(path, fmt, columns, imu, tuple(channels))
+    if not any(c in trace.channels for c in GYRO):
+        cands = trace.metadata.get("candidates")
+        raise InputError(f"{path}: no gyro channel (expected {', '.join(GYRO)}; found "
+                         f"{', '.join(trace.channels) or 'none'}"
+                         f"{'; candidates: ' + cands if cands else ''})")
+    add_warnings(trace, check(trace))
+    return trace
+
+
+def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
+                    imu: str | None, extra: tuple[str, ...] = ()) -> Trace:
     if not Path(path).is_file():
         raise InputError(f"{path}: no such file")
     fmt = fmt or ("csv" if columns else guess_format(path))
@@ -38,19 +57,23 @@ def load_recording(path: str | Path, fmt: str | None = None, columns: str | None
     if fmt == "cats":
         from replay.csv_reader import read_cats
 
-        traces = read_cats(path)
+        traces = read_cats(path, extra)
         key = imu or next(iter(traces))
         if key not in traces:
             raise InputError(f"{path}: no IMU {key!r} (IMUs: {', '.join(traces)})")
+        cands = ", ".join(f"{k} ({len(v)} samples)" for k, v in traces.items())
+        traces[key].metadata.update(
+            candidates=cands, choice=f"IMU {key} ({'--imu' if imu else 'the first in the file'}"
+                                     f"; IMUs: {cands}), columns Gx, Gy, Gz, Ax, Ay, Az")
         return traces[key]
     if fmt == "altus":
         from replay.csv_reader import read_altus
 
-        return read_altus(path)
+        return read_altus(path, extra)
     if fmt == "csv":
         from replay.csv_reader import read_generic
 
-        return read_generic(path, columns)
+        return read_generic(path, columns, extra)
     if fmt == "tlog":
         from replay.mavlink_reader import read_tlog
 
@@ -62,7 +85,10 @@ def load_recording(path: str | Path, fmt: str | None = None, columns: str | None
     if fmt == "ulog":
         from replay.ulog_reader import read_ulog
 
-        return read_ulog(path, imu)
+        topic, _, inst = (imu or "").partition(":")  # --imu sensor_gyro:1 picks instance 1
+        if inst and not inst.isdigit():
+            raise InputError(f"--imu: expected TOPIC or TOPIC:INSTANCE, got {imu!r}")
+        return read_ulog(path, topic or None, int(inst) if inst else None)
     from replay.mcap_reader import read_mcap
 
     traces = read_mcap(path)
@@ -71,6 +97,11 @@ def load_recording(path: str | Path, fmt: str | None = None, columns: str | None
     if key not in traces:
         raise InputError(f"{path}: no topic {key!r} (topics: {', '.join(traces)})")
     tr = traces[key]
+    gyro_topics = [k for k, v in traces.items() if "gyro_x_rad_s" in v.channels]
+    why = ("--imu" if imu else "burnout's /imu/gyro" if key == "/imu/gyro"
+           else "first topic with gyro_x_rad_s" if key in gyro_topics else "first topic")
+    tr.metadata.update(candidates=", ".join(f"{k} ({len(v)} samples)" for k, v in traces.items()),
+                       choice=f"topic {key} ({why}; time from {tr.metadata.get('time_field')})")
     if "/imu/accel" in traces and key == "/imu/gyro":  # burnout's recorder: merge the accel
         from replay.align import resample
 
@@ -121,7 +152,7 @@ def _ideal_instruments(trace: Trace) -> dict[str, np.ndarray]:
     """gyro_* and accel_* of ideal instruments, when the trace holds every observed field."""
     import json
 
-    from sim.instruments import gyro_truth, specific_force_at
+    from sim.instruments import InstrumentSuite, accel_position_m
     from sim.model import Observation
     from sim.vehicle import load_vehicle
 
@@ -134,14 +165,9 @@ def _ideal_instruments(trace: Trace) -> dict[str, np.ndarray]:
         vehicle = load_vehicle(trace.metadata.get("vehicle_file") or vehicle_name)
     except (InputError, ValueError):
         return {}
-    position = (vehicle.cg_from_nose_m - vehicle.accel_station_m, 0.0, 0.0)
-    gyro = gyro_truth(obs)
-    accel = specific_force_at(obs, position)
-    out = {}
-    for i, ax in enumerate("xyz"):
-        out[f"gyro_{ax}_rad_s"] = gyro[:, i]
-        out[f"accel_{ax}_m_s2"] = accel[:, i]
-    return out
+    # Ideal instruments of the one pipeline (sim.instruments), at the vehicle's stations.
+    readings = InstrumentSuite(accel_position_m=accel_position_m(vehicle)).measure(obs)
+    return {k: v for k, v in readings.columns().items() if k != "yaw_gyro_rad"}
 
 
 def load_simulation(path: str | Path) -> Trace:
@@ -171,13 +197,12 @@ def load_simulation(path: str | Path) -> Trace:
 
 def simulate_scenario(name: str, sensors: str | None = None, seed: int | None = None) -> Trace:
     """Run a packaged scenario (or .toml) and return its gyro trace, with instruments
-    from the `sensors` preset if given."""
+    from the `sensors` preset if given, and the scenario's sensor faults (on ideal
+    instruments without a preset), as `burnout simulate` and `burnout run` give them."""
     import dataclasses
     import json
 
-    import numpy as np
-
-    from sim.instruments import InstrumentSuite
+    from sim.instruments import build_instruments
     from sim.scenario import load_scenario
     from sim.simulation import simulate
     from sim.vehicle import load_vehicle
@@ -190,14 +215,9 @@ def simulate_scenario(name: str, sensors: str | None = None, seed: int | None = 
     cols = obs.columns()
     meta = {"scenario": json.dumps(dataclasses.asdict(sc), sort_keys=True),
             "source": f"scenario {sc.name}", "generator": "burnout replay --scenario"}
-    if sensors:
-        position = (vehicle.cg_from_nose_m - vehicle.accel_station_m, 0.0, 0.0)
-        suite = InstrumentSuite.from_preset(sensors, sc.rate_hz, np.random.default_rng(sc.seed),
-                                            accel_position_m=position,
-                                            initial_roll_rad=sc.roll_angle_rad,
-                                            initial_yaw_rad=sc.yaw_rad)
-        cols.update(suite.measure(obs).columns())
-        meta["sensors"] = sensors
+    if sensors or sc.sensor_faults.strip():
+        cols.update(build_instruments(vehicle, sc, sensors).measure(obs).columns())
+        meta["sensors"] = sensors or "ideal"
     return simulated_gyro(Trace.from_columns(cols, meta))
 
 

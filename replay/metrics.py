@@ -4,7 +4,9 @@ Per axis (x = roll, y, z transverse; rad/s):
 - ``rms_residual_rad_s``: sqrt(mean((rec - sim)^2)) over the samples where both exist;
 - ``peak_rad_s``: max |value| of each trace;
 - ``dominant_hz``: the frequency of the largest short-time spectrum bin (Hann window
-  of `segment_s`, DC excluded), per segment (a series) and its median;
+  of `segment_s`, DC excluded) on a uniform resampling of the trace, per segment (a
+  series) and its median over the segments that carry a signal (gaps, flat and quiet
+  segments ignored);
 - ``zero_crossing_hz``: `sim.analysis.oscillation_frequency_hz` at the middle of the
   trace (full periods between zero crossings).
 Coning envelope: for rate traces, the running maximum (`sim.analysis.running_max`,
@@ -44,38 +46,112 @@ def peak(x: Array) -> float:
     return float(v.max()) if v.size else math.nan
 
 
-def dominant_frequency(t_s: Array, y: Array, segment_s: float = 0.5) -> tuple[Array, Array]:
+def uniform(t_s: Array, y: Array, gap_periods: float = 2.5) -> tuple[Array, Array]:
+    """(t, y) on a uniform grid at the median sample period: linear interpolation, NaN
+    across gaps. Already uniform data (steps within 1 % of the median) comes back as
+    is; a gap is a step beyond `gap_periods` times the larger of the median and the 95th
+    percentile step. The grid holds at most 4x the samples (plus 4096): a long gap
+    lowers the grid rate rather than the memory bound."""
+    t = np.asarray(t_s, dtype=float)
+    v = np.asarray(y, dtype=float)
+    if t.size < 3:
+        return t, v
+    d = np.diff(t)
+    dt = float(np.median(d))
+    if dt <= 0:
+        return t, v
+    if np.all(np.abs(d - dt) <= 0.01 * dt):
+        return t, v
+    span = float(t[-1] - t[0])
+    dt = max(dt, span / (4 * t.size + 4096))
+    grid = t[0] + np.arange(int(span / dt) + 1) * dt
+    ok = np.isfinite(v)
+    if np.count_nonzero(ok) < 2:
+        return grid, np.full(grid.size, np.nan)
+    tt, vv = t[ok], v[ok]
+    out = np.interp(grid, tt, vv)
+    j = np.clip(np.searchsorted(tt, grid), 1, tt.size - 1)
+    # A gap is long against the usual longest step (95th percentile), not the median:
+    # a bursty logger's regular long step is no gap.
+    out[(tt[j] - tt[j - 1]) > gap_periods * max(dt, float(np.percentile(d, 95)))] = np.nan
+    return grid, out
+
+
+def dominant_frequency(t_s: Array, y: Array, segment_s: float = 0.5,
+                       min_signal: float = 0.1) -> tuple[Array, Array]:
     """(segment centre times s, frequency Hz of the largest non-DC short-time spectrum bin).
 
-    Hann-windowed segments of `segment_s`, half overlapping, each mean-removed; NaN for
-    a segment without oscillation. Computed a block of segments at a time, so memory
-    stays bounded on hour-long records.
+    The series is first put on a uniform grid (`uniform`): an FFT of samples taken at
+    uneven times reads a wrong frequency. Hann-windowed segments of `segment_s`, half
+    overlapping, each mean-removed. NaN for a segment without signal: one that spans a
+    gap (missing samples), is flat, or whose RMS is under `min_signal` times the 90th
+    percentile of the segments' RMS (a quiet stretch's noise peak is no oscillation of
+    the flight). Computed a block of segments at a time, so memory stays bounded on
+    hour-long records.
     """
-    t = np.asarray(t_s, dtype=float)
+    t, yv = uniform(t_s, y)
     fs = 1.0 / float(np.median(np.diff(t)))
-    nper = max(8, min(len(t), round(segment_s * fs)))
+    nper = max(8, min(len(t), round(segment_s * fs), 1 << 16))
     step = max(1, nper // 2)
-    v = np.nan_to_num(np.asarray(y, dtype=float) - np.nanmean(y))
+    finite = np.isfinite(yv)
+    v = np.where(finite, yv - (np.nanmean(yv) if finite.any() else 0.0), 0.0)
     # Zero padding to 8x the segment interpolates the spectrum: the peak is read on a
     # grid finer than 1/segment_s (its resolution is still about 1/segment_s).
     nfft = 1 << (8 * nper - 1).bit_length()
     f = np.fft.rfftfreq(nfft, 1.0 / fs)
     low = f < 1.0 / segment_s  # DC and its window leakage: a trim, not an oscillation
     frames = np.lib.stride_tricks.sliding_window_view(v, nper)[::step]  # a view, no copy
+    holes = np.lib.stride_tricks.sliding_window_view(~finite, nper)[::step]
     win = np.hanning(nper + 2)[1:-1]
     out = np.empty(frames.shape[0])
+    seg_rms = np.empty(frames.shape[0])
     tol = 1e-12 * max(1.0, float(np.abs(v).max()) if v.size else 1.0)
     for i0 in range(0, frames.shape[0], 256):
         block = frames[i0:i0 + 256]
-        block = (block - block.mean(axis=1, keepdims=True)) * win
-        mag = np.abs(np.fft.rfft(block, nfft, axis=1))
+        block = block - block.mean(axis=1, keepdims=True)
+        seg_rms[i0:i0 + len(block)] = np.sqrt(np.mean(block * block, axis=1))
+        mag = np.abs(np.fft.rfft(block * win, nfft, axis=1))
         mag[:, low] = 0.0
         best = np.argmax(mag, axis=1)
         fb = f[best]
         fb[mag[np.arange(len(best)), best] <= tol] = np.nan  # no oscillation
+        fb[holes[i0:i0 + 256].any(axis=1)] = np.nan  # a gap: no spectrum to read
         out[i0:i0 + len(best)] = fb
+    ok = np.isfinite(out)
+    if ok.any():
+        ref = float(np.percentile(seg_rms[ok], 90))
+        out[seg_rms < min_signal * ref] = np.nan
     centres = t[0] + (np.arange(frames.shape[0]) * step + nper / 2) / fs
     return centres, out
+
+
+def spectrogram(t_s: Array, y: Array, segment_s: float = 0.5, max_frames: int = 600,
+                max_bins: int = 512) -> tuple[Array, Array, Array]:
+    """(frame centre times s, frequencies Hz, power (bins x frames)) of `y` on a uniform
+    grid (`uniform`): Hann segments of `segment_s`, at most `max_frames` of them spread
+    over the trace and `max_bins` frequency rows (adjacent bins max-pooled), so its size
+    is fixed whatever the length of the log. Gaps read as zero."""
+    t, v = uniform(t_s, y)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    nper = int(max(8, min(len(t), round(segment_s * fs), 1 << 14)))
+    v = np.nan_to_num(v - (np.nanmean(v) if np.isfinite(v).any() else 0.0))
+    n_frames = max(1, min(max_frames, len(v) - nper + 1))
+    starts = np.linspace(0, len(v) - nper, n_frames).astype(np.int64)
+    win = np.hanning(nper + 2)[1:-1]
+    power = np.empty((nper // 2 + 1, n_frames))
+    for i0 in range(0, n_frames, 64):
+        idx = starts[i0:i0 + 64, None] + np.arange(nper)
+        seg = v[idx]
+        seg = (seg - seg.mean(axis=1, keepdims=True)) * win
+        power[:, i0:i0 + 64] = (np.abs(np.fft.rfft(seg, axis=1)) ** 2).T
+    f = np.fft.rfftfreq(nper, 1.0 / fs)
+    if f.size > max_bins:
+        k = -(-f.size // max_bins)
+        m = f.size // k * k
+        power = power[:m].reshape(m // k, k, n_frames).max(axis=1)
+        f = f[:m].reshape(m // k, k)[:, 0]
+    centres: Array = t[0] + (starts + nper / 2) / fs
+    return centres, f.astype(float), power
 
 
 def coning_envelope(trace: Trace, window_s: float = 0.5, angle: bool | None = None
@@ -126,6 +202,10 @@ class Metrics:
     envelope_peak_simulated: float | None
     alignment: dict[str, object] = field(default_factory=dict)
     samples: int = 0
+    warnings: list[str] = field(default_factory=list)
+    source: dict[str, str] = field(default_factory=dict)  # file, choice, absolute start
+    outside_band: dict[str, float] = field(default_factory=dict)  # axis -> fraction
+    window_s: tuple[float, float] | None = None  # compared window, simulation time base
 
     def to_json(self) -> str:
         """JSON with NaN written as null."""
@@ -157,6 +237,54 @@ class Metrics:
                     f"{self.envelope_threshold:g} {u}: recorded "
                     f"{f(self.first_exceed_recorded_s, '.3f')} s, simulated "
                     f"{f(self.first_exceed_simulated_s, '.3f')} s")
+        if self.outside_band:
+            rows.append("outside the simulated 5-95 % band: " + ", ".join(
+                f"{ax} {f(100 * v if math.isfinite(v) else v, '.1f')} %"
+                for ax, v in self.outside_band.items()))
+        return "\n".join(rows)
+
+    def report(self) -> str:
+        """The full text: source and choice, alignment with its confidence, the compared
+        window, the table, and every warning (one line each, never cut)."""
+        a = self.alignment
+        lines = []
+        if self.source:
+            lines.append(f"recorded: {self.source.get('file', '')} "
+                         f"({self.source.get('format', '')})")
+            if self.source.get("choice"):
+                lines.append(f"  used: {self.source['choice']}")
+            if self.source.get("time_origin_utc"):
+                lines.append(f"  log start (absolute): {self.source['time_origin_utc']} "
+                             f"(Unix {self.source.get('time_origin_unix_s')} s); times are "
+                             "relative to it")
+        if a:
+            off = float(a.get("offset_s", 0.0))  # type: ignore[arg-type]
+            conf = float(a.get("confidence", math.nan))  # type: ignore[arg-type]
+            lines.append(f"alignment: {a.get('method')}, offset {off:+.4f} s, confidence "
+                         f"{conf:.3f}" + (f"; {a['detail']}" if a.get("detail") else ""))
+        if self.window_s:
+            lines.append(f"compared window: {self.window_s[0]:.3f} .. {self.window_s[1]:.3f} s "
+                         f"({self.samples} samples)")
+        lines.append(self.narrow_table())
+        lines += [f"warning: {w}" for w in self.warnings]
+        return "\n".join(lines)
+
+    def narrow_table(self) -> str:
+        """The per-axis figures in two tables under 50 columns (a side panel's width), then
+        the envelope and band lines."""
+        def f(v: float | None, fmt: str = ".4f") -> str:
+            return "-" if v is None or not math.isfinite(v) else format(v, fmt)
+
+        rows = [f"{'axis':<5}{'rms resid':>11}{'peak rec':>10}{'peak sim':>10}  (rad/s)"]
+        rows += [f"{ax:<5}{f(m.rms_residual_rad_s):>11}{f(m.peak_recorded_rad_s):>10}"
+                 f"{f(m.peak_simulated_rad_s):>10}" for ax, m in self.axes.items()]
+        rows.append(f"{'axis':<5}{'f dom rec':>10}{'f dom sim':>10}{'f zc rec':>10}"
+                    f"{'f zc sim':>10}  (Hz)")
+        rows += [f"{ax:<5}{f(m.dominant_recorded_hz, '.2f'):>10}"
+                 f"{f(m.dominant_simulated_hz, '.2f'):>10}"
+                 f"{f(m.zero_crossing_recorded_hz, '.2f'):>10}"
+                 f"{f(m.zero_crossing_simulated_hz, '.2f'):>10}" for ax, m in self.axes.items()]
+        rows += self.table().splitlines()[1 + len(self.axes):]
         return "\n".join(rows)
 
 
@@ -170,12 +298,16 @@ def _zc(t: Array, y: Array) -> float:
 
 
 def _median(x: Array) -> float:
-    return float(np.median(x)) if x.size else math.nan
+    """Median over the segments with a signal (NaN ones ignored); NaN when none."""
+    v = x[np.isfinite(x)]
+    return float(np.median(v)) if v.size else math.nan
 
 
 def compare(recorded: Trace, simulated: Trace | None, *, segment_s: float = 0.5,
             envelope_window_s: float = 0.5, threshold: float | None = None,
-            alignment: dict[str, object] | None = None) -> Metrics:
+            alignment: dict[str, object] | None = None, warnings: list[str] | None = None,
+            source: dict[str, str] | None = None,
+            outside_band: dict[str, float] | None = None) -> Metrics:
     """Metrics of `recorded` (and against `simulated`, on the same time base) per axis."""
     if simulated is not None and not np.array_equal(recorded.t_s, simulated.t_s):
         raise ValueError("compare() needs both traces on one time base (see align.resample)")
@@ -212,4 +344,6 @@ def compare(recorded: Trace, simulated: Trace | None, *, segment_s: float = 0.5,
         first_exceed_simulated_s=first_exceed(t, env_s, thr) if env_s is not None else None,
         envelope_peak_recorded=peak(env_r),
         envelope_peak_simulated=peak(env_s) if env_s is not None else None,
-        alignment=dict(alignment or {}), samples=len(t))
+        alignment=dict(alignment or {}), samples=len(t), warnings=list(warnings or []),
+        source=dict(source or {}), outside_band=dict(outside_band or {}),
+        window_s=(float(t[0]), float(t[-1])) if len(t) else None)

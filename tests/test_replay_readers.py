@@ -14,7 +14,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_replay_helpers import ROOT, write_dataflash, write_mcap, write_tlog, write_ulog
+from helpers.replay_files import (
+    CATS_ABSENT,
+    CATS_LOG,
+    ROOT,
+    write_dataflash,
+    write_mcap,
+    write_tlog,
+    write_ulog,
+)
 
 from replay.common import warnings_of
 from replay.csv_reader import read_altus, read_cats, read_generic, sniff
@@ -24,7 +32,7 @@ from replay.mcap_reader import read_mcap
 from replay.ulog_reader import read_ulog
 from sim.errors import InputError
 
-CATS = ROOT.parent / "shared" / "flightlogs" / "cats_hedy_imu.csv"
+CATS = CATS_LOG
 FIXTURES = ROOT / "fixtures"
 DEG = math.pi / 180
 
@@ -38,8 +46,7 @@ def _signal(n: int = 200, dt: float = 0.004) -> tuple[np.ndarray, np.ndarray]:
 # ----- CSV ----------------------------------------------------------------------------
 
 
-@pytest.mark.skipif(not CATS.is_file(), reason=f"real flight log absent: {CATS} (the shared "
-                    "flightlogs folder is not part of the repository)")
+@pytest.mark.skipif(not CATS.is_file(), reason=CATS_ABSENT)
 def test_cats_real_log_counts_and_units():
     with open(CATS, newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -122,7 +129,8 @@ def test_generic_csv_column_map(tmp_path):
 
 @pytest.mark.parametrize("text, match", [
     ("a,b,c\n1,2,3\n", "no time column"),
-    ("t_s,x\nfoo,1\nbar,2\n", "no readable rows.*line 2"),
+    ("t_s,gyro_x_rad_s\nfoo,1\nbar,2\n", "no readable rows.*line 2"),
+    ("t_s,x,accel_x_m_s2\n0,1,2\n", "no gyro column.*found: x, accel_x_m_s2"),
     ("", "empty file"),
 ])
 def test_csv_bad_inputs(tmp_path, text, match):
@@ -291,3 +299,22 @@ def test_dataflash_byte_built(tmp_path):
     (tmp_path / "junk.bin").write_bytes(b"junk" * 30)
     with pytest.raises(InputError, match=r"junk\.bin: not a DataFlash log: .* at byte 0"):
         read_dataflash(tmp_path / "junk.bin")
+
+
+def test_ulog_prefers_the_raw_highest_rate_gyro_and_says_so(tmp_path):
+    """The issue's log: vehicle_angular_velocity at 50 Hz and sensor_combined at 250 Hz;
+    the raw 250 Hz one is used, and the choice and the candidates are in the metadata."""
+    from helpers.replay_files import write_ulog_topics
+
+    t_fast = np.arange(0, 4, 0.004)
+    t_slow = np.arange(0, 4, 0.02)
+    g = lambda t: np.column_stack([np.sin(3 * t), np.cos(3 * t), 0 * t])  # noqa: E731
+    p = tmp_path / "two.ulg"
+    write_ulog_topics(p, {"vehicle_angular_velocity": (t_slow, g(t_slow)),
+                          "sensor_combined": (t_fast, g(t_fast))})
+    tr = read_ulog(p)
+    assert tr.metadata["topic"] == "sensor_combined" and len(tr) == t_fast.size
+    assert "250 Hz; raw gyro at the highest rate" in tr.metadata["choice"]
+    assert "vehicle_angular_velocity[0] 50 Hz" in tr.metadata["candidates"]
+    forced = read_ulog(p, "vehicle_angular_velocity")
+    assert len(forced) == t_slow.size and "--imu" in forced.metadata["choice"]

@@ -93,7 +93,9 @@ def test_highres_imu_and_scaled_imu(runs) -> None:
         ref = imu0[us]
         w = _window(us / 1e6)
         if w is None:
-            assert m.get_msgbuf() == ref.get_msgbuf()
+            # The same message; the frames differ in their sequence numbers (the faulted
+            # run also sends STATUSTEXT as its fault windows open and close).
+            assert m.get_payload() == ref.get_payload()
         elif w == "stuck":
             assert m.zgyro == np.float32(0.1) and m.xgyro == ref.xgyro
         elif w == "dropout":
@@ -139,7 +141,12 @@ def test_mcap_records_the_faulted_readings_and_the_spec(runs) -> None:
 
 
 def test_bad_sensor_fault_spec_names_its_origin() -> None:
+    """The library names the RunConfig field; the command line's table maps it to the flag."""
+    from burnout.cli import FLAG_OF_ARGUMENT
+
     sc = load_scenario("normal")
-    with pytest.raises(InputError, match=r"^--sensor-faults: item 'gyro\.q:nan@1-2'"):
+    with pytest.raises(InputError, match=r"^sensor_faults: item 'gyro\.q:nan@1-2'") as info:
         Runner(RunConfig(sc, speed=None, mavlink=(), status="off",
                          sensor_faults="gyro.q:nan@1-2"))
+    assert str(info.value.renamed(FLAG_OF_ARGUMENT)).startswith(
+        "--sensor-faults: item 'gyro.q:nan@1-2'")

@@ -7,22 +7,9 @@ import dataclasses
 import json
 from pathlib import Path
 
-import numpy as np
-
 from burnout.commands.common import assignment, positive_float
-from sim.analysis import oscillation_frequency_hz
-from sim.coning import exo_cone_of, predict_vacuum_s
 from sim.errors import InputError
-from sim.instruments import InstrumentSuite
 from sim.scenario import Scenario, load_scenario
-from sim.sensors.faults import apply_sensor_faults, parse_sensor_faults
-from sim.simulation import simulate
-from sim.vehicle import load_vehicle
-from telemetry.csv_log import write_csv
-from telemetry.npz_log import write_npz
-from telemetry.trace import Trace
-
-WRITERS = {".csv": write_csv, ".npz": write_npz}
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -53,7 +40,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--sensors", metavar="PRESET",
                    help="add instrument columns from a sensor preset (paper-1970s, mems-typical, "
-                        "or a preset .toml file)")
+                        "or a preset .toml file); a scenario with sensor_faults gets ideal "
+                        "instrument columns with its faults without it")
     p.add_argument("--seed", type=int, metavar="N",
                    help="seed of the sensor noise (default: the scenario's seed)")
     p.add_argument("--out", metavar="FILE", help="write samples to FILE (.csv or .npz)")
@@ -77,35 +65,58 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
 
 
 def run(args: argparse.Namespace) -> int:
-    for flag, value, suffixes in (("--out", args.out, WRITERS), ("--plot", args.plot, (".png",))):
+    # Imported here: the command line starts without scipy (burnout --help, scenarios).
+    import numpy as np
+
+    from sim.analysis import oscillation_frequency_hz
+    from sim.coning import exo_cone_of, predict_vacuum_s
+    from sim.flight import flight_summary
+    from sim.instruments import accel_position_m, build_instruments
+    from sim.simulation import simulate
+    from sim.vehicle import load_vehicle
+    from telemetry.csv_log import write_csv
+    from telemetry.npz_log import write_npz
+    from telemetry.trace import Trace
+
+    writers = {".csv": write_csv, ".npz": write_npz}
+    checks = (("--out", args.out, tuple(writers)), ("--plot", args.plot, (".png",)))
+    for flag, value, suffixes in checks:
         if value is not None and Path(value).suffix.lower() not in suffixes:
             raise InputError(
                 f"{flag}: expected a file name ending in {' or '.join(suffixes)}, got {value!r}"
             )
     sc = resolve_scenario(args)
     vehicle = load_vehicle(args.vehicle or sc.vehicle)
-    result = simulate(sc, vehicle=vehicle)
-    obs = result.observation
+    flight = None
+    if sc.flight:  # the whole flight from the pad (issue 14): trajectory columns too
+        from sim.flight import simulate_flight
+
+        flight = simulate_flight(sc, vehicle)
+        obs = flight.observation
+    else:
+        result = simulate(sc, vehicle=vehicle)
+        obs = result.observation
     metadata = {
         "scenario": json.dumps(dataclasses.asdict(sc), sort_keys=True),
         "vehicle": vehicle.name,
         "vehicle_file": vehicle.source_file,
         "generator": "burnout simulate",
     }
-    columns = obs.columns()
-    if args.sensors:
-        # The instruments sit where the vehicle file puts them (accelerometer lever arm).
-        position = (vehicle.cg_from_nose_m - vehicle.accel_station_m, 0.0, 0.0)
-        suite = InstrumentSuite.from_preset(
-            args.sensors, sc.rate_hz, np.random.default_rng(sc.seed), accel_position_m=position,
-            initial_roll_rad=sc.roll_angle_rad, initial_yaw_rad=sc.yaw_rad)
-        m = suite.measure(obs)
-        faults = parse_sensor_faults(sc.sensor_faults, "scenario field 'sensor_faults'")
-        if faults:
-            m = apply_sensor_faults(faults, m.t_s, m.gyro_rad_s, m.accel_m_s2, m.yaw_gyro_rad)
-        columns.update(m.columns())
-        metadata.update(sensors=args.sensors, seed=str(sc.seed),
-                        accel_position_m=json.dumps(position), sensor_faults=sc.sensor_faults)
+    columns = obs.columns() if flight is None else flight.columns()
+    if args.sensors or sc.sensor_faults.strip():
+        # The one instrument pipeline, as `burnout run` and `burnout replay --scenario`
+        # use it: the preset (or ideal sensors) at the vehicle's stations, seeded with the
+        # scenario's seed, with the scenario's sensor faults.
+        columns.update(build_instruments(vehicle, sc, args.sensors).measure(obs).columns())
+        metadata.update(sensors=args.sensors or "ideal", seed=str(sc.seed),
+                        accel_position_m=json.dumps(accel_position_m(vehicle)),
+                        sensor_faults=sc.sensor_faults)
+        if flight is not None and args.sensors:  # barometer, GPS, magnetometer
+            from sim.flight_instruments import measure_flight
+
+            fr = measure_flight(flight, np.random.default_rng([sc.seed, 14]))
+            columns.update(fr.columns(obs.t_s))
+            metadata.update(flight_sensors="ms5611, cocom-generic, lis3mdl")
     trace = Trace.from_columns(columns, metadata)
     i_peak = int(np.argmax(obs.total_angle_deg))
     print(
@@ -116,20 +127,23 @@ def run(args: argparse.Namespace) -> int:
         f"peak total angle {obs.total_angle_deg[i_peak]:.3f} deg at {obs.t_s[i_peak]:.3f} s; "
         f"final {obs.total_angle_deg[-1]:.3f} deg"
     )
-    if sc.duration_s >= 2.5:
+    if flight is not None:
+        print(flight_summary(flight))
+    elif sc.duration_s >= 2.5:
         f = oscillation_frequency_hz(obs.t_s, obs.yaw_rad, 2.0)
         print(f"yaw oscillation frequency at 2.0 s: {f:.3f} Hz")
-    model = result.model
-    t_vac = predict_vacuum_s(lambda t: model.coefficients(t).stiffness_n_m_rad,
-                             lambda t: model.coefficients(t).damping_n_m_s_rad)
-    print(exo_cone_of(obs, vehicle.ixx_kg_m2, vehicle.iyy_kg_m2, t_vac).summary())
-    if sc.two_body:
+    if flight is None:  # the exo cone of the burnout window (a flight starts at the pad)
+        model = result.model
+        t_vac = predict_vacuum_s(lambda t: model.coefficients(t).stiffness_n_m_rad,
+                                 lambda t: model.coefficients(t).damping_n_m_s_rad)
+        print(exo_cone_of(obs, vehicle.ixx_kg_m2, vehicle.iyy_kg_m2, t_vac).summary())
+    if sc.two_body and flight is None:
         from sim.twobody import instrument_body, simulate_two_body
 
         print(simulate_two_body(vehicle, sc).summary(instrument_body(vehicle), t_vac))
     if args.out:
         try:
-            WRITERS[Path(args.out).suffix.lower()](trace, args.out)
+            writers[Path(args.out).suffix.lower()](trace, args.out)
         except OSError as exc:
             raise InputError(f"--out: cannot write {args.out}: {exc.strerror}") from None
         print(f"wrote {args.out}")

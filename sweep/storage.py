@@ -1,7 +1,7 @@
-"""Results files, summary table and figures of a dispersion sweep (`burnout sweep`).
+"""Results files of a sweep (CSV or Parquet): written as chunks finish, resumed, read.
 
 Files hold one row per run: ``run`` (the run index), the varied fields (bools as 0/1),
-then the metrics of `sim.dispersion` (``peak_angle_deg``, ``peak_time_s``,
+then the metrics of `sweep.metrics` (``peak_angle_deg``, ``peak_time_s``,
 ``exit_angle_deg``, ``exceed_time_s``, ``yaw_frequency_hz``). The sweep's definition
 (scenario and its fields, n, vary specs, seed, duration, rate) is stored with the rows,
 so a later run can tell whether the file belongs to the same sweep:
@@ -17,8 +17,9 @@ so a later run can tell whether the file belongs to the same sweep:
 
 Resume: opening a store on an existing file (or part directory) with the same definition
 returns the rows already there, and the caller skips their run indices; a different
-definition is an InputError asking for another --out. A CSV cut off in the middle of a
-line (an interrupted write) loses that line only.
+definition is an InputError asking for another output file. A CSV cut off in the middle
+of a line (an interrupted write) loses that line only. Errors about the output file name
+it as the caller does (`origin`: the CLI passes ``--out``).
 """
 
 from __future__ import annotations
@@ -35,8 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.dispersion import METRIC_NAMES, SPEC_LIMIT_DEG, Summary, SweepResults
 from sim.errors import InputError
+from sweep.metrics import METRIC_NAMES, SweepResults
 
 HEADER_TAG = "# burnout-sweep/1 "
 META_KEY = b"burnout_sweep"
@@ -47,7 +48,8 @@ def _canonical(definition: dict[str, object]) -> dict[str, object]:
     return json.loads(json.dumps(definition, sort_keys=True))
 
 
-def _check_definition(found: object, wanted: dict[str, object], where: str) -> None:
+def _check_definition(found: object, wanted: dict[str, object], where: str,
+                      origin: str) -> None:
     if found == wanted:
         return
     if isinstance(found, dict):
@@ -55,8 +57,8 @@ def _check_definition(found: object, wanted: dict[str, object], where: str) -> N
         what = f"differs in {', '.join(keys)}"
     else:
         what = "has no sweep definition"
-    raise InputError(f"--out: {where} holds a different sweep ({what}); "
-                     "choose another --out or remove it")
+    raise InputError(f"{origin}: {where} holds a different sweep ({what}); "
+                     f"choose another {origin} or remove it")
 
 
 def _fmt(v: float) -> str:
@@ -67,11 +69,13 @@ class ResultStore:
     """The results file of one sweep: append chunks as they finish, then finalize sorted."""
 
     def __init__(self, path: str | Path, definition: dict[str, object],
-                 param_fields: Sequence[str]) -> None:
+                 param_fields: Sequence[str], origin: str = "out") -> None:
+        """`origin` names the file in errors as the caller does (the CLI: ``--out``)."""
         self.path = Path(path)
+        self.origin = origin
         self.kind = self.path.suffix.lower()
         if self.kind not in SUFFIXES:
-            raise InputError(f"--out: expected a file name ending in .csv or .parquet, "
+            raise InputError(f"{origin}: expected a file name ending in .csv or .parquet, "
                              f"got {str(path)!r}")
         self.definition = _canonical(definition)
         self.fields = tuple(param_fields)
@@ -87,31 +91,35 @@ class ResultStore:
                 return self._open_csv()
             return self._open_parquet()
         except OSError as exc:
-            raise InputError(f"--out: cannot use {self.path}: {exc.strerror}") from None
+            raise InputError(f"{self.origin}: cannot use {self.path}: {exc.strerror}") from None
 
     def _open_csv(self) -> SweepResults:
         if not self.path.exists():
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._write_csv(self.path, [])
             return self._empty()
+        results = self._load_csv()
+        self._write_csv(self.path, [results])  # a clean file to append to
+        return results
+
+    def _load_csv(self) -> SweepResults:
+        """The whole rows of the CSV file (checked against the definition), unchanged."""
         text = self.path.read_text()
         first, _, rest = text.partition("\n")
         if not first.startswith(HEADER_TAG):
-            _check_definition(None, self.definition, str(self.path))
+            _check_definition(None, self.definition, str(self.path), self.origin)
         try:
             found = json.loads(first[len(HEADER_TAG):])
         except json.JSONDecodeError:
             found = None
-        _check_definition(found, self.definition, str(self.path))
+        _check_definition(found, self.definition, str(self.path), self.origin)
         if not text.endswith("\n"):  # an interrupted append: drop the partial line
             rest = rest[: rest.rfind("\n") + 1] if "\n" in rest else ""
         rows = list(csv.reader(io.StringIO(rest)))
         header, body = (rows[0], rows[1:]) if rows else (list(self.columns), [])
         if tuple(header) != self.columns:
-            raise InputError(f"--out: {self.path}: unexpected columns {header}")
-        results = self._from_rows([r for r in body if len(r) == len(self.columns)])
-        self._write_csv(self.path, [results])  # a clean file to append to
-        return results
+            raise InputError(f"{self.origin}: {self.path}: unexpected columns {header}")
+        return self._from_rows([r for r in body if len(r) == len(self.columns)])
 
     def _open_parquet(self) -> SweepResults:
         parts: list[SweepResults] = []
@@ -120,7 +128,7 @@ class ResultStore:
         if self.parts_dir.exists():
             meta = self.parts_dir / "sweep.json"
             found = json.loads(meta.read_text()) if meta.exists() else None
-            _check_definition(found, self.definition, str(self.parts_dir))
+            _check_definition(found, self.definition, str(self.parts_dir), self.origin)
             # Parts are renamed into place when complete: an interrupted one is a *.tmp.
             parts.extend(self._read_parquet(part)
                          for part in sorted(self.parts_dir.glob("part-*.parquet")))
@@ -133,8 +141,12 @@ class ResultStore:
         return SweepResults.concat([], self.fields)
 
     def _from_rows(self, rows: list[list[str]]) -> SweepResults:
-        cols = {name: np.array([float(r[k]) for r in rows])
-                for k, name in enumerate(self.columns)}
+        try:
+            cols = {name: np.array([float(r[k]) for r in rows])
+                    for k, name in enumerate(self.columns)}
+        except ValueError as exc:
+            raise InputError(f"{self.origin}: {self.path}: expected numbers in every "
+                             f"column ({exc})") from None
         cols["run"] = cols["run"].astype(np.int64)
         return SweepResults.concat([SweepResults.from_columns(cols, self.fields)], self.fields)
 
@@ -202,98 +214,38 @@ class ResultStore:
 
         table = pq.read_table(path)
         raw = (table.schema.metadata or {}).get(META_KEY)
-        _check_definition(json.loads(raw) if raw else None, self.definition, str(path))
+        _check_definition(json.loads(raw) if raw else None, self.definition, str(path),
+                          self.origin)
         cols = {name: table.column(name).to_numpy() for name in table.column_names}
         if tuple(cols) != self.columns:
-            raise InputError(f"--out: {path}: unexpected columns {list(cols)}")
+            raise InputError(f"{self.origin}: {path}: unexpected columns {list(cols)}")
         return SweepResults.from_columns(cols, self.fields)
 
 
 def read_results(path: str | Path) -> tuple[dict[str, object], SweepResults]:
-    """A finished results file: (its definition, its rows)."""
+    """A results file of `burnout sweep` (CSV or Parquet): (its definition, its rows,
+    sorted by run index). Reads only; a malformed file is an InputError naming it."""
     p = Path(path)
-    if p.suffix.lower() == ".csv":
-        first = p.read_text().partition("\n")[0]
-        if not first.startswith(HEADER_TAG):
-            raise InputError(f"{p}: not a burnout sweep results file")
-        definition = json.loads(first[len(HEADER_TAG):])
-    else:
-        import pyarrow.parquet as pq
+    try:
+        if p.suffix.lower() == ".csv":
+            with p.open() as fh:  # the first line only: the definition
+                first = fh.readline()
+            raw: bytes | str | None = (first[len(HEADER_TAG):]
+                                       if first.startswith(HEADER_TAG) else None)
+        else:
+            import pyarrow.parquet as pq
 
-        raw = (pq.read_schema(p).metadata or {}).get(META_KEY)
-        if raw is None:
-            raise InputError(f"{p}: not a burnout sweep results file")
-        definition = json.loads(raw)
-    fields = [v.partition("=")[0] for v in definition["vary"]]  # type: ignore[union-attr]
-    return definition, ResultStore(p, definition, fields).read()
-
-
-# ---------------------------------------------------------------------------------------
-# Summary table and figures
-
-
-def summary_table(definition: dict[str, object], summary: Summary) -> str:
-    """The summary as text lines (what `burnout sweep` prints)."""
-    pct = summary.peak_percentiles_deg
-    ext = summary.exit_percentiles_deg
-    vary = definition.get("vary") or []
-    lines = [
-        f"sweep {definition['scenario']}: {summary.n} runs, {definition['duration_s']:g} s at "
-        f"{definition['rate_hz']:g} Hz, seed {definition['seed']}",
-        "vary: " + (", ".join(vary) if vary else "nothing")  # type: ignore[arg-type]
-        + ("; correlated: " + ", ".join(definition["correlate"])  # type: ignore[arg-type]
-           if definition.get("correlate") else ""),
-        f"above the {summary.spec_deg:g} deg spec (peak total angle): {summary.n_fail}/{summary.n}"
-        f" = {100 * summary.fraction_fail:.1f} % ({100 * summary.confidence:g} % Wilson interval "
-        f"{100 * summary.ci_low:.1f}-{100 * summary.ci_high:.1f} %)",
-        f"peak total angle (deg): p5 {pct[5]:.3f}, median {pct[50]:.3f}, p95 {pct[95]:.3f}, "
-        f"max {summary.max_peak_deg:.3f}",
-        f"angle at the end of the run (deg): p5 {ext[5]:.3f}, median {ext[50]:.3f}, "
-        f"p95 {ext[95]:.3f}",
-    ]
-    if summary.correlations:
-        lines.append("Spearman rank correlation with the peak angle:")
-        width = max(len(c.field) for c in summary.correlations)
-        for c in summary.correlations:
-            lines.append(f"  {c.field:<{width}}  rho {c.rho:+.3f}  p {c.p_value:.2g}")
-    return "\n".join(lines)
-
-
-def sweep_figure(results: SweepResults, summary: Summary, path: str | Path,
-                 title: str = "") -> None:
-    """PNG: histogram of the peak angle with the spec line; the top parameter against it."""
-    from replay.figures import _pyplot
-
-    plt = _pyplot()
-    top = summary.most_influential
-    ncols = 2 if top is not None else 1
-    fig, axes = plt.subplots(1, ncols, figsize=(5.5 * ncols, 4.2), squeeze=False)
-    ax = axes[0, 0]
-    peak = results.peak_angle_deg
-    # Bins from 0 past both the data and the spec, so the distance to the line shows.
-    top_deg = max(1.2 * SPEC_LIMIT_DEG, 1.05 * float(np.max(peak, initial=0.0)))
-    ax.hist(peak, bins=np.linspace(0.0, top_deg, 61), color="tab:blue")
-    ax.axvline(SPEC_LIMIT_DEG, color="tab:red", ls="--", lw=1.0, label="spec 5 deg")
-    ax.set_xlabel("peak total angle (deg)")
-    ax.set_ylabel("runs")
-    ax.legend(fontsize=8)
-    ax.set_title(f"{summary.n_fail}/{summary.n} above spec", fontsize=9)
-    if top is not None:
-        ax2 = axes[0, 1]
-        failed = peak > SPEC_LIMIT_DEG
-        x = results.params[top]
-        ax2.scatter(x[~failed], peak[~failed], s=10, color="tab:blue", label="within spec")
-        ax2.scatter(x[failed], peak[failed], s=10, color="tab:red", label="above spec")
-        ax2.axhline(SPEC_LIMIT_DEG, color="tab:red", ls="--", lw=1.0)
-        rho = next(c.rho for c in summary.correlations if c.field == top)
-        ax2.set_xlabel(top)
-        ax2.set_ylabel("peak total angle (deg)")
-        ax2.set_title(f"most influential: Spearman rho {rho:+.2f}", fontsize=9)
-        ax2.legend(fontsize=8)
-    for a in axes.ravel():
-        a.grid(True, lw=0.3)
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+            raw = (pq.read_schema(p).metadata or {}).get(META_KEY)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{p}: cannot read a sweep results file: {exc}") from None
+    try:
+        definition = json.loads(raw) if raw is not None else None
+        fields = [str(v).partition("=")[0] for v in definition["vary"]]  # type: ignore[index]
+    except (json.JSONDecodeError, TypeError, KeyError):
+        definition = None
+    if not isinstance(definition, dict):
+        raise InputError(f"{p}: not a burnout sweep results file (no sweep definition)")
+    store = ResultStore(p, definition, fields, origin="results file")
+    if store.kind == ".csv":
+        return definition, store._load_csv()
+    return definition, SweepResults.concat([store._read_parquet(p)], fields)
