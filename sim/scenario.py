@@ -21,7 +21,9 @@ from sim.sensor_faults import parse_sensor_faults
 
 SCENARIO_FORMAT = "burnout-scenario/1"
 
-RollProfileKind = Literal["vehicle", "resonant"]
+RollProfileKind = Literal["vehicle", "resonant", "equation"]
+BentPayloadLaw = Literal["centrifugal", "constant"]
+ArbitraryLaw = Literal["dynamic-pressure", "constant"]
 VibratoryKind = Literal["none", "continuous", "loose-joint"]
 VibratoryCoupling = Literal["restoring-angle", "as-printed"]
 VibratoryFrame = Literal["aeroballistic", "body"]
@@ -48,9 +50,19 @@ class Scenario:
     restoring_scale: float = 1.0
     damping_scale: float = 1.0
     # "vehicle": the vehicle file's roll-rate table; "resonant": the roll rate follows
-    # the pitch natural frequency sqrt(k(t) / (Iyy - Ixx)) (roll-pitch lock-in).
+    # the pitch natural frequency sqrt(k(t) / (Iyy - Ixx)) (roll-pitch lock-in, prescribed:
+    # a sensitivity); "equation": the vehicle's roll equation (roll forcing and damping
+    # scaling with the dynamic pressure) from the table's initial rate.
     roll_profile: RollProfileKind = "vehicle"
     roll_rate_scale: float = 1.0
+    # Roll equation only: times the vehicle's equilibrium (fin-cant) spin rate.
+    roll_equilibrium_scale: float = 1.0
+    # "centrifugal": the bent payload's moment is m e l p^2 at the instantaneous roll rate;
+    # "constant": the paper's 195 lb-ft held whatever the roll rate (sensitivity).
+    bent_payload_law: BentPayloadLaw = "centrifugal"
+    # "dynamic-pressure": the arbitrary moment is aerodynamic (200 lb-ft at burnout times
+    # q(t)/q(0)); "constant": held into vacuum (sensitivity).
+    arbitrary_moment_law: ArbitraryLaw = "dynamic-pressure"
     bent_payload: bool = False
     arbitrary_moment: bool = False
     vibratory: VibratoryKind = "none"
@@ -65,6 +77,12 @@ class Scenario:
     n_modes: int = 2  # bending modes per plane in the elastic model
     structural_damping_ratio: float = 0.0  # the paper neglects it (assumption 5)
     joint_stiffness_scale: float = 1.0  # times the vehicle's loose-joint spring
+    # The two-body model of the loose joint (sim.twobody): the joint mode's damping ratio
+    # (0 = the paper's assumption 5), a free-play dead-band (rad), and whether
+    # `burnout simulate` also runs it.
+    joint_damping_ratio: float = 0.0
+    joint_free_play_rad: float = 0.0
+    two_body: bool = False
     modal_initial: ModalInitial = "static"
     # "paper": Eqs. (5)-(6) as written (loads follow the rigid angle; feedback through the
     # thrust); "full": the elastic incidence loads the body too (see sim.elastic).
@@ -128,7 +146,8 @@ class Scenario:
                 raise InputError(f"expected a positive number, got {v}", origin=origin,
                                  field=name)
         nonneg = ("restoring_scale", "damping_scale", "roll_rate_scale", "vibratory_scale",
-                  "structural_damping_ratio")
+                  "structural_damping_ratio", "roll_equilibrium_scale", "joint_damping_ratio",
+                  "joint_free_play_rad")
         for name in nonneg:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -139,9 +158,6 @@ class Scenario:
         if not (math.isfinite(self.joint_stiffness_scale) and self.joint_stiffness_scale > 0):
             raise InputError(f"expected a number > 0, got {self.joint_stiffness_scale}",
                              origin=origin, field="joint_stiffness_scale")
-        if self.restoring_scale == 0:
-            raise InputError("expected > 0 (no restoring moment)", origin=origin,
-                             field="restoring_scale")
         for f in fields(self):
             if f.type in ("float",) and not math.isfinite(getattr(self, f.name)):
                 raise InputError("expected a finite number", origin=origin, field=f.name)
@@ -151,6 +167,8 @@ class Scenario:
 
 _LITERALS: dict[str, tuple[str, ...]] = {
     "RollProfileKind": get_args(RollProfileKind),
+    "BentPayloadLaw": get_args(BentPayloadLaw),
+    "ArbitraryLaw": get_args(ArbitraryLaw),
     "VibratoryKind": get_args(VibratoryKind),
     "VibratoryCoupling": get_args(VibratoryCoupling),
     "VibratoryFrame": get_args(VibratoryFrame),

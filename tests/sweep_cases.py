@@ -10,6 +10,8 @@ def sweep_of(name: str, varies: list[str], n: int, *, duration: float,
              rigid: bool | None = None, seed: int = 3) -> SweepSpec:
     """`n` runs of the packaged scenario `name` at 200 Hz for `duration` s."""
     over: dict[str, object] = {"duration_s": duration, "rate_hz": 200.0}
+    if name == "lock-in":  # the growing case: the 195 lb-ft held (issue 13's sensitivity;
+        over["bent_payload_law"] = "constant"  # with m e l p^2 it stays below 5 deg)
     if rigid is not None:
         over["rigid"] = rigid
     base = load_scenario(name).with_overrides(over)  # type: ignore[arg-type]
