@@ -44,7 +44,7 @@ from sim.structure import Modes
 from sim.vehicle import Vehicle
 
 if TYPE_CHECKING:
-    from sim.model import Layout
+    from sim.layout import Layout
 
 Array = NDArray[np.float64]
 

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sim.elastic import modal_coupling
+from sim.layout import Layout
 from sim.moments import (
     BodyFixedMoment,
     CentrifugalMoment,
@@ -39,27 +40,6 @@ from sim.vehicle import Vehicle
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class Layout:
-    """Where each quantity lives in the state vector. Only the model and integrators use it."""
-
-    n_modes: int = 0
-    pitch: int = 0
-    yaw: int = 1
-    pitch_rate: int = 2
-    yaw_rate: int = 3
-
-    @property
-    def modal(self) -> slice:
-        return slice(4, 4 + self.n_modes)
-
-    @property
-    def modal_rate(self) -> slice:
-        return slice(4 + self.n_modes, 4 + 2 * self.n_modes)
-
-    @property
-    def dim(self) -> int:
-        return 4 + 2 * self.n_modes
 
 
 class ElasticCoupling(Protocol):
