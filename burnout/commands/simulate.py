@@ -69,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from sim.analysis import oscillation_frequency_hz
+    from sim.coning import exo_cone_of, predict_vacuum_s
     from sim.flight import flight_summary
     from sim.instruments import accel_position_m, build_instruments
     from sim.simulation import simulate
@@ -93,7 +94,8 @@ def run(args: argparse.Namespace) -> int:
         flight = simulate_flight(sc, vehicle)
         obs = flight.observation
     else:
-        obs = simulate(sc, vehicle=vehicle).observation
+        result = simulate(sc, vehicle=vehicle)
+        obs = result.observation
     metadata = {
         "scenario": json.dumps(dataclasses.asdict(sc), sort_keys=True),
         "vehicle": vehicle.name,
@@ -130,6 +132,15 @@ def run(args: argparse.Namespace) -> int:
     elif sc.duration_s >= 2.5:
         f = oscillation_frequency_hz(obs.t_s, obs.yaw_rad, 2.0)
         print(f"yaw oscillation frequency at 2.0 s: {f:.3f} Hz")
+    if flight is None:  # the exo cone of the burnout window (a flight starts at the pad)
+        model = result.model
+        t_vac = predict_vacuum_s(lambda t: model.coefficients(t).stiffness_n_m_rad,
+                                 lambda t: model.coefficients(t).damping_n_m_s_rad)
+        print(exo_cone_of(obs, vehicle.ixx_kg_m2, vehicle.iyy_kg_m2, t_vac).summary())
+    if sc.two_body and flight is None:
+        from sim.twobody import instrument_body, simulate_two_body
+
+        print(simulate_two_body(vehicle, sc).summary(instrument_body(vehicle), t_vac))
     if args.out:
         try:
             writers[Path(args.out).suffix.lower()](trace, args.out)
