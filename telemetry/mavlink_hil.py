@@ -10,11 +10,16 @@ HIL_SENSOR_RESET = 1 << 31  # fields_updated bit 31: the simulation (re)started
 G0_M_S2 = 9.80665  # standard gravity: the mg unit of the int16 fields
 
 
-def hil_sensor(enc, us: int, gyro_rad_s, accel_m_s2, fields: int, first: bool):
-    """HIL_SENSOR at `us` (us since boot); `first` sets the reset bit."""
+NO_MAG_BARO = (0.0,) * 7
+
+
+def hil_sensor(enc, us: int, gyro_rad_s, accel_m_s2, fields: int, first: bool,
+               mag_baro: tuple[float, ...] = NO_MAG_BARO):
+    """HIL_SENSOR at `us` (us since boot); `first` sets the reset bit. `mag_baro`:
+    xmag, ymag, zmag (gauss), abs_pressure, diff_pressure (hPa), pressure_alt (m),
+    temperature (degC), zero without a whole flight (their fields_updated bits clear)."""
     bits = fields | (HIL_SENSOR_RESET if first else 0)
-    return enc.hil_sensor_encode(us, *accel_m_s2, *gyro_rad_s, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                 0.0, bits)
+    return enc.hil_sensor_encode(us, *accel_m_s2, *gyro_rad_s, *mag_baro, bits)
 
 
 def hil_state_quaternion(enc, us: int, q, gyro_rad_s, accel_m_s2):

@@ -16,11 +16,14 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mav
 
+from telemetry import mavlink_flight as fl
 from telemetry.mavlink_hil import G0_M_S2, INT16_MAX, hil_sensor, hil_state_quaternion
 
 if TYPE_CHECKING:  # the models import scipy: not needed to put a frame on the wire
+    from sim.geodesy import LaunchSite
     from sim.instruments import ImuSample
     from telemetry.attitude import Attitude
+    from telemetry.flight_feed import FlightSample
 
 
 @dataclass(frozen=True)
@@ -32,6 +35,7 @@ class StreamSpec:
     default_hz: float
     param: str
     hil_only: bool = False
+    flight_only: bool = False  # needs a whole flight (telemetry.mavlink_flight)
 
 
 STREAMS: tuple[StreamSpec, ...] = (
@@ -47,7 +51,19 @@ STREAMS: tuple[StreamSpec, ...] = (
         "HIL_STATE_QUATERNION", mav.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 50.0, "SR_HIL_STATE_Q",
         True,
     ),
+    # The whole flight (a scenario with flight = true): off without a trajectory.
+    StreamSpec("GLOBAL_POSITION_INT", mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10.0,
+               "SR_GLOBAL_POS", flight_only=True),
+    StreamSpec("GPS_RAW_INT", mav.MAVLINK_MSG_ID_GPS_RAW_INT, 10.0, "SR_GPS_RAW",
+               flight_only=True),
+    StreamSpec("ALTITUDE", mav.MAVLINK_MSG_ID_ALTITUDE, 10.0, "SR_ALTITUDE", flight_only=True),
+    StreamSpec("VFR_HUD", mav.MAVLINK_MSG_ID_VFR_HUD, 4.0, "SR_VFR_HUD", flight_only=True),
+    StreamSpec("SCALED_PRESSURE", mav.MAVLINK_MSG_ID_SCALED_PRESSURE, 50.0, "SR_SCALED_PRESS",
+               flight_only=True),
+    StreamSpec("HIL_GPS", mav.MAVLINK_MSG_ID_HIL_GPS, 10.0, "SR_HIL_GPS", True, True),
 )
+FLIGHT_STREAMS = tuple(s.name for s in STREAMS if s.flight_only)
+fl_names = frozenset(FLIGHT_STREAMS)
 STREAM_BY_NAME = {s.name: s for s in STREAMS}
 STREAM_BY_ID = {s.msgid: s for s in STREAMS}
 HEARTBEAT_HZ = 1.0
@@ -55,19 +71,25 @@ HEARTBEAT_HZ = 1.0
 # REQUEST_DATA_STREAM groups (deprecated protocol, still sent by older tools).
 DATA_STREAM_GROUPS: dict[int, tuple[str, ...]] = {
     mav.MAV_DATA_STREAM_ALL: tuple(s.name for s in STREAMS),
-    mav.MAV_DATA_STREAM_RAW_SENSORS: ("HIGHRES_IMU", "SCALED_IMU", "HIL_SENSOR"),
-    mav.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYSTEM_TIME", "SYS_STATUS", "EXTENDED_SYS_STATE"),
-    mav.MAV_DATA_STREAM_POSITION: ("HIL_STATE_QUATERNION",),
+    mav.MAV_DATA_STREAM_RAW_SENSORS: ("HIGHRES_IMU", "SCALED_IMU", "HIL_SENSOR",
+                                      "SCALED_PRESSURE", "HIL_GPS"),
+    mav.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYSTEM_TIME", "SYS_STATUS", "EXTENDED_SYS_STATE",
+                                          "GPS_RAW_INT"),
+    mav.MAV_DATA_STREAM_POSITION: ("HIL_STATE_QUATERNION", "GLOBAL_POSITION_INT"),
     mav.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE", "ATTITUDE_QUATERNION"),
+    mav.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
+    mav.MAV_DATA_STREAM_EXTRA3: ("ALTITUDE",),
 }
 
 HIGHRES_FIELDS = 0x3F  # xacc yacc zacc xgyro ygyro zgyro updated
 BANDWIDTH_SHARE = 0.8  # of a serial line's byte rate the streams may use
 
 
-def default_rates(hil: bool) -> dict[str, float]:
-    """Default rate (Hz) of each stream; HIL messages are off unless `hil`."""
-    return {s.name: (s.default_hz if (hil or not s.hil_only) else 0.0) for s in STREAMS}
+def default_rates(hil: bool, flight: bool = False) -> dict[str, float]:
+    """Default rate (Hz) of each stream; HIL messages are off unless `hil`, the flight's
+    (position, GPS, air data) unless `flight`."""
+    return {s.name: (s.default_hz if (hil or not s.hil_only) and (flight or not s.flight_only)
+                     else 0.0) for s in STREAMS}
 
 
 class StreamSchedule:
@@ -134,6 +156,8 @@ class StreamEncoder:
     `telemetry.attitude`), not a NED attitude; rates and accelerations in the body frame
     (x along the rocket axis). `status(name, t_s, rd)` builds SYS_STATUS and
     EXTENDED_SYS_STATE; `warn(text)` reports a one-off problem (SCALED_IMU clipping).
+    `flight` (the current `FlightSample`) and `home` (the launch site) feed the flight
+    streams (`telemetry.mavlink_flight`); without them those streams send nothing.
     """
 
     def __init__(self, enc, unix_at_boot_s: float, status: Callable[..., object],
@@ -144,6 +168,40 @@ class StreamEncoder:
         self.warn = warn
         self._clip_reported = False
         self._hil_first = True
+        self.flight: FlightSample | None = None
+        self.home: LaunchSite | None = None
+        # A new barometer / magnetometer reading not yet carried by a HIL_SENSOR.
+        self.baro_pending = False
+        self.mag_pending = False
+        self.highres_baro_pending = False
+
+    def set_flight(self, fs: FlightSample) -> None:
+        """The flight's state at the current sample."""
+        self.flight = fs
+        self.baro_pending |= fs.baro.updated
+        self.highres_baro_pending |= fs.baro.updated
+        self.mag_pending = True  # the magnetometer is read at every sample
+
+    def encode_flight(self, name: str, t_s: float):
+        """A flight stream's message (None without a flight)."""
+        fs, e = self.flight, self.enc
+        if fs is None:
+            return None
+        home_alt = self.home.altitude_m if self.home is not None else 0.0
+        ms, us = round(t_s * 1e3), round(t_s * 1e6)
+        if name == "GLOBAL_POSITION_INT":
+            return fl.global_position_int(e, ms, fs, home_alt)
+        if name == "GPS_RAW_INT":
+            return fl.gps_raw_int(e, us, fs.gps)
+        if name == "HIL_GPS":
+            return fl.hil_gps(e, us, fs.gps)
+        if name == "ALTITUDE":
+            return fl.altitude(e, us, fs, home_alt)
+        if name == "VFR_HUD":
+            return fl.vfr_hud(e, fs)
+        if name == "SCALED_PRESSURE":
+            return fl.scaled_pressure(e, ms, fs)
+        raise KeyError(name)  # pragma: no cover - STREAMS and this table are kept together
 
     def encode(self, name: str, t_s: float, rd: ImuSample, att: Attitude):
         e = self.enc
@@ -153,6 +211,8 @@ class StreamEncoder:
             return self.status(name, t_s, rd)
         if name == "SYSTEM_TIME":
             return e.system_time_encode(int((self.unix_at_boot_s + t_s) * 1e6), ms)
+        if name in fl_names:
+            return self.encode_flight(name, t_s)
         gyro = tuple(rd.gyro_rad_s)
         accel = tuple(rd.accel_m_s2)
         fields = HIGHRES_FIELDS
@@ -169,9 +229,12 @@ class StreamEncoder:
         if name == "ATTITUDE_QUATERNION":
             return e.attitude_quaternion_encode(ms, *att.q, gx, gy, gz)
         if name == "HIGHRES_IMU":
-            return e.highres_imu_encode(
-                us, ax, ay, az, gx, gy, gz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, fields
-            )
+            # In a whole flight it also carries the magnetometer and the barometer (bits
+            # 6-8 and 9-12, the barometer's on the first message after a conversion).
+            extra, bits = fl.hil_pressure_fields(self.flight, self.highres_baro_pending,
+                                                 self.flight is not None)
+            self.highres_baro_pending = False
+            return e.highres_imu_encode(us, ax, ay, az, gx, gy, gz, *extra, fields | bits)
         if name == "SCALED_IMU":
             raw = [g * 1e3 for g in gyro] + [a / G0_M_S2 * 1e3 for a in accel]
             if fields != HIGHRES_FIELDS or not all(math.isfinite(v) for v in raw):
@@ -185,7 +248,10 @@ class StreamEncoder:
             return e.scaled_imu_encode(ms, axi, ayi, azi, gxi, gyi, gzi, 0, 0, 0)
         if name == "HIL_SENSOR":
             first, self._hil_first = self._hil_first, False
-            return hil_sensor(e, us, gyro, accel, fields, first)
+            extra, bits = fl.hil_pressure_fields(self.flight, self.baro_pending,
+                                                 self.mag_pending)
+            self.baro_pending = self.mag_pending = False
+            return hil_sensor(e, us, gyro, accel, fields | bits, first, extra)
         if name == "HIL_STATE_QUATERNION":
             return hil_state_quaternion(e, us, att.q, gyro, accel)
         raise KeyError(name)  # pragma: no cover - STREAMS and this table are kept together

@@ -31,6 +31,8 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from telemetry import mavlink_requests as req
 from telemetry.links import Link
+from telemetry.mavlink_flight import GROUND_PHASES, home_position
+from telemetry.mavlink_flight import heartbeat_mode as flight_mode
 from telemetry.mavlink_frames import (
     BoundedStamps,
     Sequencer,
@@ -62,10 +64,12 @@ from telemetry.mavlink_streams import (
 )
 
 if TYPE_CHECKING:  # the models import scipy: the vehicle starts without them
+    from sim.geodesy import LaunchSite
     from sim.instruments import ImuSample
     from sim.model import Observation
     from sim.sensor_faults import SensorFault
     from telemetry.attitude import Attitude
+    from telemetry.flight_feed import FlightSample
 
 mav = mavlink2  # constants are the same in both dialects
 
@@ -93,6 +97,7 @@ class VehicleConfig:
     rates_hz: tuple[tuple[str, float], ...] = ()  # overrides of the defaults
     signing_key: bytes | None = None
     signing_link_id: int = 0
+    flight: bool = False  # a whole flight: position, GPS and air-data streams on
 
 
 class MavlinkVehicle:
@@ -132,7 +137,7 @@ class MavlinkVehicle:
                                    link_id=config.signing_link_id, clock=clock)
         self.enc = self.sequencer.encoders[-1]  # builds messages (packing is per link)
         self._all = tuple(range(len(links) + 1))
-        self.schedule = StreamSchedule(default_rates(config.hil), self._frame_len,
+        self.schedule = StreamSchedule(default_rates(config.hil, config.flight), self._frame_len,
                                        self._heartbeat_len())
         for name, hz in config.rates_hz:
             if name not in self.rates:
@@ -232,11 +237,42 @@ class MavlinkVehicle:
 
     def heartbeat(self, to: Iterable[int] | None = None) -> None:
         base = mav.MAV_MODE_FLAG_HIL_ENABLED if self.config.hil else 0
+        custom, state = 0, self.state
+        fs = self.streams.flight
+        if fs is not None:  # a whole flight: custom_mode is the flight phase (0-9)
+            base |= mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            if state == mav.MAV_STATE_ACTIVE:
+                custom, state = flight_mode(int(fs.state.phase), mav.MAV_STATE_ACTIVE,
+                                            mav.MAV_STATE_STANDBY)
+            else:
+                custom = int(fs.state.phase)
         self._send(
             self.enc.heartbeat_encode(
-                mav.MAV_TYPE_ROCKET, mav.MAV_AUTOPILOT_GENERIC, base, 0, self.state
+                mav.MAV_TYPE_ROCKET, mav.MAV_AUTOPILOT_GENERIC, base, custom, state
             ), to,
         )
+
+    # ----- the whole flight (telemetry.mavlink_flight) ------------------------------
+
+    def set_flight_home(self, site: LaunchSite) -> None:
+        """The launch site is home: HOME_POSITION to every link now, to a ground station
+        when its first heartbeat arrives, and on request (MAV_CMD_REQUEST_MESSAGE 242,
+        MAV_CMD_GET_HOME_POSITION)."""
+        self.streams.home = site
+        self.send_home()
+
+    def send_home(self, to: Iterable[int] | None = None) -> None:
+        if self.streams.home is not None:
+            self._send(home_position(self.enc, self.streams.home, round(self.t_s * 1e6)), to)
+
+    def set_flight(self, fs: FlightSample) -> None:
+        """The flight's state at the sample about to be sent; a new phase is announced
+        by a heartbeat at once."""
+        old = self.streams.flight
+        self.streams.set_flight(fs)
+        if old is None or old.state.phase != fs.state.phase:
+            self.t_s = fs.state.t_s
+            self.heartbeat()
 
     def on_sample(self, t_s: float, obs: Observation, rd: ImuSample, att: Attitude) -> None:
         """Emit whatever streams are due at simulated time `t_s` (s since boot)."""
@@ -303,6 +339,9 @@ class MavlinkVehicle:
         # A rocket after burnout is in the air (no VTOL state).
         landed = (mav.MAV_LANDED_STATE_IN_AIR if self.state == mav.MAV_STATE_ACTIVE
                   else mav.MAV_LANDED_STATE_UNDEFINED)
+        fs = self.streams.flight
+        if fs is not None and int(fs.state.phase) in GROUND_PHASES:  # pad, impact, end
+            landed = mav.MAV_LANDED_STATE_ON_GROUND
         return e.extended_sys_state_encode(mav.MAV_VTOL_STATE_UNDEFINED, landed)
 
     def statustext(self, text: str, severity: int = mav.MAV_SEVERITY_INFO, *,
@@ -406,8 +445,11 @@ class MavlinkVehicle:
             return  # our own frames echoed back
         if t == "HEARTBEAT":
             if m.type == mav.MAV_TYPE_GCS:
+                first = self.gcs_seen_on[link_index] is None
                 self.gcs_last_seen = time.monotonic()
                 self.gcs_seen_on[link_index] = self.gcs_last_seen
+                if first:  # a ground station connects: where home is
+                    self.send_home(self._reply_to)
             return
         if not self._for_us(m):
             return
@@ -441,6 +483,8 @@ class MavlinkVehicle:
             names = DATA_STREAM_GROUPS.get(m.req_stream_id, ())
             for n in names:
                 if STREAM_BY_NAME[n].hil_only and not self.config.hil:
+                    continue
+                if STREAM_BY_NAME[n].flight_only and not self.config.flight:
                     continue
                 self.set_rate(n, float(m.req_message_rate) if m.start_stop else 0.0)
         elif t == "MISSION_REQUEST_LIST":
@@ -507,6 +551,8 @@ class MavlinkVehicle:
             self._request_message(m, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
         elif cmd == mav.MAV_CMD_REQUEST_PROTOCOL_VERSION:
             self._request_message(m, req.PROTOCOL_VERSION_ID)
+        elif cmd == mav.MAV_CMD_GET_HOME_POSITION:  # deprecated, still sent by older tools
+            self._request_message(m, mav.MAVLINK_MSG_ID_HOME_POSITION)
         else:
             self._ack(m, mav.MAV_RESULT_UNSUPPORTED)
 
@@ -526,6 +572,9 @@ class MavlinkVehicle:
                 return
             self._ack(m, mav.MAV_RESULT_ACCEPTED)
             self._reply(req.ProtocolVersionMessage())
+        elif msgid == mav.MAVLINK_MSG_ID_HOME_POSITION and self.streams.home is not None:
+            self._ack(m, mav.MAV_RESULT_ACCEPTED)
+            self.send_home(self._reply_to)
         elif msgid in STREAM_BY_ID and (self._sample is not None or STREAM_BY_ID[msgid].name
                                         in ("SYS_STATUS", "EXTENDED_SYS_STATE", "SYSTEM_TIME")):
             self._ack(m, mav.MAV_RESULT_ACCEPTED)

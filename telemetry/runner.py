@@ -49,6 +49,7 @@ from telemetry.pacing import Pacer, PacerStats
 
 if TYPE_CHECKING:
     from sim.integrate import Stepper
+    from telemetry.flight_feed import FlightFeed, FlightSample
     from telemetry.mavlink_vehicle import MavlinkVehicle
 
 GCS_TIMEOUT_S = 5.0
@@ -212,7 +213,7 @@ class Runner:
                     self.links,
                     VehicleConfig(sysid=config.sysid, mavlink_version=config.mavlink_version,
                                   hil=config.hil, rates_hz=config.stream_rates,
-                                  signing_key=config.signing_key),
+                                  signing_key=config.signing_key, flight=sc.flight),
                     scenario_values,
                     on_param=self._retune,
                     log=self.log,
@@ -265,11 +266,22 @@ class Runner:
         config, sc = self.config, self.config.scenario
         self.stepper: Stepper
         self.vehicle_model = load_vehicle(config.vehicle_file or sc.vehicle)
-        self.model = build_model(self.vehicle_model, sc)
         self.sensor_faults = self._sensor_faults()
-        # Prefetch: the next chunk of samples is computed on a worker thread while the
-        # pacer sleeps, so no sample's deadline pays a whole chunk (1-2 ms elastic).
-        self.stepper = Stepper(self.model, 1.0 / sc.rate_hz, prefetch=config.prefetch)
+        self.flight: FlightFeed | None = None
+        if sc.flight:
+            # The whole flight (issue 14): trajectory, attitude and flight instruments
+            # computed now, before the pacer starts; the loop looks sample k up.
+            from telemetry.flight_feed import FlightStepper, build_flight
+
+            run, self.flight = build_flight(sc, self.vehicle_model, sc.seed)
+            self.model = None
+            self.stepper = FlightStepper(run.observation)  # type: ignore[assignment]
+            self.vehicle.set_flight_home(run.trajectory.conditions.site)
+        else:
+            self.model = build_model(self.vehicle_model, sc)
+            # Prefetch: the next chunk of samples is computed on a worker thread while the
+            # pacer sleeps, so no sample's deadline pays a whole chunk (1-2 ms elastic).
+            self.stepper = Stepper(self.model, 1.0 / sc.rate_hz, prefetch=config.prefetch)
         # The one instrument pipeline (sim.instruments): the scenario's sensor faults,
         # then the flag's, so that its `stuck` wins over the scenario's.
         self.instruments = InstrumentedStepper(self.stepper, build_instruments(
@@ -400,8 +412,8 @@ class Runner:
     # ----- callbacks --------------------------------------------------------------
 
     def _retune(self, name: str, value: float | bool) -> bool:
-        if not hasattr(self, "stepper"):
-            return False  # the model is not built yet: nothing to retune
+        if not hasattr(self, "stepper") or getattr(self, "flight", None) is not None:
+            return False  # the model is not built yet, or a precomputed whole flight
         try:
             model = self.stepper.model.retuned(**{name: value})
         except (InputError, ValueError):
@@ -465,7 +477,9 @@ class Runner:
             where += f", plain UDP {c.udp} ({c.udp_format})"
         rec = f"MCAP {c.mcap}" if c.mcap else "no recording"
         watch = "; ".join(w for w in (watch_hint(lk.endpoint.url) for lk in self.links) if w)
-        return (f"run {sc.name}: {sc.duration_s:g} s at {sc.rate_hz:g} Hz, {speed}; MAVLink "
+        span = (f"{sc.duration_s:g} s" if self.flight is None else
+                f"whole flight {self.flight.t_s[-1]:.2f} s")
+        return (f"run {sc.name}: {span} at {sc.rate_hz:g} Hz, {speed}; MAVLink "
                 f"{where}; {rec}" + (f"; watch: {watch}" if watch else ""))
 
     # ----- the loop ---------------------------------------------------------------
@@ -477,7 +491,8 @@ class Runner:
 
         stop = stop or threading.Event()
         sc = self.config.scenario
-        n = round(sc.duration_s * sc.rate_hz)
+        flight = self.flight
+        n = round(sc.duration_s * sc.rate_hz) if flight is None else len(flight) - 1
         lateness = array("d") if self.config.record_lateness else None
         interrupted = False
         status_every = 0.2 if self._tty else 5.0
@@ -513,7 +528,13 @@ class Runner:
                 if lateness is not None:
                     lateness.append(late)
                 t = float(obs.t_s)
-                if k == 0:
+                fs = None
+                if flight is not None:
+                    fs = flight.at(k)
+                    v.set_flight(fs)
+                    for e in fs.events:
+                        self._event(flight_event_text(e, fs))
+                elif k == 0:
                     self._event("motor burnout: t = 0 s, free flight begins")
                 v.on_sample(t, obs, rd, att)
                 if self.udp is not None:
@@ -652,6 +673,13 @@ def _make_vehicle(*args, **kwargs) -> MavlinkVehicle:
     from telemetry.mavlink_vehicle import MavlinkVehicle
 
     return MavlinkVehicle(*args, **kwargs)
+
+
+def flight_event_text(event, fs: FlightSample) -> str:
+    """The STATUSTEXT of a flight event (liftoff, staging, burnout, apogee...)."""
+    from telemetry.mavlink_flight import event_text
+
+    return event_text(event.name, event.stage, event.t_s, fs.state.alt_msl_m)
 
 
 def udp_dropout_flags(rd) -> int:
