@@ -14,6 +14,18 @@ same channels. All messages are JSON with a JSON Schema (encoding "jsonschema"):
     /log             foxglove.Log: event lines (parameter changes, warnings)
     /link/faults     every injected link fault (`telemetry.faults.FaultEvent`)
 
+A whole flight (`burnout run flight`) adds, empty otherwise:
+
+    /flight          per sample: phase (FlightPhase code and name), altitude MSL and above
+                     the site, speed, airspeed, climb rate, Mach, dynamic pressure, the
+                     axial specific force (the acceleration a flight computer measures),
+                     geodetic position (the trajectory's truth)
+    /baro            per sample: the barometer model's reading (Pa, degC, pressure altitude
+                     m, `updated` at a new conversion, `saturated` at its range limits)
+    /gps             per GPS epoch: the receiver's fix (fix_type 0: no fix, then null)
+    /location        foxglove.LocationFix of the vehicle (the truth, as GLOBAL_POSITION_INT)
+                     at each GPS epoch, for Foxglove's Map panel
+
 Time: every message keeps the simulated time since boot in its `t_s` field (s). The
 MCAP log and publish times, and the `timestamp` of the Foxglove messages, are wall-clock
 Unix time (ns) of the emission: `WallClock` maps t_s to origin + t_s / speed, where the
@@ -37,7 +49,16 @@ from dataclasses import dataclass
 from telemetry.foxglove_schemas import foxglove_jsonschema
 
 TOPICS = ("/truth", "/imu/gyro", "/imu/accel", "/attitude", "/tf", "/mavlink/frames", "/log",
-          "/link/faults")
+          "/link/faults", "/flight", "/baro", "/gps", "/location")
+LOCATION_FRAME = "wgs84"
+# FlightPhase code -> name (sim.trajectory.FlightPhase, fixed codes: docs/flight.md)
+PHASE_NAMES = ("PAD", "FIRST_STAGE_BOOST", "COAST", "SECOND_STAGE_BOOST", "BURNOUT",
+               "EXO_COAST", "APOGEE", "DESCENT", "IMPACT", "END")
+FLIGHT_FIELDS = ("alt_msl_m", "alt_agl_m", "speed_m_s", "airspeed_m_s", "vel_up_m_s", "mach",
+                 "dynamic_pressure_pa", "axial_specific_force_m_s2", "lat_deg", "lon_deg")
+BARO_FIELDS = ("pressure_pa", "temperature_c", "altitude_m")
+GPS_FIELDS = ("lat_deg", "lon_deg", "alt_msl_m", "vel_north_m_s", "vel_east_m_s",
+              "vel_down_m_s", "eph_m", "epv_m")
 PARENT_FRAME = "flight_path"
 CHILD_FRAME = "rocket"
 LOG_NAME = "burnout"
@@ -96,6 +117,19 @@ def schemas(names: tuple[str, ...]) -> dict[str, tuple[str, dict]]:
              "sysid": _INT, "compid": _INT, "mavlink_version": _INT,
              "data": {"type": "string", "contentEncoding": "base64"}})),
         "/log": ("foxglove.Log", _foxglove("Log")),
+        "/flight": ("burnout.Flight", _schema("burnout.Flight", {
+            "t_s": _T, "phase": {"type": "integer", "minimum": 0, "maximum": 9},
+            "phase_name": {"type": "string", "enum": list(PHASE_NAMES)},
+            **dict.fromkeys(FLIGHT_FIELDS, _NUM)},
+            "the trajectory's truth at each sample (FlightPhase codes: docs/flight.md)")),
+        "/baro": ("burnout.Barometer", _schema("burnout.Barometer", {
+            "t_s": _T, **dict.fromkeys(BARO_FIELDS, _NUM), "updated": _BOOL,
+            "saturated": _BOOL}, "the barometer model's reading at each sample")),
+        "/gps": ("burnout.Gps", _schema("burnout.Gps", {
+            "t_s": _T, "fix_type": {"type": "integer", "enum": [0, 3]},
+            **dict.fromkeys(GPS_FIELDS, _NUM), "satellites": _INT},
+            "the GPS receiver's fix at each epoch; fix_type 0 (no fix): position null")),
+        "/location": ("foxglove.LocationFix", _foxglove("LocationFix")),
         "/link/faults": ("burnout.LinkFault", {
             "title": "burnout.LinkFault", "type": "object",
             "properties": {"t_s": _T, "endpoint": {"type": "string"},
@@ -150,15 +184,32 @@ def _stamp(ns: int) -> dict[str, int]:
     return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
 
+def pack_flight(fs, site_alt_m: float) -> tuple:
+    """The plain tuple of a whole flight's sample (`telemetry.flight_feed.FlightSample`)
+    for `pack_sample`: (phase, flight values, baro values, baro flags, gps or None)."""
+    s, b, g = fs.state, fs.baro, fs.gps
+    flight = (s.alt_msl_m, s.alt_msl_m - site_alt_m, s.speed_m_s, s.airspeed_m_s,
+              s.vel_up_m_s, s.mach, s.dynamic_pressure_pa, s.axial_specific_force_m_s2,
+              s.lat_deg, s.lon_deg)
+    gps = None
+    if fs.gps_new and g is not None:
+        gps = (g.t_s, g.fix_type, tuple(getattr(g, n) for n in GPS_FIELDS), g.satellites,
+               (s.lat_deg, s.lon_deg, s.alt_msl_m), (s.vel_east_m_s, s.vel_north_m_s,
+                                                     s.vel_up_m_s))
+    return (int(s.phase), flight, (b.pressure_pa, b.temperature_c, b.altitude_m),
+            (b.updated, b.saturated), gps)
+
+
 def pack_sample(index: int | None, names: tuple[str, ...], obs, rd, att,
-                frames: list, logs: list) -> tuple:
+                frames: list, logs: list, flight: tuple | None = None) -> tuple:
     """The plain tuple the real-time loop hands over for one sample (cheap: no encoding);
-    index None carries only frames and log lines. `Encoder` turns it into JSON."""
+    index None carries only frames and log lines; `flight` from `pack_flight` (a whole
+    flight). `Encoder` turns it into JSON."""
     if index is None:
-        return (None, None, None, None, None, None, None, None, frames, logs)
+        return (None, None, None, None, None, None, None, None, frames, logs, None)
     return (index, tuple([float(getattr(obs, n)) for n in names]), rd.gyro_rad_s,
             rd.accel_m_s2, rd.yaw_gyro_rad, (att.roll_rad, att.pitch_rad, att.yaw_rad), att.q,
-            (*rd.gyro_valid, rd.yaw_gyro_valid, *rd.accel_valid), frames, logs)
+            (*rd.gyro_valid, rd.yaw_gyro_valid, *rd.accel_valid), frames, logs, flight)
 
 
 class Encoder:
@@ -188,7 +239,7 @@ class Encoder:
         """(topic, t_s, sequence or None, JSON bytes) of every message of one packed
         sample: its frames and events first (they were sent before it), then the sample's
         channels (sequence: the sample index; None: the writer numbers them per topic)."""
-        index, values, g, a, yaw_trace, euler, q, valid, frames, logs = item
+        index, values, g, a, yaw_trace, euler, q, valid, frames, logs, flight = item
         for t_s, frame, name in frames:
             yield "/mavlink/frames", t_s, None, json.dumps({
                 "t_s": t_s, "name": name, **frame_header(frame),
@@ -218,3 +269,33 @@ class Encoder:
             ns = clock.ns(t)
             yield "/tf", t, index, self._tf % (ns // 1_000_000_000, ns % 1_000_000_000,
                                                qs[1], qs[2], qs[3], qs[0], ts)
+        if flight is not None:
+            yield from self._flight(index, t, flight, clock)
+
+    def _flight(self, index: int, t: float, flight: tuple, clock: WallClock
+                ) -> Iterator[tuple[str, float, int | None, bytes]]:
+        phase, values, baro, (updated, saturated), gps = flight
+        yield "/flight", t, index, json.dumps({
+            "t_s": t, "phase": phase, "phase_name": PHASE_NAMES[phase],
+            **{n: _finite(v) for n, v in zip(FLIGHT_FIELDS, values, strict=True)}}).encode()
+        yield "/baro", t, index, json.dumps({
+            "t_s": t, **{n: _finite(v) for n, v in zip(BARO_FIELDS, baro, strict=True)},
+            "updated": bool(updated), "saturated": bool(saturated)}).encode()
+        if gps is None:
+            return
+        t_fix, fix_type, fix, sats, (lat, lon, alt), _vel_enu = gps
+        yield "/gps", t_fix, None, json.dumps({
+            "t_s": t_fix, "fix_type": int(fix_type),
+            **{n: _finite(v) for n, v in zip(GPS_FIELDS, fix, strict=True)},
+            "satellites": int(sats)}).encode()
+        yield "/location", t_fix, None, json.dumps({
+            "timestamp": _stamp(clock.ns(t_fix)), "frame_id": LOCATION_FRAME,
+            "latitude": lat, "longitude": lon, "altitude": alt,
+            "position_covariance": [0.0] * 9, "position_covariance_type": 0,
+            "metadata": [], "t_s": t_fix}).encode()
+
+
+def _finite(v: object) -> float | None:
+    """A float, or None (JSON null) when it is not finite."""
+    x = float(v)  # type: ignore[arg-type]
+    return x if math.isfinite(x) else None

@@ -63,12 +63,12 @@ class LiveFeed:
     def fault(self, event: dict[str, object]) -> None:
         self._logs.append((None, event, None))
 
-    def sample(self, index: int, obs, rd, att) -> None:
+    def sample(self, index: int, obs, rd, att, flight: tuple | None = None) -> None:
         if len(self._deque) >= self._queue_size or self._closed:
             self.dropped += 1  # the viewers are behind: live only, the recording has it
         else:
             self._deque.append(pack_sample(index, self._names, obs, rd, att, self._frames,
-                                           self._logs))
+                                           self._logs, flight))
         self._frames, self._logs = [], []
 
     def close(self) -> None:

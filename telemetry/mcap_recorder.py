@@ -181,8 +181,10 @@ class McapRecorder:
         """An injected link fault for the /link/faults channel (goes with the next sample)."""
         self._logs.append((None, event, None))
 
-    def sample(self, index: int, obs: Observation, rd: ImuSample, att: Attitude) -> None:
-        """Queue one sample with the frames and log lines gathered since the last one."""
+    def sample(self, index: int, obs: Observation, rd: ImuSample, att: Attitude,
+               flight: tuple | None = None) -> None:
+        """Queue one sample with the frames and log lines gathered since the last one;
+        `flight`: a whole flight's sample (`channels.pack_flight`) for its channels."""
         if self._result is not None or self._closed:  # writer stopped (a full disk), or closed
             self.dropped += 1
             self._frames, self._logs = [], []
@@ -194,7 +196,7 @@ class McapRecorder:
             self._frames, self._logs = [], []
             return
         self._deque.append(pack_sample(index, self._names, obs, rd, att, self._frames,
-                                       self._logs))
+                                       self._logs, flight))
         self._frames, self._logs = [], []
 
     def close(self) -> RecorderStats:

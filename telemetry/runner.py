@@ -487,6 +487,7 @@ class Runner:
     def run(self, stop: threading.Event | None = None) -> RunSummary:
         """Run to the end of the scenario (or until `stop` is set / Ctrl-C); finalise."""
         from telemetry.attitude import attitude_of
+        from telemetry.channels import pack_flight
         from telemetry.mavlink_vehicle import mav
 
         stop = stop or threading.Event()
@@ -545,10 +546,11 @@ class Runner:
                         self.udp.seq, t, rd.gyro_rad_s, rd.yaw_gyro_rad, rd.accel_m_s2,
                         (att.roll_rad, att.pitch_rad, att.yaw_rad), flags,
                     ))
+                packed = None if fs is None else pack_flight(fs, flight.site.altitude_m)
                 if self.recorder is not None:
-                    self.recorder.sample(k, obs, rd, att)
+                    self.recorder.sample(k, obs, rd, att, packed)
                 if live is not None:
-                    live.sample(k, obs, rd, att)
+                    live.sample(k, obs, rd, att, packed)
                 v.service()
                 if stop.is_set():
                     interrupted = True

@@ -55,8 +55,8 @@ def faulted(tmp_path_factory):
     return path, before, time.time_ns()
 
 
-def test_every_message_valid_against_its_channel_schema(faulted):
-    path, _, _ = faulted
+def _validate(path: Path) -> dict[str, int]:
+    """Every message of `path` against its channel's JSON schema; messages per topic."""
     summary, _meta, msgs = _read(path)
     topics = {ch.topic for ch in summary.channels.values()}
     assert topics == set(TOPICS)
@@ -77,10 +77,46 @@ def test_every_message_valid_against_its_channel_schema(faulted):
         assert not errors, f"{topic} message {m.sequence}: {errors[0].message}"
         per_topic[topic] = per_topic.get(topic, 0) + 1
     assert summary.statistics.message_count == len(msgs)
+    return per_topic
+
+
+def test_every_message_valid_against_its_channel_schema(faulted):
+    path, _, _ = faulted
+    per_topic = _validate(path)
     for topic in ("/truth", "/imu/gyro", "/imu/accel", "/attitude", "/tf"):
         assert per_topic[topic] == 401
     assert per_topic["/mavlink/frames"] > 50
     assert per_topic["/link/faults"] > 10 and per_topic["/log"] >= 1
+
+
+@pytest.fixture(scope="module")
+def flight_run(tmp_path_factory):
+    """30 s of the whole flight (burnout run flight), thrust scaled down so the apogee
+    stays low; 50 Hz, as fast as possible."""
+    path = tmp_path_factory.mktemp("fl") / "flight.mcap"
+    sc = load_scenario("flight").with_overrides({"duration_s": 30.0, "rate_hz": 50.0,
+                                                 "thrust_scale": 0.4})
+    Runner(RunConfig(sc, speed=None, mcap=str(path), status="off", mavlink=())).run()
+    return path
+
+
+def test_a_flight_recording_is_valid_and_its_position_is_a_foxglove_location_fix(flight_run):
+    per_topic = _validate(flight_run)
+    for topic in ("/truth", "/flight", "/baro"):
+        assert per_topic[topic] == 30 * 50 + 1
+    assert per_topic["/gps"] == per_topic["/location"] == 30 * 10 + 1  # 10 Hz epochs
+    summary, _meta, msgs = _read(flight_run)
+    by_name = {summary.schemas[ch.schema_id].name: ch.topic for ch in summary.channels.values()}
+    assert by_name["foxglove.LocationFix"] == "/location"  # what the Map panel looks for
+    flight = {round(json.loads(m.data)["t_s"] * 1000): json.loads(m.data)
+              for t, _, m in msgs if t == "/flight"}
+    fixes = [json.loads(m.data) for t, _, m in msgs if t == "/location"]
+    for fix in fixes[::25]:
+        f = flight[round(fix["t_s"] * 1000)]
+        assert (fix["latitude"], fix["longitude"], fix["altitude"]) == (
+            f["lat_deg"], f["lon_deg"], f["alt_msl_m"])
+    phases = [f["phase_name"] for f in flight.values()]
+    assert phases[0] == "PAD" and "FIRST_STAGE_BOOST" in phases and phases[-1] == "BURNOUT"
 
 
 def test_nan_and_dropout_are_null_with_validity(faulted):
