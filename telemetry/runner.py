@@ -545,8 +545,10 @@ class Runner:
                     self.udp.send(udp_plain.UdpSample(
                         self.udp.seq, t, rd.gyro_rad_s, rd.yaw_gyro_rad, rd.accel_m_s2,
                         (att.roll_rad, att.pitch_rad, att.yaw_rad), flags,
+                        flight=None if fs is None else udp_plain.UdpFlight.of(fs),
                     ))
-                packed = None if fs is None else pack_flight(fs, flight.site.altitude_m)
+                packed = (None if fs is None or flight is None
+                          else pack_flight(fs, flight.site.altitude_m))
                 if self.recorder is not None:
                     self.recorder.sample(k, obs, rd, att, packed)
                 if live is not None:

@@ -16,6 +16,10 @@ datagram, terminated by a newline). Version 1, binary layout:
     36     12   float32  accel x, y, z (m/s^2, body frame, gravity excluded)
     48     12   float32  roll, pitch, yaw (rad, relative to the burnout flight path)
     60              (total size)
+
+Version 2 (a whole flight, `burnout run flight`): the version-1 layout with version 2,
+then the flight block (`UdpFlight`, 80 bytes, 140 in all; docs/udp-format.md). Runs
+without a trajectory (the paper scenarios) still send version 1, byte for byte.
 """
 
 from __future__ import annotations
@@ -27,12 +31,73 @@ from dataclasses import dataclass
 
 MAGIC = b"BRNT"
 VERSION = 1
+VERSION_FLIGHT = 2
 FLAG_IDEAL = 1
 FLAG_GYRO_DROPOUT = 2  # a sensor fault (sim.sensor_faults): some gyro axis has no reading
 FLAG_ACCEL_DROPOUT = 4
 FLAG_YAW_GYRO_DROPOUT = 8
 _STRUCT = struct.Struct("<4sHHId3ff3f3f")
 SIZE = _STRUCT.size  # 60 bytes
+# phase, gps fix type, flight flags; lat, lon (deg); alt MSL (m); velocity N, E, D (m/s);
+# airspeed (m/s), Mach, dynamic pressure (Pa); baro pressure (Pa), temperature (degC),
+# altitude (m); GPS lat, lon (deg), alt MSL (m)
+_FLIGHT = struct.Struct("<BBHddf3f6fddf")
+SIZE_FLIGHT = SIZE + _FLIGHT.size  # 140 bytes
+FLIGHT_BARO_UPDATED = 1  # flight flags: a new barometer conversion at this sample
+FLIGHT_BARO_SATURATED = 2
+FLIGHT_GPS_NEW = 4  # a new GPS fix (epoch) at this sample
+
+
+@dataclass(frozen=True)
+class UdpFlight:
+    """The flight block of a version-2 datagram: the trajectory's truth (position,
+    velocity NED, air data), the barometer reading and the latest GPS fix (fix_type 0:
+    no fix, its position 0). Units as in the names."""
+
+    phase: int
+    gps_fix_type: int
+    flags: int
+    lat_deg: float
+    lon_deg: float
+    alt_msl_m: float
+    vel_ned_m_s: tuple[float, float, float]
+    airspeed_m_s: float
+    mach: float
+    dynamic_pressure_pa: float
+    baro_pressure_pa: float
+    baro_temperature_c: float
+    baro_altitude_m: float
+    gps_lat_deg: float
+    gps_lon_deg: float
+    gps_alt_msl_m: float
+
+    @classmethod
+    def of(cls, fs) -> UdpFlight:
+        """From a `telemetry.flight_feed.FlightSample`."""
+        s, b, g = fs.state, fs.baro, fs.gps
+        ok = g is not None and g.valid
+        flags = ((FLIGHT_BARO_UPDATED if b.updated else 0)
+                 | (FLIGHT_BARO_SATURATED if b.saturated else 0)
+                 | (FLIGHT_GPS_NEW if fs.gps_new else 0))
+        return cls(int(s.phase), g.fix_type if ok else 0, flags, s.lat_deg, s.lon_deg,
+                   s.alt_msl_m, (s.vel_north_m_s, s.vel_east_m_s, -s.vel_up_m_s),
+                   s.airspeed_m_s, s.mach, s.dynamic_pressure_pa, b.pressure_pa,
+                   b.temperature_c, b.altitude_m, g.lat_deg if ok else 0.0,
+                   g.lon_deg if ok else 0.0, g.alt_msl_m if ok else 0.0)
+
+    def values(self) -> tuple:
+        return (self.phase, self.gps_fix_type, self.flags,
+                *(finite(v) for v in (self.lat_deg, self.lon_deg, self.alt_msl_m,
+                                      *self.vel_ned_m_s, self.airspeed_m_s, self.mach,
+                                      self.dynamic_pressure_pa, self.baro_pressure_pa,
+                                      self.baro_temperature_c, self.baro_altitude_m,
+                                      self.gps_lat_deg, self.gps_lon_deg,
+                                      self.gps_alt_msl_m)))
+
+    @classmethod
+    def from_values(cls, v) -> UdpFlight:
+        return cls(int(v[0]), int(v[1]), int(v[2]), float(v[3]), float(v[4]), float(v[5]),
+                   (float(v[6]), float(v[7]), float(v[8])), *(float(x) for x in v[9:]))
 
 
 @dataclass(frozen=True)
@@ -47,21 +112,23 @@ class UdpSample:
     attitude_rad: tuple[float, float, float]
     flags: int = 0
     version: int = VERSION
+    flight: UdpFlight | None = None  # version 2 only
 
 
 def encode_binary(s: UdpSample) -> bytes:
-    """The 60-byte version-1 datagram."""
-    return _STRUCT.pack(
-        MAGIC, VERSION, s.flags, s.seq & 0xFFFFFFFF, s.t_s, *s.gyro_rad_s, s.yaw_gyro_rad,
-        *s.accel_m_s2, *s.attitude_rad,
+    """The 60-byte version-1 datagram, or with a flight block the 140-byte version 2."""
+    head = _STRUCT.pack(
+        MAGIC, VERSION if s.flight is None else VERSION_FLIGHT, s.flags, s.seq & 0xFFFFFFFF,
+        s.t_s, *s.gyro_rad_s, s.yaw_gyro_rad, *s.accel_m_s2, *s.attitude_rad,
     )
+    return head if s.flight is None else head + _FLIGHT.pack(*s.flight.values())
 
 
 def encode_json(s: UdpSample) -> bytes:
     """One JSON object and a newline (UTF-8)."""
-    obj = {
+    obj: dict[str, object] = {
         "format": "burnout-udp",
-        "version": VERSION,
+        "version": VERSION if s.flight is None else VERSION_FLIGHT,
         "flags": s.flags,
         "seq": s.seq & 0xFFFFFFFF,
         "t_s": s.t_s,
@@ -70,6 +137,18 @@ def encode_json(s: UdpSample) -> bytes:
         "accel_m_s2": list(s.accel_m_s2),
         "attitude_rad": list(s.attitude_rad),
     }
+    if s.flight is not None:
+        f = s.flight
+        obj["flight"] = {
+            "phase": f.phase, "gps_fix_type": f.gps_fix_type, "flags": f.flags,
+            "lat_deg": f.lat_deg, "lon_deg": f.lon_deg, "alt_msl_m": finite(f.alt_msl_m),
+            "vel_ned_m_s": [finite(v) for v in f.vel_ned_m_s],
+            "airspeed_m_s": finite(f.airspeed_m_s), "mach": finite(f.mach),
+            "dynamic_pressure_pa": finite(f.dynamic_pressure_pa),
+            "baro_pressure_pa": finite(f.baro_pressure_pa),
+            "baro_temperature_c": finite(f.baro_temperature_c),
+            "baro_altitude_m": finite(f.baro_altitude_m), "gps_lat_deg": f.gps_lat_deg,
+            "gps_lon_deg": f.gps_lon_deg, "gps_alt_msl_m": finite(f.gps_alt_msl_m)}
     return (json.dumps(obj, separators=(",", ":")) + "\n").encode()
 
 
@@ -79,18 +158,34 @@ def decode(datagram: bytes) -> UdpSample:
         if len(datagram) < SIZE:
             raise ValueError(f"short datagram: {len(datagram)} bytes, version 1 has {SIZE}")
         f = _STRUCT.unpack_from(datagram)
-        if f[1] != VERSION:
-            raise ValueError(f"unsupported version {f[1]}")
-        return UdpSample(f[3], f[4], f[5:8], f[8], f[9:12], f[12:15], f[2], f[1])
+        if f[1] not in (VERSION, VERSION_FLIGHT):
+            raise ValueError(f"unsupported version {f[1]} (this decoder reads 1 and 2)")
+        flight = None
+        if f[1] == VERSION_FLIGHT:
+            if len(datagram) < SIZE_FLIGHT:
+                raise ValueError(f"short datagram: {len(datagram)} bytes, version 2 has "
+                                 f"{SIZE_FLIGHT}")
+            flight = UdpFlight.from_values(_FLIGHT.unpack_from(datagram, SIZE))
+        return UdpSample(f[3], f[4], f[5:8], f[8], f[9:12], f[12:15], f[2], f[1], flight)
     if datagram[:1] == b"{":
         try:
             o = json.loads(datagram)
-            if o.get("format") != "burnout-udp" or o.get("version") != VERSION:
-                raise ValueError("not a burnout-udp version 1 object")
+            if o.get("format") != "burnout-udp" or o.get("version") not in (VERSION,
+                                                                              VERSION_FLIGHT):
+                raise ValueError("not a burnout-udp version 1 or 2 object")
+            flight = None
+            if o["version"] == VERSION_FLIGHT:
+                fo = o["flight"]
+                flight = UdpFlight.from_values((
+                    fo["phase"], fo["gps_fix_type"], fo["flags"], fo["lat_deg"],
+                    fo["lon_deg"], fo["alt_msl_m"], *fo["vel_ned_m_s"], fo["airspeed_m_s"],
+                    fo["mach"], fo["dynamic_pressure_pa"], fo["baro_pressure_pa"],
+                    fo["baro_temperature_c"], fo["baro_altitude_m"], fo["gps_lat_deg"],
+                    fo["gps_lon_deg"], fo["gps_alt_msl_m"]))
             return UdpSample(
                 int(o["seq"]), float(o["t_s"]), tuple(o["gyro_rad_s"]),
                 float(o["yaw_gyro_rad"]), tuple(o["accel_m_s2"]), tuple(o["attitude_rad"]),
-                int(o["flags"]), int(o["version"]),
+                int(o["flags"]), int(o["version"]), flight,
             )
         except (KeyError, TypeError, json.JSONDecodeError) as exc:
             raise ValueError(f"bad JSON datagram: {exc}") from None

@@ -22,10 +22,12 @@ from __future__ import annotations
 
 import base64
 import itertools
+import json
 import math
 import queue
 import re
 import socket
+import struct
 import subprocess
 import threading
 import time
@@ -276,3 +278,49 @@ def test_mavproxy_shows_position_altitude_and_flight_phases(truth):
         stop.set()
         if th.is_alive():
             th.join(TIMEOUT_S)
+
+
+# ----- plain UDP, version 2 -----------------------------------------------------------
+
+
+@pytest.mark.parametrize("fmt", ["binary", "json"])
+def test_plain_udp_version_2_carries_the_flight_and_version_1_is_unchanged(truth, fmt):
+    """A flight run sends version 2 (the version-1 layout, then the flight block at byte
+    60: docs/udp-format.md); the layout is read here with struct, not the decoder."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(5.0)
+    sc = load_scenario("flight").with_overrides({**OVERRIDES, "duration_s": 3.0})
+    cfg = RunConfig(sc, mavlink=(), speed=None, status="off",
+                    udp=f"127.0.0.1:{sock.getsockname()[1]}", udp_format=fmt)
+    Runner(cfg).run()
+    grams = [sock.recv(4096) for _ in range(3 * 50 + 1)]
+    sock.close()
+    from telemetry import udp_plain
+
+    samples = [udp_plain.decode(g) for g in grams]
+    assert all(s.version == 2 and s.flight is not None for s in samples)
+    k = 2 * 50 + 25  # t = 2.5 s, in the first-stage boost
+    ref = truth.track.take(k)
+    if fmt == "binary":
+        assert len(grams[k]) == 140 and struct.unpack_from("<H", grams[k], 4)[0] == 2
+        phase, fix = struct.unpack_from("<BB", grams[k], 60)
+        lat, lon = struct.unpack_from("<dd", grams[k], 64)
+        (alt,) = struct.unpack_from("<f", grams[k], 80)
+        (baro_p,) = struct.unpack_from("<f", grams[k], 108)
+    else:
+        fo = json.loads(grams[k])["flight"]
+        phase, fix, lat, lon, alt = (fo["phase"], fo["gps_fix_type"], fo["lat_deg"],
+                                     fo["lon_deg"], fo["alt_msl_m"])
+        baro_p = fo["baro_pressure_pa"]
+    assert phase == 1 and fix == 3  # FIRST_STAGE_BOOST, a 3D fix low and slow
+    assert lat == pytest.approx(ref.lat_deg, abs=1e-9)
+    assert lon == pytest.approx(ref.lon_deg, abs=1e-9)
+    assert alt == pytest.approx(ref.alt_msl_m, abs=0.01)
+    assert baro_p == pytest.approx(ref.pressure_pa, abs=20.0)  # noise, lag at ~200 m/s
+    # A paper scenario still sends version 1, 60 bytes.
+    v1 = udp_plain.encode_binary(udp_plain.UdpSample(0, 0.0, (0, 0, 0), 0, (0, 0, 0),
+                                                     (0, 0, 0)))
+    assert len(v1) == 60 and struct.unpack_from("<H", v1, 4)[0] == 1
+    assert udp_plain.decode(v1).flight is None
