@@ -63,8 +63,11 @@ def sensor_presets() -> list[str]:
 def _streams_help() -> str:
     from telemetry.mavlink_streams import STREAMS
 
-    return ", ".join(f"{s.name} {s.default_hz:g}" + (" (--hil)" if s.hil_only else "")
-                     for s in STREAMS)
+    def when(s) -> str:
+        w = [n for n, on in (("--hil", s.hil_only), ("flight", s.flight_only)) if on]
+        return f" ({', '.join(w)})" if w else ""
+
+    return ", ".join(f"{s.name} {s.default_hz:g}{when(s)}" for s in STREAMS)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -74,7 +77,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Run a scenario in real time: MAVLink to ground stations, optional "
         "plain UDP, and an MCAP recording. Defaults: scenario 'normal' (6 s at 1000 Hz), "
         f"real time, {DEFAULT_MAVLINK}, recording under runs/.",
-        epilog=f"Streams and default rates (Hz): {_streams_help()}; HEARTBEAT 1. A ground "
+        epilog=f"Streams and default rates (Hz): {_streams_help()}; HEARTBEAT 1. "
+        "'(flight)': only in a whole-flight run ('burnout run flight', a scenario with "
+        "flight = true), which also sends HOME_POSITION (on connect and on request), the "
+        "flight phase as HEARTBEAT custom_mode (0 pad .. 9 end, docs/flight.md) and a "
+        "STATUSTEXT at each flight event; HIGHRES_IMU and HIL_SENSOR then carry the "
+        "barometer and magnetometer too. A ground "
         "station's rate request (REQUEST_DATA_STREAM, SET_MESSAGE_INTERVAL) replaces them: "
         "use 'mavproxy.py --streamrate -1' to keep them. The status line counts as late a "
         "sample released more than a quarter period (at least 0.25 ms) after its deadline.",
