@@ -324,3 +324,46 @@ def test_plain_udp_version_2_carries_the_flight_and_version_1_is_unchanged(truth
                                                      (0, 0, 0)))
     assert len(v1) == 60 and struct.unpack_from("<H", v1, 4)[0] == 1
     assert udp_plain.decode(v1).flight is None
+
+
+# ----- HOME_POSITION and the paper scenarios ------------------------------------------
+
+
+def test_home_position_is_sent_on_connect_and_answered_to_request_message_242(truth):
+    from telemetry.mavlink_vehicle import MavlinkVehicle, VehicleConfig
+    from tests.test_mavlink_conformance import GCS, SCENARIO, MemoryLink, _ask
+
+    link = MemoryLink()
+    v = MavlinkVehicle([link], VehicleConfig(flight=True), dict(SCENARIO), clock=lambda: 1.7e9)
+    site = truth.trajectory.conditions.site
+    v.set_flight_home(site)
+    link.out.clear()
+    # A ground station's first heartbeat: HOME_POSITION to it.
+    got = _ask(v, link, GCS.heartbeat_encode(m2.MAV_TYPE_GCS, m2.MAV_AUTOPILOT_INVALID,
+                                             0, 0, 0))
+    assert [m.get_type() for m in got] == ["HOME_POSITION"]
+    for cmd, p1 in ((m2.MAV_CMD_REQUEST_MESSAGE, m2.MAVLINK_MSG_ID_HOME_POSITION),
+                    (m2.MAV_CMD_GET_HOME_POSITION, 0)):
+        got = _ask(v, link, GCS.command_long_encode(1, 1, cmd, 0, p1, 0, 0, 0, 0, 0, 0))
+        ack = [m for m in got if m.get_type() == "COMMAND_ACK"]
+        home = [m for m in got if m.get_type() == "HOME_POSITION"]
+        assert ack[0].result == m2.MAV_RESULT_ACCEPTED and len(home) == 1
+        h = home[0]
+        assert (h.latitude, h.longitude, h.altitude) == (
+            round(site.latitude_deg * 1e7), round(site.longitude_deg * 1e7),
+            round(site.altitude_m * 1e3))
+
+
+def test_a_paper_scenario_sends_no_flight_streams_and_the_same_heartbeat():
+    from telemetry.mavlink_streams import FLIGHT_STREAMS
+
+    sc = load_scenario("normal").with_overrides({"duration_s": 0.5})
+    runner = Runner(RunConfig(sc, mavlink=("udpout:127.0.0.1:9",), speed=None,
+                              status="off"))
+    frames: list = []
+    runner.vehicle.set_recorder(lambda t, f, name: frames.append((name, f)))
+    summary = runner.run()
+    assert not set(summary.frames) & {*FLIGHT_STREAMS, "HOME_POSITION"}
+    p = m2.MAVLink(None)
+    hb = [p.decode(bytearray(f)) for n, f in frames if n == "HEARTBEAT"]
+    assert hb and all(m.custom_mode == 0 and m.base_mode == 0 for m in hb)
