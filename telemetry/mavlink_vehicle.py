@@ -84,6 +84,8 @@ MAX_PARSERS = 32  # bounded: a flood from many source ports evicts the oldest pa
 GYRO_BITS = mav.MAV_SYS_STATUS_SENSOR_3D_GYRO
 ACCEL_BITS = mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
 UINT16_MAX = 65535
+FLIGHT_SENSOR_BITS = (mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+                      | mav.MAV_SYS_STATUS_SENSOR_GPS)
 
 
 @dataclass(frozen=True)
@@ -333,8 +335,18 @@ class MavlinkVehicle:
         e = self.enc
         if name == "SYS_STATUS":
             present = GYRO_BITS | ACCEL_BITS
+            health = self.sensor_health()
+            fs = self.streams.flight
+            if self.config.flight:  # a whole flight: magnetometer, barometer, GPS too
+                present |= FLIGHT_SENSOR_BITS
+                if fs is not None:  # barometer unhealthy while clipped, GPS without a fix
+                    health |= (mav.MAV_SYS_STATUS_SENSOR_3D_MAG
+                               | (0 if fs.baro.saturated
+                                  else mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE)
+                               | (mav.MAV_SYS_STATUS_SENSOR_GPS
+                                  if fs.gps is not None and fs.gps.valid else 0))
             # Battery "not provided": voltage UINT16_MAX, current -1, remaining -1.
-            return e.sys_status_encode(present, present, self.sensor_health(), 0, UINT16_MAX,
+            return e.sys_status_encode(present, present, health, 0, UINT16_MAX,
                                        -1, -1, 0, 0, 0, 0, 0, 0)
         # A rocket after burnout is in the air (no VTOL state).
         landed = (mav.MAV_LANDED_STATE_IN_AIR if self.state == mav.MAV_STATE_ACTIVE

@@ -184,7 +184,8 @@ def test_hil_sensor_carries_the_barometer_as_px4_reads_it(truth, tmp_path):
     mav = m2.MAVLink(None)
     msgs = [mav.decode(bytearray(base64.b64decode(d["data"])))
             for topic, _, d in read_messages(tmp_path / "hil.mcap")
-            if topic == "/mavlink/frames" and d["name"] in ("HIL_SENSOR", "HIL_GPS")]
+            if topic == "/mavlink/frames"
+            and d["name"] in ("HIL_SENSOR", "HIL_GPS", "SYS_STATUS")]
     hil = [m for m in msgs if m.get_type() == "HIL_SENSOR"]
     gps = [m for m in msgs if m.get_type() == "HIL_GPS"]
     assert hil and gps
@@ -205,6 +206,15 @@ def test_hil_sensor_carries_the_barometer_as_px4_reads_it(truth, tmp_path):
     assert top.fix_type == 0 and top.eph == 65535
     pad = [m for m in gps if m.time_usec * 1e-6 < 1.9]
     assert pad and pad[-1].fix_type == 3
+    # SYS_STATUS (1 Hz, the t = 1 s one on the pad, the 79 s one at apogee): GPS and
+    # barometer present; the GPS healthy with a fix, not without.
+    status = [m for m in msgs if m.get_type() == "SYS_STATUS"]
+    gps_bit, baro_bit = m2.MAV_SYS_STATUS_SENSOR_GPS, m2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    assert all(m.onboard_control_sensors_present & (gps_bit | baro_bit) == gps_bit | baro_bit
+               for m in status)
+    assert status[1].onboard_control_sensors_health & gps_bit
+    assert not status[79].onboard_control_sensors_health & gps_bit
+    assert status[79].onboard_control_sensors_health & baro_bit  # 23.6 km: in range
 
 
 # ----- MAVProxy as the ground station ------------------------------------------------
