@@ -148,10 +148,13 @@ def scaled_pressure(e, ms: int, fs: FlightSample):
 
 
 def home_position(e, site: LaunchSite, us: int):
-    # Local position of home is the origin; q = identity (no approach vector).
-    return e.home_position_encode(deg_e7(site.latitude_deg), deg_e7(site.longitude_deg),
-                                  round(site.altitude_m * 1e3), 0.0, 0.0, 0.0,
-                                  [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, us)
+    # Local position of home is the origin; q = identity (no approach vector). MAVLink 1
+    # has no extension fields (time_usec is one): the v1 dialect's encoder lacks it.
+    args = (deg_e7(site.latitude_deg), deg_e7(site.longitude_deg), round(site.altitude_m * 1e3),
+            0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
+    if "time_usec" in e.home_position_encode.__code__.co_varnames:
+        return e.home_position_encode(*args, time_usec=us)
+    return e.home_position_encode(*args)
 
 
 def hil_pressure_fields(fs: FlightSample | None, baro_new: bool,

@@ -478,7 +478,7 @@ class Runner:
         rec = f"MCAP {c.mcap}" if c.mcap else "no recording"
         watch = "; ".join(w for w in (watch_hint(lk.endpoint.url) for lk in self.links) if w)
         span = (f"{sc.duration_s:g} s" if self.flight is None else
-                f"whole flight {self.flight.t_s[-1]:.2f} s")
+                f"whole flight {min(sc.duration_s, float(self.flight.t_s[-1])):.2f} s")
         return (f"run {sc.name}: {span} at {sc.rate_hz:g} Hz, {speed}; MAVLink "
                 f"{where}; {rec}" + (f"; watch: {watch}" if watch else ""))
 
@@ -486,6 +486,8 @@ class Runner:
 
     def run(self, stop: threading.Event | None = None) -> RunSummary:
         """Run to the end of the scenario (or until `stop` is set / Ctrl-C); finalise."""
+        import numpy as np
+
         from telemetry.attitude import attitude_of
         from telemetry.channels import pack_flight
         from telemetry.mavlink_vehicle import mav
@@ -493,7 +495,10 @@ class Runner:
         stop = stop or threading.Event()
         sc = self.config.scenario
         flight = self.flight
-        n = round(sc.duration_s * sc.rate_hz) if flight is None else len(flight) - 1
+        # A whole flight: its samples up to duration_s (sim.flight always computes the
+        # boost whole; the run stops where the scenario says).
+        n = (round(sc.duration_s * sc.rate_hz) if flight is None
+             else int(np.searchsorted(flight.t_s, sc.duration_s + 1e-9, side="right")) - 1)
         lateness = array("d") if self.config.record_lateness else None
         interrupted = False
         status_every = 0.2 if self._tty else 5.0

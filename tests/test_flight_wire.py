@@ -377,3 +377,23 @@ def test_a_paper_scenario_sends_no_flight_streams_and_the_same_heartbeat():
     p = m2.MAVLink(None)
     hb = [p.decode(bytearray(f)) for n, f in frames if n == "HEARTBEAT"]
     assert hb and all(m.custom_mode == 0 and m.base_mode == 0 for m in hb)
+
+
+def test_mavlink_1_gets_home_position_without_its_extension(truth):
+    from telemetry.mavlink_vehicle import MavlinkVehicle, VehicleConfig
+    from tests.test_mavlink_conformance import SCENARIO, MemoryLink
+
+    link = MemoryLink()
+    v = MavlinkVehicle([link], VehicleConfig(flight=True, mavlink_version=1), dict(SCENARIO),
+                       clock=lambda: 1.7e9)
+    v.set_flight_home(truth.trajectory.conditions.site)
+    frame = link.out[-1]
+    assert frame[0] == 0xFE and frame[5] == m2.MAVLINK_MSG_ID_HOME_POSITION
+
+
+def test_a_flight_run_stops_at_its_duration_even_before_burnout():
+    """sim.flight computes the boost whole; the run ends at duration_s (1 s: 101 samples
+    at 100 Hz, the first at t = 0)."""
+    sc = load_scenario("flight").with_overrides({"duration_s": 1.0})
+    summary = Runner(RunConfig(sc, mavlink=(), speed=None, status="off")).run()
+    assert summary.samples == 101 and summary.sim_time_s == pytest.approx(1.0)
