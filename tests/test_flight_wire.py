@@ -9,7 +9,8 @@ never the wire's encoding of it.
 
 - MAVProxy, as the ground station, prints the flight-phase STATUSTEXTs in order and its
   GLOBAL_POSITION_INT state is the trajectory's position at that message's time.
-- A flight-computer double (a pymavlink station) detects liftoff, burnout and apogee
+- A flight-computer double (a pymavlink station on a TCP link, so that a run as fast as
+  possible loses nothing) detects liftoff, burnout and apogee
   from HIGHRES_IMU and SCALED_PRESSURE alone, within one sample period plus the sensor's
   lag of the trajectory's moments; the barometer agrees with the trajectory's pressure
   within the preset's noise.
@@ -64,17 +65,19 @@ def truth():
     return simulate_flight(sc, load_vehicle(sc.vehicle))
 
 
-def _collect_udp(port_sock: socket.socket, out: list, done: threading.Event) -> None:
-    """Parse every frame arriving on `port_sock` until the run's end STATUSTEXT."""
+def _collect(sock: socket.socket, out: list, done: threading.Event) -> None:
+    """Parse every frame arriving on the TCP stream `sock` until the end STATUSTEXT."""
     mav = m2.MAVLink(None)
     mav.robust_parsing = True
-    port_sock.settimeout(0.5)
+    sock.settimeout(0.5)
     end = time.monotonic() + 4 * TIMEOUT_S
     while time.monotonic() < end:
         try:
-            data = port_sock.recv(65536)
+            data = sock.recv(65536)
         except TimeoutError:
             continue
+        if not data:
+            return
         for m in mav.parse_buffer(data) or []:
             out.append(m)
             if m.get_type() == "STATUSTEXT" and m.text.startswith("end of run"):
@@ -82,27 +85,43 @@ def _collect_udp(port_sock: socket.socket, out: list, done: threading.Event) -> 
                 return
 
 
-def _flight_computer_run(hil: bool = False):
-    """Run the flight at --speed 50 to a pymavlink station; every frame it got."""
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
-    sock.bind(("127.0.0.1", 0))
-    port = sock.getsockname()[1]
+def _free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def fc_msgs():
+    """The flight, as fast as possible, to a pymavlink station on a TCP link (the
+    kernel buffers what the station has not read yet: nothing is lost); every message
+    it got. The run starts once the station's heartbeat has arrived."""
+    port = _free_tcp_port()
     rates = (*tuple((n, 0.0) for n in OFF), ("HIGHRES_IMU", RATE_HZ), ("SCALED_PRESSURE", RATE_HZ))
-    cfg = RunConfig(_scenario(), mavlink=(f"udpout:127.0.0.1:{port}",), speed=50.0,
-                    status="off", stream_rates=rates, hil=hil)
+    cfg = RunConfig(_scenario(), mavlink=(f"tcpin:127.0.0.1:{port}",), speed=None,
+                    status="off", stream_rates=rates)
+    runner = Runner(cfg)
+    sock = socket.create_connection(("127.0.0.1", port), timeout=TIMEOUT_S)
+    gcs = m2.MAVLink(None, srcSystem=255, srcComponent=190)
+    sock.sendall(gcs.heartbeat_encode(m2.MAV_TYPE_GCS, m2.MAV_AUTOPILOT_INVALID, 0, 0,
+                                      0).pack(gcs))
+    end = time.monotonic() + TIMEOUT_S
+    while runner.vehicle.gcs_seen_on[0] is None and time.monotonic() < end:
+        runner.vehicle.service()
+        time.sleep(0.01)  # polling the socket, not synchronising: the heartbeat decides
+    assert runner.vehicle.gcs_seen_on[0] is not None
     msgs: list = []
     done = threading.Event()
-    reader = threading.Thread(target=_collect_udp, args=(sock, msgs, done), daemon=True)
+    reader = threading.Thread(target=_collect, args=(sock, msgs, done), daemon=True)
     reader.start()
-    runner = Runner(cfg)
-    runner.run()
-    reader.join(TIMEOUT_S)
+    summary = runner.run()
+    reader.join(4 * TIMEOUT_S)
     sock.close()
     assert done.is_set(), "the end-of-run STATUSTEXT never arrived"
-    seqs = [m.get_seq() for m in msgs]
+    seqs = [m.get_seq() for m in msgs if m.get_srcSystem() == 1]
     gaps = sum((b - a - 1) % 256 for a, b in itertools.pairwise(seqs))
     assert gaps == 0, f"{gaps} frames lost on loopback: the detections would be unfair"
+    assert summary.samples == round(OVERRIDES["duration_s"] * RATE_HZ) + 1
     return msgs
 
 
@@ -112,8 +131,8 @@ def _dense(truth, t0: float, t1: float, dt: float = 1e-3):
 
 
 @pytest.mark.slow
-def test_a_flight_computer_detects_liftoff_burnout_and_apogee(truth):
-    msgs = _flight_computer_run()
+def test_a_flight_computer_detects_liftoff_burnout_and_apogee(truth, fc_msgs):
+    msgs = fc_msgs
     period = 1.0 / RATE_HZ
     imu = [m for m in msgs if m.get_type() == "HIGHRES_IMU"]
     baro = [m for m in msgs if m.get_type() == "SCALED_PRESSURE"]
@@ -151,8 +170,8 @@ def test_a_flight_computer_detects_liftoff_burnout_and_apogee(truth):
 
 
 @pytest.mark.slow
-def test_the_barometer_agrees_with_the_trajectory_within_its_noise(truth):
-    msgs = _flight_computer_run()
+def test_the_barometer_agrees_with_the_trajectory_within_its_noise(truth, fc_msgs):
+    msgs = fc_msgs
     spec = BarometerSpec.from_preset("ms5611")
     baro = [m for m in msgs if m.get_type() == "SCALED_PRESSURE"]
     tb = np.array([m.time_boot_ms * 1e-3 for m in baro])
