@@ -587,6 +587,9 @@ class MavlinkVehicle:
         elif msgid == mav.MAVLINK_MSG_ID_HOME_POSITION and self.streams.home is not None:
             self._ack(m, mav.MAV_RESULT_ACCEPTED)
             self.send_home(self._reply_to)
+        elif msgid in STREAM_BY_ID and STREAM_BY_ID[msgid].flight_only and (
+                self.streams.flight is None):
+            self._ack(m, mav.MAV_RESULT_DENIED)  # no whole flight (yet): nothing to send
         elif msgid in STREAM_BY_ID and (self._sample is not None or STREAM_BY_ID[msgid].name
                                         in ("SYS_STATUS", "EXTENDED_SYS_STATE", "SYSTEM_TIME")):
             self._ack(m, mav.MAV_RESULT_ACCEPTED)

@@ -416,3 +416,14 @@ def test_a_flight_run_stops_at_its_duration_even_before_burnout():
     sc = load_scenario("flight").with_overrides({"duration_s": 1.0})
     summary = Runner(RunConfig(sc, mavlink=(), speed=None, status="off")).run()
     assert summary.samples == 101 and summary.sim_time_s == pytest.approx(1.0)
+
+
+def test_request_message_of_a_flight_stream_is_denied_without_a_flight():
+    from telemetry.mavlink_vehicle import MavlinkVehicle, VehicleConfig
+    from tests.test_mavlink_conformance import GCS, SCENARIO, MemoryLink, _ask
+
+    link = MemoryLink()
+    v = MavlinkVehicle([link], VehicleConfig(), dict(SCENARIO), clock=lambda: 1.7e9)
+    got = _ask(v, link, GCS.command_long_encode(
+        1, 1, m2.MAV_CMD_REQUEST_MESSAGE, 0, m2.MAVLINK_MSG_ID_GPS_RAW_INT, 0, 0, 0, 0, 0, 0))
+    assert [(m.get_type(), m.result) for m in got] == [("COMMAND_ACK", m2.MAV_RESULT_DENIED)]
