@@ -15,6 +15,11 @@ from pathlib import Path
 from burnout.commands.common import positive_float
 from sim.errors import InputError
 
+# Flight channels drawn by default when a recording has them: Altus Metrum exports
+# height and speed (the axial accelerometer is read as axial_accel_m_s2), burnout
+# simulate flight's alt_msl_m, speed_m_s and axial_specific_force_m_s2.
+FLIGHT_CHANNELS = ("height", "speed", "axial_accel_m_s2", "alt_msl_m", "speed_m_s",
+                   "axial_specific_force_m_s2")
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("replay", help="compare recorded flight gyro traces with a simulation",
@@ -36,7 +41,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "e.g. x=-y,y=x,z=z for a CATS board mounted with y along the rocket")
     p.add_argument("--channels", metavar="NAMES",
                    help="further numeric columns/fields to draw as time series, comma-separated "
-                        "(e.g. height,pressure for an Altus export)")
+                        "(e.g. height,pressure for an Altus export; default: the flight's "
+                        "height, speed and axial acceleration where the log has them)")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--sim", metavar="FILE", help="simulation to compare with (.npz, .csv, .mcap)")
     src.add_argument("--scenario", metavar="NAME", help="run this scenario to compare with")
@@ -87,14 +93,19 @@ def run(args: argparse.Namespace) -> int:
     if args.vary and not args.scenario:
         raise InputError("--vary: needs --scenario (the scenario whose fields are drawn)")
     channels = tuple(c.strip() for c in (args.channels or "").split(",") if c.strip())
+    # Without --channels: the flight's altitude, speed and acceleration where the log has
+    # them (issue 14 item 5), drawn beside the gyro traces on the same alignment.
+    wanted = channels or FLIGHT_CHANNELS
     labels = unique_labels(args.recorded)
     recs = []
     for path, label in zip(args.recorded, labels, strict=True):
-        rec = load_recording(path, args.format, args.columns, args.imu, channels)
+        rec = load_recording(path, args.format, args.columns, args.imu, wanted)
         if args.axes:
             rec = remap_axes(rec, args.axes)
         _describe(path, rec)
         recs.append((label, rec))
+    if not channels:
+        channels = tuple(c for c in FLIGHT_CHANNELS if any(c in rec.channels for _, rec in recs))
     for c in channels:
         if not any(c in rec.channels for _, rec in recs):
             raise InputError(f"--channels: no recording has {c!r} ({recs[0][0]} has: "
