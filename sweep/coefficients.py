@@ -1,6 +1,6 @@
 """The augmented matrices of a batch of runs on the fast path's nodes (`sweep.fast`).
 
-Two sources, one interface (`Coefficients.on` -> `NodeMatrices`, balanced):
+Two sources, one interface (`CoefficientTables.on` -> `NodeMatrices`, balanced):
 
 - `AffineCoefficients`: X(t) = B0(t) + sum_f theta_f B_f(t) for every run, from
   `build_model` at the sweep's base scenario and one probe per varied field: one small
@@ -40,7 +40,7 @@ class NodeMatrices(Protocol):
         ...
 
 
-class Coefficients(Protocol):
+class CoefficientTables(Protocol):
     """The augmented matrices [[A, b], [0, 0]] of every run of a batch."""
 
     def on(self, t_s: Array, rows: NDArray[np.int64] | None = None) -> NodeMatrices:

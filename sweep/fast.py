@@ -59,7 +59,7 @@ from sim.scenario import Scenario
 from sim.vehicle import Vehicle
 from sweep.coefficients import (
     AffineCoefficients,
-    Coefficients,
+    CoefficientTables,
     NodeMatrices,
     NotReducibleError,
     PerRunCoefficients,
@@ -180,7 +180,7 @@ def _advance(nodes: NodeMatrices, h_s: Array, z: Array,
     return z
 
 
-def integrate_angles(plan: FastPlan, x0: Array, coeffs: Coefficients,
+def integrate_angles(plan: FastPlan, x0: Array, coeffs: CoefficientTables,
                      layout: Layout) -> tuple[Array, Array]:
     """Pitch and yaw (rad) of every run on the output grid, (R, n+1) each, from initial
     states `x0` (R, d): fine steps on the full state, then coarse ones on the rigid states
@@ -365,7 +365,7 @@ def _affine_batch(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenari
     return coeffs, x0, setup.plan
 
 
-def _integrate_planned(plan: FastPlan, coeffs: Coefficients, x0: Array,
+def _integrate_planned(plan: FastPlan, coeffs: CoefficientTables, x0: Array,
                        layout: Layout) -> tuple[Array, Array]:
     try:
         return integrate_angles(plan, x0, coeffs, layout)
