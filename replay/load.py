@@ -126,8 +126,9 @@ def remap_axes(trace: Trace, spec: str) -> Trace:
     for kind, unit in (("gyro", "rad_s"), ("accel", "m_s2")):
         old = {a: trace.channels.get(f"{kind}_{a}_{unit}") for a in "xyz"}
         for dst, (src, sign) in mapping.items():
-            if old[src] is not None:
-                ch[f"{kind}_{dst}_{unit}"] = sign * old[src]
+            recorded = old[src]
+            if recorded is not None:
+                ch[f"{kind}_{dst}_{unit}"] = sign * recorded
     meta = dict(trace.metadata, axes=spec)
     return Trace(trace.t_s, ch, {}, meta)
 

@@ -113,10 +113,10 @@ def read_tlog(path: str | Path, source: str | None = None) -> Trace:
                          + (f"; first bad data at byte {first_bad}" if first_bad >= 0 else "")
                          + ")")
     rows = per[chosen]
-    t = np.array([r[0] for r in rows])
+    t_s = np.array([r[0] for r in rows])
     time_source = "vehicle"
-    if not np.all(np.isfinite(t)):
-        t = np.array([r[1] for r in rows])
+    if not np.all(np.isfinite(t_s)):
+        t_s = np.array([r[1] for r in rows])
         time_source = "tlog receive time"
     gyro = np.array([r[2] for r in rows], dtype=float)
     chans = {f"gyro_{ax}_rad_s": gyro[:, i] for i, ax in enumerate("xyz")}
@@ -139,7 +139,7 @@ def read_tlog(path: str | Path, source: str | None = None) -> Trace:
             warns.append(f"{clipped} {chosen} gyro values at the int16 limit (+-32.767 rad/s)")
     if chosen == "RAW_IMU":
         meta["raw_imu_scaling"] = "assumed mrad/s and milli-g (ArduPilot); raw counts elsewhere"
-    return finish(str(p), t, chans, meta, warns)
+    return finish(str(p), t_s, chans, meta, warns)
 
 
 def read_dataflash(path: str | Path, source: str | None = None, instance: int = 0) -> Trace:

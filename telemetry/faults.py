@@ -52,7 +52,7 @@ import math
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from telemetry.fault_spec import (  # re-exported: the spec is configured here too
     DEFAULT_RADIO_BUFFER_BYTES,
@@ -228,7 +228,9 @@ class FaultyLink(Link):
             if not fld:
                 self.forced_outage = bool(round(value))
                 return True
-            new = replace(self.faults, **{fld: value * scale})
+            # Every field FAULT_PARAMS names is a float (a probability or seconds).
+            change: dict[str, Any] = {fld: value * scale}
+            new = replace(self.faults, **change)
             if new.burst_rate and new.burst_len < 1.0:
                 new = replace(new, burst_len=1.0)
             self.set_faults(new)

@@ -81,7 +81,7 @@ def _collect(data: bytes) -> tuple[dict[str, list], dict[str, list]]:
         name, values = "", []
         for num, v in _fields(body):
             if num == _ENUM_NAME:
-                name = bytes(v).decode()  # type: ignore[arg-type]
+                name = bytes(v).decode()
             elif num == _ENUM_VALUE:
                 vf = dict(_fields(v))  # type: ignore[arg-type]
                 values.append((bytes(vf.get(1, b"")).decode(), int(vf.get(2, 0))))
@@ -89,7 +89,7 @@ def _collect(data: bytes) -> tuple[dict[str, list], dict[str, list]]:
 
     def message(prefix: str, body: bytes) -> None:
         items = list(_fields(body))
-        name = next(bytes(v).decode() for n, v in items if n == _MSG_NAME)  # type: ignore[arg-type]
+        name = next(bytes(v).decode() for n, v in items if n == _MSG_NAME)
         full = f"{prefix}.{name}"
         fields = []
         for num, v in items:
@@ -105,7 +105,7 @@ def _collect(data: bytes) -> tuple[dict[str, list], dict[str, list]]:
         if num != _FILE:
             continue
         items = list(_fields(fbody))  # type: ignore[arg-type]
-        package = next((bytes(v).decode() for n, v in items if n == _FILE_PACKAGE), "")  # type: ignore[arg-type]
+        package = next((bytes(v).decode() for n, v in items if n == _FILE_PACKAGE), "")
         for n, v in items:
             if n == _FILE_MESSAGE:
                 message(package, v)  # type: ignore[arg-type]

@@ -14,11 +14,15 @@ import math
 import struct
 import time
 from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v10 import common as mavlink1
 from pymavlink.dialects.v20 import common as mavlink2
 
 from telemetry.mavlink_streams import HIGHRES_FIELDS
+
+if TYPE_CHECKING:
+    import numpy as np
 
 mav = mavlink2  # constants are the same in both dialects
 SIGNING_EPOCH_UNIX_S = 1420070400  # 2015-01-01 UTC
@@ -159,9 +163,10 @@ def make_parser(signing_key: bytes | None, clock: Callable[[], float] = time.tim
     return p
 
 
-def imu_trace_frames(t_s: Sequence[float], gyro_rad_s: Sequence[Sequence[float]],
-                     accel_m_s2: Sequence[Sequence[float]] | None = None, *, sysid: int = 1,
-                     compid: int = 1) -> list[tuple[float, bytes]]:
+def imu_trace_frames(t_s: Sequence[float] | np.ndarray,
+                     gyro_rad_s: Sequence[Sequence[float]] | np.ndarray,
+                     accel_m_s2: Sequence[Sequence[float]] | np.ndarray | None = None, *,
+                     sysid: int = 1, compid: int = 1) -> list[tuple[float, bytes]]:
     """MAVLink 2 frames that put a recorded gyro trace on the wire as this vehicle would:
     one HIGHRES_IMU per sample (body rates rad/s, accelerations m/s^2 where recorded) and
     a HEARTBEAT (rocket, ACTIVE) every second, as (time s, frame bytes) in time order,

@@ -22,6 +22,7 @@ import json
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import IO, cast
 
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
@@ -72,7 +73,10 @@ def iter_records(fh, size: int) -> Iterator[object]:
     Raises what the mcap library raises on a damaged record (the caller decides whether
     that ends the read or is reported); a chunk's messages come only once it is whole.
     """
-    for rec in StreamReader(_Bounded(fh, size), skip_magic=False, emit_chunks=True,
+    # mcap's StreamReader annotates its input as a file type although it only calls read()
+    # on anything but a path or a RawIOBase (which it would wrap in a read-ahead buffer).
+    bounded = cast(IO[bytes], _Bounded(fh, size))
+    for rec in StreamReader(bounded, skip_magic=False, emit_chunks=True,
                             validate_crcs=True, record_size_limit=max(size, 1)).records:
         if isinstance(rec, Chunk):
             limit = CHUNK_SLACK_BYTES + CHUNK_MAX_RATIO * len(rec.data)

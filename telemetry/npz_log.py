@@ -17,7 +17,8 @@ def write_npz(trace: Trace, path: str | Path) -> None:
     arrays = {"t_s": trace.t_s, **trace.channels}
     arrays[_META_KEY] = np.array(json.dumps(trace.metadata, sort_keys=True))
     with open(path, "wb") as fh:  # a file object keeps numpy from appending ".npz"
-        np.savez(fh, **arrays)
+        # numpy's stub lets the **kwds arrays reach savez's `allow_pickle: bool` keyword.
+        np.savez(fh, **arrays)  # type: ignore[arg-type]
 
 
 def read_npz(path: str | Path) -> Trace:

@@ -50,6 +50,7 @@ from telemetry.pacing import Pacer, PacerStats
 if TYPE_CHECKING:
     from sim.integrate import Stepper
     from telemetry.mavlink_vehicle import MavlinkVehicle
+    from telemetry.mcap_recorder import RecorderStats
 
 GCS_TIMEOUT_S = 5.0
 SWITCH_INTERVAL_S = 2e-4
@@ -107,7 +108,7 @@ class RunSummary:
     parse_errors: int
     refused: int
     udp_sent: int
-    mcap: object | None
+    mcap: RecorderStats | None
     notes: list[str] = field(default_factory=list)
     lateness_s: array | None = None
     faults: dict[str, dict[str, int]] = field(default_factory=dict)  # endpoint -> kind -> n
@@ -354,10 +355,12 @@ class Runner:
     def close_outputs(self) -> None:
         """Finalise the recording and close the live viewers; idempotent, and safe to call
         from a signal handler (the MCAP writer finishes the file whatever happens here)."""
-        if getattr(self, "recorder", None) is not None:
-            self.recorder.close()
-        if getattr(self, "live", None) is not None:
-            self.live.close()
+        recorder = getattr(self, "recorder", None)
+        if recorder is not None:
+            recorder.close()
+        live = getattr(self, "live", None)
+        if live is not None:
+            live.close()
 
     def _link_clock(self) -> float:
         return self._t_link_s

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import jsonschema
 import pytest
-from test_replay_helpers import rerun_env
+from helpers.replay_files import rerun_env
 
 from sim.scenario import load_scenario
 from telemetry.channels import TOPICS

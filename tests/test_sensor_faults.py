@@ -21,7 +21,7 @@ from sim.scenario import Scenario, load_scenario
 from sim.sensor_faults import COLUMNS, SensorFault, SensorFaultInjector, parse_sensor_faults
 from sim.units import G0_M_S2, RAD_PER_DEG
 from sim.vehicle import load_vehicle
-from telemetry.mavlink_vehicle import highres_imu_fields_updated
+from telemetry.mavlink_streams import highres_imu_fields_updated
 
 N = 600  # samples at 1 kHz: 0.6 s
 IN = slice(200, 300)  # the samples of the window 0.2-0.3 (sample k is at k * 0.001 s)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import Any
 
 from burnout.commands.common import positive_float
 from sim.errors import InputError
@@ -42,19 +43,23 @@ def run(args: argparse.Namespace) -> int:
     joint = (args.joint_stiffness * N_M_PER_LBF_IN if args.joint_stiffness is not None
              else table.joint_stiffness_n_m_rad)
     cases = {"continuous": vehicle.modes(None, args.count)}
+    loose: tuple[float, float] | None = None  # (joint stiffness N m/rad, joint station m)
     if joint is not None and table.joint_station_m is not None:
+        loose = (joint, table.joint_station_m)
         cases["loose joint"] = vehicle.modes(joint, args.count)
     if args.json:
-        out = {label: {"frequencies_hz": [round(float(f), 6) for f in m.frequencies_hz]}
-               for label, m in cases.items()}
-        if "loose joint" in cases:
-            out["loose joint"]["joint_stiffness_lb_in_rad"] = joint / N_M_PER_LBF_IN
-            out["loose joint"]["joint_station_in"] = table.joint_station_m / 0.0254
+        out: dict[str, dict[str, Any]] = {
+            label: {"frequencies_hz": [round(float(f), 6) for f in m.frequencies_hz]}
+            for label, m in cases.items()}
+        if loose is not None:
+            out["loose joint"]["joint_stiffness_lb_in_rad"] = loose[0] / N_M_PER_LBF_IN
+            out["loose joint"]["joint_station_in"] = loose[1] / 0.0254
         print(json.dumps(out, indent=2))
     else:
         for label, m in cases.items():
-            extra = (f" ({joint / N_M_PER_LBF_IN:.3g} lb-in/rad at station "
-                     f"{table.joint_station_m / 0.0254:.0f} in)" if label == "loose joint" else "")
+            extra = (f" ({loose[0] / N_M_PER_LBF_IN:.3g} lb-in/rad at station "
+                     f"{loose[1] / 0.0254:.0f} in)"
+                     if label == "loose joint" and loose is not None else "")
             freqs = ", ".join(f"{f:.2f}" for f in m.frequencies_hz)
             print(f"{label}{extra}: {freqs} Hz")
     if args.plot:

@@ -163,7 +163,7 @@ class SensorSpec:
         mis = _vector_or_matrix("misalignment", self.misalignment)
         if isinstance(mis, float):
             raise ValueError("misalignment: expected 3 angles or a 3x3 matrix, got a scalar")
-        if isinstance(mis[0], tuple) and any(mis[i][i] != 0.0 for i in range(3)):  # type: ignore[index]
+        if isinstance(mis[0], tuple) and any(mis[i][i] != 0.0 for i in range(3)):
             raise ValueError(
                 "misalignment: the 3x3 matrix must have a zero diagonal "
                 "(put gain errors in scale_factor_error)"
