@@ -34,7 +34,7 @@ def simulate_band(scenario: str, vary_texts: Sequence[str], runs: int, seed: int
     from sim.vehicle import load_vehicle
 
     if runs < 2:
-        raise InputError(f"--runs: a band needs at least 2 runs, got {runs}")
+        raise InputError(f"a band needs at least 2 runs, got {runs}", origin="runs")
     base = load_scenario(scenario)
     traces = []
     for sc in varied_scenarios(base, vary_texts, runs, seed, scenario):

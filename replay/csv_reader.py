@@ -58,7 +58,8 @@ class ColumnMap:
 
 
 def parse_column_map(text: str) -> ColumnMap:
-    """Parse ``t=time,gx=gyro_x:deg_s,...`` (see the module docstring). InputError if bad."""
+    """Parse ``t=time,gx=gyro_x:deg_s,...`` (see the module docstring). InputError if bad,
+    with origin ``"columns"`` (the argument of `read_csv` and `load_recording`)."""
     time: tuple[str, float] | None = None
     time_given = False
     chans: dict[str, tuple[str, float]] = {}
@@ -68,27 +69,30 @@ def parse_column_map(text: str) -> ColumnMap:
         col, _, unit = rest.partition(":")
         key, col, unit = key.strip(), col.strip(), unit.strip()
         if not sep or not col:
-            raise InputError(f"--columns: expected KEY=COLUMN[:UNIT], got {item!r}")
+            raise InputError(f"expected KEY=COLUMN[:UNIT], got {item!r}", origin="columns")
         if key == "t":
             if unit and unit not in _TIME_SCALE:
-                raise InputError(f"--columns: time unit must be s, ms or us, got {unit!r}")
+                raise InputError(f"time unit must be s, ms or us, got {unit!r}",
+                                 origin="columns")
             time = (col, _TIME_SCALE[unit or "s"])
             time_given = bool(unit)
         elif key in ("gx", "gy", "gz"):
             if unit and unit not in _GYRO_SCALE:
-                raise InputError(f"--columns: {key}: gyro unit must be rad_s or deg_s, "
-                                 f"got {unit!r}")
+                raise InputError(f"{key}: gyro unit must be rad_s or deg_s, got {unit!r}",
+                                 origin="columns")
             chans[_KEY_CHANNEL[key]] = (col, _GYRO_SCALE[unit or "rad_s"])
         elif key in ("ax", "ay", "az"):
             if unit and unit not in _ACCEL_SCALE:
-                raise InputError(f"--columns: {key}: accel unit must be m_s2 or g, got {unit!r}")
+                raise InputError(f"{key}: accel unit must be m_s2 or g, got {unit!r}",
+                                 origin="columns")
             chans[_KEY_CHANNEL[key]] = (col, _ACCEL_SCALE[unit or "m_s2"])
         elif key == "phase":
             phase = col
         else:
-            raise InputError(f"--columns: unknown key {key!r} (t, gx, gy, gz, ax, ay, az, phase)")
+            raise InputError(f"unknown key {key!r} (t, gx, gy, gz, ax, ay, az, phase)",
+                             origin="columns")
     if time is None:
-        raise InputError("--columns: no time column given (t=COLUMN)")
+        raise InputError("no time column given (t=COLUMN)", origin="columns")
     return ColumnMap(time[0], time[1], chans, phase, time_given)
 
 

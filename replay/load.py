@@ -53,7 +53,7 @@ def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
         raise InputError(f"{path}: no such file")
     fmt = fmt or ("csv" if columns else guess_format(path))
     if fmt not in FORMATS:
-        raise InputError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
+        raise InputError(f"expected one of {', '.join(FORMATS)}, got {fmt!r}", origin="fmt")
     if fmt == "cats":
         from replay.csv_reader import read_cats
 
@@ -87,7 +87,7 @@ def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
 
         topic, _, inst = (imu or "").partition(":")  # --imu sensor_gyro:1 picks instance 1
         if inst and not inst.isdigit():
-            raise InputError(f"--imu: expected TOPIC or TOPIC:INSTANCE, got {imu!r}")
+            raise InputError(f"expected TOPIC or TOPIC:INSTANCE, got {imu!r}", origin="imu")
         return read_ulog(path, topic or None, int(inst) if inst else None)
     from replay.mcap_reader import read_mcap
 
@@ -110,17 +110,19 @@ def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
     return tr
 
 
-def remap_axes(trace: Trace, spec: str) -> Trace:
+def remap_axes(trace: Trace, axes: str) -> Trace:
     """Gyro and accel axes renamed into the simulation's body frame (x along the thrust):
-    `spec` like ``x=-y,y=x,z=z`` says which recorded axis (with sign) feeds each one."""
+    `axes` like ``x=-y,y=x,z=z`` says which recorded axis (with sign) feeds each one
+    (InputError with origin ``"axes"`` if it does not parse)."""
     mapping: dict[str, tuple[str, float]] = {}
-    for item in filter(None, (s.strip() for s in spec.split(","))):
+    for item in filter(None, (s.strip() for s in axes.split(","))):
         dst, sep, src = item.partition("=")
         dst, src = dst.strip(), src.strip()
         sign = -1.0 if src.startswith("-") else 1.0
         src = src.lstrip("+-")
         if not sep or dst not in ("x", "y", "z") or src not in ("x", "y", "z"):
-            raise InputError(f"--axes: expected AXIS=[-]AXIS with axes x, y, z, got {item!r}")
+            raise InputError(f"expected AXIS=[-]AXIS with axes x, y, z, got {item!r}",
+                             origin="axes")
         mapping[dst] = (src, sign)
     ch = dict(trace.channels)
     for kind, unit in (("gyro", "rad_s"), ("accel", "m_s2")):
@@ -129,7 +131,7 @@ def remap_axes(trace: Trace, spec: str) -> Trace:
             recorded = old[src]
             if recorded is not None:
                 ch[f"{kind}_{dst}_{unit}"] = sign * recorded
-    meta = dict(trace.metadata, axes=spec)
+    meta = dict(trace.metadata, axes=axes)
     return Trace(trace.t_s, ch, {}, meta)
 
 
@@ -171,11 +173,12 @@ def _ideal_instruments(trace: Trace) -> dict[str, np.ndarray]:
     return {k: v for k, v in readings.columns().items() if k != "yaw_gyro_rad"}
 
 
-def load_simulation(path: str | Path) -> Trace:
-    """A `burnout simulate` output (.npz or .csv) or a burnout MCAP recording."""
-    p = Path(path)
+def load_simulation(simulation: str | Path) -> Trace:
+    """A `burnout simulate` output (.npz or .csv) or a burnout MCAP recording. A file that
+    is missing or unreadable is an InputError with origin ``"simulation"``."""
+    p = Path(simulation)
     if not p.is_file():
-        raise InputError(f"--sim: {p}: no such file")
+        raise InputError(f"{p}: no such file", origin="simulation")
     suffix = p.suffix.lower()
     if suffix == ".npz":
         from telemetry.npz_log import read_npz
@@ -183,17 +186,18 @@ def load_simulation(path: str | Path) -> Trace:
         try:
             return simulated_gyro(read_npz(p))
         except (ValueError, OSError) as exc:
-            raise InputError(f"--sim: {p}: {exc}") from None
+            raise InputError(f"{p}: {exc}", origin="simulation") from None
     if suffix == ".csv":
         from telemetry.csv_log import read_csv
 
         try:
             return simulated_gyro(read_csv(p))
         except ValueError as exc:
-            raise InputError(f"--sim: {exc}") from None
+            raise InputError(str(exc), origin="simulation") from None
     if suffix == ".mcap":
         return load_recording(p, "mcap")
-    raise InputError(f"--sim: expected a .npz, .csv or .mcap file, got {p.name!r}")
+    raise InputError(f"expected a .npz, .csv or .mcap file, got {p.name!r}",
+                     origin="simulation")
 
 
 def simulate_scenario(name: str, sensors: str | None = None, seed: int | None = None) -> Trace:

@@ -56,14 +56,15 @@ class Flight:
 
 
 def parse_offset(text: str) -> float:
-    """An --align offset in s (InputError naming the flag when it is not a finite number)."""
+    """An alignment offset in s (InputError with origin ``"how"``, `align`'s argument,
+    when it is not a finite number)."""
     try:
         v = float(text)
     except ValueError:
-        raise InputError(f"--align: expected auto, event or an offset in seconds, got {text!r}"
-                         ) from None
+        raise InputError(f"expected auto, event or an offset in seconds, got {text!r}",
+                         origin="how") from None
     if not math.isfinite(v):
-        raise InputError(f"--align: offset must be finite, got {text!r}")
+        raise InputError(f"offset must be finite, got {text!r}", origin="how")
     return v
 
 

@@ -202,3 +202,49 @@ def test_align_event_failure_lists_the_sources(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--align event" in err and "ATTITUDE x300" in err
     assert "--imu" in err
+
+
+def test_library_errors_carry_the_argument_not_the_flag(tmp_path):
+    """The replay library names its own argument as the error's origin, never a flag."""
+    from replay.band import simulate_band
+    from replay.csv_reader import parse_column_map
+    from replay.load import load_simulation, remap_axes
+    from replay.session import parse_offset
+    from sim.errors import InputError
+
+    trace = Trace(np.array([0.0]), {"gyro_x_rad_s": np.array([0.0])}, {}, {})
+    for call, origin in ((lambda: parse_column_map("t=time:h"), "columns"),
+                         (lambda: parse_offset("soon"), "how"),
+                         (lambda: simulate_band("case5", [], 1, 0), "runs"),
+                         (lambda: remap_axes(trace, "x=q"), "axes"),
+                         (lambda: load_simulation(tmp_path / "none.npz"), "simulation")):
+        with pytest.raises(InputError) as info:
+            call()
+        assert info.value.origin == origin and "--" not in str(info.value), str(info.value)
+
+
+@pytest.mark.parametrize("extra, expected", [
+    (["--columns", "t=time:h"], "--columns: time unit must be s, ms or us, got 'h'"),
+    (["--axes", "x=q"], "--axes: expected AXIS=[-]AXIS with axes x, y, z, got 'x=q'"),
+    (["--align", "soon"], "--align: expected auto, event or an offset in seconds, got 'soon'"),
+    (["--sim", "missing.npz"], "--sim: missing.npz: no such file"),
+    (["--scenario", "case5", "--vary", "thrust_misalignment_deg=0.1", "--runs", "1"],
+     "--runs: a band needs at least 2 runs, got 1"),
+])
+def test_replay_command_names_the_flag(tmp_path, monkeypatch, capsys, extra, expected):
+    """`burnout replay` maps the library's argument names to its flags: one line, exit 2."""
+    monkeypatch.chdir(tmp_path)
+    rec = tmp_path / "g.csv"
+    rec.write_text("time,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s\n0,0,0,0\n0.01,0,0,0\n")
+    assert main(["replay", str(rec), *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"burnout: error: {expected}"), err
+
+
+def test_play_command_names_the_flag(tmp_path, capsys):
+    """`burnout play` reads a gyro log through the replay library: its errors name flags."""
+    rec = tmp_path / "g.csv"
+    rec.write_text("time,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s\n0,0,0,0\n")
+    assert main(["play", str(rec), "--columns", "gx=a"]) == 2
+    err = capsys.readouterr().err
+    assert err == "burnout: error: --columns: no time column given (t=COLUMN)\n", err

@@ -56,10 +56,14 @@ def run(args: argparse.Namespace) -> int:
     if args.format is None and suffix in ("mcap", "tlog"):
         frames, note = load_frames(args.log)
     else:
+        from burnout.commands.replay import FLAGS
         from replay.load import recorded_frames
 
-        frames, note = recorded_frames(args.log, args.format, args.columns, args.imu,
-                                       args.axes), ""
+        try:
+            frames, note = recorded_frames(args.log, args.format, args.columns, args.imu,
+                                           args.axes), ""
+        except InputError as exc:
+            raise exc.renamed(FLAGS) from None
     if note:
         print(f"burnout: warning: {note}", file=sys.stderr)
     if not args.all_systems:

@@ -15,6 +15,13 @@ from pathlib import Path
 from burnout.commands.common import positive_float
 from sim.errors import InputError
 
+# The replay library's argument names (the origins of its InputErrors) -> the flags that
+# carry them: `replay.load.load_recording`/`remap_axes`/`load_simulation`,
+# `replay.session.align` (`how`), `replay.band.simulate_band` (`runs`). `burnout play`
+# reads recordings through the same functions.
+FLAGS = {"fmt": "--format", "columns": "--columns", "imu": "--imu", "axes": "--axes",
+         "simulation": "--sim", "how": "--align", "runs": "--runs"}
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("replay", help="compare recorded flight gyro traces with a simulation",
@@ -76,6 +83,13 @@ def _check_suffix(flag: str, value: str | None, suffix: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    try:
+        return _replay(args)
+    except InputError as exc:
+        raise exc.renamed(FLAGS) from None
+
+
+def _replay(args: argparse.Namespace) -> int:
     from replay.load import load_recording, load_simulation, remap_axes, simulate_scenario
     from replay.session import compare_flight, flights_table, parse_offset, unique_labels
 
