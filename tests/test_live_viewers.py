@@ -42,8 +42,10 @@ def test_hostport_parsing():
     assert parse_hostport("[::1]:9002") == ("::1", 9002)
     from sim.errors import InputError
 
-    with pytest.raises(InputError, match="--foxglove"):
+    # The library names its RunConfig field; `burnout run` renames it to --foxglove.
+    with pytest.raises(InputError, match=r"^foxglove: expected HOST:PORT") as info:
         parse_hostport("host:port")
+    assert info.value.origin == "foxglove"
 
 
 async def _client(port: int, want: dict[str, int]) -> tuple[dict, dict[str, list]]:
@@ -123,7 +125,7 @@ def test_foxglove_port_taken_is_one_line_error(tmp_path):
     first = _runner(tmp_path, foxglove="127.0.0.1:0")
     port = first.live.sinks[0].port
     try:
-        with pytest.raises(InputError, match=f"--foxglove: cannot serve on 127.0.0.1:{port}"):
+        with pytest.raises(InputError, match=f"^foxglove: cannot serve on 127.0.0.1:{port}"):
             _runner(tmp_path / "b", foxglove=f"127.0.0.1:{port}")
     finally:
         first.close_outputs()
@@ -188,3 +190,13 @@ def test_rerun_stream_to_a_viewer_server_has_one_row_per_sample(tmp_path, monkey
     rows = _rrd_rows(rrd)
     for path, n in sent.items():
         assert rows.get(path) == n, (path, rows)
+
+
+def test_bad_foxglove_address_names_the_flag(tmp_path, monkeypatch, capsys):
+    """`burnout run` renames the library's `foxglove` origin to its flag: one line, exit 2."""
+    from burnout.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "--no-mavlink", "--no-mcap", "--foxglove=host:port"]) == 2
+    err = capsys.readouterr().err
+    assert err == "burnout: error: --foxglove: expected HOST:PORT, got 'host:port'\n", err

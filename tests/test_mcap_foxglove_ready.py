@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -277,8 +278,13 @@ def test_sigterm_right_after_start_never_leaves_an_invalid_file(tmp_path):
 def test_sigterm_after_the_first_output_leaves_a_valid_file(tmp_path):
     proc = _run(tmp_path)
     try:
-        first = proc.stderr.readline()  # the run is under way (its first status line)
-        assert first, "no output"
+        # The run is under way at its first status line ("t= ... samples=N"), after the
+        # start line (printed before the first sample since the start-up became lazy).
+        line = b""
+        for line in iter(proc.stderr.readline, b""):
+            if line.startswith(b"burnout: t="):
+                break
+        assert line.startswith(b"burnout: t="), "no status line"
         proc.send_signal(signal.SIGTERM)
         rest: list[bytes] = []
         t = threading.Thread(target=lambda: rest.append(proc.stderr.read()))
@@ -288,4 +294,7 @@ def test_sigterm_after_the_first_output_leaves_a_valid_file(tmp_path):
     finally:
         proc.kill()
     assert rc == 0, rest
-    assert _valid(tmp_path / "x.mcap") > 1000
+    # Nothing recorded is lost: the file holds every message the summary counted.
+    said = re.search(rb"MCAP: \S+ \((\d+) messages\)", rest[0])
+    assert said, rest
+    assert _valid(tmp_path / "x.mcap") == int(said.group(1)) > 1000
