@@ -33,6 +33,7 @@ REQUIRED = [
 ]
 
 
+@pytest.mark.slow
 def test_csv_round_trip_columns_units_and_values(tmp_path, capsys):
     out = tmp_path / "run.csv"
     assert main(["simulate", "case1", "--duration", "2", "--rate", "500", "--out", str(out)]) == 0
@@ -55,6 +56,7 @@ def test_csv_round_trip_columns_units_and_values(tmp_path, capsys):
     assert "peak total angle" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_npz_keeps_metadata(tmp_path):
     out = tmp_path / "run.npz"
     assert (
@@ -78,6 +80,7 @@ def test_npz_keeps_metadata(tmp_path):
     assert len(tr) == 1001
 
 
+@pytest.mark.slow
 def test_rigid_flag_and_set_reach_the_model(tmp_path):
     """--set restoring_scale changes the run the way the physics says (lower frequency)."""
     a, b = tmp_path / "a.npz", tmp_path / "b.npz"
@@ -103,6 +106,7 @@ def test_rigid_flag_and_set_reach_the_model(tmp_path):
     assert json.loads(read_npz(b).metadata["scenario"])["rigid"] is True
 
 
+@pytest.mark.slow
 def test_plot_writes_a_picture(tmp_path):
     """The PNG exists, is a PNG, and is not blank (the traces drew pixels of their colour)."""
     import matplotlib.image as mpimg
@@ -148,6 +152,7 @@ def _run(*args: str) -> subprocess.CompletedProcess[str]:
         (["frobnicate"], "invalid choice: 'frobnicate'"),
     ],
 )
+@pytest.mark.slow
 def test_bad_input_is_one_line_and_exit_2(args, needle):
     res = _run(*args)
     assert res.returncode == 2
@@ -157,6 +162,7 @@ def test_bad_input_is_one_line_and_exit_2(args, needle):
     assert "Traceback" not in res.stderr
 
 
+@pytest.mark.slow
 def test_malformed_scenario_and_vehicle_files_on_the_command_line(tmp_path):
     sc = tmp_path / "mine.toml"
     sc.write_text('format = "burnout-scenario/1"\nrestoring_scale = "lots"\n')
@@ -198,6 +204,7 @@ def test_read_csv_reports_line_and_column(tmp_path):
         read_csv(bad)
 
 
+@pytest.mark.slow
 def test_modes_command(tmp_path, capsys):
     """burnout modes: the continuous vehicle at its calibration target (the paper's measured
     32 Hz, within 0.5 %), the loose joint lower, a softer joint lower still (a spring in
@@ -225,6 +232,7 @@ def test_modes_command(tmp_path, capsys):
     (["modes", "--count", "99"], "--count: expected 1 to 12"),
     (["modes", "--plot", "m.jpg"], "--plot: expected a file name ending in .png"),
 ])
+@pytest.mark.slow
 def test_modes_bad_input(args, needle):
     res = _run(*args)
     assert res.returncode == 2 and needle in res.stderr and len(res.stderr.splitlines()) == 1

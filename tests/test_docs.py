@@ -6,9 +6,12 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.slow
 def test_paper_comparison_is_current():
     """docs/paper-comparison.md equals what docs/paper_comparison.py measures now: a change to
     the model that moves a quoted figure fails here until the doc is regenerated."""

@@ -57,6 +57,7 @@ def test_constant_moment_trim(nitehawk):
     assert abs(o.pitch_rad[-1]) < 1e-6 * m / k
 
 
+@pytest.mark.slow
 def test_quasi_static_trim_follows_falling_stiffness(nitehawk):
     """With the real, slowly falling k(t), the moment's own response follows M / k(t)
     (quasi-static trim, paper-model.md). The equations are linear, so Case 2 minus the
@@ -173,6 +174,7 @@ def test_model_assembly_matches_hand_written_equations(nitehawk):
 
 
 @pytest.mark.parametrize("name", packaged_scenario_names())
+@pytest.mark.slow
 def test_agrees_with_solve_ivp(nitehawk, name):
     """Every packaged scenario's rigid equations: the Magnus batch path at 1 kHz against
     scipy's DOP853 (rtol 1e-11, atol 1e-13) on the same right-hand side, over 6 s.
@@ -188,6 +190,7 @@ def test_agrees_with_solve_ivp(nitehawk, name):
 
 
 @pytest.mark.parametrize("name", ["normal", "case5"])
+@pytest.mark.slow
 def test_elastic_agrees_with_solve_ivp(nitehawk, name):
     """The elastic model (continuous vehicle; loose joint with the mass offset), bending
     modes up to 100 Hz included: Magnus at 1 kHz against DOP853 (rtol 1e-10) over the
@@ -204,6 +207,7 @@ def test_elastic_agrees_with_solve_ivp(nitehawk, name):
     assert np.abs(sol.y.T - run.states[::10]).max() < 1e-6
 
 
+@pytest.mark.slow
 def test_independent_solver_on_hand_written_equations(nitehawk):
     """End to end against the hand-written equations (not sim.model's RHS): Case 3 over 4 s
     with DOP853. Tolerance 1e-7 rad."""
@@ -235,6 +239,7 @@ def _smooth_vehicle(nitehawk):
     )
 
 
+@pytest.mark.slow
 def test_convergence_order_four(nitehawk):
     """Fourth-order Magnus (Blanes, Casas, Ros 2000): halving the step divides the global
     error by ~16. Observed order between 3.7 and 4.3 over steps of 20, 10 and 5 ms against
@@ -258,6 +263,7 @@ def test_convergence_order_four(nitehawk):
     assert np.all((orders > 3.7) & (orders < 4.3)), orders
 
 
+@pytest.mark.slow
 def test_stepper_equals_batch_and_retune_takes_effect(nitehawk):
     """The sample-by-sample path gives the batch path's numbers (to rounding, 1e-13),
     whatever the lookahead and with the prefetch worker; a retune changes every later

@@ -123,6 +123,7 @@ def _first_crossing(t, y, level, after=-np.inf, above=True):
     return float(t[np.nonzero(sel)[0][0]])
 
 
+@pytest.mark.slow
 def test_flight_computer_double_detects_liftoff_burnout_and_apogee(low_flight):
     """A flight computer fed only accelerometer (1 kHz) and barometer (50 Hz) readings
     finds liftoff (axial acceleration above 2 g), burnout (it turns negative) and apogee

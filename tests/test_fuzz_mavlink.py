@@ -258,6 +258,7 @@ def feed(v: MavlinkVehicle, link: MemoryLink, stream: Iterator[tuple[object, byt
     return n
 
 
+@pytest.mark.slow
 def test_fuzz_100k_frames_in_process():
     rng = np.random.default_rng(20261213)
     enc = Encoders()
@@ -540,6 +541,7 @@ def test_tiny_message_interval_cannot_break_the_parameter_list():
     assert len(values) == len(v.params) and values["SR_ATTITUDE"] == limit
 
 
+@pytest.mark.slow
 def test_forged_signed_frames_cannot_grow_the_signing_state():
     """Found by review of pymavlink's check_signature: it stores a timestamp for every
     (link id, system, component) a signed frame with a good CRC names, before it checks

@@ -193,6 +193,7 @@ def traced():
 
 @pytest.mark.filterwarnings("ignore::UserWarning", "ignore::RuntimeWarning")
 @pytest.mark.parametrize("fmt", list(FORMATS))
+@pytest.mark.slow
 def test_mutated_files(fmt, tmp_path, traced):
     suffix, writers, readers, n_mutants = FORMATS[fmt]
     outcomes: dict[str, dict[str, int]] = {name: {"ok": 0, "InputError": 0} for name in readers}
@@ -236,6 +237,7 @@ def test_mutated_files(fmt, tmp_path, traced):
 
 
 @pytest.mark.filterwarnings("ignore::UserWarning", "ignore::RuntimeWarning")
+@pytest.mark.slow
 def test_mutated_real_flight_log(tmp_path, traced):
     """The head of the real CATS log (read where it lies; copies only in tmp_path)."""
     if not CATS_LOG.is_file():

@@ -68,6 +68,7 @@ def _replay(scenario: str, preset: str | None) -> np.ndarray:
 
 
 @pytest.mark.parametrize("preset", ["mems-typical", None])
+@pytest.mark.slow
 def test_every_path_gives_the_same_faulted_readings(tmp_path, preset):
     scenario = _scenario(tmp_path, FAULTS)
     sim = _simulate(tmp_path, scenario, preset)
@@ -83,6 +84,7 @@ def test_every_path_gives_the_same_faulted_readings(tmp_path, preset):
     assert np.nanmax(np.abs(sim[170:, 3:6])) <= 20.0
 
 
+@pytest.mark.slow
 def test_the_scenario_bias_reaches_replay(tmp_path):
     """The reported bug: `replay --scenario` with a preset dropped the scenario's
     gyro.y bias that `simulate` applied. Against the same scenario without faults

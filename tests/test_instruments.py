@@ -95,6 +95,7 @@ def test_lever_arm_against_the_closed_form():
     assert np.max(np.abs(got - want)) < 0.05
 
 
+@pytest.mark.slow
 def test_lever_arm_centripetal_term():
     """omega x (omega x r) for pure roll: a point 0.1 m off the axis senses -p^2 r (toward
     the axis), the textbook centripetal acceleration; on the axis, nothing extra."""
@@ -152,6 +153,7 @@ def test_elastic_motion_reaches_the_instruments():
     assert np.array_equal(r.gyro_rad_s, gyro_truth(o))
 
 
+@pytest.mark.slow
 def test_instrumented_stepper_equals_batch_and_survives_retune():
     """The real-time path's readings equal the batch measurement bit for bit; a retune to the
     same parameters mid-chunk changes nothing; a real retune changes what follows."""
@@ -204,6 +206,7 @@ def test_paper_instrumentation_point(case5):
     assert p[f < 50.0].sum() > 0.99 * p.sum()
 
 
+@pytest.mark.slow
 def test_simulate_with_sensors_columns_and_determinism(tmp_path):
     """--sensors adds the instrument columns; the same seed gives the same telemetry and
     another seed does not."""

@@ -97,6 +97,7 @@ def indices(frames: list[bytes]) -> list[int]:
 N = 100_000
 
 
+@pytest.mark.slow
 def test_independent_loss_rate() -> None:
     link, inner, clock, events = make("loss=0.1")
     run_frames(link, clock, N, 0.001)
@@ -110,6 +111,7 @@ def test_independent_loss_rate() -> None:
     assert abs(r) < 5 / np.sqrt(N)
 
 
+@pytest.mark.slow
 def test_burst_loss_matches_gilbert_elliott() -> None:
     rate, mean_len = 0.1, 8.0
     link, inner, clock, events = make(f"burst={rate}:{mean_len}")
@@ -169,6 +171,7 @@ def test_fixed_latency_keeps_order_and_delay() -> None:
     assert np.allclose(delays, 0.02, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_duplication_rate() -> None:
     link, inner, clock, events = make("dup=0.05")
     run_frames(link, clock, N, 0.001)
@@ -180,6 +183,7 @@ def test_duplication_rate() -> None:
     assert sum(e.kind == "duplicate" for e in events) == extra
 
 
+@pytest.mark.slow
 def test_reordering_within_window() -> None:
     p, window = 0.05, 4
     link, inner, clock, events = make(f"reorder={p}:{window}")

@@ -119,6 +119,7 @@ def test_foxglove_client_gets_advertisements_and_messages(tmp_path):
     assert result["summary"].interrupted
 
 
+@pytest.mark.slow
 def test_foxglove_port_taken_is_one_line_error(tmp_path):
     from sim.errors import InputError
 

@@ -56,6 +56,7 @@ def faulted(tmp_path_factory):
     return path, before, time.time_ns()
 
 
+@pytest.mark.slow
 def test_every_message_valid_against_its_channel_schema(faulted):
     path, _, _ = faulted
     summary, _meta, msgs = _read(path)
@@ -84,6 +85,7 @@ def test_every_message_valid_against_its_channel_schema(faulted):
     assert per_topic["/link/faults"] > 10 and per_topic["/log"] >= 1
 
 
+@pytest.mark.slow
 def test_nan_and_dropout_are_null_with_validity(faulted):
     path, _, _ = faulted
     _, _, msgs = _read(path)
@@ -192,6 +194,7 @@ def _wait_valid(path: Path, timeout: float = 20.0) -> int:
             time.sleep(0.05)  # the writer process is finishing the file after its parent
 
 
+@pytest.mark.slow
 def test_interrupted_while_the_writer_starts_leaves_a_valid_file(tmp_path):
     """A KeyboardInterrupt inside the constructor, after the empty file is in place and
     before the writer is told to go: the empty recording stays, valid."""
@@ -210,6 +213,7 @@ def test_interrupted_while_the_writer_starts_leaves_a_valid_file(tmp_path):
     assert _valid(tmp_path / "r.mcap") == 0
 
 
+@pytest.mark.slow
 def test_ctrl_c_to_the_group_while_the_writer_boots_and_parent_exit(tmp_path):
     """Ctrl-C reaches the whole process group, also the writer process while Python boots
     in it (before it can ignore signals); then the parent dies without closing: the writer
@@ -232,6 +236,7 @@ def test_ctrl_c_to_the_group_while_the_writer_boots_and_parent_exit(tmp_path):
     assert _valid(tmp_path / "r.mcap") == 1  # the log line
 
 
+@pytest.mark.slow
 def test_recorder_never_closed_is_finished_at_exit(tmp_path):
     """An exception past every cleanup: the interpreter still exits (no wait on the writer
     process) and the file is finished."""
@@ -244,6 +249,7 @@ def test_recorder_never_closed_is_finished_at_exit(tmp_path):
     assert _wait_valid(tmp_path / "r.mcap") == 0  # the line was never handed over
 
 
+@pytest.mark.slow
 def test_parent_killed_right_after_start_leaves_a_valid_file(tmp_path):
     res = _script(tmp_path, """
         rec = McapRecorder(path, {"scenario": {"name": "normal"}})

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from telemetry.links import open_link, parse_endpoint
 from telemetry.mcap_reader import read_messages
@@ -43,6 +44,7 @@ def _receiver() -> tuple[socket.socket, list[tuple[float, bytes]], threading.Eve
     return sock, got, done
 
 
+@pytest.mark.slow
 def test_mcap_frames_played_back_byte_for_byte_at_their_spacing(tmp_path):
     """A 1 s run recorded to MCAP (its /mavlink/frames channel holds each frame as sent),
     played to a UDP socket at real speed: the datagrams are those frames, in order, byte
@@ -102,6 +104,7 @@ def test_tlog_frames_match_pymavlink_parsing():
     assert stats.sent == len(window) and [d for _t, d in got] == [f.data for f in window]
 
 
+@pytest.mark.slow
 def test_bad_recordings_give_one_line(tmp_path):
     junk = tmp_path / "junk.tlog"
     junk.write_bytes(b"\x00" * 8 + b"\x42" * 50)
@@ -122,6 +125,7 @@ def test_bad_recordings_give_one_line(tmp_path):
         assert "Traceback" not in res.stderr
 
 
+@pytest.mark.slow
 def test_gyro_log_played_as_highres_imu():
     """An Altus-format gyro log (not MAVLink) played as telemetry: a pymavlink receiver
     (independent decoder) sees rocket heartbeats and one HIGHRES_IMU per sample with a

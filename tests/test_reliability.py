@@ -82,6 +82,7 @@ def _frames_in(sock: socket.socket, seconds: float) -> list:
     return g.collect(seconds)
 
 
+@pytest.mark.slow
 def test_udp_ground_station_away_then_back() -> None:
     port = _free_port()
     run = Background(4.0, mavlink=(f"udpout:127.0.0.1:{port}",))
@@ -100,6 +101,7 @@ def test_udp_ground_station_away_then_back() -> None:
     _kept_schedule(summary, 4.0, 200.0)
 
 
+@pytest.mark.slow
 def test_tcp_client_disconnects_and_reconnects() -> None:
     run = Background(5.0, mavlink=("tcpin:127.0.0.1:0",))
     addr = run.runner.links[0].address
@@ -117,6 +119,7 @@ def test_tcp_client_disconnects_and_reconnects() -> None:
     _kept_schedule(summary, 5.0, 200.0)
 
 
+@pytest.mark.slow
 def test_tcp_server_goes_away_and_the_vehicle_reconnects() -> None:
     srv = socket.socket()
     srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -144,6 +147,7 @@ def test_tcp_server_goes_away_and_the_vehicle_reconnects() -> None:
     _kept_schedule(summary, 6.0, 200.0)
 
 
+@pytest.mark.slow
 def test_serial_pty_closed_and_reopened(tmp_path) -> None:
     """A ground station on a pseudo-terminal goes away; a new one appears at the same path."""
     link_path = tmp_path / "ttyGCS"
@@ -216,6 +220,7 @@ def _same_samples(emitted: list, recorded: list) -> None:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.slow
 def test_signal_records_every_sample_emitted(tmp_path, sig) -> None:
     rx, got, stop, th = _receiver()
     path = tmp_path / "sig.mcap"
@@ -246,6 +251,7 @@ def test_signal_records_every_sample_emitted(tmp_path, sig) -> None:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.slow
 def test_signal_during_start_up_ends_cleanly_with_a_valid_recording(tmp_path, sig) -> None:
     """Ctrl-C or SIGTERM while the run is still starting (its first heartbeat is out, the
     model is being built): handled from the program's first line, so the process ends
@@ -279,6 +285,7 @@ def test_signal_during_start_up_ends_cleanly_with_a_valid_recording(tmp_path, si
         assert "interrupted" in text
 
 
+@pytest.mark.slow
 def test_kill9_everything_up_to_the_last_chunk_is_recoverable(tmp_path) -> None:
     rx, got, stop, th = _receiver()
     path = tmp_path / "k9.mcap"
@@ -309,6 +316,7 @@ def _limit_file_size() -> None:
     resource.setrlimit(resource.RLIMIT_FSIZE, (300_000, 300_000))
 
 
+@pytest.mark.slow
 def test_full_disk_stops_recording_with_a_message_and_emission_goes_on(tmp_path) -> None:
     rx, got, stop, th = _receiver()
     path = tmp_path / "full.mcap"
@@ -336,6 +344,7 @@ def test_full_disk_stops_recording_with_a_message_and_emission_goes_on(tmp_path)
     assert [round(x["t_s"] * 1000) for x in recorded] == list(range(len(recorded)))
 
 
+@pytest.mark.slow
 def test_fault_free_run_loses_no_mavlink_frames_to_the_wrapper(tmp_path) -> None:
     """Without faults the FaultyLink is a pass-through: what is recorded went out."""
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -353,6 +362,7 @@ def test_fault_free_run_loses_no_mavlink_frames_to_the_wrapper(tmp_path) -> None
     assert m2.MAVLINK_MSG_ID_HEARTBEAT in {m["msgid"] for _, _, m in recorded}
 
 
+@pytest.mark.slow
 def test_udpin_ground_station_restarted_on_a_new_port(monkeypatch) -> None:
     """The first peer keeps the link while it talks; silent for the timeout, a new one
     (the same ground station restarted, on another port) takes over."""

@@ -117,6 +117,7 @@ def _cats_arrays() -> tuple[np.ndarray, np.ndarray]:
 
 @needs_cats
 @pytest.mark.parametrize("bit", range(20, 63))
+@pytest.mark.slow
 def test_ulog_timestamp_bit_flip_dropped_or_harmless(tmp_path, bit):
     """A ULog of the real flight's gyro (timestamps in us, as PX4 writes them), one
     timestamp with one bit flipped: the sample is dropped as corrupt (counted, warned)
@@ -185,6 +186,7 @@ def test_tlog_vehicle_time_bit_flip(tmp_path, bit):
 
 @needs_cats
 @pytest.mark.parametrize("bit", [20, 40, 51, 52, 56, 60, 62])
+@pytest.mark.slow
 def test_cats_time_float_bit_flip(tmp_path, bit):
     """The real CATS log with one `ts` cell's float64 bit flipped (written as text):
     mantissa flips move it by nanoseconds (kept), exponent flips make it huge, tiny or
@@ -347,6 +349,7 @@ def test_dead_axis_warned(tmp_path):
 
 
 @needs_cats
+@pytest.mark.slow
 def test_pad_bias_warned(tmp_path):
     """A steady 64 deg/s 'roll' on the pad (the issue's broken export)."""
     def bias(c):
@@ -358,6 +361,7 @@ def test_pad_bias_warned(tmp_path):
 
 
 @needs_cats
+@pytest.mark.slow
 def test_accelerometer_blind_to_boost_warned(tmp_path):
     """Accelerometer axes under 0.3 m/s^2 through a 9 g boost."""
     def blind(c):

@@ -57,6 +57,7 @@ def sim_npz(tmp_path_factory):
     return p
 
 
+@pytest.mark.slow
 def test_cli_overlay_rrd_verified_and_read_back(tmp_path, env, sim_npz, capsys):
     rrd, js, png = tmp_path / "o.rrd", tmp_path / "o.json", tmp_path / "o.png"
     rc = main(["replay", str(FIXTURES / "synthetic_case5_altus.csv"), "--sim", str(sim_npz),
@@ -97,6 +98,7 @@ def test_cli_recorded_alone_tlog(tmp_path, env, capsys):
     assert not any(k.startswith("/simulated") for k in counts)
 
 
+@pytest.mark.slow
 def test_cli_scenario_auto_alignment_recovers_fixture_offset(tmp_path, capsys):
     js = tmp_path / "m.json"
     rc = main(["replay", str(FIXTURES / "synthetic_case5.tlog"), "--scenario", "case5",
@@ -109,6 +111,7 @@ def test_cli_scenario_auto_alignment_recovers_fixture_offset(tmp_path, capsys):
     assert m["axes"]["x"]["rms_residual_rad_s"] < 0.05
 
 
+@pytest.mark.slow
 def test_cli_event_alignment_altus(capsys):
     assert main(["replay", str(FIXTURES / "synthetic_case5_altus.csv"), "--scenario", "case5",
                  "--align", "event"]) == 0
@@ -190,6 +193,7 @@ def test_cli_several_recordings_band_spectrogram_channels(tmp_path, env, capsys)
     assert text.count("confidence 1.000") == 2 and "rows out of time order sorted" in text
 
 
+@pytest.mark.slow
 def test_align_event_failure_lists_the_sources(tmp_path, capsys):
     """--align event on a source without an accelerometer names the other sources."""
     from helpers.replay_files import write_tlog
@@ -231,6 +235,7 @@ def test_library_errors_carry_the_argument_not_the_flag(tmp_path):
     (["--scenario", "case5", "--vary", "thrust_misalignment_deg=0.1", "--runs", "1"],
      "--runs: a band needs at least 2 runs, got 1"),
 ])
+@pytest.mark.slow
 def test_replay_command_names_the_flag(tmp_path, monkeypatch, capsys, extra, expected):
     """`burnout replay` maps the library's argument names to its flags: one line, exit 2."""
     monkeypatch.chdir(tmp_path)

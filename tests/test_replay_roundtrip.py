@@ -6,7 +6,10 @@ import json
 import subprocess
 import sys
 
+import pytest
 
+
+@pytest.mark.slow
 def test_recorded_run_replays_onto_its_scenario(tmp_path):
     """A 1 s `normal` run recorded to MCAP (ideal instruments, as fast as possible), read by
     the replay's MCAP reader and aligned automatically against a fresh simulation of the

@@ -26,6 +26,7 @@ def _burnout(args: list[str], cwd: Path, timeout: float = 30) -> subprocess.Comp
                           capture_output=True, timeout=timeout)
 
 
+@pytest.mark.slow
 def test_default_run_sends_mavlink_records_and_summarises(tmp_path):
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
@@ -65,6 +66,7 @@ def test_default_run_sends_mavlink_records_and_summarises(tmp_path):
     assert "\r" not in text and "done: 501 samples" in text and "late" in text
 
 
+@pytest.mark.slow
 def test_speed_max_runs_faster_than_real_time(tmp_path):
     r = _burnout(["run", "--duration", "3", "--speed", "max", "--no-mavlink",
                   "--mcap", "max.mcap"], tmp_path)
@@ -75,6 +77,7 @@ def test_speed_max_runs_faster_than_real_time(tmp_path):
     assert len(read_messages(tmp_path / "max.mcap", ["/truth"])) == 3001
 
 
+@pytest.mark.slow
 def test_sensor_preset_and_seed_recorded(tmp_path):
     r = _burnout(["run", "--duration", "0.2", "--speed", "max", "--no-mavlink", "--mcap",
                   "s.mcap", "--sensors", "mems-typical", "--seed", "7"], tmp_path)
@@ -102,6 +105,7 @@ def test_sensor_preset_and_seed_recorded(tmp_path):
         (["--faults", "latency=soon"], "--faults"),
     ],
 )
+@pytest.mark.slow
 def test_bad_input_is_one_line_exit_2(tmp_path, monkeypatch, capsys, args, flag):
     (tmp_path / "short.key").write_bytes(b"x" * 5)
     (tmp_path / "good.key").write_bytes(b"k" * 32)

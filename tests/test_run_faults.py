@@ -90,6 +90,7 @@ def _accepted(datagrams: list[bytes]) -> list[bytes]:
     return out
 
 
+@pytest.mark.slow
 def test_ground_station_sees_sent_minus_lost_plus_duplicates(tmp_path) -> None:
     spec = "loss=0.1,burst=0.05:4,dup=0.05,reorder=0.05:3,latency=20ms,jitter=5ms,ber=2e-4"
     summary, path, _, got = _run(tmp_path, [spec])
@@ -115,6 +116,7 @@ def test_ground_station_sees_sent_minus_lost_plus_duplicates(tmp_path) -> None:
     assert kinds["loss"] == sum(f["kind"] == "loss" for f in faults)
 
 
+@pytest.mark.slow
 def test_same_seed_same_faults_in_the_recording(tmp_path) -> None:
     spec = "loss=0.2,dup=0.05,reorder=0.05"
     a = _recorded(_run(tmp_path, [spec], name="a.mcap", duration_s=2.0)[1])[1]
@@ -125,6 +127,7 @@ def test_same_seed_same_faults_in_the_recording(tmp_path) -> None:
     assert key != [(f["kind"], f["frame"], f["seq"], f["msgid"]) for f in c]
 
 
+@pytest.mark.slow
 def test_faults_apply_to_one_endpoint_only(tmp_path) -> None:
     summary, path, urls, got = _run(tmp_path, ["URL0@loss=0.5,outage=1-1.5"], n_sinks=2,
                                     duration_s=2.0)
@@ -159,6 +162,7 @@ def test_fault_spec_in_the_scenario_file_and_its_errors(tmp_path) -> None:
     sink.close()
 
 
+@pytest.mark.slow
 def test_fault_parameters_over_mavlink(tmp_path) -> None:
     """A ground station switches faults on and off at run time with PARAM_SET."""
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

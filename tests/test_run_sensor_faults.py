@@ -86,6 +86,7 @@ def _window(t_s: float) -> str | None:
     return None
 
 
+@pytest.mark.slow
 def test_highres_imu_and_scaled_imu(runs) -> None:
     (imu, scaled, *_), (imu0, scaled0, *_) = runs
     assert len(imu) == len(imu0) > 1000
@@ -111,6 +112,7 @@ def test_highres_imu_and_scaled_imu(runs) -> None:
             assert ms in scaled
 
 
+@pytest.mark.slow
 def test_plain_udp_flags_and_values(runs) -> None:
     (_, _, udp, _, _), (_, _, udp0, _, _) = runs
     assert len(udp) == len(udp0) == 1251
@@ -140,6 +142,7 @@ def test_mcap_records_the_faulted_readings_and_the_spec(runs) -> None:
     assert meta["faults"] == SPEC
 
 
+@pytest.mark.slow
 def test_bad_sensor_fault_spec_names_its_origin() -> None:
     """The library names the RunConfig field; the command line's table maps it to the flag."""
     from burnout.cli import FLAG_OF_ARGUMENT

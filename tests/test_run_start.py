@@ -37,6 +37,7 @@ def _modules_after(argv: list[str]) -> list[str]:
 
 @pytest.mark.parametrize("argv", [["--help"], ["scenarios"], ["run", "--help"],
                                   ["scenarios", "--json"]])
+@pytest.mark.slow
 def test_quick_commands_import_no_heavy_library(argv):
     assert _modules_after(argv) == []
 
@@ -77,6 +78,7 @@ def test_the_ceiling_applies_to_paced_runs_only():
         check_paced_rate(PACED_CEILING_HZ / 2, 2.5)
 
 
+@pytest.mark.slow
 def test_start_line_names_what_runs_and_how_to_watch(tmp_path, capsys):
     rc = main(["run", "--duration", "0.05", "--speed", "max", "--mcap", str(tmp_path / "a.mcap"),
                "--mavlink", "udpout:127.0.0.1:14599", "--mavlink", "tcpin:127.0.0.1:0"])

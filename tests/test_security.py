@@ -252,6 +252,7 @@ def _accepted(v: MavlinkVehicle, station: Station, frames: list[tuple[str, bytes
         v.rates = dict(v.defaults)
 
 
+@pytest.mark.slow
 def test_signing_refuses_unsigned_wrong_key_and_mavlink1(signed):
     v = signed.v
     # (A wrong key on its own link id: pymavlink records a stream's timestamp before it
@@ -269,6 +270,7 @@ def test_signing_refuses_unsigned_wrong_key_and_mavlink1(signed):
     _accepted(v, good, good.writes())
 
 
+@pytest.mark.slow
 def test_signing_refuses_a_replay_by_the_same_peer(signed):
     """A signed write seen on the wire cannot be played again: its timestamp is not newer
     than the stream's last."""
@@ -278,6 +280,7 @@ def test_signing_refuses_a_replay_by_the_same_peer(signed):
     _refused(signed.v, good, [(name, frame)])  # the same bytes again
 
 
+@pytest.mark.slow
 def test_signing_refuses_an_old_capture_from_a_new_peer(signed):
     """Captured ten minutes ago (a tlog, a sniffer), signed with the right key then, and
     played to a vehicle that has never heard from that peer: more than the minute a new
@@ -288,6 +291,7 @@ def test_signing_refuses_an_old_capture_from_a_new_peer(signed):
     _accepted(signed.v, fresh, fresh.writes())
 
 
+@pytest.mark.slow
 def test_signing_refuses_damaged_signatures(signed):
     """Correctly signed frames with one signature or timestamp byte changed."""
     good = signed.station(key=KEY)
@@ -397,6 +401,7 @@ def test_scanner_finds_each_kind_of_problem():
     assert scan(good, "x.py") == [], scan(good, "x.py")
 
 
+@pytest.mark.slow
 def test_no_code_execution_on_any_input_path():
     files = [p for pkg in PACKAGES for p in sorted((ROOT / pkg).rglob("*.py"))]
     assert len(files) > 40, "the scan found too few files to mean anything"

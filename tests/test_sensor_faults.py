@@ -189,6 +189,7 @@ def test_scenario_override_names_the_argument_and_the_cli_the_flag(capsys):
     assert load_scenario("normal").sensor_faults == ""
 
 
+@pytest.mark.slow
 def test_extra_faults_name_their_argument_and_the_cli_the_flag(tmp_path, capsys):
     sc, veh = load_scenario("normal"), load_vehicle("nitehawk9")
     with pytest.raises(InputError) as exc:
@@ -204,6 +205,7 @@ def test_extra_faults_name_their_argument_and_the_cli_the_flag(tmp_path, capsys)
 # ----------------------------------------------------------------------------- each kind
 
 
+@pytest.mark.slow
 def test_no_faults_is_exactly_todays_instruments(ref):
     t, x, v = ref
     sc = load_scenario("normal")
@@ -215,6 +217,7 @@ def test_no_faults_is_exactly_todays_instruments(ref):
 
 
 @pytest.mark.parametrize("preset", ["mems-typical", None])
+@pytest.mark.slow
 def test_each_kind_in_its_window_and_not_outside(ref, preset):
     _, x0, _ = ref if preset == "mems-typical" else _run(preset=None)
     out = _outside(IN)
@@ -237,12 +240,14 @@ def test_each_kind_in_its_window_and_not_outside(ref, preset):
         assert v[:, others].all() and v[out].all(), spec
 
 
+@pytest.mark.slow
 def test_saturation_clips_something_in_this_window(ref):
     # Guard for the test above: the clip at 0.3 rad/s is not a no-op on this run.
     _, x0, _ = ref
     assert np.abs(x0[IN, 1]).max() > 0.3
 
 
+@pytest.mark.slow
 def test_channel_selection(ref):
     _, x0, _ = ref
     for channel, cols in [("gyro", (0, 1, 2)), ("gyro.x", (0,)), ("gyro.z", (2,)),
@@ -256,12 +261,14 @@ def test_channel_selection(ref):
         np.testing.assert_array_equal(x[:, rest], x0[:, rest])
 
 
+@pytest.mark.slow
 def test_gyro_faults_leave_the_yaw_gyro_trace_alone(ref):
     _, x0, _ = ref
     _, x, _ = _run("gyro:bias=1@0.1-")
     np.testing.assert_array_equal(x[:, 6], x0[:, 6])
 
 
+@pytest.mark.slow
 def test_open_ended_window_runs_to_the_end(ref):
     _, x0, _ = ref
     _, x, _ = _run("accel.x:bias=-2g@0.4-")
@@ -269,6 +276,7 @@ def test_open_ended_window_runs_to_the_end(ref):
     np.testing.assert_array_equal(x[:400], x0[:400])
 
 
+@pytest.mark.slow
 def test_units_reach_the_readings(ref):
     _, x0, _ = ref
     _, x, _ = _run("gyro.z:bias=10deg/s@0.2-0.3;yaw_gyro:stuck=2deg@0.2-0.3")
@@ -276,6 +284,7 @@ def test_units_reach_the_readings(ref):
     assert (x[IN, 6] == math.radians(2)).all()
 
 
+@pytest.mark.slow
 def test_stuck_from_the_first_sample_holds_the_first_reading(ref):
     _, x0, _ = ref
     _, x, _ = _run("accel:stuck@0-0.1")
@@ -371,6 +380,7 @@ def test_batches_of_32_and_one_at_a_time_equal_the_whole():
     assert not whole[1][63, 5] and whole[1][62, 5] and whole[1][64, 5]
 
 
+@pytest.mark.slow
 def test_the_runs_faults_equal_the_batch_function_on_the_reference(ref):
     t, x0, _ = ref
     spec = ("gyro.x:stuck@0.31-0.45;gyro.y:bias=0.5@0.1-;accel:saturate=0.2@0.25-0.5;"
@@ -383,6 +393,7 @@ def test_the_runs_faults_equal_the_batch_function_on_the_reference(ref):
     assert not v.all()
 
 
+@pytest.mark.slow
 def test_retune_with_faults():
     base_t, base, _ = _run("", preset=None, n=300, retune_at=150)
     _, x, v = _run("gyro:stuck@0.14-0.2;accel.y:bias=1@0.1-", preset=None, n=300,

@@ -372,6 +372,7 @@ def test_nitehawk_totals(nitehawk):
     assert mp.cg_m - pay.cg_m == pytest.approx(5.5 * M_PER_FT, rel=5e-3)
 
 
+@pytest.mark.slow
 def test_nitehawk_calibrated_to_32_hz(nitehawk):
     """First free-free mode of the continuous vehicle is Witte's measured 32 Hz (paper,
     mechanical models paragraph) within 0.5 %, and the stored ei_scale is the one

@@ -22,6 +22,7 @@ BATCH_RTOL = 1e-12
 
 
 @pytest.mark.parametrize(("rigid", "duration"), [(True, 6.0), (False, 1.0)])
+@pytest.mark.slow
 def test_batch_equals_single_run(nitehawk, rigid, duration):
     """integrate_batch over R models equals sim.integrate.integrate of each model, with the
     batch split over runs (runs_per_batch=3) and over time (a small byte budget)."""

@@ -23,6 +23,7 @@ def _main(capsys, *args: str) -> tuple[int, str, str]:
 TINY = ["sweep", "case5", "--n", "4", "--duration", "1", "--in-process", "--quiet"]
 
 
+@pytest.mark.slow
 def test_sweep_writes_results_summary_and_plot(tmp_path, capsys):
     out, png = tmp_path / "r.csv", tmp_path / "r.png"
     code, stdout, _ = _main(capsys, *TINY, "--vary", "roll_rate_scale=normal(1,0.05)",
@@ -79,6 +80,7 @@ def test_n_must_be_a_positive_integer(capsys, n):
     assert "argument --n: expected a number of runs" in err
 
 
+@pytest.mark.slow
 def test_bad_input_through_the_real_entry_point():
     """The installed command, not just main(): one line on stderr, exit 2, no traceback."""
     res = subprocess.run([sys.executable, "-m", "burnout", "sweep", "case5", "--n", "2",

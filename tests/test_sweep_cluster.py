@@ -40,6 +40,7 @@ def assert_same(a, b, rtol=0.0):
         np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=rtol, atol=0)
 
 
+@pytest.mark.slow
 def test_cluster_equals_in_process(client, nitehawk, tmp_path):
     """Same seed and chunking: the cluster's file is byte for byte the in-process one (rows
     sorted by run index whatever the completion order)."""
@@ -55,6 +56,7 @@ def test_cluster_equals_in_process(client, nitehawk, tmp_path):
     assert_same(back, local.results)
 
 
+@pytest.mark.slow
 def test_resume_after_interruption_gives_the_uninterrupted_file(client, nitehawk, tmp_path):
     """Two chunks, then stop (as if killed); the resumed sweep computes only the other four
     runs, on the cluster, and the file equals an uninterrupted sweep's, byte for byte."""
@@ -120,6 +122,7 @@ def test_a_different_sweep_in_the_file_is_refused(nitehawk, tmp_path):
         run_sweep(tiny(n=2), nitehawk, tmp_path / "other.csv", in_process=True, progress=None)
 
 
+@pytest.mark.slow
 def test_cluster_affine_path_with_the_scattered_cache(client, nitehawk, tmp_path):
     """Float fields only (the affine fast path, whose probe tables each worker keeps in the
     ProbeCache scattered to it): the cluster's file equals the in-process one byte for
@@ -132,6 +135,7 @@ def test_cluster_affine_path_with_the_scattered_cache(client, nitehawk, tmp_path
     assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
 
 
+@pytest.mark.slow
 def test_read_results_reads_only_and_names_the_file_on_junk(nitehawk, tmp_path):
     """read_results (the API replay may use on a sweep file) leaves the file as it is (no
     rewrite of a CSV, no .parts directory beside a Parquet file), and a malformed file is

@@ -48,6 +48,7 @@ NORMAL_VARY = ["restoring_scale=normal(1, 0.05)", "damping_scale=normal(1, 0.1)"
                "yaw_rad=normal(0.035, 0.005)"]
 
 
+@pytest.mark.slow
 def test_fast_path_matches_single_runs_on_the_elastic_normal_sweep(nitehawk):
     """The benchmark's sweep (elastic `normal`, scales and initial state dispersed), 10 s:
     the affine path is taken, the plan reduces to the rigid states at the end of the
@@ -78,6 +79,7 @@ def test_fast_path_matches_single_runs_on_the_elastic_normal_sweep(nitehawk):
     ("case2", ["bent_payload=[true, false]", "restoring_scale=normal(1, 0.05)"], False),
     ("case5", ["joint_stiffness_scale=lognormal(0, 0.5)"], False),
 ])
+@pytest.mark.slow
 def test_fast_path_matches_single_runs_elsewhere(nitehawk, name, varies, affine):
     """Growing (lock-in exceeds 5 deg), body-fixed moments, loose-joint modes: the fast path
     on either coefficient route against the single-run path, within the tolerances above."""

@@ -65,6 +65,7 @@ def test_sweep_output_is_bit_for_bit_the_old_codes(name, tmp_path, capsys):
     assert {k: fields_now[k] for k in fields_then} == fields_then
 
 
+@pytest.mark.slow
 def test_exact_path_is_bit_for_bit_the_old_codes(nitehawk):
     """run_chunk(method="exact") (each run's model through sim.integrate's batch) on the
     case5_layouts sweep equals b79e154's, every column as repr(float)."""

@@ -152,6 +152,7 @@ def test_uniform_copula_marginal_is_uniform():
     assert abs(stats.spearmanr(u, v).statistic - expected) < 5 / math.sqrt(n)
 
 
+@pytest.mark.slow
 def test_sweep_package_imports_sim_only():
     """The layering of issue 16: every module of `sweep` loads without telemetry, replay or
     burnout (checked in a fresh interpreter, whose sys.modules is this package's doing)."""

@@ -227,6 +227,7 @@ def spacing_ms(msgs, field: str = "time_boot_ms", scale: float = 1.0) -> set[flo
 
 
 @pytest.mark.parametrize("kind", ["udpout", "udpin", "tcpin", "tcp"])
+@pytest.mark.slow
 def test_ground_station_session(session, kind):
     """Heartbeat, full parameter download, a live parameter change, a rate change, acks."""
     _, g = session(kind)
@@ -266,6 +267,7 @@ def test_ground_station_session(session, kind):
     assert g.param_list()["SR_HIGHRES_IMU"] == pytest.approx(50.0)
 
 
+@pytest.mark.slow
 def test_refused_parameter_keeps_value_and_is_answered(session):
     _, g = session()
     echo = g.set_param("RESTORING_SCALE", 0.0)  # the scenario refuses 0
@@ -286,6 +288,7 @@ def test_param_request_read_by_index_and_name(session):
     assert m.param_id == "DAMPING_SCALE"
 
 
+@pytest.mark.slow
 def test_damping_parameter_changes_the_motion():
     """DAMPING_SCALE through MAVLink gives the same motion as the scenario field set offline."""
     from sim.integrate import Stepper
@@ -308,6 +311,7 @@ def test_damping_parameter_changes_the_motion():
     r.run()
 
 
+@pytest.mark.slow
 def test_message_interval_disable_restore_and_request_message(session):
     _, g = session()
     hr = m2.MAVLINK_MSG_ID_HIGHRES_IMU
@@ -334,6 +338,7 @@ def test_message_interval_disable_restore_and_request_message(session):
     assert g.command(m2.MAV_CMD_NAV_TAKEOFF).result == m2.MAV_RESULT_UNSUPPORTED
 
 
+@pytest.mark.slow
 def test_request_data_stream(session):
     _, g = session()
     g.send(g.mav.request_data_stream_encode(1, 1, m2.MAV_DATA_STREAM_EXTRA1, 5, 1))
@@ -347,6 +352,7 @@ def test_request_data_stream(session):
     assert g.param_list()["SR_ATTITUDE"] == 0.0
 
 
+@pytest.mark.slow
 def test_junk_on_the_wire(session):
     v, g = session("udpin")
     rng = random.Random(1)
@@ -384,6 +390,7 @@ def test_mavlink1_selectable(session):
     assert any(m.get_type() == "ATTITUDE" for m in p.parse_buffer(frames) or [])
 
 
+@pytest.mark.slow
 def test_scaled_imu_clipping_flagged_once(session):
     _, g = session(overrides={"roll_rate_scale": 2.0})  # 55 rad/s > 32.767
     # The run's own events (start, burnout) come first; then the clipping, once.
@@ -394,6 +401,7 @@ def test_scaled_imu_clipping_flagged_once(session):
     assert {m.xgyro for m in imu} == {32767}
 
 
+@pytest.mark.slow
 def test_heartbeat_status_follows_the_run():
     s = _udp_sock()
     sc = load_scenario("normal").with_overrides({"duration_s": 0.3})
@@ -442,6 +450,7 @@ def _serial_session(baud: int, **kw) -> tuple[Vehicle, Gcs, int]:
     return v, Gcs(PtySock(master), None, True), slave
 
 
+@pytest.mark.slow
 def test_serial_pty_session_within_bandwidth():
     v, g, slave = _serial_session(921600)
     try:
@@ -459,6 +468,7 @@ def test_serial_pty_session_within_bandwidth():
         os.close(slave)
 
 
+@pytest.mark.slow
 def test_serial_slow_baud_lowers_rates_and_stays_within_line_rate():
     v, g, slave = _serial_session(19200)  # 1920 B/s: the defaults need several times that
     try:
@@ -484,6 +494,7 @@ def test_serial_slow_baud_lowers_rates_and_stays_within_line_rate():
 KEY = bytes(range(32))
 
 
+@pytest.mark.slow
 def test_signing_refuses_unsigned_writes_and_accepts_signed(session):
     _, unsigned = session("udpout", signing_key=KEY, gcs_key=KEY, gcs_sign=False)
     hb = unsigned.of("HEARTBEAT")
@@ -505,6 +516,7 @@ def test_signing_refuses_unsigned_writes_and_accepts_signed(session):
     assert ack.result == m2.MAV_RESULT_ACCEPTED and ack.get_signed()
 
 
+@pytest.mark.slow
 def test_hil_mode_messages(session):
     _, g = session("udpout", hil=True)
     hb = g.of("HEARTBEAT")
@@ -530,6 +542,7 @@ def test_hil_mode_messages(session):
     assert sum(c * c for c in q.attitude_quaternion) == pytest.approx(1.0, abs=1e-6)
 
 
+@pytest.mark.slow
 def test_hil_first_sensor_message_has_reset_bit():
     s = _udp_sock()
     sc = load_scenario("normal").with_overrides({"duration_s": 0.05})
@@ -542,6 +555,7 @@ def test_hil_first_sensor_message_has_reset_bit():
     assert all(m.fields_updated == 0x3F for m in hs[1:]) and len(hs) > 5
 
 
+@pytest.mark.slow
 def test_no_hil_messages_without_hil(session):
     _, g = session()
     msgs = g.collect_n(30, lambda m: m.get_type().startswith("HIL_")

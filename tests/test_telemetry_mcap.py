@@ -39,6 +39,7 @@ def _drain(sock: socket.socket, seconds: float = 0.3) -> list[bytes]:
     return out
 
 
+@pytest.mark.slow
 def test_run_recording_complete_ordered_with_schemas_and_raw_frames(tmp_path):
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))
@@ -106,6 +107,7 @@ def _fake_samples(rec: McapRecorder, n: int) -> None:
             time.sleep(0.03)  # let the writer flush a chunk every so often
 
 
+@pytest.mark.slow
 def test_truncated_file_recovers_up_to_last_chunk(tmp_path):
     path = tmp_path / "full.mcap"
     rec = McapRecorder(path, {"scenario": {"name": "normal"}}, chunk_size=16 * 1024,
@@ -152,6 +154,7 @@ def _wait_for_file(path: Path, size: int, timeout: float = 10.0) -> None:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+@pytest.mark.slow
 def test_sigterm_and_ctrl_c_leave_a_complete_file(tmp_path, sig):
     path = tmp_path / "term.mcap"
     proc = _run_cli(tmp_path, "--mcap", str(path))
@@ -170,6 +173,7 @@ def test_sigterm_and_ctrl_c_leave_a_complete_file(tmp_path, sig):
     assert b"interrupted" in err
 
 
+@pytest.mark.slow
 def test_kill9_of_the_process_group_is_recoverable(tmp_path):
     """SIGKILL to the emulator and its writer process: a truncated file, recovered."""
     path = tmp_path / "killed.mcap"
@@ -189,6 +193,7 @@ def test_kill9_of_the_process_group_is_recoverable(tmp_path):
     assert np.isfinite([d["yaw_rad"] for d in truth]).all()
 
 
+@pytest.mark.slow
 def test_kill9_of_the_emulator_alone_still_finishes_the_file(tmp_path):
     """The writer process sees its pipe close and finalises what it received."""
     path = tmp_path / "parent-killed.mcap"

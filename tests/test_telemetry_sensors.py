@@ -59,6 +59,7 @@ def test_ideal_readings_are_the_truth_at_the_stations():
     assert len(out) == 200 and all(r.all_valid for _, r in out)
 
 
+@pytest.mark.slow
 def test_preset_readings_are_seeded_and_noisy():
     a = _run("mems-typical", seed=1)
     b = _run("mems-typical", seed=1)
@@ -71,6 +72,7 @@ def test_preset_readings_are_seeded_and_noisy():
 
 
 @pytest.mark.parametrize("preset", [None, "mems-typical"])
+@pytest.mark.slow
 def test_retune_takes_effect_at_the_next_sample(preset):
     """A live retune mid-chunk (sample 100 of 32-sample chunks): the readings before it
     are untouched, the motion changes after it, and the readings of the whole retuned

@@ -151,6 +151,7 @@ def _vehicle_variant(tmp_path, pattern: str, replacement: str):
     (r"propellant_weight_lb = \{ value = 760\.0", "propellant_weight_lb = { value = -760.0",
      "flight.stages[0].propellant_weight_lb.value"),
 ])
+@pytest.mark.slow
 def test_bad_vehicle_file_is_one_line_naming_file_and_field(tmp_path, pattern, replacement,
                                                              field):
     veh = _vehicle_variant(tmp_path, pattern, replacement)
@@ -166,6 +167,7 @@ def test_bad_vehicle_file_is_one_line_naming_file_and_field(tmp_path, pattern, r
     ("site_latitude_deg = 91.0", "site_latitude_deg"),
     ("site_latitude_deg = -90.5", "site_latitude_deg"),
 ])
+@pytest.mark.slow
 def test_bad_launch_fields_are_one_line_naming_file_and_field(tmp_path, line, field):
     sc = tmp_path / "sc.toml"
     sc.write_text(f'format = "burnout-scenario/1"\nflight = true\n{line}\n')
