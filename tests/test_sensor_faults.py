@@ -7,6 +7,7 @@ faulted readings must equal it exactly.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -16,11 +17,11 @@ from burnout.cli import main
 from sim.errors import InputError
 from sim.instruments import ImuSample, InstrumentedStepper, Readings, build_instruments
 from sim.integrate import Stepper
-from sim.model import build_model
+from sim.model import AttitudeModel, build_model
 from sim.scenario import Scenario, load_scenario
 from sim.sensor_faults import COLUMNS, SensorFault, SensorFaultInjector, parse_sensor_faults
 from sim.units import G0_M_S2, RAD_PER_DEG
-from sim.vehicle import load_vehicle
+from sim.vehicle import Vehicle, load_vehicle
 from telemetry.mavlink_streams import highres_imu_fields_updated
 
 N = 600  # samples at 1 kHz: 0.6 s
@@ -33,12 +34,21 @@ def _matrix(out: list[tuple[object, ImuSample]]) -> tuple[np.ndarray, np.ndarray
     return x, v
 
 
+@functools.cache
+def _normal(seed: int) -> tuple[Scenario, Vehicle, AttitudeModel]:
+    """Scenario 'normal' with `seed`, its vehicle and model. The model is a frozen value
+    (the stepper keeps the state): built once per seed, as the beam's eigenproblem behind
+    it is most of the cost of a 0.6 s run."""
+    sc = load_scenario("normal").with_overrides({"seed": seed})
+    veh = load_vehicle(sc.vehicle)
+    return sc, veh, build_model(veh, sc)
+
+
 def _run(spec: str = "", preset: str | None = "mems-typical", seed: int = 3, n: int = N,
          retune_at: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(t (n,), readings (n, 7) in COLUMNS order, validity (n, 7)) of a run of 'normal'."""
-    sc = load_scenario("normal").with_overrides({"seed": seed})
-    veh = load_vehicle(sc.vehicle)
-    st = Stepper(build_model(veh, sc), 1.0 / sc.rate_hz)
+    sc, veh, model = _normal(seed)
+    st = Stepper(model, 1.0 / sc.rate_hz)
     inst = InstrumentedStepper(st, build_instruments(veh, sc, preset, extra_faults=spec))
     out = [inst.first()]
     for k in range(1, n):
