@@ -42,9 +42,10 @@ def test_hostport_parsing():
     assert parse_hostport("[::1]:9002") == ("::1", 9002)
     from sim.errors import InputError
 
-    # The library names the RunConfig field; the command line says --foxglove.
-    with pytest.raises(InputError, match=r"^foxglove: "):
+    # The library names its RunConfig field; `burnout run` renames it to --foxglove.
+    with pytest.raises(InputError, match=r"^foxglove: expected HOST:PORT") as info:
         parse_hostport("host:port")
+    assert info.value.origin == "foxglove"
 
 
 async def _client(port: int, want: dict[str, int]) -> tuple[dict, dict[str, list]]:
@@ -118,6 +119,7 @@ def test_foxglove_client_gets_advertisements_and_messages(tmp_path):
     assert result["summary"].interrupted
 
 
+@pytest.mark.slow
 def test_foxglove_port_taken_is_one_line_error(tmp_path):
     from sim.errors import InputError
 
@@ -189,3 +191,13 @@ def test_rerun_stream_to_a_viewer_server_has_one_row_per_sample(tmp_path, monkey
     rows = _rrd_rows(rrd)
     for path, n in sent.items():
         assert rows.get(path) == n, (path, rows)
+
+
+def test_bad_foxglove_address_names_the_flag(tmp_path, monkeypatch, capsys):
+    """`burnout run` renames the library's `foxglove` origin to its flag: one line, exit 2."""
+    from burnout.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "--no-mavlink", "--no-mcap", "--foxglove=host:port"]) == 2
+    err = capsys.readouterr().err
+    assert err == "burnout: error: --foxglove: expected HOST:PORT, got 'host:port'\n", err

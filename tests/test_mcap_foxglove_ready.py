@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -80,6 +81,7 @@ def _validate(path: Path) -> dict[str, int]:
     return per_topic
 
 
+@pytest.mark.slow
 def test_every_message_valid_against_its_channel_schema(faulted):
     path, _, _ = faulted
     per_topic = _validate(path)
@@ -100,6 +102,7 @@ def flight_run(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_a_flight_recording_is_valid_and_its_position_is_a_foxglove_location_fix(flight_run):
     per_topic = _validate(flight_run)
     for topic in ("/truth", "/flight", "/baro"):
@@ -119,6 +122,7 @@ def test_a_flight_recording_is_valid_and_its_position_is_a_foxglove_location_fix
     assert phases[0] == "PAD" and "FIRST_STAGE_BOOST" in phases and phases[-1] == "BURNOUT"
 
 
+@pytest.mark.slow
 def test_nan_and_dropout_are_null_with_validity(faulted):
     path, _, _ = faulted
     _, _, msgs = _read(path)
@@ -227,6 +231,7 @@ def _wait_valid(path: Path, timeout: float = 20.0) -> int:
             time.sleep(0.05)  # the writer process is finishing the file after its parent
 
 
+@pytest.mark.slow
 def test_interrupted_while_the_writer_starts_leaves_a_valid_file(tmp_path):
     """A KeyboardInterrupt inside the constructor, after the empty file is in place and
     before the writer is told to go: the empty recording stays, valid."""
@@ -245,6 +250,7 @@ def test_interrupted_while_the_writer_starts_leaves_a_valid_file(tmp_path):
     assert _valid(tmp_path / "r.mcap") == 0
 
 
+@pytest.mark.slow
 def test_ctrl_c_to_the_group_while_the_writer_boots_and_parent_exit(tmp_path):
     """Ctrl-C reaches the whole process group, also the writer process while Python boots
     in it (before it can ignore signals); then the parent dies without closing: the writer
@@ -267,6 +273,7 @@ def test_ctrl_c_to_the_group_while_the_writer_boots_and_parent_exit(tmp_path):
     assert _valid(tmp_path / "r.mcap") == 1  # the log line
 
 
+@pytest.mark.slow
 def test_recorder_never_closed_is_finished_at_exit(tmp_path):
     """An exception past every cleanup: the interpreter still exits (no wait on the writer
     process) and the file is finished."""
@@ -279,6 +286,7 @@ def test_recorder_never_closed_is_finished_at_exit(tmp_path):
     assert _wait_valid(tmp_path / "r.mcap") == 0  # the line was never handed over
 
 
+@pytest.mark.slow
 def test_parent_killed_right_after_start_leaves_a_valid_file(tmp_path):
     res = _script(tmp_path, """
         rec = McapRecorder(path, {"scenario": {"name": "normal"}})
@@ -313,12 +321,13 @@ def test_sigterm_right_after_start_never_leaves_an_invalid_file(tmp_path):
 def test_sigterm_after_the_first_output_leaves_a_valid_file(tmp_path):
     proc = _run(tmp_path)
     try:
-        # The run is under way at its first status line ("burnout: t= ..."): the start
-        # line comes before the first sample, so it does not count.
-        first = b""
-        while not first.startswith(b"burnout: t="):
-            first = proc.stderr.readline()
-            assert first, "no status line"
+        # The run is under way at its first status line ("t= ... samples=N"), after the
+        # start line (printed before the first sample since the start-up became lazy).
+        line = b""
+        for line in iter(proc.stderr.readline, b""):
+            if line.startswith(b"burnout: t="):
+                break
+        assert line.startswith(b"burnout: t="), "no status line"
         proc.send_signal(signal.SIGTERM)
         rest: list[bytes] = []
         t = threading.Thread(target=lambda: rest.append(proc.stderr.read()))
@@ -328,4 +337,7 @@ def test_sigterm_after_the_first_output_leaves_a_valid_file(tmp_path):
     finally:
         proc.kill()
     assert rc == 0, rest
-    assert _valid(tmp_path / "x.mcap") > 1000
+    # Nothing recorded is lost: the file holds every message the summary counted.
+    said = re.search(rb"MCAP: \S+ \((\d+) messages\)", rest[0])
+    assert said, rest
+    assert _valid(tmp_path / "x.mcap") == int(said.group(1)) > 1000

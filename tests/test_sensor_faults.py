@@ -7,6 +7,7 @@ faulted readings must equal it exactly.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -16,11 +17,11 @@ from burnout.cli import main
 from sim.errors import InputError
 from sim.instruments import ImuSample, InstrumentedStepper, Readings, build_instruments
 from sim.integrate import Stepper
-from sim.model import build_model
+from sim.model import AttitudeModel, build_model
 from sim.scenario import Scenario, load_scenario
 from sim.sensor_faults import COLUMNS, SensorFault, SensorFaultInjector, parse_sensor_faults
 from sim.units import G0_M_S2, RAD_PER_DEG
-from sim.vehicle import load_vehicle
+from sim.vehicle import Vehicle, load_vehicle
 from telemetry.mavlink_streams import highres_imu_fields_updated
 
 N = 600  # samples at 1 kHz: 0.6 s
@@ -33,12 +34,21 @@ def _matrix(out: list[tuple[object, ImuSample]]) -> tuple[np.ndarray, np.ndarray
     return x, v
 
 
+@functools.cache
+def _normal(seed: int) -> tuple[Scenario, Vehicle, AttitudeModel]:
+    """Scenario 'normal' with `seed`, its vehicle and model. The model is a frozen value
+    (the stepper keeps the state): built once per seed, as the beam's eigenproblem behind
+    it is most of the cost of a 0.6 s run."""
+    sc = load_scenario("normal").with_overrides({"seed": seed})
+    veh = load_vehicle(sc.vehicle)
+    return sc, veh, build_model(veh, sc)
+
+
 def _run(spec: str = "", preset: str | None = "mems-typical", seed: int = 3, n: int = N,
          retune_at: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(t (n,), readings (n, 7) in COLUMNS order, validity (n, 7)) of a run of 'normal'."""
-    sc = load_scenario("normal").with_overrides({"seed": seed})
-    veh = load_vehicle(sc.vehicle)
-    st = Stepper(build_model(veh, sc), 1.0 / sc.rate_hz)
+    sc, veh, model = _normal(seed)
+    st = Stepper(model, 1.0 / sc.rate_hz)
     inst = InstrumentedStepper(st, build_instruments(veh, sc, preset, extra_faults=spec))
     out = [inst.first()]
     for k in range(1, n):
@@ -189,6 +199,7 @@ def test_scenario_override_names_the_argument_and_the_cli_the_flag(capsys):
     assert load_scenario("normal").sensor_faults == ""
 
 
+@pytest.mark.slow
 def test_extra_faults_name_their_argument_and_the_cli_the_flag(tmp_path, capsys):
     sc, veh = load_scenario("normal"), load_vehicle("nitehawk9")
     with pytest.raises(InputError) as exc:
@@ -204,6 +215,7 @@ def test_extra_faults_name_their_argument_and_the_cli_the_flag(tmp_path, capsys)
 # ----------------------------------------------------------------------------- each kind
 
 
+@pytest.mark.slow
 def test_no_faults_is_exactly_todays_instruments(ref):
     t, x, v = ref
     sc = load_scenario("normal")
@@ -215,6 +227,7 @@ def test_no_faults_is_exactly_todays_instruments(ref):
 
 
 @pytest.mark.parametrize("preset", ["mems-typical", None])
+@pytest.mark.slow
 def test_each_kind_in_its_window_and_not_outside(ref, preset):
     _, x0, _ = ref if preset == "mems-typical" else _run(preset=None)
     out = _outside(IN)
@@ -237,12 +250,14 @@ def test_each_kind_in_its_window_and_not_outside(ref, preset):
         assert v[:, others].all() and v[out].all(), spec
 
 
+@pytest.mark.slow
 def test_saturation_clips_something_in_this_window(ref):
     # Guard for the test above: the clip at 0.3 rad/s is not a no-op on this run.
     _, x0, _ = ref
     assert np.abs(x0[IN, 1]).max() > 0.3
 
 
+@pytest.mark.slow
 def test_channel_selection(ref):
     _, x0, _ = ref
     for channel, cols in [("gyro", (0, 1, 2)), ("gyro.x", (0,)), ("gyro.z", (2,)),
@@ -256,12 +271,14 @@ def test_channel_selection(ref):
         np.testing.assert_array_equal(x[:, rest], x0[:, rest])
 
 
+@pytest.mark.slow
 def test_gyro_faults_leave_the_yaw_gyro_trace_alone(ref):
     _, x0, _ = ref
     _, x, _ = _run("gyro:bias=1@0.1-")
     np.testing.assert_array_equal(x[:, 6], x0[:, 6])
 
 
+@pytest.mark.slow
 def test_open_ended_window_runs_to_the_end(ref):
     _, x0, _ = ref
     _, x, _ = _run("accel.x:bias=-2g@0.4-")
@@ -269,6 +286,7 @@ def test_open_ended_window_runs_to_the_end(ref):
     np.testing.assert_array_equal(x[:400], x0[:400])
 
 
+@pytest.mark.slow
 def test_units_reach_the_readings(ref):
     _, x0, _ = ref
     _, x, _ = _run("gyro.z:bias=10deg/s@0.2-0.3;yaw_gyro:stuck=2deg@0.2-0.3")
@@ -276,6 +294,7 @@ def test_units_reach_the_readings(ref):
     assert (x[IN, 6] == math.radians(2)).all()
 
 
+@pytest.mark.slow
 def test_stuck_from_the_first_sample_holds_the_first_reading(ref):
     _, x0, _ = ref
     _, x, _ = _run("accel:stuck@0-0.1")
@@ -371,6 +390,7 @@ def test_batches_of_32_and_one_at_a_time_equal_the_whole():
     assert not whole[1][63, 5] and whole[1][62, 5] and whole[1][64, 5]
 
 
+@pytest.mark.slow
 def test_the_runs_faults_equal_the_batch_function_on_the_reference(ref):
     t, x0, _ = ref
     spec = ("gyro.x:stuck@0.31-0.45;gyro.y:bias=0.5@0.1-;accel:saturate=0.2@0.25-0.5;"
@@ -383,6 +403,7 @@ def test_the_runs_faults_equal_the_batch_function_on_the_reference(ref):
     assert not v.all()
 
 
+@pytest.mark.slow
 def test_retune_with_faults():
     base_t, base, _ = _run("", preset=None, n=300, retune_at=150)
     _, x, v = _run("gyro:stuck@0.14-0.2;accel.y:bias=1@0.1-", preset=None, n=300,

@@ -387,6 +387,7 @@ def test_nitehawk_pitch_inertia_matches_the_paper(nitehawk):
     assert ratio == pytest.approx(1.0, rel=0.02)
 
 
+@pytest.mark.slow
 def test_nitehawk_calibrated_to_32_hz(nitehawk):
     """First free-free mode of the continuous vehicle is Witte's measured 32 Hz (paper,
     mechanical models paragraph) within 0.5 %, and the stored ei_scale is the one

@@ -21,6 +21,14 @@ from sim.errors import InputError
 FLIGHT_CHANNELS = ("height", "speed", "axial_accel_m_s2", "alt_msl_m", "speed_m_s",
                    "axial_specific_force_m_s2")
 
+# The replay library's argument names (the origins of its InputErrors) -> the flags that
+# carry them: `replay.load.load_recording`/`remap_axes`/`load_simulation`,
+# `replay.session.align` (`how`), `replay.band.simulate_band` (`runs`). `burnout play`
+# reads recordings through the same functions.
+FLAGS = {"fmt": "--format", "columns": "--columns", "imu": "--imu", "axes": "--axes",
+         "simulation": "--sim", "how": "--align", "runs": "--runs"}
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("replay", help="compare recorded flight gyro traces with a simulation",
                        description="Read recorded gyro traces (CSV, CATS, Altus Metrum, "
@@ -82,6 +90,13 @@ def _check_suffix(flag: str, value: str | None, suffix: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    try:
+        return _replay(args)
+    except InputError as exc:
+        raise exc.renamed(FLAGS) from None
+
+
+def _replay(args: argparse.Namespace) -> int:
     from replay.load import load_recording, load_simulation, remap_axes, simulate_scenario
     from replay.session import compare_flight, flights_table, parse_offset, unique_labels
 
