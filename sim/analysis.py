@@ -36,7 +36,8 @@ def oscillation_frequency_hz(
     t = np.asarray(t_s, dtype=float)
     v = np.asarray(y, dtype=float)
     sel = (t >= t_center_s - window_s / 2) & (t <= t_center_s + window_s / 2)
-    z = zero_crossings(t[sel], v[sel] - np.mean(v[sel])) if np.count_nonzero(sel) > 3 else []
+    z = (zero_crossings(t[sel], v[sel] - np.mean(v[sel])) if np.count_nonzero(sel) > 3
+         else np.empty(0))
     if len(z) < 3:
         return float("nan")
     freq = 1.0 / (z[2:] - z[:-2])

@@ -390,7 +390,7 @@ def _assemble_dimensionless(
     np.add.at(
         G, (np.repeat(grow[:, :, None], 4, axis=2), np.repeat(edofs[:, None, :], n_g, axis=1)), gb
     )
-    for r, i in enumerate(joint_idx, start=n_el * n_g):
+    for r, i in enumerate(joint_idx.tolist(), start=n_el * n_g):
         sk = math.sqrt(k_joint[i])
         G[r, s_aft[i]] += sk
         G[r, s_fwd[i]] -= sk

@@ -51,7 +51,10 @@ class ElasticCoupling(Protocol):
     part of f1 through Eq. 5).
     """
 
-    n_modes: int
+    @property
+    def n_modes(self) -> int:
+        """How many modal coordinates the coupling appends (read-only)."""
+        ...
 
     def contribute(self, c: Coefficients, A: Array, b: Array, layout: Layout) -> None: ...
 

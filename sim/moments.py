@@ -43,7 +43,10 @@ class Coefficients:
 class MomentTerm(Protocol):
     """A perturbing moment. `moment` gives (M2, M3) in N m on the times of `c`."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """What the moment is, for summaries (read-only: the terms are frozen)."""
+        ...
 
     def moment(self, c: Coefficients) -> tuple[Array, Array]: ...
 

@@ -249,10 +249,10 @@ def load_structure_table(
                 raise rd.fail(fld, f"stations on the {dx_in} in grid", float(v))
 
     mass_segs = _piecewise_segments(rd, data.get("mass"), "mass", "mass_lb_per_in")
-    for i, (st, _) in enumerate(mass_segs):
-        on_grid(st, f"mass[{i}].stations_in")
+    for i, (stations, _) in enumerate(mass_segs):
+        on_grid(stations, f"mass[{i}].stations_in")
     ei_segs = _piecewise_segments(rd, data.get("stiffness"), "stiffness", "ei_lb_in2")
-    ends = sorted((float(st[0]), float(st[-1]), i) for i, (st, _) in enumerate(ei_segs))
+    ends = sorted((float(sts[0]), float(sts[-1]), i) for i, (sts, _) in enumerate(ei_segs))
     pos = 0.0
     for a, b, i in ends:
         on_grid(ei_segs[i][0], f"stiffness[{i}].stations_in")
@@ -291,7 +291,8 @@ def load_structure_table(
         mass = rd.number(rd.get(t, "mass_lb", f"{f}.mass_lb"), f"{f}.mass_lb")
         lumped.append((st * M_PER_IN, mass * KG_PER_LB))
 
-    joint_x = joint_k = None
+    joint_x: float | None = None
+    joint_k: float | None = None
     joints = data.get("joints", [])
     if not isinstance(joints, list) or len(joints) > 1:
         raise rd.fail("joints", "an array of at most one joint table")
@@ -307,7 +308,7 @@ def load_structure_table(
         k = rd.quantity(
             t, "stiffness_lb_in_per_rad", f"{f}.stiffness_lb_in_per_rad", allow_zero=True
         )
-        joint_x, joint_k = st * M_PER_IN, k * N_M_RAD_PER_LBF_IN_RAD
+        joint_x, joint_k = float(st * M_PER_IN), float(k * N_M_RAD_PER_LBF_IN_RAD)
 
     reference: dict[str, float] = {}
     ref = data.get("reference", {})

@@ -284,7 +284,7 @@ class TwoBodyModel:
     def angular_momentum(self, y: list[float] | Array) -> Array:
         """Total angular momentum about the system mass center, inertial frame (kg m^2/s)."""
         p = self.params
-        RA, RB = _mat(tuple(y[0:4])), _mat(tuple(y[4:8]))  # type: ignore[arg-type]
+        RA, RB = _mat(tuple(y[0:4])), _mat(tuple(y[4:8]))
         wa, wb = tuple(float(v) for v in y[8:11]), tuple(float(v) for v in y[11:14])
         IA = _inertia_world(RA, p.main_polar_kg_m2, p.main_transverse_kg_m2)
         IB = _inertia_world(RB, p.payload_polar_kg_m2, p.payload_transverse_kg_m2)
@@ -294,7 +294,7 @@ class TwoBodyModel:
     def energy(self, y: list[float] | Array) -> tuple[float, float]:
         """(mechanical energy (J): rotation, orbital and joint springs; damper power (W))."""
         p = self.params
-        RA, RB = _mat(tuple(y[0:4])), _mat(tuple(y[4:8]))  # type: ignore[arg-type]
+        RA, RB = _mat(tuple(y[0:4])), _mat(tuple(y[4:8]))
         wa, wb = tuple(float(v) for v in y[8:11]), tuple(float(v) for v in y[11:14])
         IA = _inertia_world(RA, p.main_polar_kg_m2, p.main_transverse_kg_m2)
         IB = _inertia_world(RB, p.payload_polar_kg_m2, p.payload_transverse_kg_m2)
@@ -524,7 +524,7 @@ def readings(model: TwoBodyModel, t_s: Array, states: Array) -> TwoBodyRun:
     H = np.zeros((n, 3))
     for i in range(n):
         y = states[i]
-        RA, RB = _mat(tuple(y[0:4])), _mat(tuple(y[4:8]))  # type: ignore[arg-type]
+        RA, RB = _mat(tuple(y[0:4])), _mat(tuple(y[4:8]))
         xa, xb = np.array(_col(RA, 0)), np.array(_col(RB, 0))
         h = model.angular_momentum(y)
         H[i] = h
