@@ -25,7 +25,7 @@ FLAG_OF_ARGUMENT = {
     "overrides": "--set",  # Scenario.with_overrides
     "preset": "--sensors",  # sim.instruments.build_instruments / InstrumentSuite.from_preset
     "extra_faults": "--sensor-faults",  # sim.instruments.build_instruments
-    "sensor_faults": "--sensor-faults",  # telemetry.runner.RunConfig.sensor_faults
+    "sensor_faults": "--sensor-faults",  # telemetry.run_config.RunConfig.sensor_faults
 }
 
 

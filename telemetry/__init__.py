@@ -21,8 +21,8 @@ import importlib
 from typing import Any
 
 _EXPORTS = {
-    "RunConfig": "telemetry.runner",
-    "RunSummary": "telemetry.runner",
+    "RunConfig": "telemetry.run_config",
+    "RunSummary": "telemetry.run_config",
     "Runner": "telemetry.runner",
     "run": "telemetry.runner",
     "McapRecorder": "telemetry.mcap_recorder",

@@ -18,24 +18,17 @@ from __future__ import annotations
 import dataclasses
 import gc
 import json
-import platform
-import socket
 import sys
 import threading
 import time
 from array import array
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from datetime import UTC, datetime
-from importlib import metadata as importlib_metadata
-from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
 from sim.errors import InputError
-from sim.scenario import Scenario
 from telemetry import udp_plain
 from telemetry.faults import (
-    FaultAssignment,
     FaultEvent,
     FaultParams,
     FaultSpecError,
@@ -44,122 +37,22 @@ from telemetry.faults import (
     lazy_fault_rngs,
     parse_fault_option,
 )
-from telemetry.links import DEFAULT_MAVLINK, local_address_for, open_link, parse_endpoint
-from telemetry.pacing import Pacer, PacerStats
+from telemetry.links import open_link, parse_endpoint
+from telemetry.pacing import Pacer
+from telemetry.run_config import (
+    RunConfig,
+    RunConfigError,
+    RunSummary,
+    software_versions,
+)
 
 if TYPE_CHECKING:
     from sim.integrate import Stepper
     from telemetry.flight_feed import FlightFeed, FlightSample
     from telemetry.mavlink_vehicle import MavlinkVehicle
-    from telemetry.mcap_recorder import RecorderStats
 
 GCS_TIMEOUT_S = 5.0
 SWITCH_INTERVAL_S = 2e-4
-
-
-class RunConfigError(InputError):
-    """A bad value of a RunConfig field: the field's name is the error's `origin` (the
-    library argument that carried it), `detail` says what was expected. The command line
-    maps the field to its flag (burnout/commands/run.py, `InputError.renamed`); the
-    library knows no flags."""
-
-    def __init__(self, field: str, text: str) -> None:
-        super().__init__(text, origin=field)
-
-
-@dataclass(frozen=True)
-class RunConfig:
-    """Everything a run needs. Times in s, rates in Hz; speed None = as fast as possible."""
-
-    scenario: Scenario
-    vehicle_file: str | None = None
-    speed: float | None = 1.0
-    mavlink: tuple[str, ...] = (DEFAULT_MAVLINK,)
-    mavlink_version: int = 2
-    sysid: int = 1
-    hil: bool = False
-    stream_rates: tuple[tuple[str, float], ...] = ()
-    signing_key: bytes | None = None
-    udp: str | None = None
-    udp_format: str = "binary"  # or "json"
-    mcap: str | None = None  # path; None = no recording
-    sensors: str | None = None
-    linger_s: float = 0.0  # keep answering (in STANDBY) after the end
-    status: str = "auto"  # "auto" (tty line or periodic lines), "lines", "off"
-    record_lateness: bool = False
-    prefetch: bool = True  # compute the next chunk of samples on a worker thread
-    faults: tuple[FaultAssignment, ...] = ()  # link faults; () = the scenario's link_faults
-    sensor_faults: str = ""  # added after the scenario's sensor_faults (--sensor-faults)
-    scenario_origin: str = ""  # where the scenario came from, for error messages
-    # Live viewing (telemetry.live); off by default, and then the loop does not pay for it.
-    foxglove: str | None = None  # Foxglove WebSocket server "HOST:PORT" ("" = 127.0.0.1:8765)
-    rerun: bool = False  # spawn a Rerun viewer and stream gyro/attitude to it
-    rerun_connect: str | None = None  # or stream to this Rerun gRPC URL
-
-
-@dataclass
-class RunSummary:
-    """What happened. `lateness_s` is per sample when RunConfig.record_lateness."""
-
-    samples: int
-    pacer: PacerStats
-    interrupted: bool
-    sim_time_s: float
-    frames: dict[str, int]
-    parse_errors: int
-    refused: int
-    udp_sent: int
-    mcap: RecorderStats | None
-    notes: list[str] = field(default_factory=list)
-    lateness_s: array | None = None
-    faults: dict[str, dict[str, int]] = field(default_factory=dict)  # endpoint -> kind -> n
-
-
-def default_mcap_path(scenario: Scenario, now: datetime | None = None) -> str:
-    """runs/YYYYMMDD-HHMMSS-<scenario>.mcap (UTC)."""
-    now = now or datetime.now(UTC)
-    safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in scenario.name)
-    return str(Path("runs") / f"{now:%Y%m%d-%H%M%S}-{safe}.mcap")
-
-
-def software_versions() -> dict[str, str]:
-    """Versions of the package and the libraries the recording depends on."""
-    out = {"python": platform.python_version()}
-    for dist in ("burnout", "numpy", "scipy", "pymavlink", "mcap", "foxglove-sdk"):
-        try:
-            out[dist] = importlib_metadata.version(dist)
-        except importlib_metadata.PackageNotFoundError:
-            out[dist] = "unknown"
-    return out
-
-
-class _UdpSender:
-    def __init__(self, target: str, fmt: str) -> None:
-        try:
-            self.addr = udp_plain.parse_hostport(target)
-        except ValueError as exc:
-            raise RunConfigError("udp", str(exc)) from None
-        if fmt not in ("binary", "json"):
-            raise RunConfigError("udp_format", f"expected binary or json, got {fmt!r}")
-        self.encode = udp_plain.encode_binary if fmt == "binary" else udp_plain.encode_json
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setblocking(False)
-        local = local_address_for(self.addr[0])
-        self.sock.bind((local, 0))
-        self.seq = 0
-        self.sent = 0
-        self.dropped = 0
-
-    def send(self, s: udp_plain.UdpSample) -> None:
-        try:
-            self.sock.sendto(self.encode(s), self.addr)
-            self.sent += 1
-        except OSError:  # nobody listening (ICMP) or a full buffer: counted, not fatal
-            self.dropped += 1
-        self.seq += 1
-
-    def close(self) -> None:
-        self.sock.close()
 
 
 class Runner:
@@ -199,7 +92,7 @@ class Runner:
                 # Every link is wrapped (a pass-through without faults) so that the FLT_*
                 # parameters can switch faults on at run time.
                 self.links.append(FaultyLink(inner, spec, rng, self._link_clock, self._on_fault))
-            self.udp = _UdpSender(config.udp, config.udp_format) if config.udp else None
+            self.udp = udp_plain.UdpSender(config.udp, config.udp_format) if config.udp else None
             self.recorder = None
             self.live = None
             self._outputs: list = []
@@ -709,25 +602,3 @@ def run(config: RunConfig, stop: threading.Event | None = None,
     if on_ready is not None:
         on_ready(runner)
     return runner.run(stop)
-
-
-def describe(summary: RunSummary) -> list[str]:
-    """Final summary lines for stderr."""
-    p = summary.pacer
-    lines = [
-        f"{'interrupted' if summary.interrupted else 'done'}: {summary.samples} samples, "
-        f"simulated {summary.sim_time_s:.3f} s in {p.elapsed_s:.3f} s wall, "
-        f"{p.late} late (max {p.max_lateness_s * 1e3:.2f} ms)",
-        "MAVLink frames sent: " + (", ".join(f"{k} {v}" for k, v in sorted(summary.frames.items()))
-                                   or "none"),
-    ]
-    if summary.parse_errors:
-        lines.append(f"MAVLink input ignored: {summary.parse_errors} bad frames")
-    if summary.udp_sent:
-        lines.append(f"plain UDP datagrams sent: {summary.udp_sent}")
-    if summary.mcap is not None:
-        m = summary.mcap
-        lines.append(f"MCAP: {m.path} ({sum(m.messages.values())} messages)")
-    lines += summary.notes
-    return lines
-

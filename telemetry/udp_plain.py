@@ -26,8 +26,12 @@ from __future__ import annotations
 
 import json
 import math
+import socket
 import struct
 from dataclasses import dataclass
+
+from telemetry.links import local_address_for
+from telemetry.run_config import RunConfigError
 
 MAGIC = b"BRNT"
 VERSION = 1
@@ -232,3 +236,37 @@ def parse_hostport(text: str) -> tuple[str, int]:
 def finite(x: float) -> float:
     """NaN and infinities would be valid float32 but break JSON readers: send 0 instead."""
     return x if math.isfinite(x) else 0.0
+
+
+class UdpSender:
+    """The plain-UDP stream of a run: one datagram per sample to `target` (HOST:PORT) in
+    `fmt` ("binary" or "json"), from a non-blocking socket bound to the matching local
+    address; datagrams the OS refuses are counted, never fatal. Bad values raise
+    RunConfigError naming the RunConfig field (udp, udp_format)."""
+
+    def __init__(self, target: str, fmt: str) -> None:
+        try:
+            self.addr = parse_hostport(target)
+        except ValueError as exc:
+            raise RunConfigError("udp", str(exc)) from None
+        if fmt not in ("binary", "json"):
+            raise RunConfigError("udp_format", f"expected binary or json, got {fmt!r}")
+        self.encode = encode_binary if fmt == "binary" else encode_json
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setblocking(False)
+        local = local_address_for(self.addr[0])
+        self.sock.bind((local, 0))
+        self.seq = 0
+        self.sent = 0
+        self.dropped = 0
+
+    def send(self, s: UdpSample) -> None:
+        try:
+            self.sock.sendto(self.encode(s), self.addr)
+            self.sent += 1
+        except OSError:  # nobody listening (ICMP) or a full buffer: counted, not fatal
+            self.dropped += 1
+        self.seq += 1
+
+    def close(self) -> None:
+        self.sock.close()

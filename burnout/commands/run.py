@@ -20,7 +20,7 @@ from telemetry.pacing import check_paced_rate, parse_speed
 
 if TYPE_CHECKING:
     from telemetry.faults import FaultAssignment
-    from telemetry.runner import RunConfig
+    from telemetry.run_config import RunConfig
 
 
 def _speed(text: str) -> float | None:
@@ -159,7 +159,7 @@ def _signing_key(path: str | None) -> bytes | None:
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:
     """The RunConfig the command line describes (raises InputError on bad values)."""
-    from telemetry.runner import RunConfig, default_mcap_path
+    from telemetry.run_config import RunConfig, default_mcap_path
 
     if args.seed is not None:
         args.overrides = [*args.overrides, ("seed", str(args.seed))]
@@ -194,7 +194,8 @@ FLAGS = {"udp": "--udp", "udp_format": "--udp-format", "mavlink_version": "--mav
 
 
 def run(args: argparse.Namespace) -> int:
-    from telemetry.runner import Runner, describe
+    from telemetry.run_config import describe
+    from telemetry.runner import Runner
 
     stop = getattr(args, "stop", None)
     previous: dict = {}
