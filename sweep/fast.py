@@ -64,7 +64,7 @@ from sweep.coefficients import (
     NotReducibleError,
     PerRunCoefficients,
 )
-from sweep.metrics import RunMetrics, metrics_from_angles
+from sweep.metrics import ConeInputs, RunMetrics, metrics_from_angles
 from sweep.spec import SweepSpec, Vary
 
 Array = NDArray[np.float64]
@@ -181,16 +181,22 @@ def _advance(nodes: NodeMatrices, h_s: Array, z: Array,
 
 
 def integrate_angles(plan: FastPlan, x0: Array, coeffs: Coefficients,
-                     layout: Layout) -> tuple[Array, Array]:
-    """Pitch and yaw (rad) of every run on the output grid, (R, n+1) each, from initial
-    states `x0` (R, d): fine steps on the full state, then coarse ones on the rigid states
-    with the output samples between coarse nodes by cubic Hermite interpolation."""
+                     layout: Layout) -> tuple[Array, Array, Array, Array]:
+    """Pitch, yaw (rad), pitch rate and yaw rate (rad/s, non-rolling frame) of every run
+    on the output grid, (R, n+1) each, from initial states `x0` (R, d): fine steps on the
+    full state, then coarse ones on the rigid states with the output samples between
+    coarse nodes by cubic Hermite interpolation (the rates: the interpolant's derivative,
+    the node rates exactly at the nodes, so that its integral is the interpolated angle)."""
     R = x0.shape[0]
     n = plan.n_samples
     pitch = np.empty((R, n + 1))
     yaw = np.empty((R, n + 1))
+    pitch_rate = np.empty((R, n + 1))
+    yaw_rate = np.empty((R, n + 1))
     ip, iy = layout.pitch, layout.yaw
+    iwp, iwy = layout.pitch_rate, layout.yaw_rate
     pitch[:, 0], yaw[:, 0] = x0[:, ip], x0[:, iy]
+    pitch_rate[:, 0], yaw_rate[:, 0] = x0[:, iwp], x0[:, iwy]
     z = np.concatenate([x0, np.ones((R, 1))], axis=1).T  # (m, R): runs last
     t0, h = plan.fine_steps()
     if t0.size:
@@ -202,10 +208,11 @@ def integrate_angles(plan: FastPlan, x0: Array, coeffs: Coefficients,
             if (j + 1) % sub == 0:
                 k = (j + 1) // sub
                 pitch[:, k], yaw[:, k] = zj[ip] * s[ip], zj[iy] * s[iy]
+                pitch_rate[:, k], yaw_rate[:, k] = zj[iwp] * s[iwp], zj[iwy] * s[iwy]
 
         z = _advance(nodes, h, z / s, fine) * s
     if plan.split >= n:
-        return pitch, yaw
+        return pitch, yaw, pitch_rate, yaw_rate
     keep = _rigid_set(layout)
     col = {int(q): i for i, q in enumerate(keep)}
     out4 = np.array([col[ip], col[iy], col[layout.pitch_rate], col[layout.yaw_rate]])
@@ -227,10 +234,14 @@ def integrate_angles(plan: FastPlan, x0: Array, coeffs: Coefficients,
     h00, h01 = (1 + 2 * u) * (1 - u) ** 2, u * u * (3 - 2 * u)
     h10, h11 = u * (1 - u) ** 2 * hs, u * u * (u - 1) * hs
     w = [x[:, None] for x in (h00, h10, h01, h11)]
-    for c, out in ((0, pitch), (1, yaw)):
+    # d/dt of the same interpolant: (6u^2 - 6u)/h (y0 - y1) + (3u^2 - 4u + 1) r0 + (3u^2 - 2u) r1
+    g = [x[:, None] for x in ((6 * u * u - 6 * u) / hs, 3 * u * u - 4 * u + 1, 3 * u * u - 2 * u)]
+    for c, out, rate in ((0, pitch, pitch_rate), (1, yaw, yaw_rate)):
         out[:, plan.split:] = (w[0] * at[step, c] + w[1] * at[step, c + 2]
                                + w[2] * at[step + 1, c] + w[3] * at[step + 1, c + 2]).T
-    return pitch, yaw
+        rate[:, plan.split:] = (g[0] * (at[step, c] - at[step + 1, c])
+                                + g[1] * at[step, c + 2] + g[2] * at[step + 1, c + 2]).T
+    return pitch, yaw, pitch_rate, yaw_rate
 
 
 
@@ -366,12 +377,32 @@ def _affine_batch(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenari
 
 
 def _integrate_planned(plan: FastPlan, coeffs: Coefficients, x0: Array,
-                       layout: Layout) -> tuple[Array, Array]:
+                       layout: Layout) -> tuple[Array, Array, Array, Array]:
     try:
         return integrate_angles(plan, x0, coeffs, layout)
     except NotReducibleError:  # a run's rigid rows read the modes on a coarse node
         full = dataclasses.replace(plan, split=plan.n_samples, coarse=1)
         return integrate_angles(full, x0, coeffs, layout)
+
+
+_CONE_FIELDS = ("roll_rate_rad_s", "stiffness_n_m_rad", "damping_n_m_s_rad")
+
+
+def _affine_cone_inputs(vehicle: Vehicle, coeffs: AffineCoefficients, t_s: Array) -> ConeInputs:
+    """Roll rate, restoring and damping of every run on `t_s`, by the same affine model
+    as the runs' matrices: base + sum_f theta_f (probe_f - base) / step_f. These
+    coefficients are entries of A(t) times an inertia (A[w2, w3], A[w2, w2]) or enter it
+    through a scale, so the check of `_affine_batch` covers them; the inertias are the
+    vehicle's."""
+    cs = [m.coefficients(t_s) for m in coeffs.models]
+    w = coeffs.theta / coeffs.steps  # (R, F)
+    arrays: dict[str, Array] = {}
+    for name in _CONE_FIELDS:
+        c0 = np.asarray(getattr(cs[0], name), dtype=float)
+        d = np.stack([np.asarray(getattr(c, name), dtype=float) - c0 for c in cs[1:]]) \
+            if len(cs) > 1 else np.zeros((0, c0.size))
+        arrays[name] = c0[None, :] + w @ d
+    return ConeInputs(**arrays, ixx_kg_m2=vehicle.ixx_kg_m2, itrans_kg_m2=vehicle.iyy_kg_m2)
 
 
 def fast_metrics(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario],
@@ -390,8 +421,10 @@ def fast_metrics(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario
         affine = _affine_batch(spec, vehicle, batch, nodes, cache)
         if affine is not None:
             coeffs, x0, plan = affine
-            pitch, yaw = _integrate_planned(plan, coeffs, x0, coeffs.models[0].layout)
-            for k, mt in enumerate(metrics_from_angles(t, pitch, yaw)):
+            pitch, yaw, wp, wy = _integrate_planned(plan, coeffs, x0, coeffs.models[0].layout)
+            cone = _affine_cone_inputs(vehicle, coeffs, t)
+            for k, mt in enumerate(metrics_from_angles(t, pitch, yaw, rates_rad_s=(wp, wy),
+                                                       cone=cone)):
                 out[a + k] = mt
             continue
         # One model per run, each with its own plan (so a run's numbers do not depend on
@@ -405,10 +438,16 @@ def fast_metrics(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario
             for b in range(0, len(members), PER_RUN_BATCH):
                 part = members[b : b + PER_RUN_BATCH]
                 mods = tuple(models[k] for k in part)
-                pitch, yaw = _integrate_planned(
+                pitch, yaw, wp, wy = _integrate_planned(
                     plan, PerRunCoefficients(mods),
                     np.stack([mod.initial_state() for mod in mods]), layout)
-                for k, mt in zip(part, metrics_from_angles(t, pitch, yaw), strict=True):
+                cs = [mod.coefficients(t) for mod in mods]
+                cone = ConeInputs(np.stack([c.roll_rate_rad_s for c in cs]),
+                                  np.stack([c.stiffness_n_m_rad for c in cs]),
+                                  np.stack([c.damping_n_m_s_rad for c in cs]),
+                                  vehicle.ixx_kg_m2, vehicle.iyy_kg_m2)
+                for k, mt in zip(part, metrics_from_angles(t, pitch, yaw, rates_rad_s=(wp, wy),
+                                                           cone=cone), strict=True):
                     out[a + k] = mt
     return [mt for mt in out if mt is not None]
 

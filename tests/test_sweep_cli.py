@@ -29,8 +29,10 @@ def test_sweep_writes_results_summary_and_plot(tmp_path, capsys):
                             "--vary", "rigid=[true,false]", "--out", str(out),
                             "--plot", str(png))
     assert code == 0
-    assert "above the 5 deg spec (peak total angle): 0/4 = 0.0 % (95 % Wilson interval" in stdout
-    assert "Spearman rank correlation with the peak angle:" in stdout
+    # 1 s is far from vacuum (about 24.5 s): the spec line says so instead of a fraction.
+    assert "above the 5 deg spec (exo cone): no run reached vacuum in 1 s" in stdout
+    assert "max 2.2" in stdout and "above 5 deg: 0/4" in stdout  # the peak angle, reported
+    assert "Spearman rank correlation with the peak angle:" in stdout  # no exo cone here
     assert png.stat().st_size > 10_000
     definition, res = read_results(out)
     assert definition["vary"] == ["roll_rate_scale=normal(1.0, 0.05)", "rigid=[true, false]"]
@@ -40,6 +42,21 @@ def test_sweep_writes_results_summary_and_plot(tmp_path, capsys):
     code, stdout, _ = _main(capsys, *TINY, "--vary", "roll_rate_scale=normal(1,0.05)",
                             "--vary", "rigid=[true,false]", "--out", str(out))
     assert code == 0 and "4 runs already there, 0 computed" in stdout
+
+
+@pytest.mark.slow
+def test_default_duration_reaches_vacuum(tmp_path, capsys):
+    """Without --duration the sweep runs past vacuum (the paper's vehicle: restoring and
+    damping below 1e-4 of their burnout values at about 24.5 s, docs/paper-comparison.md
+    rows 7-9), so every run has an exo cone and the fraction is over all of them."""
+    out = tmp_path / "r.csv"
+    code, stdout, _ = _main(capsys, "sweep", "case5", "--n", "3", "--in-process", "--quiet",
+                            "--vary", "restoring_scale=normal(1,0.05)", "--out", str(out))
+    assert code == 0
+    definition, res = read_results(out)
+    assert 25.0 <= float(definition["duration_s"]) <= 35.0  # type: ignore[arg-type]
+    assert list(res.vacuum_reached) == [1.0, 1.0, 1.0]
+    assert "above the 5 deg spec (exo cone, runs that reached vacuum): 0/3 = 0.0 %" in stdout
 
 
 @pytest.mark.parametrize(

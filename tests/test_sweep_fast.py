@@ -29,6 +29,12 @@ from sweep.spec import run_scenario
 FAST_ANGLE_TOL_DEG = 1e-4
 FAST_TIME_TOL_S = 1e-4
 FAST_FREQ_TOL_HZ = 1e-5
+# The exo cone (sim.coning on the fast path's rates: at the coarse nodes exact, between
+# them the derivative of the Hermite interpolant): measured at most 2.2e-5 deg on the cone
+# and the 6 s extrapolation, 1.5e-6 /s on the growth rate over 30 s case5, normal and
+# lock-in sweeps (tests/test_sweep_cone.py); the bounds leave a factor of 4 or more.
+FAST_CONE_TOL_DEG = 1e-4
+FAST_GROWTH_TOL_PER_S = 1e-5
 
 
 def _assert_metrics_close(fast, ref):
@@ -39,7 +45,9 @@ def _assert_metrics_close(fast, ref):
             continue
         tol = {"peak_angle_deg": FAST_ANGLE_TOL_DEG, "exit_angle_deg": FAST_ANGLE_TOL_DEG,
                "peak_time_s": 1e-9, "exceed_time_s": FAST_TIME_TOL_S,
-               "yaw_frequency_hz": FAST_FREQ_TOL_HZ}[name]
+               "yaw_frequency_hz": FAST_FREQ_TOL_HZ, "exo_cone_deg": FAST_CONE_TOL_DEG,
+               "vacuum_reached": 0.0, "cone_growth_per_s": FAST_GROWTH_TOL_PER_S,
+               "paper_extrapolation_deg": FAST_CONE_TOL_DEG}[name]
         assert abs(a - b) <= tol, (name, a, b)
 
 

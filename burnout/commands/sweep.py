@@ -32,7 +32,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="Monte Carlo dispersion: the fraction of runs above the 5 deg coning spec",
         description="Run a scenario N times with fields drawn from distributions "
         "(--vary FIELD=normal(m,sd)|uniform(lo,hi)|lognormal(mu,sigma)|[a,b,...]|bernoulli(p)) "
-        "and summarise the peak coning angle against the +-5 deg specification. "
+        "and summarise the exo-atmospheric cone against the +-5 deg specification. "
         "See docs/sweep.md.",
     )
     p.add_argument("scenario", help="packaged scenario name or a scenario .toml file")
@@ -44,7 +44,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="correlate two varied fields (Gaussian copula; repeatable)")
     p.add_argument("--seed", type=_int("a seed", 0), metavar="N",
                    help="seed of the draws (default: the scenario's seed)")
-    p.add_argument("--duration", type=positive_float("a duration in seconds"), metavar="S")
+    p.add_argument("--duration", type=positive_float("a duration in seconds"), metavar="S",
+                   help="run duration (default: long enough to reach vacuum, "
+                        "sweep.metrics.vacuum_duration_s of the scenario)")
     p.add_argument("--rate", type=positive_float("a sample rate in Hz"), metavar="HZ",
                    help="sample rate (default 200 Hz: the metrics need no more)")
     p.add_argument("--out", metavar="FILE",
@@ -93,6 +95,15 @@ def run(args: argparse.Namespace) -> int:
     if args.duration is not None:
         overrides["duration_s"] = args.duration
     base = sc.with_overrides(overrides)
+    if args.duration is None:
+        # The spec is about the exo cone: by default run until the base scenario's
+        # restoring and damping have gone (vacuum) and a few seconds past it.
+        from sim.model import build_model
+        from sweep.metrics import vacuum_duration_s
+
+        need = vacuum_duration_s(build_model(load_vehicle(base.vehicle), base))
+        if need > base.duration_s:
+            base = base.with_overrides({"duration_s": need})
     seed = sc.seed if args.seed is None else args.seed
     spec = make_spec(base, args.vary, args.n, seed, args.scenario, args.correlate, flags)
     vehicle = load_vehicle(base.vehicle)

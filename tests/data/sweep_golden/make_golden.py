@@ -37,6 +37,11 @@ CASES: dict[str, list[str]] = {
                      "--vary", "restoring_scale=normal(1,0.1)",
                      "--vary", "yaw_rad=normal(0.035,0.01)",
                      "--vary", "thrust_misalignment_rad=normal(0,0.002)"],
+    # the default duration (past vacuum, issue 13): the exo cone columns and the summary's
+    # fraction of the exo cone; the affine path with coarse steps to 30 s
+    "case5_vacuum": ["case5", "--n", "3", "--seed", "6",
+                     "--vary", "restoring_scale=normal(1,0.1)",
+                     "--vary", "roll_rate_scale=normal(1,0.05)"],
 }
 
 
