@@ -77,11 +77,11 @@ def sweep_figure(results: SweepResults, summary: Summary, path: str | Path,
     if summary.correlated_with == "exo cone":
         keep = results.vacuum_reached > 0.5
         value, label = results.exo_cone_deg[keep], "exo cone (deg)"
-        title = f"{summary.n_fail}/{summary.n_reached} above spec (exo cone)"
+        heading = f"{summary.n_fail}/{summary.n_reached} above spec (exo cone)"
     else:
         keep = np.ones(len(results), dtype=bool)
         value, label = results.peak_angle_deg, "peak total angle (deg)"
-        title = f"{summary.n_peak_fail}/{summary.n} above spec (peak angle; vacuum not reached)"
+        heading = f"{summary.n_peak_fail}/{summary.n} above spec (peak angle; vacuum not reached)"
     # Bins from 0 past both the data and the spec, so the distance to the line shows.
     top_deg = max(1.2 * SPEC_LIMIT_DEG, 1.05 * float(np.max(value, initial=0.0)))
     ax.hist(value, bins=np.linspace(0.0, top_deg, 61), color="tab:blue")
@@ -89,7 +89,7 @@ def sweep_figure(results: SweepResults, summary: Summary, path: str | Path,
     ax.set_xlabel(label)
     ax.set_ylabel("runs")
     ax.legend(fontsize=8)
-    ax.set_title(title, fontsize=9)
+    ax.set_title(heading, fontsize=9)
     if top is not None:
         ax2 = axes[0, 1]
         failed = value > SPEC_LIMIT_DEG
