@@ -21,7 +21,7 @@ def run_chunk(spec: SweepSpec, vehicle: Vehicle, indices: Sequence[int] | NDArra
     """Integrate the runs `indices` of `spec` and measure them.
 
     `method` "fast" (the default, `sweep.fast.fast_metrics`): coarse steps after burnout,
-    many runs at once, the angles only; `cache` keeps its probe tables between the chunks
+    many runs at once, the angles and rates only; `cache` keeps its probe tables between the chunks
     of one sweep (pass the same `ProbeCache` to every chunk; None: built for this chunk).
     "exact": `sweep.batch.integrate_batch` of each run's model, batched by state layout,
     every state at the output rate: the single-run numbers to rounding.

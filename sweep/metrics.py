@@ -4,10 +4,9 @@ Per-run metrics (angles in deg, times in s, frequency in Hz; `RunMetrics`):
 
 - ``peak_angle_deg``: the largest total angle sqrt(r2^2 + r3^2) over the run (the coning
   angle), and ``peak_time_s`` when it occurs;
-- ``exit_angle_deg``: the total angle at the last sample. The run ends at `duration_s`
-  (6 s by default, when f1 has fallen to a few per cent of its burnout value: the
-  vehicle is leaving the sensible atmosphere), so this is the angle "as the vehicle
-  leaves the atmosphere" in the paper's words, for the duration chosen;
+- ``exit_angle_deg``: the total angle at the last sample, t = `duration_s` (the
+  scenario's 6 s, when f1 has fallen to a few per cent of its burnout value, or the
+  sweep's default `vacuum_duration_s`, past vacuum);
 - ``exceed_time_s``: the first time the total angle exceeds the 5 deg specification,
   linearly interpolated between samples (NaN if it never does). The total angle is the
   envelope of the pitch and yaw oscillations (their vector magnitude), so no separate
