@@ -90,3 +90,4 @@ def test_start_line_names_what_runs_and_how_to_watch(tmp_path, capsys):
     assert str(tmp_path / "a.mcap") in start
     assert "mavproxy.py --streamrate -1 --master=udpin:127.0.0.1:14599" in start
     assert "QGroundControl" in start
+    assert "--foxglove" in start and "--rerun" in start  # live viewers off: how to have them
