@@ -63,7 +63,10 @@ def _screenshots(url: str, tmp_path: Path):
     browser = subprocess.Popen([CHROMIUM, *FLAGS, f"--user-data-dir={profile}",
                                 f"--remote-debugging-port={port}", "about:blank"],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # tornado finds its loop through asyncio's current loop, which an earlier
+    # asyncio.run() (the live-viewer tests) leaves unset: set ours for the screenshots.
     loop = asyncio.new_event_loop()
+    asyncio.set_event_loop(loop)
     try:
         deadline = time.monotonic() + 60
         page = None
@@ -112,6 +115,7 @@ def _screenshots(url: str, tmp_path: Path):
             browser.wait(timeout=20)
         except subprocess.TimeoutExpired:
             browser.kill()
+        asyncio.set_event_loop(None)
         loop.close()
 
 

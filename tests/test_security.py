@@ -24,8 +24,9 @@ import pytest
 from pymavlink.dialects.v10 import common as m1
 from pymavlink.dialects.v20 import common as m2
 
-from telemetry import runner
+from telemetry import run_config, udp_plain
 from telemetry.links import (
+    DEFAULT_MAVLINK,
     TcpInLink,
     TcpLink,
     UdpInLink,
@@ -59,8 +60,8 @@ def _udp_server() -> socket.socket:
 
 
 def test_default_endpoints_are_loopback():
-    assert is_loopback(parse_endpoint(runner.DEFAULT_MAVLINK).host)
-    default = {f.name: f.default for f in dataclasses.fields(runner.RunConfig)}["mavlink"]
+    assert is_loopback(parse_endpoint(DEFAULT_MAVLINK).host)
+    default = {f.name: f.default for f in dataclasses.fields(run_config.RunConfig)}["mavlink"]
     assert all(is_loopback(parse_endpoint(url).host) for url in default)
     for kind in ("udpout", "udpin", "tcpin", "tcp"):
         assert parse_endpoint(f"{kind}::14550").host == "127.0.0.1"  # host left out
@@ -107,7 +108,7 @@ def test_plain_udp_sender_binds_loopback():
     port = peer.getsockname()[1]
     try:
         for target in (f"127.0.0.1:{port}", f":{port}", f"localhost:{port}"):
-            sender = runner._UdpSender(target, "binary")
+            sender = udp_plain.UdpSender(target, "binary")
             try:
                 assert sender.sock.getsockname()[0] == "127.0.0.1", target
             finally:
@@ -127,7 +128,7 @@ def test_other_addresses_only_when_written_out():
             assert link.address[0] == "0.0.0.0"
         finally:
             link.close()
-    sender = runner._UdpSender("192.0.2.1:9", "binary")
+    sender = udp_plain.UdpSender("192.0.2.1:9", "binary")
     try:
         assert sender.sock.getsockname()[0] == "0.0.0.0"
     finally:
