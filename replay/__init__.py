@@ -17,8 +17,7 @@ about implausible data. Names are imported on first use.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from sim.lazy_api import lazy_api
 
 _EXPORTS = {
     "load_recording": "replay.load",
@@ -34,16 +33,4 @@ _EXPORTS = {
     "OverlayData": "replay.overlay",
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    """Import a public name from its module on first use (PEP 562)."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'replay' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__all__, __getattr__, __dir__ = lazy_api(__name__, _EXPORTS)

@@ -20,8 +20,7 @@ free of scipy for the command line's quick start.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from sim.lazy_api import lazy_api
 
 # public name -> the module that defines it
 _EXPORTS = {
@@ -46,16 +45,4 @@ _EXPORTS = {
     "FlightRun": "sim.flight",
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    """Import a public name from its module on first use (PEP 562)."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'sim' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__all__, __getattr__, __dir__ = lazy_api(__name__, _EXPORTS)

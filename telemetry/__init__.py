@@ -17,8 +17,7 @@ on first use, so importing the package costs nothing until then.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from sim.lazy_api import lazy_api
 
 _EXPORTS = {
     "RunConfig": "telemetry.run_config",
@@ -35,16 +34,4 @@ _EXPORTS = {
     "Trace": "telemetry.trace",
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    """Import a public name from its module on first use (PEP 562)."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'telemetry' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__all__, __getattr__, __dir__ = lazy_api(__name__, _EXPORTS)
