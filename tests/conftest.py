@@ -3,6 +3,7 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+from helpers.replay_files import rerun_env
 
 from sim.profiles import Profile
 from sim.scenario import Scenario
@@ -32,3 +33,13 @@ def quiet(**fields: object) -> Scenario:
     """A rigid scenario with no perturbation and the given fields (the setting of the
     analytic solutions of the rigid equations (3)-(4))."""
     return dataclasses.replace(Scenario(rigid=True), **fields)  # type: ignore[arg-type]
+
+
+@pytest.fixture()
+def env(tmp_path, monkeypatch):
+    """An environment for the Rerun tools with analytics off and a private config
+    folder, applied to this process too (the tests that write or verify .rrd files)."""
+    e = rerun_env(tmp_path)
+    monkeypatch.setenv("XDG_CONFIG_HOME", e["XDG_CONFIG_HOME"])
+    monkeypatch.setenv("CI", "1")
+    return e

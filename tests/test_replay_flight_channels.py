@@ -10,20 +10,12 @@ import csv
 from pathlib import Path
 
 import pytest
-from helpers.replay_files import ROOT, rerun_env
+from helpers.replay_files import ROOT
 from test_replay_overlay import _rrd_counts
 
 from burnout.cli import main
 
 ALTUS = ROOT / "fixtures" / "synthetic_case5_altus.csv"
-
-
-@pytest.fixture()
-def env(tmp_path, monkeypatch):
-    e = rerun_env(tmp_path)
-    monkeypatch.setenv("XDG_CONFIG_HOME", e["XDG_CONFIG_HOME"])
-    monkeypatch.setenv("CI", "1")
-    return e
 
 
 def _altus_with_height_speed(path: Path) -> int:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers.replay_files import ROOT, rerun_env
+from helpers.replay_files import ROOT
 
 from burnout.cli import main
 from telemetry.npz_log import write_npz
@@ -23,14 +23,6 @@ from telemetry.trace import Trace
 FIXTURES = ROOT / "fixtures"
 TRUTH = json.loads((FIXTURES / "synthetic_case5_truth.json").read_text())
 RERUN = Path(sys.executable).parent / "rerun"
-
-
-@pytest.fixture()
-def env(tmp_path, monkeypatch):
-    e = rerun_env(tmp_path)
-    monkeypatch.setenv("XDG_CONFIG_HOME", e["XDG_CONFIG_HOME"])
-    monkeypatch.setenv("CI", "1")
-    return e
 
 
 def _rrd_counts(path: Path) -> Counter:
