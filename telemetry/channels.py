@@ -140,6 +140,28 @@ def schemas(names: tuple[str, ...]) -> dict[str, tuple[str, dict]]:
     }
 
 
+class PendingEvents:
+    """What the run loop hands an output between two samples: the MAVLink frames sent, the
+    /log lines and the /link/faults events, kept until they go out with the next sample.
+    The recorder and the live feed share this part of their interface."""
+
+    def __init__(self) -> None:
+        self._frames: list[tuple[float, bytes, str]] = []
+        self._logs: list[tuple[float | None, object, int | None]] = []
+
+    def frame(self, t_s: float, frame: bytes, name: str) -> None:
+        """A MAVLink frame as sent; goes out with the next sample (or at close)."""
+        self._frames.append((t_s, frame, name))
+
+    def log(self, t_s: float, text: str, level: int = LOG_INFO) -> None:
+        """An event line for the /log channel (a foxglove.Log level: 2 info, 3 warning)."""
+        self._logs.append((t_s, text, level))
+
+    def fault(self, event: dict[str, object]) -> None:
+        """An injected link fault for the /link/faults channel (goes with the next sample)."""
+        self._logs.append((None, event, None))
+
+
 @dataclass(frozen=True)
 class WallClock:
     """Simulated time -> wall-clock Unix ns: origin_unix_ns + t_s / speed (speed None, as

@@ -18,7 +18,7 @@ from collections import deque
 from collections.abc import Sequence
 from typing import Protocol
 
-from telemetry.channels import LOG_INFO, WallClock, pack_sample
+from telemetry.channels import PendingEvents, WallClock, pack_sample
 
 
 class LiveSink(Protocol):
@@ -29,7 +29,7 @@ class LiveSink(Protocol):
     def describe(self) -> str: ...
 
 
-class LiveFeed:
+class LiveFeed(PendingEvents):
     """Fan-out of the run's samples, frames and events to live sinks, off the loop."""
 
     def __init__(self, sinks: Sequence[LiveSink], names: tuple[str, ...], clock: WallClock,
@@ -39,8 +39,7 @@ class LiveFeed:
         self.clock = clock
         self._deque: deque = deque()
         self._queue_size = queue_size
-        self._frames: list = []
-        self._logs: list = []
+        PendingEvents.__init__(self)
         self.dropped = 0
         self.errors: list[str] = []
         self._interval = batch_interval_s
@@ -53,15 +52,6 @@ class LiveFeed:
 
     def set_time_origin(self, origin_unix_ns: int, speed: float | None) -> None:
         self.clock = WallClock(int(origin_unix_ns), speed)
-
-    def frame(self, t_s: float, frame: bytes, name: str) -> None:
-        self._frames.append((t_s, frame, name))
-
-    def log(self, t_s: float, text: str, level: int = LOG_INFO) -> None:
-        self._logs.append((t_s, text, level))
-
-    def fault(self, event: dict[str, object]) -> None:
-        self._logs.append((None, event, None))
 
     def sample(self, index: int, obs, rd, att, flight: tuple | None = None) -> None:
         if len(self._deque) >= self._queue_size or self._closed:

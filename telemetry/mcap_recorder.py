@@ -42,9 +42,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from telemetry.channels import (
-    LOG_INFO,
     TOPICS,
     Encoder,
+    PendingEvents,
     WallClock,
     pack_sample,
     schemas,
@@ -70,7 +70,7 @@ class RecorderStats:
     error: str | None
 
 
-class McapRecorder:
+class McapRecorder(PendingEvents):
     """Write a run to an MCAP file from a writer process. Call `close()` to finalise.
 
     The real-time thread only appends plain tuples of floats to a bounded deque. A
@@ -126,8 +126,7 @@ class McapRecorder:
         self._deque: deque = deque()
         self._queue_size = queue_size
         self._batch_interval_s = batch_interval_s
-        self._frames: list[tuple[float, bytes, str]] = []
-        self._logs: list[tuple[float | None, object, int | None]] = []
+        PendingEvents.__init__(self)
         self.dropped = 0
         self.dropped_events = 0  # frames, log lines and faults of dropped samples
         self.counts = dict.fromkeys(TOPICS, 0)
@@ -168,18 +167,6 @@ class McapRecorder:
         are origin + t_s / speed from here on. Call before the first sample."""
         self.clock = WallClock(int(origin_unix_ns), speed)
         self._deque.append(("clock", self.clock))
-
-    def frame(self, t_s: float, frame: bytes, name: str) -> None:
-        """A MAVLink frame as sent; goes out with the next sample (or at close)."""
-        self._frames.append((t_s, frame, name))
-
-    def log(self, t_s: float, text: str, level: int = LOG_INFO) -> None:
-        """An event line for the /log channel (a foxglove.Log level: 2 info, 3 warning)."""
-        self._logs.append((t_s, text, level))
-
-    def fault(self, event: dict[str, object]) -> None:
-        """An injected link fault for the /link/faults channel (goes with the next sample)."""
-        self._logs.append((None, event, None))
 
     def sample(self, index: int, obs: Observation, rd: ImuSample, att: Attitude,
                flight: tuple | None = None) -> None:
