@@ -1,0 +1,79 @@
+"""The integrators against their own output at commit d94082e, before the issue 17
+batch speed-up (fixtures/golden/integrate_d94082e.npz, made by make_integrate_golden.py
+there with the old code; not values of the code under test, and not a physics
+reference: the physics is checked against closed forms and DOP853 in test_dynamics.py
+and test_elastic.py). A speed-up is correct when it changes no number beyond rounding.
+
+- The real-time `Stepper` feeds the wire: bit for bit (its path is unchanged).
+- The batch `integrate` takes another route through the same Magnus steps (the modes
+  decoupled from the rigid rows once the thrust is gone, the modal block's constant
+  exponential, a blocked chain of the step maps): the same steps, so the same numbers
+  up to rounding. Tolerance GOLDEN_RTOL of each state's largest magnitude over the run:
+  rounding of 1e4 steps (about 1e4 x 1e-16), and far below the method's own error,
+  which bench_simulate.py measures against DOP853 at rtol 1e-9 as about 4e-9 on the
+  states (1.6e-10 rad on the angles), i.e. about 1e-6 of the state scale.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim.integrate import Stepper, integrate
+from sim.model import Observation
+
+GOLDEN_DIR = Path(__file__).parents[1] / "fixtures" / "golden"
+GOLDEN_RTOL = 1e-12
+
+
+def _maker():
+    spec = importlib.util.spec_from_file_location(
+        "make_integrate_golden", GOLDEN_DIR / "make_integrate_golden.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+MAKER = _maker()
+CASES = MAKER.CASES
+
+
+@pytest.fixture(scope="module")
+def golden():
+    with np.load(GOLDEN_DIR / "integrate_d94082e.npz") as f:
+        return {k: f[k] for k in f.files}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_batch_integrate_matches_the_old_code(name, golden):
+    scenario, overrides, duration, _ = CASES[name]
+    model = MAKER.model_of(scenario, overrides, duration)
+    run = integrate(model, duration, MAKER.RATE_HZ)
+    want = golden[f"{name}/states"]
+    assert run.states.shape == want.shape
+    scale = np.max(np.abs(want), axis=0)
+    err = np.max(np.abs(run.states - want), axis=0)
+    assert np.all(err <= GOLDEN_RTOL * scale), (err / np.where(scale > 0, scale, 1.0)).max()
+    # The observation is the model's of these states (the instruments read it).
+    assert np.array_equal(run.observation.t_s, np.arange(want.shape[0]) * (1.0 / MAKER.RATE_HZ))
+
+
+@pytest.mark.parametrize("name", sorted(n for n, c in CASES.items() if c[3]))
+def test_stepper_is_bit_for_bit_the_old_code(name, golden):
+    scenario, overrides, duration, samples = CASES[name]
+    model = MAKER.model_of(scenario, overrides, duration)
+    st = Stepper(model, 1.0 / MAKER.RATE_HZ)
+    zs, obs = [], []
+    for _ in range(samples):
+        obs.append(st.advance())
+        zs.append(st._z.copy())
+    assert np.array_equal(np.array(zs), golden[f"{name}/stepper"])
+    if f"{name}/stepper_obs/t_s" in golden:
+        for field in Observation.names():
+            got = np.array([getattr(o, field) for o in obs])
+            # Bit for bit, signed zeros included (they would show on the wire).
+            assert got.tobytes() == golden[f"{name}/stepper_obs/{field}"].tobytes(), field
