@@ -43,6 +43,7 @@ from sim.magnus import balancing_scale as balancing_scale
 from sim.magnus import expm_action as expm_action
 from sim.magnus import gauss_times as gauss_times
 from sim.model import AttitudeModel, Layout, Observation
+from sim.structured import CHUNK_STEPS, integrate_augmented
 
 Array = NDArray[np.float64]
 
@@ -288,14 +289,23 @@ def integrate(
     rate_hz: float,
     *,
     substeps: int | None = None,
-    chunk_steps: int = 20000,
+    chunk_steps: int = CHUNK_STEPS,
 ) -> Run:
     """Integrate from t = 0 to `duration_s`, returning samples at `rate_hz` (both included).
 
-    Step maps are built `chunk_steps` at a time to bound memory on long runs.
+    The Magnus steps in the structure of their maps (`sim.structured`), `chunk_steps`
+    steps at a time (memory stays bounded on long runs beyond the output itself). The
+    same steps as `Stepper`, so the same numbers up to rounding.
     """
-    return integrate_runs([model], duration_s, rate_hz, substeps=substeps,
-                          chunk_steps=chunk_steps, batched=False)[0]
+    if not (duration_s > 0 and rate_hz > 0):
+        raise ValueError("duration_s and rate_hz must be positive")
+    dt = 1.0 / rate_hz
+    n_samples = round(duration_s * rate_hz)
+    sub = substeps or substeps_for(dt)
+    zs = integrate_augmented(model, n_samples * sub, dt / sub, chunk_steps)
+    states = np.ascontiguousarray(zs[::sub, :-1])
+    t = cast(Array, np.arange(n_samples + 1) * dt)
+    return Run(model, t, states, model.observe(t, states))
 
 
 def integrate_runs(
@@ -316,6 +326,11 @@ def integrate_runs(
     runs. The same numbers as `integrate` of each model up to rounding (the exponentials'
     scaling is chosen per batch). `batched=False`: one model, exactly `integrate`.
     """
+    if not batched:
+        if len(models) != 1:
+            raise ValueError("batched=False takes one model")
+        return [integrate(models[0], duration_s, rate_hz, substeps=substeps,
+                          chunk_steps=chunk_steps)]
     if not (duration_s > 0 and rate_hz > 0):
         raise ValueError("duration_s and rate_hz must be positive")
     if not models:
@@ -323,8 +338,6 @@ def integrate_runs(
     layout = models[0].layout
     if any(mod.layout != layout for mod in models):
         raise ValueError("integrate_runs needs models of one state layout")
-    if not batched and len(models) != 1:
-        raise ValueError("batched=False takes one model")
     dt = 1.0 / rate_hz
     n_samples = round(duration_s * rate_hz)
     sub = substeps or substeps_for(dt)
@@ -338,10 +351,7 @@ def integrate_runs(
     done = 0
     while done < n_samples:
         count = min(per_chunk, n_samples - done)
-        if batched:
-            zs = _propagate(models, z, done, count, dt, sub)
-        else:
-            zs = _propagate(models[0], z[0], done, count, dt, sub)[None]
+        zs = _propagate(models, z, done, count, dt, sub)
         states[:, done + 1 : done + count + 1] = zs[:, :, :-1]
         z = zs[:, -1]
         done += count

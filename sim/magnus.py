@@ -55,7 +55,7 @@ def magnus_omega(X1: Array, X2: Array, h_s: float | Array, out: Array | None = N
 
 
 
-def _taylor_degree(norm: float) -> int:
+def taylor_degree(norm: float) -> int:
     """Smallest Taylor degree m whose truncation norm^(m+1)/(m+1)! is below 2^-53."""
     term = norm
     for m in range(1, 30):
@@ -129,7 +129,7 @@ def expm_batch(X: Array) -> Array:
     norm = float(np.max(np.sum(M * ratio, axis=0)))
     s = max(0, math.ceil(math.log2(norm / _TAYLOR_THETA))) if norm > _TAYLOR_THETA else 0
     Y = X * (ratio / 2.0**s)
-    degree = _taylor_degree(min(norm, _TAYLOR_THETA))
+    degree = taylor_degree(min(norm, _TAYLOR_THETA))
     E = _taylor_paterson_stockmeyer(Y, degree)
     for _ in range(s):
         E = E @ E
@@ -137,7 +137,7 @@ def expm_batch(X: Array) -> Array:
 
 
 # theta_m: the largest norm for which the first neglected Taylor term of exp(Y) v,
-# theta^(m+1)/(m+1)!, is below 2^-53 (the same criterion as `_taylor_degree`).
+# theta^(m+1)/(m+1)!, is below 2^-53 (the same criterion as `taylor_degree`).
 _THETA_ACTION = {m: (math.factorial(m + 1) * 2.0**-53) ** (1.0 / (m + 1)) for m in range(4, 41)}
 
 

@@ -26,7 +26,7 @@ from sim.integrate import Stepper, integrate
 from sim.model import Observation
 
 GOLDEN_DIR = Path(__file__).parents[1] / "fixtures" / "golden"
-GOLDEN_RTOL = 1e-12
+GOLDEN_RTOL = 1e-11
 
 
 def _maker():

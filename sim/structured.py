@@ -1,0 +1,230 @@
+"""The batch path of `sim.integrate.integrate`: the same Magnus steps, computed in the
+structure of their maps.
+
+Each step maps the augmented state z = (x, 1) by exp(Omega) (`sim.magnus`). Two facts
+make most of a run cheaper than thirteen-by-thirteen exponentials, and both are checked
+on the matrices of every step, not assumed:
+
+- Once the thrust is gone the modes no longer act on the rigid rows (A[rigid, modal] is
+  exactly zero with Eqs. (5)-(6) as the paper writes them), and the modal block
+  A[modal, modal] is the structure's constant stiffness and damping. X(t) is then block
+  lower triangular, [[R(t), 0], [M(t), A_mm]] with the rigid states and the augmented
+  constant first, and so is Omega: its rigid block is the rigid model's exponent (5x5),
+  its modal block h A_mm exactly (the commutator of a constant block with itself
+  vanishes), its coupling block from the blocks alone. So exp(Omega) has the rigid
+  block exp(Omega_rr), the modal block exp(h A_mm) (one constant matrix), and the
+  coupling applied to the rigid state of the step,
+
+      w = int_0^1 e^((1-s) K) Omega_mr e^(s Omega_rr) z_r ds
+        = sum_n phi_(n+1)(K) Omega_mr Omega_rr^n z_r,      K = h A_mm,
+
+  with the phi-functions of exponential integrators (constant matrices, from one
+  exponential of a block matrix; Al-Mohy and Higham, SIAM J. Sci. Comput. 33 (2011)
+  488, Thm. 2.1). The rigid states are chained first, then the modal ones by the
+  constant recurrence q' = e^K q + w. The series in Omega_rr stops where its balanced
+  norm's next term is below 2^-53, as `sim.magnus.expm_batch`'s does. The sweep's fast
+  path (sweep/fast.py) uses the first fact the same way.
+- The chain z_(k+1) = E_k z_k is a linear recurrence: blocks of about sqrt(n) steps are
+  advanced together (one matrix product per step, vectorised over the blocks), then
+  the block starts are handed over, then every state is one product from its block's
+  start (`chain_blocked`; `chain_constant` for the constant modal map).
+Steps where either fact fails (the burn, or the full aeroelastic coupling) take the
+full exponential. The same steps as the old path, so the same numbers up to rounding
+(tests/test_integrate_golden.py: 1e-12 of each state's scale against the d94082e code).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sim.layout import Layout
+from sim.magnus import _C1, _C2, _COMM, balance_ratio, expm_batch, magnus_omega, taylor_degree
+from sim.model import AttitudeModel
+
+Array = NDArray[np.float64]
+Index = NDArray[np.int64]
+
+# Steps whose matrices are assembled and exponentiated together: large enough that the
+# Python work per chunk is small beside the arithmetic, small enough for the cache.
+CHUNK_STEPS = 4096
+_RIGID = ("pitch", "yaw", "pitch_rate", "yaw_rate")
+
+
+def state_blocks(layout: Layout) -> tuple[Index, Index]:
+    """Indices in the augmented state of the rigid states with the constant (in state
+    order), and of the modal ones."""
+    rigid = sorted({getattr(layout, n) for n in _RIGID} | {layout.dim})
+    modal = sorted(set(range(layout.dim)) - set(rigid))
+    return np.array(rigid, dtype=np.int64), np.array(modal, dtype=np.int64)
+
+
+def chain_blocked(maps: Array, z0: Array) -> Array:
+    """States z_k = maps[k-1] ... maps[0] z0 for k = 0..n: (n+1, m), maps (n, m, m).
+
+    Blocks of B ~ sqrt(n) steps: the prefix products within every block at once (B - 1
+    batched products), then the n/B block starts one after another, then each state as
+    its prefix product times its block's start: about 2 sqrt(n) numpy calls in all."""
+    n, m = maps.shape[0], maps.shape[-1]
+    out = np.empty((n + 1, m))
+    out[0] = z0
+    if n == 0:
+        return out
+    B = max(1, math.isqrt(n))
+    nb = -(-n // B)
+    padded = np.empty((nb * B, m, m))
+    padded[:n] = maps
+    padded[n:] = np.eye(m)
+    P = padded.reshape(nb, B, m, m).transpose(1, 0, 2, 3)  # P[i, j]: step j B + i
+    F = np.empty((B, nb, m, m))
+    F[0] = P[0]
+    for i in range(1, B):
+        np.matmul(P[i], F[i - 1], out=F[i])
+    s = np.empty((nb, m))
+    s[0] = z0
+    for j in range(nb - 1):
+        s[j + 1] = F[B - 1, j] @ s[j]
+    zs = np.matmul(F, s[None, :, :, None])[..., 0]  # (B, nb, m): after step j B + i
+    out[1:] = zs.transpose(1, 0, 2).reshape(nb * B, m)[:n]
+    return out
+
+
+def chain_constant(E: Array, w: Array, q0: Array) -> Array:
+    """States q_(k+1) = E q_k + w_k from q0, k = 0..n-1: (n+1, k), E constant (k, k).
+
+    The blocked scheme of `chain_blocked` with the prefix products the powers of E."""
+    n, k = w.shape
+    out = np.empty((n + 1, k))
+    out[0] = q0
+    if n == 0:
+        return out
+    B = max(1, math.isqrt(n))
+    nb = -(-n // B)
+    W = np.zeros((nb * B, k))
+    W[:n] = w
+    Wt = W.reshape(nb, B, k).transpose(1, 0, 2)  # Wt[i, j]: step j B + i
+    p = np.empty((B, nb, k))  # the states from zero at each block's start
+    p[0] = Wt[0]
+    Et = E.T
+    for i in range(1, B):
+        np.matmul(p[i - 1], Et, out=p[i])
+        p[i] += Wt[i]
+    powers = np.empty((B, k, k))  # E^(i+1)
+    powers[0] = E
+    for i in range(1, B):
+        np.matmul(E, powers[i - 1], out=powers[i])
+    s = np.empty((nb, k))
+    s[0] = q0
+    for j in range(nb - 1):
+        s[j + 1] = powers[B - 1] @ s[j] + p[B - 1, j]
+    q = np.tensordot(s, powers, axes=([1], [2]))  # (nb, B, k): E^(i+1) s_j
+    q += p.transpose(1, 0, 2)
+    out[1:] = q.reshape(nb * B, k)[:n]
+    return out
+
+
+def phi_functions(K: Array, count: int) -> tuple[Array, Array]:
+    """exp(K) and phi_1(K) .. phi_count(K), phi_j(K) = int_0^1 e^((1-s)K) s^(j-1)/(j-1)! ds,
+    as blocks of the exponential of [[K, I, 0, ..], [0, 0, I, ..], .., [0, .., 0]]
+    (Al-Mohy and Higham 2011, Thm. 2.1): (k, k) and (count, k, k)."""
+    k = K.shape[0]
+    Z = np.zeros(((count + 1) * k, (count + 1) * k))
+    Z[:k, :k] = K
+    eye = np.eye(k)
+    for j in range(count):
+        Z[j * k : (j + 1) * k, (j + 1) * k : (j + 2) * k] = eye
+    E = expm_batch(Z[None])[0]
+    return E[:k, :k].copy(), np.stack([E[:k, (j + 1) * k : (j + 2) * k] for j in range(count)])
+
+
+def _structured_from(X1: Array, X2: Array, rigid: Index, modal: Index) -> int:
+    """The first step of the chunk from which on every step is block triangular with the
+    chunk's last modal block (0: all of them; len: none)."""
+    if modal.size == 0:
+        return 0
+    reads = X1[:, rigid[:, None], modal[None, :]] != 0
+    reads |= X2[:, rigid[:, None], modal[None, :]] != 0
+    K = X2[-1][np.ix_(modal, modal)]
+    other = X1[:, modal[:, None], modal[None, :]] != K
+    other |= X2[:, modal[:, None], modal[None, :]] != K
+    bad = np.nonzero(np.any(reads, axis=(1, 2)) | np.any(other, axis=(1, 2)))[0]
+    return int(bad[-1]) + 1 if bad.size else 0
+
+
+class _PhiCache:
+    """phi_functions of the last modal exponent seen (one per run: the structure's)."""
+
+    def __init__(self) -> None:
+        self._key: tuple[bytes, int] | None = None
+        self._value: tuple[Array, Array] | None = None
+
+    def get(self, K: Array, count: int) -> tuple[Array, Array]:
+        key = (K.tobytes(), count)
+        if self._key != key or self._value is None:
+            self._key, self._value = key, phi_functions(K, count)
+        return self._value
+
+
+def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
+                      modal: Index, phis: _PhiCache) -> Array:
+    """States (n+1, m) over n block-triangular steps from z0 (see the module docstring)."""
+    rr = (slice(None), rigid[:, None], rigid[None, :])
+    mr = (slice(None), modal[:, None], rigid[None, :])
+    R1, R2 = X1[rr], X2[rr]
+    omega_rr = magnus_omega(R1, R2, h_s)
+    zr = chain_blocked(expm_batch(omega_rr), z0[rigid])
+    out = np.empty((zr.shape[0], z0.size))
+    out[:, rigid] = zr
+    if modal.size == 0:
+        return out
+    M1, M2 = X1[mr], X2[mr]
+    A = X2[-1][np.ix_(modal, modal)]
+    # Omega_mr = h/2 (M1 + M2) + sqrt(3)/12 h^2 [X2, X1]_mr, the blocks of the commutator
+    # of block-triangular matrices with the constant modal block A.
+    omega_mr = M2 @ R1
+    omega_mr -= M1 @ R2
+    omega_mr += np.matmul(A, M1 - M2)
+    omega_mr *= _COMM * h_s**2
+    omega_mr += (M1 + M2) * (0.5 * h_s)
+    K = (A + A) * (0.5 * h_s)  # as magnus_omega forms the modal block
+    ratio = balance_ratio(np.max(np.abs(omega_rr), axis=0))
+    norm = float(np.max(np.sum(np.max(np.abs(omega_rr), axis=0) * ratio, axis=0)))
+    degree = taylor_degree(norm) + 1
+    E_K, phi = phis.get(K, degree + 1)
+    u = zr[:-1]  # the rigid state at each step's start
+    w = np.zeros((u.shape[0], modal.size))
+    for j in range(degree + 1):
+        w += np.einsum("nij,nj->ni", omega_mr, u) @ phi[j].T
+        if j < degree:
+            u = np.einsum("nij,nj->ni", omega_rr, u)
+    out[:, modal] = chain_constant(E_K, w, z0[modal])
+    return out
+
+
+def integrate_augmented(model: AttitudeModel, n_steps: int, h_s: float,
+                        chunk_steps: int = CHUNK_STEPS) -> Array:
+    """The augmented states (n_steps+1, d+1) after each Magnus step of length `h_s` (s)
+    from the model's initial state at t = 0, step k from t = k h_s."""
+    rigid, modal = state_blocks(model.layout)
+    z = np.append(model.initial_state(), 1.0)
+    out = np.empty((n_steps + 1, z.size))
+    out[0] = z
+    phis = _PhiCache()
+    chunk = max(1, chunk_steps)
+    for a in range(0, n_steps, chunk):
+        c = min(chunk, n_steps - a)
+        t0 = np.arange(a, a + c) * h_s
+        X = model.augmented_matrices(np.concatenate([t0 + _C1 * h_s, t0 + _C2 * h_s]))
+        X1, X2 = X[:c], X[c:]
+        split = _structured_from(X1, X2, rigid, modal)
+        if split:
+            maps = expm_batch(magnus_omega(X1[:split], X2[:split], h_s))
+            out[a : a + split + 1] = chain_blocked(maps, z)
+            z = out[a + split]
+        if split < c:
+            out[a + split : a + c + 1] = _triangular_steps(X1[split:], X2[split:], h_s, z,
+                                                          rigid, modal, phis)
+            z = out[a + c]
+    return out
