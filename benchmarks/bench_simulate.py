@@ -1,120 +1,173 @@
-"""Benchmark: a 10 s normal flight at 1 kHz output, batch path, against solve_ivp.
+"""Benchmark: a 10 s flight at 1 kHz output, the batch path, against baselines in the same run.
 
-    python benchmarks/bench_simulate.py [--repeats N]
+    python benchmarks/bench_simulate.py [--repeats N] [--baseline REV]
 
-Prints medians of N repeats for: our batch path (Magnus, vectorised), the baseline
-scipy solve_ivp(DOP853, rtol 1e-9) on the same right-hand side (model.derivative)
-in the same run, their ratio, the largest state difference, the real-time factor,
-and the per-sample cost of the sample-by-sample Stepper used by the real-time loop.
-Targets (issue): >= 20x the baseline at a state difference < 1e-6 rad, >= 200x real
-time. The baseline runs with atol 1e-12 (the angles are ~1e-3 rad, so the default
-atol 1e-6 would not resolve a 1e-6 rad comparison); its figure with the default atol
-is printed too.
+CPU time (time.process_time), medians of N repeats, on a machine others may share: each
+figure comes with a ratio against a baseline timed in the same run, interleaved with it
+(one call of each per round, so both see the same load), and the load average.
+- rigid `rigid-normal`: `integrate` against scipy solve_ivp(DOP853, rtol 1e-9) on the
+  same right-hand side (model.derivative), its largest state difference (the method's
+  own error), the real-time factor (issue 17: >= 400x).
+- elastic `normal` and `case5` (12 states: 2 modes per plane; issue 17: >= 800x real
+  time), and `rigid-normal` again, against the batch path of git revision REV (default
+  d94082e, before the issue 17 speed-up: its sim/integrate.py and sim/elastic.py loaded
+  from git under other module names, the rest of sim shared), and the largest
+  difference between the two relative to each state's scale.
+- the real-time Stepper (lookahead 32, no prefetch), us per sample.
+Ends with a markdown table for docs/benchmarks.md.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 from scipy.integrate import solve_ivp
-from timing import timed  # benchmarks/timing.py (scripts run from their folder)
 
 from sim.integrate import Stepper, integrate
-from sim.model import build_model
+from sim.model import AttitudeModel, build_model
 from sim.scenario import load_scenario
 from sim.vehicle import load_vehicle
 
 DURATION_S = 10.0
 RATE_HZ = 1000.0
+ROOT = Path(__file__).resolve().parents[1]
 
 
+def cpu_times(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, list[float]]:
+    """CPU seconds of each call, `repeats` rounds of one call of every function in turn
+    (after one untimed warm-up call each)."""
+    for fn in fns.values():
+        fn()
+    out: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            t0 = time.process_time()
+            fn()
+            out[k].append(time.process_time() - t0)
+    return out
+
+
+def load_old(rev: str, where: Path) -> tuple[ModuleType, ModuleType]:
+    """sim/integrate.py and sim/elastic.py of revision `rev`, as modules of other names."""
+    mods = []
+    for path, name in (("sim/elastic.py", "old_sim_elastic"),
+                       ("sim/integrate.py", "old_sim_integrate")):
+        text = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{path}"],
+                              capture_output=True, text=True, check=True).stdout
+        file = where / f"{name}.py"
+        file.write_text(text)
+        spec = importlib.util.spec_from_file_location(name, file)
+        assert spec is not None and spec.loader is not None
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+        mods.append(mod)
+    return mods[0], mods[1]
+
+
+def model_of(name: str, elastic_module: ModuleType | None = None) -> AttitudeModel:
+    sc = load_scenario(name).with_overrides({"duration_s": DURATION_S})
+    vehicle = load_vehicle(sc.vehicle)
+    coupling = None
+    if elastic_module is not None and not sc.rigid:
+        coupling = elastic_module.modal_coupling(vehicle, sc)
+    return build_model(vehicle, sc, coupling)
+
+
+def load() -> str:
+    return "load average %.2f %.2f %.2f" % os.getloadavg()
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--baseline", default="d94082e", help="git revision of the old batch path")
     args = ap.parse_args()
-    # The issue's targets are for the rigid equations (3)-(5): `rigid-normal`. The elastic
-    # model is timed below, against the rigid one in the same run.
-    model = build_model(
-        load_vehicle("nitehawk9"),
-        load_scenario("rigid-normal").with_overrides({"duration_s": DURATION_S}),
-    )
-    t_ours, run = timed(lambda: integrate(model, DURATION_S, RATE_HZ), args.repeats)
-    grid = run.t_s
+    print(f"machine: {platform.machine()} {platform.processor() or ''} {os.cpu_count()} cores, "
+          f"python {platform.python_version()}, numpy {np.__version__}; CPU time, medians of "
+          f"{args.repeats} interleaved rounds")
+    print(f"start: {load()}")
+    rows: list[tuple[str, str]] = []
 
-    def baseline(atol: float):
-        return solve_ivp(
-            model.derivative,
-            (0.0, DURATION_S),
-            model.initial_state(),
-            method="DOP853",
-            rtol=1e-9,
-            atol=atol,
-            t_eval=grid,
-        )
+    # Rigid against DOP853 (the method's own error and the classic ratio).
+    rigid = model_of("rigid-normal")
+    run = integrate(rigid, DURATION_S, RATE_HZ)
+
+    def dop853(atol: float):
+        return solve_ivp(rigid.derivative, (0.0, DURATION_S), rigid.initial_state(),
+                         method="DOP853", rtol=1e-9, atol=atol, t_eval=run.t_s)
 
     base_repeats = max(3, args.repeats // 2)
-    t_base, sol = timed(lambda: baseline(1e-12), base_repeats)
-    t_base_default, sol_default = timed(lambda: baseline(1e-6), base_repeats)
-    diff = float(np.max(np.abs(sol.y.T - run.states)))
-    diff_angles = float(np.max(np.abs(sol.y[:2].T - run.states[:, :2])))
+    t = cpu_times({"ours": lambda: integrate(rigid, DURATION_S, RATE_HZ),
+                   "dop853": lambda: dop853(1e-12)}, base_repeats)
+    sol = dop853(1e-12)
+    ours, base = statistics.median(t["ours"]), statistics.median(t["dop853"])
+    diff = np.abs(sol.y.T - run.states)
+    scale = np.max(np.abs(sol.y.T), axis=0)
+    print(f"rigid-normal: ours {ours * 1e3:.1f} ms, DOP853 rtol 1e-9 atol 1e-12 "
+          f"{base * 1e3:.0f} ms ({sol.nfev} evaluations): ratio {base / ours:.1f}x; largest "
+          f"difference {diff.max():.2e} (angles {diff[:, :2].max():.2e} rad), "
+          f"{np.max(diff.max(axis=0) / scale):.1e} of the state scale; {load()}")
+    rows.append(("rigid vs DOP853 (rtol 1e-9, atol 1e-12)",
+                 f"{ours * 1e3:.1f} ms vs {base * 1e3:.0f} ms: **{base / ours:.1f}x**; method "
+                 f"error {np.max(diff.max(axis=0) / scale):.1e} of the state scale"))
 
+    # The batch path against the old one, interleaved.
+    with tempfile.TemporaryDirectory() as tmp:
+        old_elastic, old_integrate = load_old(args.baseline, Path(tmp))
+        for name in ("normal", "case5", "rigid-normal"):
+            new_m, old_m = model_of(name), model_of(name, old_elastic)
+            t = cpu_times({"new": lambda m=new_m: integrate(m, DURATION_S, RATE_HZ),
+                           "old": lambda m=old_m: old_integrate.integrate(m, DURATION_S,
+                                                                          RATE_HZ)},
+                          args.repeats)
+            new, old = statistics.median(t["new"]), statistics.median(t["old"])
+            ratios = [o / n for o, n in zip(t["old"], t["new"], strict=True)]
+            a = integrate(new_m, DURATION_S, RATE_HZ).states
+            b = old_integrate.integrate(old_m, DURATION_S, RATE_HZ).states
+            rel = float(np.max(np.abs(a - b).max(axis=0) / np.abs(b).max(axis=0)))
+            print(f"{name} ({new_m.layout.dim} states): new {new * 1e3:.1f} ms "
+                  f"[{min(t['new']) * 1e3:.1f}-{max(t['new']) * 1e3:.1f}] = "
+                  f"{DURATION_S / new:.0f}x real time; {args.baseline} {old * 1e3:.1f} ms = "
+                  f"{DURATION_S / old:.0f}x; speed-up {statistics.median(ratios):.1f}x "
+                  f"(rounds {min(ratios):.1f}-{max(ratios):.1f}); states differ by "
+                  f"{rel:.1e} of their scale; {load()}")
+            rows.append((f"`{name}` ({new_m.layout.dim} states) batch",
+                         f"{new * 1e3:.1f} ms: **{DURATION_S / new:.0f}x real time** "
+                         f"({args.baseline}: {old * 1e3:.1f} ms, {DURATION_S / old:.0f}x; "
+                         f"speed-up {statistics.median(ratios):.1f}x; difference {rel:.0e})"))
+
+    # The real-time Stepper: per sample (the path the wire is fed from).
     n_steps = 5000
-    stepper = Stepper(model, 1.0 / RATE_HZ)
+    for name in ("normal", "rigid-normal"):
+        m = model_of(name)
 
-    def step_all():
-        for _ in range(n_steps):
-            stepper.advance()
+        def step_all(m: AttitudeModel = m) -> None:
+            st = Stepper(m, 1.0 / RATE_HZ)
+            for _ in range(n_steps):
+                st.advance()
 
-    t_step, _ = timed(step_all, 3)
+        per = statistics.median(cpu_times({"s": step_all}, 3)["s"]) / n_steps
+        print(f"Stepper {name}: {per * 1e6:.1f} us per sample (median of 3 x {n_steps}), "
+              f"{per * RATE_HZ * 100:.1f} % of one core at {RATE_HZ:g} Hz; {load()}")
+        rows.append((f"Stepper (real time) `{name}`, per sample",
+                     f"{per * 1e6:.1f} us ({per * RATE_HZ * 100:.1f} % of a core at 1 kHz)"))
 
-    # Elastic against rigid (issue: the elastic case5 10 s flight >= 100x real time).
-    vehicle = model.vehicle
-    case5 = load_scenario("case5").with_overrides({"duration_s": DURATION_S})
-    normal_el = build_model(
-        vehicle, load_scenario("normal").with_overrides({"duration_s": DURATION_S})
-    )
-    elastic = build_model(vehicle, case5)
-    rigid = build_model(vehicle, case5.with_overrides({"rigid": True}))
-    integrate(elastic, 0.1, RATE_HZ)  # modes computed and cached outside the timing
-    t_el, _ = timed(lambda: integrate(elastic, DURATION_S, RATE_HZ), args.repeats)
-    t_rg, _ = timed(lambda: integrate(rigid, DURATION_S, RATE_HZ), args.repeats)
-    integrate(normal_el, 0.1, RATE_HZ)
-    t_nel, _ = timed(lambda: integrate(normal_el, DURATION_S, RATE_HZ), args.repeats)
-    print(
-        f"machine: {platform.machine()} {platform.processor() or ''} {os.cpu_count()} cores, "
-        f"python {platform.python_version()}, numpy {np.__version__}"
-    )
-    print(
-        f"batch path (10 s at 1 kHz, {len(grid)} samples): median {t_ours * 1e3:.1f} ms "
-        f"over {args.repeats}"
-    )
-    print(
-        f"baseline solve_ivp DOP853 rtol 1e-9 atol 1e-12: median {t_base * 1e3:.0f} ms "
-        f"({sol.nfev} evaluations) -> ratio {t_base / t_ours:.1f}x"
-    )
-    print(
-        f"baseline with the default atol 1e-6: median {t_base_default * 1e3:.0f} ms "
-        f"({sol_default.nfev} evaluations) -> ratio {t_base_default / t_ours:.1f}x"
-    )
-    print(
-        f"max state difference vs baseline (atol 1e-12): {diff:.2e} (angles {diff_angles:.2e} rad)"
-    )
-    print(f"real-time factor of the batch path: {DURATION_S / t_ours:.0f}x")
-    print(
-        f"stepper: {t_step / n_steps * 1e6:.1f} us per sample (median of 3 x {n_steps}), "
-        f"{t_step / n_steps * RATE_HZ * 100:.1f} % of one core at {RATE_HZ:g} Hz"
-    )
-    print(
-        f"case5 elastic ({elastic.layout.dim} states): median {t_el * 1e3:.1f} ms, "
-        f"{DURATION_S / t_el:.0f}x real time; rigid ({rigid.layout.dim} states) "
-        f"{t_rg * 1e3:.1f} ms, {DURATION_S / t_rg:.0f}x; elastic / rigid {t_el / t_rg:.1f}"
-    )
-    print(f"normal elastic: median {t_nel * 1e3:.1f} ms, {DURATION_S / t_nel:.0f}x real time")
+    print(f"\n| figure ({load()}) | measured |\n|---|---|")
+    for k, v in rows:
+        print(f"| {k} | {v} |")
 
 
 if __name__ == "__main__":

@@ -108,20 +108,28 @@ class ModalCoupling:
         return 2 * self.per_plane
 
     def contribute(self, c: Coefficients, A: Array, b: Array, layout: Layout) -> None:
+        # Contiguous slices and scalar indices rather than index arrays: numpy's basic
+        # indexing is several times faster than fancy indexing on these (n, d, d)
+        # arrays, and every entry gets the same additions in the same order as before.
         m = self.per_plane
-        qy = layout.modal.start + np.arange(m)
-        qz = qy + m
-        ry = layout.modal_rate.start + np.arange(m)
-        rz = ry + m
+        y0 = layout.modal.start
+        qy, qz = slice(y0, y0 + m), slice(y0 + m, y0 + 2 * m)
+        r0 = layout.modal_rate.start
+        ry, rz = slice(r0, r0 + m), slice(r0 + m, r0 + 2 * m)
         w2, w3 = layout.pitch_rate, layout.yaw_rate
         normal = c.stiffness_n_m_rad / self.static_margin_m  # (n,) N per rad
         thrust = c.thrust_n
         w = self.omega_rad_s
         # Structure: kinematics, stiffness, damping (the same in both planes).
-        for q, r in ((qy, ry), (qz, rz)):
-            A[:, q, r] += 1.0
-            A[:, r, q] += -(w**2)
-            A[:, r, r] += -2.0 * self.damping_ratio * w
+        stiffness = -(w**2)
+        damping = -2.0 * self.damping_ratio * w
+        for q, r in ((y0, r0), (y0 + m, r0 + m)):
+            for k in range(m):
+                A[:, q + k, r + k] += 1.0
+            for k in range(m):
+                A[:, r + k, q + k] += stiffness[k]
+            for k in range(m):
+                A[:, r + k, r + k] += damping[k]
         # Aerodynamic and thrust stiffness among the modes: same matrix in both planes.
         aero_kj = sum(f * np.outer(s.shape, s.slope)
                       for f, s in zip(self.load_fractions, self.loads, strict=True))
@@ -129,8 +137,8 @@ class ModalCoupling:
         coupling = thrust[:, None, None] * thrust_kj
         if self.aero_feedback:
             coupling = coupling + normal[:, None, None] * aero_kj
-        A[:, ry[:, None], qy[None, :]] += coupling
-        A[:, rz[:, None], qz[None, :]] += coupling
+        A[:, ry, qy] += coupling
+        A[:, rz, qz] += coupling
         # Rigid angle of attack loads the modes.
         aero_k = sum(f * s.shape for f, s in zip(self.load_fractions, self.loads, strict=True))
         A[:, ry, layout.yaw] += normal[:, None] * aero_k

@@ -112,6 +112,16 @@ def balance_ratio(M: Array) -> Array:
     return scale[None, :] / scale[:, None]
 
 
+def _balanced_scaling(X: Array) -> tuple[Array, int, int]:
+    """Balancing ratio, squarings s and Taylor degree of `expm_batch` for the batch X."""
+    # |X_k| <= M elementwise for every k, so the balanced M bounds every balanced norm.
+    M = np.max(np.abs(X), axis=0)
+    ratio = balance_ratio(M)
+    norm = float(np.max(np.sum(M * ratio, axis=0)))
+    s = max(0, math.ceil(math.log2(norm / _TAYLOR_THETA))) if norm > _TAYLOR_THETA else 0
+    return ratio, s, taylor_degree(min(norm, _TAYLOR_THETA))
+
+
 def expm_batch(X: Array) -> Array:
     """exp of each matrix in X (n, m, m): balanced Taylor series with scaling and squaring.
 
@@ -123,17 +133,59 @@ def expm_batch(X: Array) -> Array:
     """
     if X.size == 0:
         return X.copy()
-    # |X_k| <= M elementwise for every k, so the balanced M bounds every balanced norm.
-    M = np.max(np.abs(X), axis=0)
-    ratio = balance_ratio(M)
-    norm = float(np.max(np.sum(M * ratio, axis=0)))
-    s = max(0, math.ceil(math.log2(norm / _TAYLOR_THETA))) if norm > _TAYLOR_THETA else 0
+    ratio, s, degree = _balanced_scaling(X)
     Y = X * (ratio / 2.0**s)
-    degree = taylor_degree(min(norm, _TAYLOR_THETA))
     E = _taylor_paterson_stockmeyer(Y, degree)
     for _ in range(s):
         E = E @ E
     return E * ratio.T
+
+
+def _taylor_lean(Y: Array, degree: int) -> Array:
+    """`_taylor_paterson_stockmeyer` with the linear combinations of the powers done in
+    place (scaled copies and a diagonal add) instead of tensordot and fresh arrays: the
+    same polynomial, rounded differently, about half the time for 5x5 and 13x13."""
+    n, m = Y.shape[0], Y.shape[-1]
+    s = max(1, math.isqrt(degree))
+    powers = [Y]
+    for _ in range(2, s + 1):
+        powers.append(powers[-1] @ Y)
+    coeff = [1.0 / math.factorial(k) for k in range(degree + 1)]
+    coeff += [0.0] * ((degree // s + 1) * s - len(coeff))
+    tmp = np.empty_like(Y)
+
+    def block(j: int, out: Array) -> Array:  # sum_i coeff[j s + i] Y^i, i < s
+        if s == 1:
+            out.fill(0.0)
+        else:
+            np.multiply(powers[0], coeff[j * s + 1], out=out)
+        for i in range(2, s):
+            np.multiply(powers[i - 1], coeff[j * s + i], out=tmp)
+            out += tmp
+        out.reshape(n, m * m)[:, :: m + 1] += coeff[j * s]
+        return out
+
+    E = block(degree // s, np.empty_like(Y))
+    acc = np.empty_like(Y)
+    for j in range(degree // s - 1, -1, -1):
+        np.matmul(powers[s - 1], E, out=acc)
+        E, acc = acc, E
+        E += block(j, acc)
+    return E
+
+
+def expm_lean(X: Array) -> Array:
+    """`expm_batch` (the same balancing, scaling and degree) with `_taylor_lean`: equal
+    to rounding, for the batch path, whose numbers need not match the Stepper's bits."""
+    if X.size == 0:
+        return X.copy()
+    ratio, s, degree = _balanced_scaling(X)
+    Y = X * (ratio / 2.0**s)
+    E = _taylor_lean(Y, degree)
+    for _ in range(s):
+        E = E @ E
+    E *= ratio.T
+    return E
 
 
 # theta_m: the largest norm for which the first neglected Taylor term of exp(Y) v,

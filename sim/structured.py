@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.layout import Layout
-from sim.magnus import _C1, _C2, _COMM, balance_ratio, expm_batch, magnus_omega, taylor_degree
+from sim.magnus import _C1, _C2, _COMM, balance_ratio, expm_lean, magnus_omega, taylor_degree
 from sim.model import AttitudeModel
 
 Array = NDArray[np.float64]
@@ -135,8 +135,15 @@ def phi_functions(K: Array, count: int) -> tuple[Array, Array]:
     eye = np.eye(k)
     for j in range(count):
         Z[j * k : (j + 1) * k, (j + 1) * k : (j + 2) * k] = eye
-    E = expm_batch(Z[None])[0]
+    E = expm_lean(Z[None])[0]
     return E[:k, :k].copy(), np.stack([E[:k, (j + 1) * k : (j + 2) * k] for j in range(count)])
+
+
+def _span(idx: Index) -> slice | Index:
+    """`idx` as a slice when it is a contiguous run (a view instead of a gathered copy)."""
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
 
 
 def _structured_from(X1: Array, X2: Array, rigid: Index, modal: Index) -> int:
@@ -144,13 +151,20 @@ def _structured_from(X1: Array, X2: Array, rigid: Index, modal: Index) -> int:
     chunk's last modal block (0: all of them; len: none)."""
     if modal.size == 0:
         return 0
-    reads = X1[:, rigid[:, None], modal[None, :]] != 0
-    reads |= X2[:, rigid[:, None], modal[None, :]] != 0
-    K = X2[-1][np.ix_(modal, modal)]
-    other = X1[:, modal[:, None], modal[None, :]] != K
-    other |= X2[:, modal[:, None], modal[None, :]] != K
-    bad = np.nonzero(np.any(reads, axis=(1, 2)) | np.any(other, axis=(1, 2)))[0]
-    return int(bad[-1]) + 1 if bad.size else 0
+    # The augmented constant's row is zero by construction: the rigid states' rows only.
+    rows, cols = _span(rigid[:-1]), _span(modal)
+    K = X2[-1][cols, cols] if isinstance(cols, slice) else X2[-1][np.ix_(modal, modal)]
+    bad = np.zeros(X1.shape[0], dtype=bool)
+    for X in (X1, X2):
+        if isinstance(rows, slice) and isinstance(cols, slice):
+            reads, block = X[:, rows, cols], X[:, cols, cols]
+        else:
+            reads = X[:, rigid[:-1, None], modal[None, :]]
+            block = X[:, modal[:, None], modal[None, :]]
+        bad |= np.any(reads != 0, axis=(1, 2))
+        bad |= np.any(block != K, axis=(1, 2))
+    where = np.nonzero(bad)[0]
+    return int(where[-1]) + 1 if where.size else 0
 
 
 class _PhiCache:
@@ -174,7 +188,7 @@ def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
     mr = (slice(None), modal[:, None], rigid[None, :])
     R1, R2 = X1[rr], X2[rr]
     omega_rr = magnus_omega(R1, R2, h_s)
-    zr = chain_blocked(expm_batch(omega_rr), z0[rigid])
+    zr = chain_blocked(expm_lean(omega_rr), z0[rigid])
     out = np.empty((zr.shape[0], z0.size))
     out[:, rigid] = zr
     if modal.size == 0:
@@ -182,9 +196,12 @@ def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
     M1, M2 = X1[mr], X2[mr]
     A = X2[-1][np.ix_(modal, modal)]
     # Omega_mr = h/2 (M1 + M2) + sqrt(3)/12 h^2 [X2, X1]_mr, the blocks of the commutator
-    # of block-triangular matrices with the constant modal block A.
-    omega_mr = M2 @ R1
-    omega_mr -= M1 @ R2
+    # of block-triangular matrices with the constant modal block A. The modes are loaded
+    # by a few rigid quantities only (the angles, the constant): the products skip the
+    # columns of M that are zero on every node of the chunk (exact zeros add nothing).
+    nz = np.nonzero(np.any(M1 != 0, axis=(0, 1)) | np.any(M2 != 0, axis=(0, 1)))[0]
+    omega_mr = M2[:, :, nz] @ R1[:, nz, :]
+    omega_mr -= M1[:, :, nz] @ R2[:, nz, :]
     omega_mr += np.matmul(A, M1 - M2)
     omega_mr *= _COMM * h_s**2
     omega_mr += (M1 + M2) * (0.5 * h_s)
@@ -193,13 +210,17 @@ def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
     norm = float(np.max(np.sum(np.max(np.abs(omega_rr), axis=0) * ratio, axis=0)))
     degree = taylor_degree(norm) + 1
     E_K, phi = phis.get(K, degree + 1)
-    u = zr[:-1]  # the rigid state at each step's start
-    w = np.zeros((u.shape[0], modal.size))
+    # Steps last for the matrix-vector products: numpy's einsum then runs its inner
+    # loop over the steps, faster than over 5- and 8-long rows (measured: about 1.7x).
+    o_mr = np.ascontiguousarray(omega_mr.transpose(1, 2, 0))
+    o_rr = np.ascontiguousarray(omega_rr.transpose(1, 2, 0))
+    u = np.ascontiguousarray(zr[:-1].T)  # the rigid state at each step's start
+    w = np.zeros((modal.size, u.shape[1]))
     for j in range(degree + 1):
-        w += np.einsum("nij,nj->ni", omega_mr, u) @ phi[j].T
+        w += phi[j] @ np.einsum("ijn,jn->in", o_mr, u)
         if j < degree:
-            u = np.einsum("nij,nj->ni", omega_rr, u)
-    out[:, modal] = chain_constant(E_K, w, z0[modal])
+            u = np.einsum("ijn,jn->in", o_rr, u)
+    out[:, modal] = chain_constant(E_K, w.T, z0[modal])
     return out
 
 
@@ -220,7 +241,7 @@ def integrate_augmented(model: AttitudeModel, n_steps: int, h_s: float,
         X1, X2 = X[:c], X[c:]
         split = _structured_from(X1, X2, rigid, modal)
         if split:
-            maps = expm_batch(magnus_omega(X1[:split], X2[:split], h_s))
+            maps = expm_lean(magnus_omega(X1[:split], X2[:split], h_s))
             out[a : a + split + 1] = chain_blocked(maps, z)
             z = out[a + split]
         if split < c:
