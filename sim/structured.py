@@ -154,6 +154,9 @@ def _structured_from(X1: Array, X2: Array, rigid: Index, modal: Index) -> int:
     # The augmented constant's row is zero by construction: the rigid states' rows only.
     rows, cols = _span(rigid[:-1]), _span(modal)
     K = X2[-1][cols, cols] if isinstance(cols, slice) else X2[-1][np.ix_(modal, modal)]
+    if isinstance(rows, slice) and isinstance(cols, slice) and not any(
+            X[:, rows, cols].any() or (X[:, cols, cols] != K).any() for X in (X1, X2)):
+        return 0  # the whole chunk (after the burn): one pass, no per-step reductions
     bad = np.zeros(X1.shape[0], dtype=bool)
     for X in (X1, X2):
         if isinstance(rows, slice) and isinstance(cols, slice):
