@@ -14,7 +14,8 @@ figure comes with a ratio against a baseline timed in the same run, interleaved 
   from git under other module names, the rest of sim shared), and the largest
   difference between the two relative to each state's scale.
 - the real-time Stepper (lookahead 32, no prefetch), us per sample.
-Ends with a markdown table for docs/benchmarks.md.
+Ends with a markdown table for docs/benchmarks.md. `--profile`: instead, where the
+time of one elastic `normal` run goes, old and new (cProfile, own time per function).
 """
 
 from __future__ import annotations
@@ -86,15 +87,46 @@ def model_of(name: str, elastic_module: ModuleType | None = None) -> AttitudeMod
     return build_model(vehicle, sc, coupling)
 
 
+def profile(rev: str, old_integrate: ModuleType, old_elastic: ModuleType,
+            runs: int = 5) -> None:
+    """cProfile's own time per function (ms per run) of `runs` elastic `normal` runs."""
+    import cProfile
+    import pstats
+
+    for label, fn, m in (
+            ("new", integrate, model_of("normal")),
+            (rev, old_integrate.integrate, model_of("normal", old_elastic))):
+        fn(m, DURATION_S, RATE_HZ)
+        pr = cProfile.Profile()
+        pr.enable()
+        for _ in range(runs):
+            fn(m, DURATION_S, RATE_HZ)
+        pr.disable()
+        stats = pstats.Stats(pr).stats  # type: ignore[attr-defined]
+        total = sum(v[2] for v in stats.values()) / runs
+        print(f"\n{label}: {total * 1e3:.1f} ms per run under cProfile ({load()})")
+        top = sorted(stats.items(), key=lambda kv: -kv[1][2])[:14]
+        for (file, line, func), v in top:
+            where = f"{Path(file).name}:{func}" if line else func
+            print(f"  {v[2] / runs * 1e3:6.2f} ms {100 * v[2] / runs / total:4.0f} %  {where}")
+
+
 def load() -> str:
-    return "load average %.2f %.2f %.2f" % os.getloadavg()
+    a, b, c = os.getloadavg()
+    return f"load average {a:.2f} {b:.2f} {c:.2f}"
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--baseline", default="d94082e", help="git revision of the old batch path")
+    ap.add_argument("--profile", action="store_true", help="where the time goes, old and new")
     args = ap.parse_args()
+    if args.profile:
+        with tempfile.TemporaryDirectory() as tmp:
+            old_elastic, old_integrate = load_old(args.baseline, Path(tmp))
+            profile(args.baseline, old_integrate, old_elastic)
+        return
     print(f"machine: {platform.machine()} {platform.processor() or ''} {os.cpu_count()} cores, "
           f"python {platform.python_version()}, numpy {np.__version__}; CPU time, medians of "
           f"{args.repeats} interleaved rounds")

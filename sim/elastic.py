@@ -120,18 +120,16 @@ class ModalCoupling:
         normal = c.stiffness_n_m_rad / self.static_margin_m  # (n,) N per rad
         thrust = c.thrust_n
         w = self.omega_rad_s
-        # Structure: kinematics, stiffness, damping (the same in both planes), one
-        # constant matrix added to the modal block (each entry gets one of the three).
-        lo, hi = y0, layout.modal_rate.stop
-        S = np.zeros((hi - lo, hi - lo))
+        # Structure: kinematics, stiffness, damping (the same in both planes).
         stiffness = -(w**2)
         damping = -2.0 * self.damping_ratio * w
-        for q, r in ((y0 - lo, r0 - lo), (y0 + m - lo, r0 + m - lo)):
+        for q, r in ((y0, r0), (y0 + m, r0 + m)):
             for k in range(m):
-                S[q + k, r + k] += 1.0
-                S[r + k, q + k] += stiffness[k]
-                S[r + k, r + k] += damping[k]
-        A[:, lo:hi, lo:hi] += S
+                A[:, q + k, r + k] += 1.0
+            for k in range(m):
+                A[:, r + k, q + k] += stiffness[k]
+            for k in range(m):
+                A[:, r + k, r + k] += damping[k]
         # Aerodynamic and thrust stiffness among the modes: same matrix in both planes.
         aero_kj = sum(f * np.outer(s.shape, s.slope)
                       for f, s in zip(self.load_fractions, self.loads, strict=True))
