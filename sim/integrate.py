@@ -43,7 +43,7 @@ from sim.magnus import balancing_scale as balancing_scale
 from sim.magnus import expm_action as expm_action
 from sim.magnus import gauss_times as gauss_times
 from sim.model import AttitudeModel, Layout, Observation
-from sim.structured import CHUNK_STEPS, integrate_augmented
+from sim.structured import CHUNK_STEPS, integrate_samples
 
 Array = NDArray[np.float64]
 
@@ -302,8 +302,7 @@ def integrate(
     dt = 1.0 / rate_hz
     n_samples = round(duration_s * rate_hz)
     sub = substeps or substeps_for(dt)
-    zs = integrate_augmented(model, n_samples * sub, dt / sub, chunk_steps)
-    states = np.ascontiguousarray(zs[::sub, :-1])
+    states = integrate_samples(model, n_samples, sub, dt / sub, chunk_steps)
     t = cast(Array, np.arange(n_samples + 1) * dt)
     return Run(model, t, states, model.observe(t, states))
 

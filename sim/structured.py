@@ -227,28 +227,34 @@ def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
     return out
 
 
-def integrate_augmented(model: AttitudeModel, n_steps: int, h_s: float,
-                        chunk_steps: int = CHUNK_STEPS) -> Array:
-    """The augmented states (n_steps+1, d+1) after each Magnus step of length `h_s` (s)
-    from the model's initial state at t = 0, step k from t = k h_s."""
+def integrate_samples(model: AttitudeModel, n_samples: int, substeps: int, h_s: float,
+                      chunk_steps: int = CHUNK_STEPS) -> Array:
+    """The states (n_samples+1, d) at every `substeps`-th Magnus step of length `h_s` (s)
+    from the model's initial state at t = 0 (step k from t = k h_s). Only the output
+    samples are kept: the steps between them live for one chunk."""
     rigid, modal = state_blocks(model.layout)
     z = np.append(model.initial_state(), 1.0)
-    out = np.empty((n_steps + 1, z.size))
-    out[0] = z
+    out = np.empty((n_samples + 1, z.size - 1))
+    out[0] = z[:-1]
     phis = _PhiCache()
-    chunk = max(1, chunk_steps)
+    chunk = max(1, chunk_steps // substeps) * substeps  # whole samples per chunk
+    n_steps = n_samples * substeps
     for a in range(0, n_steps, chunk):
         c = min(chunk, n_steps - a)
         t0 = np.arange(a, a + c) * h_s
         X = model.augmented_matrices(np.concatenate([t0 + _C1 * h_s, t0 + _C2 * h_s]))
         X1, X2 = X[:c], X[c:]
         split = _structured_from(X1, X2, rigid, modal)
+        zs = np.empty((c + 1, z.size))
         if split:
             maps = expm_lean(magnus_omega(X1[:split], X2[:split], h_s))
-            out[a : a + split + 1] = chain_blocked(maps, z)
-            z = out[a + split]
+            zs[: split + 1] = chain_blocked(maps, z)
+        else:
+            zs[0] = z
         if split < c:
-            out[a + split : a + c + 1] = _triangular_steps(X1[split:], X2[split:], h_s, z,
-                                                          rigid, modal, phis)
-            z = out[a + c]
+            zs[split:] = _triangular_steps(X1[split:], X2[split:], h_s, zs[split].copy(),
+                                           rigid, modal, phis)
+        first = a // substeps
+        out[first + 1 : first + c // substeps + 1] = zs[substeps::substeps, :-1]
+        z = zs[-1]
     return out

@@ -77,3 +77,52 @@ def test_stepper_is_bit_for_bit_the_old_code(name, golden):
             got = np.array([getattr(o, field) for o in obs])
             # Bit for bit, signed zeros included (they would show on the wire).
             assert got.tobytes() == golden[f"{name}/stepper_obs/{field}"].tobytes(), field
+
+
+@pytest.mark.parametrize("scenario", ["case5", "rigid-normal"])
+def test_batch_path_equals_the_stepper_with_substeps_and_odd_chunks(scenario):
+    """At 200 Hz (5 Magnus steps per sample) and chunks that split samples' steps unevenly
+    (7 steps), the batch path gives the Stepper's states (the old, unchanged route through
+    the same steps: full exponentials, chained per sample) to rounding."""
+    model = MAKER.model_of(scenario, {}, 1.5)
+    run = integrate(model, 1.5, 200.0, chunk_steps=7)
+    st = Stepper(model, 1.0 / 200.0)
+    ref = np.array([st.state] + [(st.advance(), st.state)[1] for _ in range(300)])
+    scale = np.max(np.abs(ref), axis=0)
+    assert np.all(np.abs(run.states - ref).max(axis=0) <= GOLDEN_RTOL * scale)
+
+
+def test_blocked_chains_equal_the_plain_recurrence():
+    """chain_blocked and chain_constant against the step-by-step loop they replace."""
+    from sim.structured import chain_blocked, chain_constant
+
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 5, 37, 1000):
+        maps = np.eye(4) + 0.05 * rng.standard_normal((n, 4, 4))
+        z = [rng.standard_normal(4)]
+        for E in maps:
+            z.append(E @ z[-1])
+        assert np.allclose(chain_blocked(maps, z[0]), np.array(z), rtol=1e-13, atol=1e-13)
+        E = np.eye(3) + 0.05 * rng.standard_normal((3, 3))
+        w = rng.standard_normal((n, 3))
+        q = [rng.standard_normal(3)]
+        for wk in w:
+            q.append(E @ q[-1] + wk)
+        assert np.allclose(chain_constant(E, w, q[0]), np.array(q), rtol=1e-13, atol=1e-12)
+
+
+def test_phi_functions_match_their_closed_forms():
+    """phi_1(K) = K^-1 (e^K - I), phi_2(K) = K^-2 (e^K - I - K) (invertible K) and
+    e^K against scipy.linalg.expm, for a damped oscillator's exponent as in the modes."""
+    import scipy.linalg
+
+    from sim.structured import phi_functions
+
+    w, zeta, h = 620.0, 0.02, 1e-3
+    K = h * np.array([[0.0, 1.0], [-(w**2), -2 * zeta * w]])
+    E, phi = phi_functions(K, 3)
+    eye = np.eye(2)
+    assert np.allclose(E, scipy.linalg.expm(K), rtol=1e-14, atol=1e-14)
+    Ki = np.linalg.inv(K)
+    assert np.allclose(phi[0], Ki @ (E - eye), rtol=1e-12, atol=1e-14)
+    assert np.allclose(phi[1], Ki @ Ki @ (E - eye - K), rtol=1e-10, atol=1e-14)
