@@ -187,16 +187,16 @@ class _PhiCache:
 def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
                       modal: Index, phis: _PhiCache) -> Array:
     """States (n+1, m) over n block-triangular steps from z0 (see the module docstring)."""
-    rr = (slice(None), rigid[:, None], rigid[None, :])
-    mr = (slice(None), modal[:, None], rigid[None, :])
-    R1, R2 = X1[rr], X2[rr]
+    # The rigid columns once (one pass over the chunk's large X), then the blocks from them.
+    C1, C2 = X1.take(rigid, axis=2), X2.take(rigid, axis=2)
+    R1, R2 = C1.take(rigid, axis=1), C2.take(rigid, axis=1)
     omega_rr = magnus_omega(R1, R2, h_s)
     zr = chain_blocked(expm_lean(omega_rr), z0[rigid])
     out = np.empty((zr.shape[0], z0.size))
     out[:, rigid] = zr
     if modal.size == 0:
         return out
-    M1, M2 = X1[mr], X2[mr]
+    M1, M2 = C1.take(modal, axis=1), C2.take(modal, axis=1)
     A = X2[-1][np.ix_(modal, modal)]
     # Omega_mr = h/2 (M1 + M2) + sqrt(3)/12 h^2 [X2, X1]_mr, the blocks of the commutator
     # of block-triangular matrices with the constant modal block A. The modes are loaded
