@@ -161,10 +161,13 @@ def main() -> None:
         old_elastic, old_integrate = load_old(args.baseline, Path(tmp))
         for name in ("normal", "case5", "rigid-normal"):
             new_m, old_m = model_of(name), model_of(name, old_elastic)
-            t = cpu_times({"new": lambda m=new_m: integrate(m, DURATION_S, RATE_HZ),
-                           "old": lambda m=old_m: old_integrate.integrate(m, DURATION_S,
-                                                                          RATE_HZ)},
-                          args.repeats)
+            def run_new(m: AttitudeModel = new_m) -> object:
+                return integrate(m, DURATION_S, RATE_HZ)
+
+            def run_old(m: AttitudeModel = old_m) -> object:
+                return old_integrate.integrate(m, DURATION_S, RATE_HZ)
+
+            t = cpu_times({"new": run_new, "old": run_old}, args.repeats)
             new, old = statistics.median(t["new"]), statistics.median(t["old"])
             ratios = [o / n for o, n in zip(t["old"], t["new"], strict=True)]
             a = integrate(new_m, DURATION_S, RATE_HZ).states
