@@ -49,7 +49,7 @@ Index = NDArray[np.int64]
 
 # Steps whose matrices are assembled and exponentiated together: large enough that the
 # Python work per chunk is small beside the arithmetic, small enough for the cache.
-CHUNK_STEPS = 4096
+CHUNK_STEPS = 2048
 _RIGID = ("pitch", "yaw", "pitch_rate", "yaw_rate")
 
 
