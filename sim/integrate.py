@@ -10,10 +10,14 @@ at t + (1/2 -+ sqrt(3)/6) h. It is fourth order, and exact for a constant-coeffi
 system whatever the step, which is what a lightly damped oscillator (and later stiff
 bending modes) wants: no step-size stability limit and no phase drift from the step.
 
-The same step function serves both paths: `Stepper` advances one output sample at a
-time (the real-time emitter pulls samples from it, and its model can be replaced
-between steps), and `integrate` computes every step's map at once, vectorised, then
-chains them. Both give the same numbers up to rounding.
+The same steps serve both paths: `Stepper` advances one output sample at a time (the
+real-time emitter pulls samples from it, and its model can be replaced between steps;
+full exponentials, chained per chunk of samples), and `integrate` computes a chunk of
+steps' maps at once in the structure they have (`sim.structured`: after the burn the
+modes no longer act on the rigid rows, so most steps need only the rigid 5x5
+exponential and a constant modal map), then chains them. Both give the same numbers up
+to rounding (tests/test_integrate_golden.py). The exponent and the exponentials live in
+`sim.magnus`.
 
 The Monte Carlo sweep builds on the same pieces, with its
 specialisations as parameters rather than copies: a run axis (`integrate_runs`,

@@ -48,7 +48,8 @@ Array = NDArray[np.float64]
 Index = NDArray[np.int64]
 
 # Steps whose matrices are assembled and exponentiated together: large enough that the
-# Python work per chunk is small beside the arithmetic, small enough for the cache.
+# Python work per chunk is small beside the arithmetic, small enough for the cache
+# (measured with bench_simulate.py: 2048 and 4096 about equal, 1024 and 8192 slower).
 CHUNK_STEPS = 2048
 _RIGID = ("pitch", "yaw", "pitch_rate", "yaw_rate")
 
