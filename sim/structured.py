@@ -200,19 +200,18 @@ def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
     M1, M2 = C1.take(modal, axis=1), C2.take(modal, axis=1)
     A = X2[-1][np.ix_(modal, modal)]
     # Omega_mr = h/2 (M1 + M2) + sqrt(3)/12 h^2 [X2, X1]_mr, the blocks of the commutator
-    # of block-triangular matrices with the constant modal block A. The modes are loaded
-    # by a few rigid quantities only (the angles, the constant): the products skip the
-    # columns of M that are zero on every node of the chunk (exact zeros add nothing).
-    nz = np.nonzero(np.any(M1 != 0, axis=(0, 1)) | np.any(M2 != 0, axis=(0, 1)))[0]
-    omega_mr = M2[:, :, nz] @ R1[:, nz, :]
-    omega_mr -= M1[:, :, nz] @ R2[:, nz, :]
+    # of block-triangular matrices with the constant modal block A.
+    omega_mr = M2 @ R1
+    omega_mr -= M1 @ R2
     omega_mr += np.matmul(A, M1 - M2)
     omega_mr *= _COMM * h_s**2
     omega_mr += (M1 + M2) * (0.5 * h_s)
     K = (A + A) * (0.5 * h_s)  # as magnus_omega forms the modal block
     ratio = balance_ratio(np.max(np.abs(omega_rr), axis=0))
     norm = float(np.max(np.sum(np.max(np.abs(omega_rr), axis=0) * ratio, axis=0)))
-    degree = taylor_degree(norm) + 1
+    # The first term left out, phi_(p+2) Omega_mr Omega_rr^(p+1) z_r, is below
+    # norm^(p+1)/(p+1)! of the kept ones' scale (||phi_j|| <= e^||K|| / j!).
+    degree = taylor_degree(norm)
     E_K, phi = phis.get(K, degree + 1)
     # Steps last for the matrix-vector products: numpy's einsum then runs its inner
     # loop over the steps, faster than over 5- and 8-long rows (measured: about 1.7x).
