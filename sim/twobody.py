@@ -31,12 +31,12 @@ a step, i.e. 8-16 s of CPU for 60 s of flight (docs/paper-comparison.md's last r
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from sim import twobody_kernel as kernel
 from sim.errors import InputError
 from sim.scenario import Scenario
 from sim.vehicle import Vehicle
@@ -103,54 +103,6 @@ class TwoBodyParams:
         return self.main_polar_kg_m2 + self.payload_polar_kg_m2
 
 
-# -------------------------------------------------------------------------- small vector algebra
-
-def _cross(a: Vec, b: Vec) -> Vec:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _dot(a: Vec, b: Vec) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _mat(q: tuple[float, float, float, float]) -> tuple[Vec, Vec, Vec]:
-    """Rows of the rotation matrix (body -> inertial) of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = q
-    n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-    w, x, y, z = w * n, x * n, y * n, z * n
-    return ((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-            (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-            (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
-
-
-def _col(R: tuple[Vec, Vec, Vec], i: int) -> Vec:
-    return (R[0][i], R[1][i], R[2][i])
-
-
-def _apply(R: tuple[Vec, Vec, Vec], v: Vec) -> Vec:
-    return (_dot(R[0], v), _dot(R[1], v), _dot(R[2], v))
-
-
-def _apply_t(R: tuple[Vec, Vec, Vec], v: Vec) -> Vec:
-    return (R[0][0] * v[0] + R[1][0] * v[1] + R[2][0] * v[2],
-            R[0][1] * v[0] + R[1][1] * v[1] + R[2][1] * v[2],
-            R[0][2] * v[0] + R[1][2] * v[1] + R[2][2] * v[2])
-
-
-def _inertia_world(R: tuple[Vec, Vec, Vec], ix: float, it: float) -> Array:
-    """R diag(ix, it, it) R^T = it 1 + (ix - it) e e^T, e the body axis in the world."""
-    e = (R[0][0], R[1][0], R[2][0])
-    d = ix - it
-    return np.array([[(it if i == j else 0.0) + d * e[i] * e[j] for j in range(3)]
-                     for i in range(3)])
-
-
-def _spin_inertia(e: Vec, ix: float, it: float, w: Vec) -> Vec:
-    """I w for the inertia it 1 + (ix - it) e e^T (body axis e in the world)."""
-    f = (ix - it) * _dot(e, w)
-    return (it * w[0] + f * e[0], it * w[1] + f * e[1], it * w[2] + f * e[2])
-
-
 # ------------------------------------------------------------------------------- the state
 
 @dataclass(frozen=True)
@@ -163,8 +115,9 @@ class TwoBodyState:
     omega_a_rad_s: Vec
     omega_b_rad_s: Vec
 
-    def flat(self) -> list[float]:
-        return [*self.quat_a, *self.quat_b, *self.omega_a_rad_s, *self.omega_b_rad_s]
+    def flat(self) -> Array:
+        return np.array([*self.quat_a, *self.quat_b, *self.omega_a_rad_s, *self.omega_b_rad_s],
+                        dtype=float)
 
     @staticmethod
     def from_flat(y: list[float] | Array) -> TwoBodyState:
@@ -173,145 +126,119 @@ class TwoBodyState:
                             tuple(v[11:14]))  # type: ignore[arg-type]
 
 
-ExternalMoment = Callable[[float, Vec, Vec], Vec]
-"""(t_s, main body axis in the world, main body omega) -> moment on the main body, N m."""
+@dataclass(frozen=True)
+class AeroTables:
+    """The aerodynamic moments on the main body, tabulated from t = 0 at `rate_hz`:
+    restoring stiffness (N m/rad), damping (N m s/rad), the arbitrary moment's
+    dynamic-pressure ratio, and that moment's inertial y and z components at q0 (N m)."""
+
+    stiffness_n_m_rad: Array
+    damping_n_m_s_rad: Array
+    pressure_ratio: Array
+    arbitrary_y_n_m: float = 0.0
+    arbitrary_z_n_m: float = 0.0
+    rate_hz: float = 100.0
+
+
+_NO_TABLES = np.zeros((3, 2))
 
 
 @dataclass(frozen=True)
 class TwoBodyModel:
+    """The two bodies on their joint; `aero` None is the vacuum (no external moment)."""
+
     params: TwoBodyParams
-    external: ExternalMoment | None = None
+    aero: AeroTables | None = None
 
     def __post_init__(self) -> None:
-        # The damper rate needs an eigen-solve: once per model, not per right-hand side.
-        object.__setattr__(self, "_damping", self.params.joint_damping_n_m_s_rad)
-
-    def _joint(self, RA, RB, wa: Vec, wb: Vec) -> tuple[Vec, float, float]:
-        """Moment of the joint on the payload (world; the main body gets its opposite), the
-        springs' energy (J) and the dampers' dissipated power (W).
-
-        Both springs derive from potentials, so they are exactly conservative: bending
-        U = k_b (beta - free_play)^2 / 2 past the dead-band, beta the angle between the two
-        axes (moment U'(beta) along x_B x x_A / sin beta); torsion U = k_t s^2 / 2 with
-        s = (y_A . z_B - z_A . y_B) / 2 (sin of the twist; zero for any pure bend).
-        """
+        # Packed once per model for the kernel (the damper rate needs an eigen-solve).
         p = self.params
-        xa, ya, za = _col(RA, 0), _col(RA, 1), _col(RA, 2)
-        xb, yb, zb = _col(RB, 0), _col(RB, 1), _col(RB, 2)
-        n = _cross(xb, xa)
-        sb = math.sqrt(_dot(n, n))
-        beta = math.atan2(sb, _dot(xa, xb))
-        kb, kt = p.joint_stiffness_n_m_rad, p.torsion_factor * p.joint_stiffness_n_m_rad
-        over = beta - p.free_play_rad
-        tau = [0.0, 0.0, 0.0]
-        energy = 0.0
-        if over > 0 and sb > 0:
-            f = kb * over / sb
-            tau = [f * n[0], f * n[1], f * n[2]]
-            energy = 0.5 * kb * over * over
-        s = 0.5 * (_dot(ya, zb) - _dot(za, yb))
-        g1, g2 = _cross(zb, ya), _cross(yb, za)
-        for i in range(3):
-            tau[i] -= kt * s * 0.5 * (g1[i] - g2[i])
-        energy += 0.5 * kt * s * s
-        dw = (wb[0] - wa[0], wb[1] - wa[1], wb[2] - wa[2])
-        dpar = _dot(dw, xa)
-        dperp = (dw[0] - dpar * xa[0], dw[1] - dpar * xa[1], dw[2] - dpar * xa[2])
-        cb: float = self._damping  # type: ignore[attr-defined]
-        ct = p.torsion_factor * cb
-        for i in range(3):
-            tau[i] -= cb * dperp[i] + ct * dpar * xa[i]
-        power = cb * _dot(dperp, dperp) + ct * dpar * dpar
-        return (tau[0], tau[1], tau[2]), energy, power
+        cb = p.joint_damping_n_m_s_rad
+        k = kernel
+        packed = np.zeros(k.PARAMS)
+        for i, v in ((k.P_IT_A, p.main_transverse_kg_m2), (k.P_IX_A, p.main_polar_kg_m2),
+                     (k.P_IT_B, p.payload_transverse_kg_m2), (k.P_IX_B, p.payload_polar_kg_m2),
+                     (k.P_A, p.main_to_joint_m), (k.P_B, p.payload_to_joint_m),
+                     (k.P_E, p.payload_offset_m), (k.P_MU, p.reduced_mass_kg),
+                     (k.P_KB, p.joint_stiffness_n_m_rad),
+                     (k.P_KT, p.torsion_factor * p.joint_stiffness_n_m_rad),
+                     (k.P_CB, cb), (k.P_CT, p.torsion_factor * cb), (k.P_FREE, p.free_play_rad)):
+            packed[i] = v
+        tables = _NO_TABLES
+        if self.aero is not None:
+            a = self.aero
+            packed[kernel.P_AERO] = 1.0
+            packed[kernel.P_ARB_Y], packed[kernel.P_ARB_Z] = a.arbitrary_y_n_m, a.arbitrary_z_n_m
+            packed[kernel.P_TABLE_HZ] = a.rate_hz
+            tables = np.ascontiguousarray(np.vstack([a.stiffness_n_m_rad, a.damping_n_m_s_rad,
+                                                     a.pressure_ratio]), dtype=float)
+        object.__setattr__(self, "packed", packed)
+        object.__setattr__(self, "tables", tables)
 
-    def derivative(self, t_s: float, y: list[float]) -> list[float]:
-        p = self.params
-        qa, qb = y[0:4], y[4:8]
-        wa: Vec = (y[8], y[9], y[10])
-        wb: Vec = (y[11], y[12], y[13])
-        RA, RB = _mat(qa), _mat(qb)  # type: ignore[arg-type]
-        ra = _apply(RA, (p.main_to_joint_m, 0.0, 0.0))
-        rb = _apply(RB, (p.payload_to_joint_m, -p.payload_offset_m, 0.0))
-        mu = p.reduced_mass_kg
-        ca = _cross(wa, _cross(wa, ra))
-        cbv = _cross(wb, _cross(wb, rb))
-        dc = (ca[0] - cbv[0], ca[1] - cbv[1], ca[2] - cbv[2])
-        tau_b, _, _ = self._joint(RA, RB, wa, wb)
-        ext: Vec = (0.0, 0.0, 0.0)
-        if self.external is not None:
-            ext = self.external(t_s, (RA[0][0], RA[1][0], RA[2][0]), wa)
-        xa, xb = _col(RA, 0), _col(RB, 0)
-        ga = _cross(wa, _spin_inertia(xa, p.main_polar_kg_m2, p.main_transverse_kg_m2, wa))
-        gb = _cross(wb, _spin_inertia(xb, p.payload_polar_kg_m2, p.payload_transverse_kg_m2, wb))
-        ra_dc = _cross(ra, dc)
-        rb_dc = _cross(rb, dc)
-        # Blocks from I = it 1 + (ix - it) e e^T and [a][b] = b a^T - (a . b) 1.
-        va, vb = np.array(ra), np.array(rb)
-        ea, eb = np.array(xa), np.array(xb)
-        eye = np.eye(3)
-        M = np.empty((6, 6))
-        M[:3, :3] = ((p.main_transverse_kg_m2 + mu * _dot(ra, ra)) * eye
-                     + (p.main_polar_kg_m2 - p.main_transverse_kg_m2) * np.outer(ea, ea)
-                     - mu * np.outer(va, va))
-        M[:3, 3:] = mu * (np.outer(vb, va) - _dot(ra, rb) * eye)
-        M[3:, :3] = M[:3, 3:].T
-        M[3:, 3:] = ((p.payload_transverse_kg_m2 + mu * _dot(rb, rb)) * eye
-                     + (p.payload_polar_kg_m2 - p.payload_transverse_kg_m2) * np.outer(eb, eb)
-                     - mu * np.outer(vb, vb))
-        rhs = np.array([
-            -tau_b[0] + ext[0] - ga[0] - mu * ra_dc[0],
-            -tau_b[1] + ext[1] - ga[1] - mu * ra_dc[1],
-            -tau_b[2] + ext[2] - ga[2] - mu * ra_dc[2],
-            tau_b[0] - gb[0] + mu * rb_dc[0],
-            tau_b[1] - gb[1] + mu * rb_dc[1],
-            tau_b[2] - gb[2] + mu * rb_dc[2],
-        ])
-        alpha = np.linalg.solve(M, rhs)
-        return [*_quat_rate(qa, wa), *_quat_rate(qb, wb), *alpha.tolist()]
+    def derivative(self, t_s: float, y: ArrayLike) -> Array:
+        """dy/dt of a flat state (14,)."""
+        out = np.empty(kernel.STATE)
+        kernel.derivative(float(t_s), np.asarray(y, dtype=float), self.packed, self.tables, out)  # type: ignore[attr-defined]
+        return out
 
     # ---------------------------------------------------------------- invariants and readings
 
-    def _orbital(self, RA, RB, wa: Vec, wb: Vec) -> tuple[Vec, Vec]:
-        """d = rho_A - rho_B (the relative position of the mass centers, up to sign) and
-        its rate."""
+    def angular_momentum(self, y: ArrayLike) -> Array:
+        """Total angular momentum about the system mass center, inertial frame (kg m^2/s),
+        of a state (14,) -> (3,) or of states (n, 14) -> (n, 3)."""
+        s = np.asarray(y, dtype=float)
+        RA, RB, wa, wb, d, dd = _bodies(self.params, np.atleast_2d(s))
         p = self.params
-        ra = _apply(RA, (p.main_to_joint_m, 0.0, 0.0))
-        rb = _apply(RB, (p.payload_to_joint_m, -p.payload_offset_m, 0.0))
-        d = (ra[0] - rb[0], ra[1] - rb[1], ra[2] - rb[2])
-        va, vb = _cross(wa, ra), _cross(wb, rb)
-        return d, (va[0] - vb[0], va[1] - vb[1], va[2] - vb[2])
+        h = (_inertia_times(RA, p.main_polar_kg_m2, p.main_transverse_kg_m2, wa)
+             + _inertia_times(RB, p.payload_polar_kg_m2, p.payload_transverse_kg_m2, wb)
+             + p.reduced_mass_kg * np.cross(d, dd))
+        return h[0] if s.ndim == 1 else h
 
-    def angular_momentum(self, y: list[float] | Array) -> Array:
-        """Total angular momentum about the system mass center, inertial frame (kg m^2/s)."""
+    def energy(self, y: ArrayLike) -> tuple[Array, Array]:
+        """(mechanical energy (J): rotation, orbital and joint springs; damper power (W)),
+        floats for a state (14,), arrays (n,) for states (n, 14)."""
+        s = np.asarray(y, dtype=float)
+        st = np.ascontiguousarray(np.atleast_2d(s))
+        RA, RB, wa, wb, _, dd = _bodies(self.params, st)
         p = self.params
-        RA, RB = _mat(tuple(y[0:4])), _mat(tuple(y[4:8]))
-        wa, wb = tuple(float(v) for v in y[8:11]), tuple(float(v) for v in y[11:14])
-        IA = _inertia_world(RA, p.main_polar_kg_m2, p.main_transverse_kg_m2)
-        IB = _inertia_world(RB, p.payload_polar_kg_m2, p.payload_transverse_kg_m2)
-        d, dd = self._orbital(RA, RB, wa, wb)  # type: ignore[arg-type]
-        return IA @ np.array(wa) + IB @ np.array(wb) + p.reduced_mass_kg * np.array(_cross(d, dd))
-
-    def energy(self, y: list[float] | Array) -> tuple[float, float]:
-        """(mechanical energy (J): rotation, orbital and joint springs; damper power (W))."""
-        p = self.params
-        RA, RB = _mat(tuple(y[0:4])), _mat(tuple(y[4:8]))
-        wa, wb = tuple(float(v) for v in y[8:11]), tuple(float(v) for v in y[11:14])
-        IA = _inertia_world(RA, p.main_polar_kg_m2, p.main_transverse_kg_m2)
-        IB = _inertia_world(RB, p.payload_polar_kg_m2, p.payload_transverse_kg_m2)
-        _, dd = self._orbital(RA, RB, wa, wb)  # type: ignore[arg-type]
-        _, spring, power = self._joint(RA, RB, wa, wb)  # type: ignore[arg-type]
-        va, vb = np.array(wa), np.array(wb)
-        kin = 0.5 * (float(va @ IA @ va) + float(vb @ IB @ vb) + p.reduced_mass_kg * _dot(dd, dd))
-        return kin + spring, power
+        spring, power = kernel.joint_readings(st, self.packed)  # type: ignore[attr-defined]
+        kin = 0.5 * (np.einsum("ni,ni->n", wa, _inertia_times(
+            RA, p.main_polar_kg_m2, p.main_transverse_kg_m2, wa))
+            + np.einsum("ni,ni->n", wb, _inertia_times(
+                RB, p.payload_polar_kg_m2, p.payload_transverse_kg_m2, wb))
+            + p.reduced_mass_kg * np.einsum("ni,ni->n", dd, dd))
+        e = kin + spring
+        if s.ndim == 1:
+            return float(e[0]), float(power[0])  # type: ignore[return-value]
+        return e, power
 
 
-def _quat_rate(q, w: Vec) -> tuple[float, float, float, float]:
-    """q' = 1/2 (0, w) (x) q for an inertial-frame angular velocity w."""
-    q0, q1, q2, q3 = q
-    return (0.5 * (-w[0] * q1 - w[1] * q2 - w[2] * q3),
-            0.5 * (w[0] * q0 + w[1] * q3 - w[2] * q2),
-            0.5 * (w[1] * q0 + w[2] * q1 - w[0] * q3),
-            0.5 * (w[2] * q0 + w[0] * q2 - w[1] * q1))
+def rotation_matrices(quats: Array) -> Array:
+    """(n, 3, 3) body -> inertial rotation matrices of quaternions (n, 4) (w, x, y, z),
+    normalised."""
+    q = quats / np.linalg.norm(quats, axis=1, keepdims=True)
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], 1)
+
+
+def _inertia_times(R: Array, ix: float, it: float, w: Array) -> Array:
+    """I w for I = it 1 + (ix - it) e e^T, e = R's first column (the body axis), per row."""
+    e = R[:, :, 0]
+    return it * w + (ix - it) * np.einsum("ni,ni->n", e, w)[:, None] * e
+
+
+def _bodies(p: TwoBodyParams, states: Array):
+    """Rotation matrices, angular velocities, d = rho_A - rho_B (the mass centers'
+    relative position up to sign) and its rate, per row of states (n, 14)."""
+    RA, RB = rotation_matrices(states[:, 0:4]), rotation_matrices(states[:, 4:8])
+    wa, wb = states[:, 8:11], states[:, 11:14]
+    ra = p.main_to_joint_m * RA[:, :, 0]
+    rb = p.payload_to_joint_m * RB[:, :, 0] - p.payload_offset_m * RB[:, :, 1]
+    return RA, RB, wa, wb, ra - rb, np.cross(wa, ra) - np.cross(wb, rb)
 
 
 # ------------------------------------------------------------------------ from the vehicle file
@@ -374,43 +301,27 @@ def two_body_params(vehicle: Vehicle, scenario: Scenario) -> TwoBodyParams:
     )
 
 
-def aerodynamic_moment(vehicle: Vehicle, scenario: Scenario) -> ExternalMoment:
+def aerodynamic_tables(vehicle: Vehicle, scenario: Scenario) -> AeroTables:
     """The vehicle's restoring and damping moments (f1, f2 scaled as the scenario says) and,
-    if the scenario has it, the arbitrary moment (proportional to q), on the main body.
+    if the scenario has it, the arbitrary moment (proportional to q), on the main body,
+    tabulated at 100 Hz to 600 s (sim.twobody_kernel interpolates them linearly).
 
     Restoring: k(t) (x_A x X), X the flight path (inertial x), magnitude k sin(angle).
     Damping: -c(t) times the main body's transverse rate.
     """
     from sim.model import dynamic_pressure_ratio
 
-    k_at, c_aero, c_jet = (vehicle.restoring_n_m_rad, vehicle.aero_damping_n_m_s_rad,
-                           vehicle.jet_damping_n_m_s_rad)
-    ks, cs = scenario.restoring_scale, scenario.damping_scale
     arb = vehicle.arbitrary_moment_n_m if scenario.arbitrary_moment else 0.0
     d = vehicle.arbitrary_direction_rad
-    law = scenario.arbitrary_moment_law
     grid = np.arange(0.0, 600.0, 0.01)
-    # Tabulated once: the profiles' per-call overhead would dominate the right-hand side.
-    k_tab = ks * k_at(grid)
-    c_tab = cs * (c_aero(grid) + c_jet(grid))
-    q_tab = dynamic_pressure_ratio(vehicle, grid) if law == "dynamic-pressure" else None
-
-    def moment(t_s: float, xa: Vec, wa: Vec) -> Vec:
-        i = min(int(t_s * 100.0), grid.size - 2)
-        f = t_s * 100.0 - i
-        k = float(k_tab[i] + f * (k_tab[i + 1] - k_tab[i]))
-        c = float(c_tab[i] + f * (c_tab[i + 1] - c_tab[i]))
-        wpar = _dot(wa, xa)
-        out = [k * 0.0, k * xa[2], -k * xa[1]]  # k (x_A x X), X = (1, 0, 0)
-        for n in range(3):
-            out[n] -= c * (wa[n] - wpar * xa[n])
-        if arb:
-            q = 1.0 if q_tab is None else float(q_tab[i] + f * (q_tab[i + 1] - q_tab[i]))
-            out[1] += arb * q * math.cos(d)
-            out[2] += arb * q * math.sin(d)
-        return (out[0], out[1], out[2])
-
-    return moment
+    q_tab = (dynamic_pressure_ratio(vehicle, grid)
+             if scenario.arbitrary_moment_law == "dynamic-pressure" else np.ones(grid.size))
+    return AeroTables(
+        stiffness_n_m_rad=scenario.restoring_scale * vehicle.restoring_n_m_rad(grid),
+        damping_n_m_s_rad=scenario.damping_scale * (vehicle.aero_damping_n_m_s_rad(grid)
+                                                    + vehicle.jet_damping_n_m_s_rad(grid)),
+        pressure_ratio=np.asarray(q_tab, dtype=float),
+        arbitrary_y_n_m=arb * math.cos(d), arbitrary_z_n_m=arb * math.sin(d), rate_hz=100.0)
 
 
 def initial_state(vehicle: Vehicle, scenario: Scenario) -> TwoBodyState:
@@ -422,10 +333,10 @@ def initial_state(vehicle: Vehicle, scenario: Scenario) -> TwoBodyState:
     qy = (math.cos(r2 / 2), 0.0, math.sin(r2 / 2), 0.0)
     qz = (math.cos(r3 / 2), 0.0, 0.0, math.sin(r3 / 2))
     q = _qmul(qz, qy)
-    axis = _col(_mat(q), 0)
+    axis = rotation_matrices(np.array([q]))[0, :, 0]
     # Transverse rates along the inertial y (pitch) and z (yaw) axes, as Eq. (3)'s r2', r3'.
-    w = (p0 * axis[0], p0 * axis[1] + scenario.pitch_rate_rad_s,
-         p0 * axis[2] + scenario.yaw_rate_rad_s)
+    w = (float(p0 * axis[0]), float(p0 * axis[1] + scenario.pitch_rate_rad_s),
+         float(p0 * axis[2] + scenario.yaw_rate_rad_s))
     return TwoBodyState(q, q, w, w)
 
 
@@ -488,57 +399,35 @@ def instrument_body(vehicle: Vehicle) -> str:
 
 def integrate_two_body(model: TwoBodyModel, y0: TwoBodyState, duration_s: float,
                        step_s: float, sample_every: int = 1) -> TwoBodyRun:
-    """Classical RK4 at `step_s`, sampled every `sample_every` steps."""
+    """Classical RK4 at `step_s` (sim.twobody_kernel.rk4), sampled every `sample_every`
+    steps (and at the end)."""
     n = max(1, round(duration_s / step_s))
     h = duration_s / n
     y = y0.flat()
-    keep = [list(y)]
-    times = [0.0]
-    f = model.derivative
-    for k in range(n):
-        t = k * h
-        k1 = f(t, y)
-        y2 = [a + 0.5 * h * b for a, b in zip(y, k1, strict=True)]
-        k2 = f(t + 0.5 * h, y2)
-        y3 = [a + 0.5 * h * b for a, b in zip(y, k2, strict=True)]
-        k3 = f(t + 0.5 * h, y3)
-        y4 = [a + h * b for a, b in zip(y, k3, strict=True)]
-        k4 = f(t + h, y4)
-        y = [a + h / 6.0 * (b + 2 * c + 2 * d + e)
-             for a, b, c, d, e in zip(y, k1, k2, k3, k4, strict=True)]
-        # Keep the quaternions unit: RK4 drifts their norm by O(h^5) a step.
-        for s in (0, 4):
-            nq = math.sqrt(y[s] ** 2 + y[s + 1] ** 2 + y[s + 2] ** 2 + y[s + 3] ** 2)
-            for i in range(s, s + 4):
-                y[i] /= nq
-        if (k + 1) % sample_every == 0 or k == n - 1:
-            keep.append(list(y))
-            times.append(t + h)
-    return readings(model, np.array(times), np.array(keep))
+    rows = kernel.sample_rows(n, sample_every)
+    states = np.empty((rows + 1, kernel.STATE))
+    states[0] = y
+    kernel.rk4(y, h, 0, n, sample_every, model.packed, model.tables, states[1:])  # type: ignore[attr-defined]
+    steps = np.minimum(np.arange(1, rows + 1) * sample_every, n)
+    return readings(model, np.concatenate([[0.0], steps * h]), states)
 
 
 def readings(model: TwoBodyModel, t_s: Array, states: Array) -> TwoBodyRun:
-    """Cones, bend, spin and invariants of sampled states."""
-    n = t_s.size
-    out = np.zeros((7, n))
-    H = np.zeros((n, 3))
-    for i in range(n):
-        y = states[i]
-        RA, RB = _mat(tuple(y[0:4])), _mat(tuple(y[4:8]))
-        xa, xb = np.array(_col(RA, 0)), np.array(_col(RB, 0))
-        h = model.angular_momentum(y)
-        H[i] = h
-        hn = h / np.linalg.norm(h)
-        e, pw = model.energy(y)
-        out[0, i] = math.degrees(math.acos(max(-1.0, min(1.0, float(xa @ hn)))))
-        out[1, i] = math.degrees(math.acos(max(-1.0, min(1.0, float(xb @ hn)))))
-        out[2, i] = math.degrees(math.acos(max(-1.0, min(1.0, float(xa @ xb)))))
-        out[3, i] = math.degrees(math.acos(max(-1.0, min(1.0, float(xa[0])))))
-        out[4, i] = float(np.asarray(y[8:11]) @ xa)
-        out[5, i] = e
-        out[6, i] = pw
-    return TwoBodyRun(t_s, states, out[0], out[1], out[2], out[3], out[4], H, out[5], out[6],
-                      model.params)
+    """Cones, bend, spin and invariants of sampled states (n, 14)."""
+    st = np.ascontiguousarray(states, dtype=float)
+    RA, RB = rotation_matrices(st[:, 0:4]), rotation_matrices(st[:, 4:8])
+    xa, xb = RA[:, :, 0], RB[:, :, 0]
+    H = model.angular_momentum(st)
+    hn = H / np.linalg.norm(H, axis=1, keepdims=True)
+    energy, power = model.energy(st)
+
+    def angle(u: Array, v: Array) -> Array:
+        return np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", u, v), -1.0, 1.0)))
+
+    return TwoBodyRun(t_s, st, angle(xa, hn), angle(xb, hn), angle(xa, xb),
+                      np.degrees(np.arccos(np.clip(xa[:, 0], -1.0, 1.0))),
+                      np.einsum("ni,ni->n", st[:, 8:11], xa), H, np.asarray(energy),
+                      np.asarray(power), model.params)
 
 
 def simulate_two_body(vehicle: Vehicle, scenario: Scenario, duration_s: float | None = None,
@@ -549,7 +438,7 @@ def simulate_two_body(vehicle: Vehicle, scenario: Scenario, duration_s: float | 
     phase error per step is then (h w)^5 / 120 < 3e-4 of a radian; the tests hold the
     invariants at finer steps)."""
     params = two_body_params(vehicle, scenario)
-    model = TwoBodyModel(params, None if vacuum else aerodynamic_moment(vehicle, scenario))
+    model = TwoBodyModel(params, None if vacuum else aerodynamic_tables(vehicle, scenario))
     y0 = initial_state(vehicle, scenario)
     dur = scenario.duration_s if duration_s is None else duration_s
     return integrate_two_body(model, y0, dur, *_step(params, y0, sample_hz))
@@ -559,7 +448,7 @@ def _step(params: TwoBodyParams, y0: TwoBodyState, sample_hz: float) -> tuple[fl
     pt = params.main_polar_kg_m2 * params.payload_polar_kg_m2 / params.polar_kg_m2
     w_t = math.sqrt(params.torsion_factor * params.joint_stiffness_n_m_rad / pt)
     w_max = max(w_t, params.joint_frequency_rad_s,
-                math.sqrt(_dot(y0.omega_a_rad_s, y0.omega_a_rad_s)))
+                math.hypot(*y0.omega_a_rad_s))
     per_sample = max(1, math.ceil((1.0 / sample_hz) / min(2.5e-3, 0.5 / w_max)))
     return 1.0 / sample_hz / per_sample, per_sample
 
