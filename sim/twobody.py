@@ -122,8 +122,9 @@ class TwoBodyState:
     @staticmethod
     def from_flat(y: list[float] | Array) -> TwoBodyState:
         v = [float(x) for x in y]
-        return TwoBodyState(tuple(v[0:4]), tuple(v[4:8]), tuple(v[8:11]),  # type: ignore[arg-type]
-                            tuple(v[11:14]))  # type: ignore[arg-type]
+        k = kernel
+        return TwoBodyState(tuple(v[k.QUAT_A]), tuple(v[k.QUAT_B]),  # type: ignore[arg-type]
+                            tuple(v[k.OMEGA_A]), tuple(v[k.OMEGA_B]))  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -234,8 +235,9 @@ def _inertia_times(R: Array, ix: float, it: float, w: Array) -> Array:
 def _bodies(p: TwoBodyParams, states: Array):
     """Rotation matrices, angular velocities, d = rho_A - rho_B (the mass centers'
     relative position up to sign) and its rate, per row of states (n, 14)."""
-    RA, RB = rotation_matrices(states[:, 0:4]), rotation_matrices(states[:, 4:8])
-    wa, wb = states[:, 8:11], states[:, 11:14]
+    RA = rotation_matrices(states[:, kernel.QUAT_A])
+    RB = rotation_matrices(states[:, kernel.QUAT_B])
+    wa, wb = states[:, kernel.OMEGA_A], states[:, kernel.OMEGA_B]
     ra = p.main_to_joint_m * RA[:, :, 0]
     rb = p.payload_to_joint_m * RB[:, :, 0] - p.payload_offset_m * RB[:, :, 1]
     return RA, RB, wa, wb, ra - rb, np.cross(wa, ra) - np.cross(wb, rb)
@@ -415,7 +417,7 @@ def integrate_two_body(model: TwoBodyModel, y0: TwoBodyState, duration_s: float,
 def readings(model: TwoBodyModel, t_s: Array, states: Array) -> TwoBodyRun:
     """Cones, bend, spin and invariants of sampled states (n, 14)."""
     st = np.ascontiguousarray(states, dtype=float)
-    RA, RB = rotation_matrices(st[:, 0:4]), rotation_matrices(st[:, 4:8])
+    RA, RB = rotation_matrices(st[:, kernel.QUAT_A]), rotation_matrices(st[:, kernel.QUAT_B])
     xa, xb = RA[:, :, 0], RB[:, :, 0]
     H = model.angular_momentum(st)
     hn = H / np.linalg.norm(H, axis=1, keepdims=True)
@@ -426,7 +428,7 @@ def readings(model: TwoBodyModel, t_s: Array, states: Array) -> TwoBodyRun:
 
     return TwoBodyRun(t_s, st, angle(xa, hn), angle(xb, hn), angle(xa, xb),
                       np.degrees(np.arccos(np.clip(xa[:, 0], -1.0, 1.0))),
-                      np.einsum("ni,ni->n", st[:, 8:11], xa), H, np.asarray(energy),
+                      np.einsum("ni,ni->n", st[:, kernel.OMEGA_A], xa), H, np.asarray(energy),
                       np.asarray(power), model.params)
 
 
@@ -441,10 +443,11 @@ def simulate_two_body(vehicle: Vehicle, scenario: Scenario, duration_s: float | 
     model = TwoBodyModel(params, None if vacuum else aerodynamic_tables(vehicle, scenario))
     y0 = initial_state(vehicle, scenario)
     dur = scenario.duration_s if duration_s is None else duration_s
-    return integrate_two_body(model, y0, dur, *_step(params, y0, sample_hz))
+    return integrate_two_body(model, y0, dur, *step_for(params, y0, sample_hz))
 
 
-def _step(params: TwoBodyParams, y0: TwoBodyState, sample_hz: float) -> tuple[float, int]:
+def step_for(params: TwoBodyParams, y0: TwoBodyState, sample_hz: float) -> tuple[float, int]:
+    """(RK4 step s, steps per sample) for samples at `sample_hz`: see simulate_two_body."""
     pt = params.main_polar_kg_m2 * params.payload_polar_kg_m2 / params.polar_kg_m2
     w_t = math.sqrt(params.torsion_factor * params.joint_stiffness_n_m_rad / pt)
     w_max = max(w_t, params.joint_frequency_rad_s,

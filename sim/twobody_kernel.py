@@ -35,6 +35,7 @@ except ImportError:  # pragma: no cover - numba is a dependency; the fallback ke
 Array = NDArray[np.float64]
 
 STATE = 14
+QUAT_A, QUAT_B, OMEGA_A, OMEGA_B = slice(0, 4), slice(4, 8), slice(8, 11), slice(11, 14)
 (P_IT_A, P_IX_A, P_IT_B, P_IX_B, P_A, P_B, P_E, P_MU, P_KB, P_KT, P_CB, P_CT, P_FREE,
  P_ARB_Y, P_ARB_Z, P_AERO, P_TABLE_HZ) = range(17)
 PARAMS = 17
@@ -243,7 +244,7 @@ def derivative(t, y, P, T, out):
         out[8 + i] = alpha[i]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def rk4(y, h, first_step, n_steps, sample_every, P, T, out):
     """Advance y (14,) in place by `n_steps` classical RK4 steps of `h` s, step k at
     t = k h from k = `first_step` (times from the index, never accumulated). The state
@@ -280,7 +281,7 @@ def rk4(y, h, first_step, n_steps, sample_every, P, T, out):
     return rows
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def derivatives(t_s, states, P, T):
     """dy/dt at each row of states (n, 14) at times t_s (n,)."""
     out = np.empty_like(states)

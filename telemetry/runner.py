@@ -171,6 +171,12 @@ class Runner:
             self.model = None
             self.stepper = FlightStepper(run.observation)  # type: ignore[assignment]
             self.vehicle.set_flight_home(run.trajectory.conditions.site)
+        elif sc.two_body:  # the payload on its joint (sim.twobody): the gyros' body
+            from sim.twobody_stepper import TwoBodyStepper
+
+            self.model = None
+            self.stepper = TwoBodyStepper(self.vehicle_model, sc, 1.0 / sc.rate_hz,  # type: ignore[assignment]
+                                          prefetch=config.prefetch)
         else:
             self.model = build_model(self.vehicle_model, sc)
             # Prefetch: the next chunk of samples is computed on a worker thread while the

@@ -93,9 +93,15 @@ def run(args: argparse.Namespace) -> int:
 
         flight = simulate_flight(sc, vehicle)
         obs = flight.observation
+    elif sc.two_body:  # the payload on its joint (sim.twobody): the gyros' body's samples
+        from sim.model import build_model
+        from sim.twobody_stepper import two_body_flight
+
+        two_body_run, obs = two_body_flight(vehicle, sc)
+        model = build_model(vehicle, sc)
     else:
         result = simulate(sc, vehicle=vehicle)
-        obs = result.observation
+        obs, model = result.observation, result.model
     metadata = {
         "scenario": json.dumps(dataclasses.asdict(sc), sort_keys=True),
         "vehicle": vehicle.name,
@@ -133,14 +139,13 @@ def run(args: argparse.Namespace) -> int:
         f = oscillation_frequency_hz(obs.t_s, obs.yaw_rad, 2.0)
         print(f"yaw oscillation frequency at 2.0 s: {f:.3f} Hz")
     if flight is None:  # the exo cone of the burnout window (a flight starts at the pad)
-        model = result.model
         t_vac = predict_vacuum_s(lambda t: model.coefficients(t).stiffness_n_m_rad,
                                  lambda t: model.coefficients(t).damping_n_m_s_rad)
         print(exo_cone_of(obs, vehicle.ixx_kg_m2, vehicle.iyy_kg_m2, t_vac).summary())
     if sc.two_body and flight is None:
-        from sim.twobody import instrument_body, simulate_two_body
+        from sim.twobody import instrument_body
 
-        print(simulate_two_body(vehicle, sc).summary(instrument_body(vehicle), t_vac))
+        print(two_body_run.summary(instrument_body(vehicle), t_vac))
     if args.out:
         try:
             writers[Path(args.out).suffix.lower()](trace, args.out)

@@ -1,0 +1,208 @@
+"""The two-body joint model (sim.twobody) as the instruments see it: Observations of the body
+the vehicle file puts the gyros in, for `burnout simulate` and, stepped ahead in chunks,
+for the real-time loop of `burnout run`.
+
+The instrument body's motion gives the attitude fields exactly: body rates R^T w and
+their derivative R^T alpha (a strapdown gyro's truth), the axis's pitch and yaw from the
+flight path (inertial x), the roll angle of the body y axis about the axis. The
+non-rolling pitch and yaw rates and accelerations are defined from those so that
+sim.instruments' body-frame relations (`body_angular_accel`) give back R^T alpha
+exactly. The specific force, stiffness and damping come from the scenario's rigid model
+at the instrument body's angles and rates (one home for the aerodynamic force: the
+two-body model carries moments, not forces; an approximation for the payload, whose
+own mass center moves on the joint). No elastic fields (zero): the bend is the
+two-body motion itself.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sim import twobody_kernel as kernel
+from sim.model import AttitudeModel, Observation, build_model
+from sim.scenario import Scenario
+from sim.twobody import (
+    TwoBodyModel,
+    TwoBodyRun,
+    aerodynamic_tables,
+    initial_state,
+    instrument_body,
+    readings,
+    rotation_matrices,
+    step_for,
+    two_body_params,
+)
+from sim.vehicle import Vehicle
+
+Array = NDArray[np.float64]
+
+
+class TwoBodyObserver:
+    """Observation of the instrument body from two-body states, for one vehicle and scenario."""
+
+    def __init__(self, vehicle: Vehicle, scenario: Scenario, model: TwoBodyModel) -> None:
+        self.model = model
+        self.body = instrument_body(vehicle)
+        payload = self.body == "payload"
+        self._quat = kernel.QUAT_B if payload else kernel.QUAT_A
+        self._omega = kernel.OMEGA_B if payload else kernel.OMEGA_A
+        # The rigid model of the scenario: specific force and coefficients (see module doc).
+        self.rigid: AttitudeModel = build_model(vehicle, replace(scenario, rigid=True))
+
+    def observe(self, t_s: Array, states: Array) -> Observation:
+        """Observation (n,) at times t_s (n,) of states (n, 14)."""
+        t = np.ascontiguousarray(t_s, dtype=float)
+        st = np.ascontiguousarray(states, dtype=float)
+        rates = kernel.derivatives(t, st, self.model.packed, self.model.tables)  # type: ignore[attr-defined]
+        R = rotation_matrices(st[:, self._quat])
+        w, alpha = st[:, self._omega], rates[:, self._omega]
+        body = np.einsum("nji,nj->ni", R, w)  # R^T w
+        body_accel = np.einsum("nji,nj->ni", R, alpha)  # d/dt (R^T w) = R^T alpha
+        axis, ybody = R[:, :, 0], R[:, :, 1]
+        pitch = -np.arcsin(np.clip(axis[:, 2], -1.0, 1.0))
+        yaw = np.arctan2(axis[:, 1], axis[:, 0])
+        phi = np.arctan2(ybody[:, 2], ybody[:, 1])
+        c, s = np.cos(phi), np.sin(phi)
+        p = body[:, 0]
+        w2, w3 = body[:, 1] * c - body[:, 2] * s, body[:, 1] * s + body[:, 2] * c
+        ay, az = body_accel[:, 1] - p * body[:, 2], body_accel[:, 2] + p * body[:, 1]
+        lay = self.rigid.layout
+        x = np.zeros((t.size, lay.dim))
+        x[:, lay.pitch], x[:, lay.yaw], x[:, lay.pitch_rate], x[:, lay.yaw_rate] = (
+            pitch, yaw, w2, w3)
+        rigid = self.rigid.observe(t, x)
+        zero = np.zeros(t.size)
+        return replace(
+            rigid, pitch_rad=pitch, yaw_rad=yaw, pitch_rate_rad_s=w2, yaw_rate_rad_s=w3,
+            pitch_accel_rad_s2=ay * c - az * s, yaw_accel_rad_s2=ay * s + az * c,
+            roll_rate_rad_s=p, roll_accel_rad_s2=body_accel[:, 0], roll_angle_rad=phi,
+            total_angle_deg=np.degrees(np.arccos(np.clip(axis[:, 0], -1.0, 1.0))),
+            body_rate_x_rad_s=p, body_rate_y_rad_s=body[:, 1], body_rate_z_rad_s=body[:, 2],
+            elastic_pitch_rate_rad_s=zero, elastic_yaw_rate_rad_s=zero,
+            elastic_accel_y_m_s2=zero, elastic_accel_z_m_s2=zero)
+
+
+def two_body_setup(vehicle: Vehicle, scenario: Scenario, rate_hz: float):
+    """(model, flat initial state, RK4 step s, steps per output sample) of a scenario's
+    two-body run sampled at `rate_hz`: the step rule of sim.twobody.simulate_two_body."""
+    params = two_body_params(vehicle, scenario)
+    model = TwoBodyModel(params, aerodynamic_tables(vehicle, scenario))
+    y0 = initial_state(vehicle, scenario)
+    h, per = step_for(params, y0, rate_hz)
+    return model, y0.flat(), h, per
+
+
+def two_body_flight(vehicle: Vehicle, scenario: Scenario) -> tuple[TwoBodyRun, Observation]:
+    """The scenario's two-body run at its rate over its duration: the readings (cones,
+    bend, invariants) and the instrument body's Observation, sample k at k / rate_hz."""
+    model, y, h, per = two_body_setup(vehicle, scenario, scenario.rate_hz)
+    n = round(scenario.duration_s * scenario.rate_hz)
+    states = np.empty((n + 1, kernel.STATE))
+    states[0] = y
+    kernel.rk4(y, h, 0, n * per, per, model.packed, model.tables, states[1:])  # type: ignore[attr-defined]
+    t = np.arange(n + 1) * (1.0 / scenario.rate_hz)  # as the stepper: k dt
+    return readings(model, t, states), TwoBodyObserver(vehicle, scenario, model).observe(t, states)
+
+
+class TwoBodyStepper:
+    """The two-body model handed out one output sample at a time, as sim.integrate.Stepper
+    does (`observe`, `advance`, `peek`, `t_s`, `index`, `close`), for sim.instruments's
+    InstrumentedStepper and the run loop. Samples are integrated `lookahead` at a time
+    (the compiled kernel: a few us a sample) and, with `prefetch`, the next chunk on a
+    worker thread once half the samples ahead are used (the kernel releases the GIL).
+    Sample k is the state after k * steps-per-sample RK4 steps from t = 0, the same
+    arithmetic as `two_body_flight`, so the numbers equal it bit for bit.
+
+    Live retuning is not offered: `retuned` (through `model`) raises ValueError, which the
+    run loop reports as a refused parameter.
+    """
+
+    def __init__(self, vehicle: Vehicle, scenario: Scenario, dt_s: float, *,
+                 lookahead: int = 64, prefetch: bool = False) -> None:
+        if not dt_s > 0:
+            raise ValueError(f"dt_s must be positive, got {dt_s}")
+        self.dt_s = float(dt_s)
+        self.twobody, y0, self._h, self._per = two_body_setup(vehicle, scenario, 1.0 / dt_s)
+        self.observer = TwoBodyObserver(vehicle, scenario, self.twobody)
+        self.lookahead = lookahead
+        self.index = 0
+        self._y = y0
+        self._ahead: list[tuple[Array, Observation]] = []  # newest first
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="twobody") if prefetch else None
+        self._pending: Future[list[tuple[Array, Observation]]] | None = None
+        self.model = self  # what the run loop retunes: see `retuned`
+
+    def retuned(self, **_overrides: object) -> AttitudeModel:
+        raise ValueError("the two-body joint model cannot be retuned live")
+
+    @property
+    def t_s(self) -> float:
+        return self.index * self.dt_s
+
+    @property
+    def state(self) -> Array:
+        return self._y.copy()
+
+    def observe(self) -> Observation:
+        return self.observer.observe(np.array([self.t_s]), self._y[None, :]).take(0)
+
+    def _chunk(self, y0: Array, first: int, count: int) -> list[tuple[Array, Observation]]:
+        """Samples first+1 .. first+count from state y0, newest first. Pure."""
+        y = y0.copy()
+        states = np.empty((count, kernel.STATE))
+        m = self.twobody
+        kernel.rk4(y, self._h, first * self._per, count * self._per, self._per,  # type: ignore[attr-defined]
+                   m.packed, m.tables, states)
+        obs = self.observer.observe((first + 1 + np.arange(count)) * self.dt_s, states)
+        return [(states[i], obs.take(i)) for i in range(count - 1, -1, -1)]
+
+    def _tail(self) -> tuple[Array, int]:
+        if self._ahead:
+            return self._ahead[0][0], self.index + len(self._ahead)
+        return self._y, self.index
+
+    def _collect(self) -> None:
+        if self._pending is not None:
+            chunk = self._pending.result()
+            self._pending = None
+            self._ahead[:0] = chunk
+
+    def _extend(self, count: int) -> None:
+        y0, first = self._tail()
+        self._ahead[:0] = self._chunk(y0, first, count)
+
+    def peek(self, n: int) -> list[Observation]:
+        """The next `n` samples, in order, without advancing."""
+        if len(self._ahead) < n:
+            self._collect()
+        if len(self._ahead) < n:
+            self._extend(max(self.lookahead, n - len(self._ahead)))
+        return [self._ahead[-1 - i][1] for i in range(n)]
+
+    def advance(self) -> Observation:
+        """The next sample."""
+        if not self._ahead:
+            self._collect()
+        if not self._ahead:
+            self._extend(self.lookahead)
+        y, sample = self._ahead.pop()
+        self._y = y
+        self.index += 1
+        if (self._pool is not None and self._pending is None
+                and len(self._ahead) <= self.lookahead // 2):
+            y0, first = self._tail()
+            self._pending = self._pool.submit(self._chunk, y0, first, self.lookahead)
+        return sample
+
+    def retune(self, model: object) -> None:
+        raise ValueError("the two-body joint model cannot be retuned live")
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+            self._pending = None
