@@ -54,11 +54,19 @@ def exact_metrics(vehicle: Vehicle, scenarios: Sequence[Scenario], duration_s: f
                   rate_hz: float, *, max_batch_bytes: int = MAX_BATCH_BYTES,
                   runs_per_batch: int = RUNS_PER_BATCH) -> list[RunMetrics]:
     """`run_metrics` of every scenario's own model, integrated by `integrate_batch` in
-    groups of one state layout (rigid and elastic runs, or several n_modes, may mix)."""
-    models = [build_model(vehicle, sc) for sc in scenarios]
-    metrics: list[RunMetrics | None] = [None] * len(models)
+    groups of one state layout (rigid and elastic runs, or several n_modes, may mix);
+    two-body runs (`two_body = true`) by `sweep.twobody.two_body_metrics`."""
+    metrics: list[RunMetrics | None] = [None] * len(scenarios)
+    two = [k for k, sc in enumerate(scenarios) if sc.two_body]
+    if two:  # the payload on its joint: sweep.twobody (the compiled two-body kernel)
+        from sweep.twobody import two_body_metrics
+
+        done = two_body_metrics(vehicle, [scenarios[k] for k in two], duration_s, rate_hz)
+        for k, mt in zip(two, done, strict=True):
+            metrics[k] = mt
+    models = {k: build_model(vehicle, sc) for k, sc in enumerate(scenarios) if not sc.two_body}
     groups: dict[Layout, list[int]] = {}
-    for k, mod in enumerate(models):
+    for k, mod in models.items():
         groups.setdefault(mod.layout, []).append(k)
     for members in groups.values():
         runs = integrate_batch([models[k] for k in members], duration_s, rate_hz,

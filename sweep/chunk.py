@@ -28,9 +28,9 @@ def run_chunk(spec: SweepSpec, vehicle: Vehicle, indices: Sequence[int] | NDArra
     """
     idx = np.asarray(indices, dtype=np.int64)
     scenarios = [run_scenario(spec, int(i)) for i in idx]
-    if method == "fast":
+    if method == "fast" and not any(sc.two_body for sc in scenarios):  # no fast two-body path
         done = fast_metrics(spec, vehicle, scenarios, cache)
-    elif method == "exact":
+    elif method in ("exact", "fast"):
         done = exact_metrics(vehicle, scenarios, spec.base.duration_s, spec.base.rate_hz,
                              max_batch_bytes=max_batch_bytes, runs_per_batch=runs_per_batch)
     else:
