@@ -15,6 +15,9 @@ in rad/s; for angle traces (a ``total_angle_deg`` channel) the running maximum o
 total angle in deg. ``first_exceed_s``: the first time the envelope exceeds the
 threshold (default 5 deg for angles, the paper's +-5 deg spec; for rates the default
 5 deg/s = 0.0873 rad/s is a transverse-rate level of our choosing, not the paper's spec).
+Exo cone (`ExoConeReading`, issue 13): where the recorded log reaches vacuum, the cone
+half-angle atan(I w_t / (Ixx p)) from the gyro's body-frame rates, beside the
+simulation's; else why it was not reached (see `exo_cone_reading`).
 """
 
 from __future__ import annotations
@@ -206,6 +209,7 @@ class Metrics:
     source: dict[str, str] = field(default_factory=dict)  # file, choice, absolute start
     outside_band: dict[str, float] = field(default_factory=dict)  # axis -> fraction
     window_s: tuple[float, float] | None = None  # compared window, simulation time base
+    exo_cone: dict[str, object] = field(default_factory=dict)  # ExoConeReading's fields
 
     def to_json(self) -> str:
         """JSON with NaN written as null."""
@@ -237,6 +241,8 @@ class Metrics:
                     f"{self.envelope_threshold:g} {u}: recorded "
                     f"{f(self.first_exceed_recorded_s, '.3f')} s, simulated "
                     f"{f(self.first_exceed_simulated_s, '.3f')} s")
+        if self.exo_cone:
+            rows.append(str(self.exo_cone.get("summary", "")))
         if self.outside_band:
             rows.append("outside the simulated 5-95 % band: " + ", ".join(
                 f"{ax} {f(100 * v if math.isfinite(v) else v, '.1f')} %"
@@ -307,8 +313,11 @@ def compare(recorded: Trace, simulated: Trace | None, *, segment_s: float = 0.5,
             envelope_window_s: float = 0.5, threshold: float | None = None,
             alignment: dict[str, object] | None = None, warnings: list[str] | None = None,
             source: dict[str, str] | None = None,
-            outside_band: dict[str, float] | None = None) -> Metrics:
-    """Metrics of `recorded` (and against `simulated`, on the same time base) per axis."""
+            outside_band: dict[str, float] | None = None,
+            exo_cone: ExoConeReading | None = None) -> Metrics:
+    """Metrics of `recorded` (and against `simulated`, on the same time base) per axis.
+    `exo_cone`: the exo-cone reading of the whole recording (see `exo_cone_reading`);
+    None: read from these traces when the simulated one names its scenario."""
     if simulated is not None and not np.array_equal(recorded.t_s, simulated.t_s):
         raise ValueError("compare() needs both traces on one time base (see align.resample)")
     t = recorded.t_s
@@ -338,6 +347,7 @@ def compare(recorded: Trace, simulated: Trace | None, *, segment_s: float = 0.5,
                                                    else math.radians(SPEC_DEG))
     env_s = (coning_envelope(simulated, envelope_window_s, angle)[0]
              if simulated is not None else None)
+    exo = exo_cone if exo_cone is not None else exo_cone_reading(recorded, simulated)
     return Metrics(
         axes=axes, envelope_unit=unit, envelope_threshold=thr,
         first_exceed_recorded_s=first_exceed(t, env_r, thr),
@@ -346,4 +356,126 @@ def compare(recorded: Trace, simulated: Trace | None, *, segment_s: float = 0.5,
         envelope_peak_simulated=peak(env_s) if env_s is not None else None,
         alignment=dict(alignment or {}), samples=len(t), warnings=list(warnings or []),
         source=dict(source or {}), outside_band=dict(outside_band or {}),
-        window_s=(float(t[0]), float(t[-1])) if len(t) else None)
+        window_s=(float(t[0]), float(t[-1])) if len(t) else None,
+        exo_cone=asdict(exo) | {"summary": exo.summary()})
+
+
+# ------------------------------------------------------------------------------ exo cone
+
+EXO_WINDOW_S = 5.0  # the cone is read over this span from the predicted vacuum time
+FREE_FALL_M_S2 = 0.5  # axial specific force below this: no thrust, no drag (vacuum)
+
+
+@dataclass(frozen=True)
+class ExoConeReading:
+    """The recorded (and simulated) exo-atmospheric cone half-angle, deg.
+
+    reached: whether the recording gets there: it covers [vacuum_s, vacuum_s +
+    EXO_WINDOW_S] on the simulation's time base (t = 0 at burnout) and, where it has an
+    accelerometer, its axial specific force there is below FREE_FALL_M_S2 (in vacuum
+    nothing but gravity acts, which an accelerometer does not sense; thrust, drag or a
+    parachute read more). vacuum_s: the simulated vehicle's `sim.coning.predict_vacuum_s`
+    (restoring and damping moments below 1e-4 of their burnout values), NaN if unknown.
+    recorded_deg / simulated_deg: atan(I |w_t| / (Ixx |p|)) of the median transverse
+    and roll rates over the window (a torque-free symmetric spinner keeps both constant
+    in the body frame, so this is its cone exactly), I and Ixx the simulated vehicle's;
+    NaN where not reached or not simulated that long. reason: why not, or the criterion.
+    """
+
+    reached: bool
+    vacuum_s: float
+    window_s: tuple[float, float] | None
+    recorded_deg: float
+    simulated_deg: float
+    reason: str
+
+    def summary(self) -> str:
+        """One line for the report."""
+        if not self.reached:
+            return f"exo cone: not reached in the recording ({self.reason})"
+        sim = ("-" if not math.isfinite(self.simulated_deg) else f"{self.simulated_deg:.2f} deg")
+        w = self.window_s or (math.nan, math.nan)
+        return (f"exo cone {w[0]:.1f}..{w[1]:.1f} s: recorded {self.recorded_deg:.2f} deg, "
+                f"simulated {sim} ({self.reason})")
+
+
+def gyro_cone_deg(trace: Trace, t0_s: float, t1_s: float, ixx_kg_m2: float,
+                  itrans_kg_m2: float, offset_s: float = 0.0) -> float:
+    """atan(I median|w_t| / (Ixx median|p|)) in deg over t0_s <= t + offset_s <= t1_s from
+    the trace's body-frame gyro (x the roll axis, rad/s); NaN without samples there."""
+    t = trace.t_s + offset_s
+    ch = trace.channels
+    if not all(f"gyro_{a}_rad_s" in ch for a in AXES):
+        return math.nan
+    sel = (t >= t0_s) & (t <= t1_s)
+    gx, gy, gz = (ch[f"gyro_{a}_rad_s"][sel] for a in AXES)
+    ok = np.isfinite(gx) & np.isfinite(gy) & np.isfinite(gz)
+    if np.count_nonzero(ok) < 2:
+        return math.nan
+    wt = float(np.median(np.hypot(gy[ok], gz[ok])))
+    p = float(np.median(np.abs(gx[ok])))
+    return math.degrees(math.atan2(itrans_kg_m2 * wt, ixx_kg_m2 * p))
+
+
+def vehicle_of(simulated: Trace | None) -> tuple[float, float, float] | None:
+    """(predicted vacuum time s, Ixx, I kg m^2) of the vehicle of the scenario a simulated
+    trace names in its metadata (what `burnout simulate` and `replay --scenario` write);
+    None when it names none that loads."""
+    if simulated is None or "scenario" not in simulated.metadata:
+        return None
+    from sim.coning import predict_vacuum_s
+    from sim.errors import InputError
+    from sim.model import build_model
+    from sim.scenario import Scenario
+    from sim.vehicle import load_vehicle
+
+    try:
+        sc = Scenario(**json.loads(simulated.metadata["scenario"]))
+        vehicle = load_vehicle(simulated.metadata.get("vehicle_file") or sc.vehicle)
+        model = build_model(vehicle, sc)
+    except (TypeError, ValueError, InputError, OSError):
+        return None
+    tv = predict_vacuum_s(lambda t: model.coefficients(t).stiffness_n_m_rad,
+                          lambda t: model.coefficients(t).damping_n_m_s_rad)
+    return tv, vehicle.ixx_kg_m2, vehicle.iyy_kg_m2
+
+
+def exo_cone_reading(recorded: Trace, simulated: Trace | None, *, offset_s: float = 0.0,
+                     vehicle: tuple[float, float, float] | None = None) -> ExoConeReading:
+    """The exo cone of `recorded` (its times + `offset_s` on the simulation's time base)
+    beside `simulated`'s. `vehicle` (vacuum time, Ixx, I) defaults to `vehicle_of`."""
+    info = vehicle if vehicle is not None else vehicle_of(simulated)
+    nan = math.nan
+    if info is None:
+        return ExoConeReading(False, nan, None, nan, nan, "no simulated vehicle to predict "
+                              "vacuum and the inertia ratio from")
+    tv, ixx, itrans = info
+    if not math.isfinite(tv):
+        return ExoConeReading(False, tv, None, nan, nan, "the vehicle's aerodynamic moments "
+                              "never fall below 1e-4 of their burnout values")
+    t0, t1 = tv, tv + EXO_WINDOW_S
+    t_end = float(recorded.t_s[-1]) + offset_s if len(recorded) else -math.inf
+    if t_end < t1:
+        return ExoConeReading(False, tv, None, nan, nan,
+                              f"the log ends {t_end:.1f} s after burnout; vacuum at {tv:.1f} s "
+                              f"and {EXO_WINDOW_S:g} s of it needed")
+    criterion = f"by time: vacuum predicted at {tv:.1f} s"
+    ax = recorded.channels.get("accel_x_m_s2")
+    if ax is None:
+        criterion += "; no accelerometer to confirm free fall"
+    else:
+        t = recorded.t_s + offset_s
+        a = ax[(t >= t0) & (t <= t1) & np.isfinite(ax)]
+        axial = float(np.median(np.abs(a))) if a.size else nan
+        if not axial <= FREE_FALL_M_S2:
+            return ExoConeReading(False, tv, None, nan, nan,
+                                  f"axial specific force {axial:.2f} m/s^2 at {t0:.1f}..{t1:.1f}"
+                                  f" s, above the {FREE_FALL_M_S2:g} m/s^2 of free fall: thrust,"
+                                  " drag or a parachute, not vacuum")
+        criterion += f"; free fall confirmed (axial {axial:.2f} m/s^2)"
+    rec = gyro_cone_deg(recorded, t0, t1, ixx, itrans, offset_s)
+    sim = gyro_cone_deg(simulated, t0, t1, ixx, itrans) if simulated is not None else nan
+    if simulated is not None and float(simulated.t_s[-1]) < t1:
+        criterion += f"; the simulation ends at {float(simulated.t_s[-1]):.1f} s (run it longer)"
+        sim = nan
+    return ExoConeReading(True, tv, (t0, t1), rec, sim, criterion)

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from replay.align import Alignment, align_auto, align_event, common_time_base, resample
 from replay.common import GYRO, warnings_of
-from replay.metrics import Metrics, compare
+from replay.metrics import Metrics, compare, exo_cone_reading
 from sim.errors import InputError
 from telemetry.trace import Trace
 
@@ -134,7 +134,9 @@ def compare_flight(label: str, recorded: Trace, simulated: Trace | None, how: st
     for k in ("time_origin_unix_s", "time_origin_utc", "time_unit"):
         if k in meta:
             source[k] = meta[k]
-    metrics = compare(rec_c, sim_c, threshold=threshold,
+    # The exo cone reads the whole recording, not only the overlap with the simulation.
+    exo = exo_cone_reading(recorded, simulated, offset_s=alignment.offset_s)
+    metrics = compare(rec_c, sim_c, threshold=threshold, exo_cone=exo,
                       alignment={"method": alignment.method, "offset_s": alignment.offset_s,
                                  "confidence": alignment.confidence,
                                  "detail": alignment.detail},
