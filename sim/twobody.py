@@ -179,7 +179,8 @@ class TwoBodyModel:
     def derivative(self, t_s: float, y: ArrayLike) -> Array:
         """dy/dt of a flat state (14,)."""
         out = np.empty(kernel.STATE)
-        kernel.derivative(float(t_s), np.asarray(y, dtype=float), self.packed, self.tables, out)  # type: ignore[attr-defined]
+        kernel.derivative(float(t_s), np.asarray(y, dtype=float), self.packed,  # type: ignore[attr-defined]
+                          self.tables, out, kernel.workspace())
         return out
 
     # ---------------------------------------------------------------- invariants and readings

@@ -71,13 +71,14 @@ def _dot(a, b):
 
 
 @njit(cache=True)
-def joint_moment(RA, RB, wa, wb, P, tau):
+def joint_moment(RA, RB, wa, wb, P, tau, W):
     """Moment of the joint on the payload into tau (world, N m; the main body gets its
     opposite); returns (spring energy J, damper power W). Bending U = k_b (beta - gap)^2/2
-    past the free-play, torsion U = k_t s^2/2 with s = (y_A . z_B - z_A . y_B)/2."""
+    past the free-play, torsion U = k_t s^2/2 with s = (y_A . z_B - z_A . y_B)/2.
+    W: scratch, at least (3, 3)."""
     xa, ya, za = RA[:, 0], RA[:, 1], RA[:, 2]
     xb, yb, zb = RB[:, 0], RB[:, 1], RB[:, 2]
-    n = np.empty(3)
+    n, g1, g2 = W[0, 0:3], W[1, 0:3], W[2, 0:3]
     _cross(xb, xa, n)
     sb = math.sqrt(_dot(n, n))
     beta = math.atan2(sb, _dot(xa, xb))
@@ -94,8 +95,6 @@ def joint_moment(RA, RB, wa, wb, P, tau):
         tau[2] = f * n[2]
         energy = 0.5 * kb * over * over
     s = 0.5 * (_dot(ya, zb) - _dot(za, yb))
-    g1 = np.empty(3)
-    g2 = np.empty(3)
     _cross(zb, ya, g1)
     _cross(yb, za, g2)
     for i in range(3):
@@ -172,55 +171,53 @@ def _quat_rate(y, s, w, out):
     out[s + 3] = 0.5 * (w[2] * q0 + w[0] * q2 - w[1] * q1)
 
 
+WORK_ROWS = 24  # scratch rows (of 6) of `derivative`: no allocation per call
+
+
+def workspace() -> Array:
+    """Scratch for `derivative`."""
+    return np.empty((WORK_ROWS, 6))
+
+
 @njit(cache=True)
-def derivative(t, y, P, T, out):
-    """dy/dt into out. Both Euler equations with the joint force F = mu (rho_A'' - rho_B'')
-    eliminated: M alpha = rhs, M the 6x6 mass matrix of the two angular accelerations."""
-    RA = np.empty((3, 3))
-    RB = np.empty((3, 3))
+def derivative(t, y, P, T, out, W):
+    """dy/dt into out (W: `workspace()` scratch). Both Euler equations with the joint
+    force F = mu (rho_A'' - rho_B'') eliminated: M alpha = rhs, M the 6x6 mass matrix of
+    the two angular accelerations."""
+    M = W[0:6]
+    RA, RB = W[6:9, 0:3], W[9:12, 0:3]
+    ra, rb, tmp, ca = W[12, 0:3], W[12, 3:6], W[13, 0:3], W[13, 3:6]
+    cbv, dc, tau, ext = W[14, 0:3], W[14, 3:6], W[15, 0:3], W[15, 3:6]
+    la, lb, ga, gb = W[16, 0:3], W[16, 3:6], W[17, 0:3], W[17, 3:6]
+    ra_dc, rb_dc, rhs, alpha = W[18, 0:3], W[18, 3:6], W[19], W[20]
     _frame(y, 0, RA)
     _frame(y, 4, RB)
     wa = y[8:11]
     wb = y[11:14]
     xa, xb, yb = RA[:, 0], RB[:, 0], RB[:, 1]
     a, b, e, mu = P[P_A], P[P_B], P[P_E], P[P_MU]
-    ra = np.empty(3)
-    rb = np.empty(3)
     for i in range(3):
         ra[i] = a * xa[i]
         rb[i] = b * xb[i] - e * yb[i]
-    tmp = np.empty(3)
-    ca = np.empty(3)
-    cbv = np.empty(3)
     _cross(wa, ra, tmp)
     _cross(wa, tmp, ca)
     _cross(wb, rb, tmp)
     _cross(wb, tmp, cbv)
-    dc = np.empty(3)
     for i in range(3):
         dc[i] = ca[i] - cbv[i]
-    tau = np.empty(3)
-    joint_moment(RA, RB, wa, wb, P, tau)
-    ext = np.empty(3)
+    joint_moment(RA, RB, wa, wb, P, tau, W[21:24])
     _external(t, xa, wa, P, T, ext)
     # Gyroscopic w x (I w), I = it 1 + (ix - it) e e^T.
     fa = (P[P_IX_A] - P[P_IT_A]) * _dot(xa, wa)
     fb = (P[P_IX_B] - P[P_IT_B]) * _dot(xb, wb)
-    la = np.empty(3)
-    lb = np.empty(3)
     for i in range(3):
         la[i] = P[P_IT_A] * wa[i] + fa * xa[i]
         lb[i] = P[P_IT_B] * wb[i] + fb * xb[i]
-    ga = np.empty(3)
-    gb = np.empty(3)
     _cross(wa, la, ga)
     _cross(wb, lb, gb)
-    ra_dc = np.empty(3)
-    rb_dc = np.empty(3)
     _cross(ra, dc, ra_dc)
     _cross(rb, dc, rb_dc)
     # Blocks from I = it 1 + (ix - it) e e^T and [a][b] = b a^T - (a . b) 1.
-    M = np.empty((6, 6))
     daa = P[P_IT_A] + mu * _dot(ra, ra)
     dbb = P[P_IT_B] + mu * _dot(rb, rb)
     dab = _dot(ra, rb)
@@ -232,11 +229,9 @@ def derivative(t, y, P, T, out):
             M[i, 3 + j] = mu * (rb[i] * ra[j] - dab * eye)
             M[3 + j, i] = M[i, 3 + j]
             M[3 + i, 3 + j] = dbb * eye + sbb * xb[i] * xb[j] - mu * rb[i] * rb[j]
-    rhs = np.empty(6)
     for i in range(3):
         rhs[i] = -tau[i] + ext[i] - ga[i] - mu * ra_dc[i]
         rhs[3 + i] = tau[i] - gb[i] + mu * rb_dc[i]
-    alpha = np.empty(6)
     _solve_spd(M, rhs, alpha)
     _quat_rate(y, 0, wa, out)
     _quat_rate(y, 4, wb, out)
@@ -256,19 +251,20 @@ def rk4(y, h, first_step, n_steps, sample_every, P, T, out):
     k3 = np.empty(STATE)
     k4 = np.empty(STATE)
     z = np.empty(STATE)
+    W = np.empty((WORK_ROWS, 6))
     rows = 0
     for j in range(n_steps):
         t = (first_step + j) * h
-        derivative(t, y, P, T, k1)
+        derivative(t, y, P, T, k1, W)
         for i in range(STATE):
             z[i] = y[i] + 0.5 * h * k1[i]
-        derivative(t + 0.5 * h, z, P, T, k2)
+        derivative(t + 0.5 * h, z, P, T, k2, W)
         for i in range(STATE):
             z[i] = y[i] + 0.5 * h * k2[i]
-        derivative(t + 0.5 * h, z, P, T, k3)
+        derivative(t + 0.5 * h, z, P, T, k3, W)
         for i in range(STATE):
             z[i] = y[i] + h * k3[i]
-        derivative(t + h, z, P, T, k4)
+        derivative(t + h, z, P, T, k4, W)
         for i in range(STATE):
             y[i] = y[i] + h / 6.0 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i])
         for s in (0, 4):
@@ -285,8 +281,9 @@ def rk4(y, h, first_step, n_steps, sample_every, P, T, out):
 def derivatives(t_s, states, P, T):
     """dy/dt at each row of states (n, 14) at times t_s (n,)."""
     out = np.empty_like(states)
+    W = np.empty((WORK_ROWS, 6))
     for k in range(states.shape[0]):
-        derivative(t_s[k], states[k], P, T, out[k])
+        derivative(t_s[k], states[k], P, T, out[k], W)
     return out
 
 
@@ -299,10 +296,11 @@ def joint_readings(states, P):
     RA = np.empty((3, 3))
     RB = np.empty((3, 3))
     tau = np.empty(3)
+    W = np.empty((3, 3))
     for k in range(n):
         _frame(states[k], 0, RA)
         _frame(states[k], 4, RB)
-        energy[k], power[k] = joint_moment(RA, RB, states[k, 8:11], states[k, 11:14], P, tau)
+        energy[k], power[k] = joint_moment(RA, RB, states[k, 8:11], states[k, 11:14], P, tau, W)
     return energy, power
 
 
