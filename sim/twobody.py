@@ -31,7 +31,7 @@ a step, i.e. 8-16 s of CPU for 60 s of flight (docs/paper-comparison.md's last r
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -150,6 +150,9 @@ class TwoBodyModel:
 
     params: TwoBodyParams
     aero: AeroTables | None = None
+    # The kernel's packed parameters and tables (sim.twobody_kernel), set once from the above.
+    packed: Array = field(init=False, repr=False, compare=False)
+    tables: Array = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         # Packed once per model for the kernel (the damper rate needs an eigen-solve).
@@ -179,7 +182,7 @@ class TwoBodyModel:
     def derivative(self, t_s: float, y: ArrayLike) -> Array:
         """dy/dt of a flat state (14,)."""
         out = np.empty(kernel.STATE)
-        kernel.derivative(float(t_s), np.asarray(y, dtype=float), self.packed,  # type: ignore[attr-defined]
+        kernel.derivative(float(t_s), np.asarray(y, dtype=float), self.packed,
                           self.tables, out, kernel.workspace())
         return out
 
@@ -203,7 +206,7 @@ class TwoBodyModel:
         st = np.ascontiguousarray(np.atleast_2d(s))
         RA, RB, wa, wb, _, dd = _bodies(self.params, st)
         p = self.params
-        spring, power = kernel.joint_readings(st, self.packed)  # type: ignore[attr-defined]
+        spring, power = kernel.joint_readings(st, self.packed)
         kin = 0.5 * (np.einsum("ni,ni->n", wa, _inertia_times(
             RA, p.main_polar_kg_m2, p.main_transverse_kg_m2, wa))
             + np.einsum("ni,ni->n", wb, _inertia_times(
@@ -410,7 +413,7 @@ def integrate_two_body(model: TwoBodyModel, y0: TwoBodyState, duration_s: float,
     rows = kernel.sample_rows(n, sample_every)
     states = np.empty((rows + 1, kernel.STATE))
     states[0] = y
-    kernel.rk4(y, h, 0, n, sample_every, model.packed, model.tables, states[1:])  # type: ignore[attr-defined]
+    kernel.rk4(y, h, 0, n, sample_every, model.packed, model.tables, states[1:])
     steps = np.minimum(np.arange(1, rows + 1) * sample_every, n)
     return readings(model, np.concatenate([[0.0], steps * h]), states)
 

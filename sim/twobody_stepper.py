@@ -57,7 +57,7 @@ class TwoBodyObserver:
         """Observation (n,) at times t_s (n,) of states (n, 14)."""
         t = np.ascontiguousarray(t_s, dtype=float)
         st = np.ascontiguousarray(states, dtype=float)
-        rates = kernel.derivatives(t, st, self.model.packed, self.model.tables)  # type: ignore[attr-defined]
+        rates = kernel.derivatives(t, st, self.model.packed, self.model.tables)
         R = rotation_matrices(st[:, self._quat])
         w, alpha = st[:, self._omega], rates[:, self._omega]
         body = np.einsum("nji,nj->ni", R, w)  # R^T w
@@ -103,8 +103,8 @@ def two_body_flight(vehicle: Vehicle, scenario: Scenario) -> tuple[TwoBodyRun, O
     n = round(scenario.duration_s * scenario.rate_hz)
     states = np.empty((n + 1, kernel.STATE))
     states[0] = y
-    kernel.rk4(y, h, 0, n * per, per, model.packed, model.tables, states[1:])  # type: ignore[attr-defined]
-    t = np.arange(n + 1) * (1.0 / scenario.rate_hz)  # as the stepper: k dt
+    kernel.rk4(y, h, 0, n * per, per, model.packed, model.tables, states[1:])
+    t = np.asarray(np.arange(n + 1) * (1.0 / scenario.rate_hz), dtype=np.float64)  # k dt
     return readings(model, t, states), TwoBodyObserver(vehicle, scenario, model).observe(t, states)
 
 
@@ -155,9 +155,10 @@ class TwoBodyStepper:
         y = y0.copy()
         states = np.empty((count, kernel.STATE))
         m = self.twobody
-        kernel.rk4(y, self._h, first * self._per, count * self._per, self._per,  # type: ignore[attr-defined]
+        kernel.rk4(y, self._h, first * self._per, count * self._per, self._per,
                    m.packed, m.tables, states)
-        obs = self.observer.observe((first + 1 + np.arange(count)) * self.dt_s, states)
+        t = np.asarray((first + 1 + np.arange(count)) * self.dt_s, dtype=np.float64)
+        obs = self.observer.observe(t, states)
         return [(states[i], obs.take(i)) for i in range(count - 1, -1, -1)]
 
     def _tail(self) -> tuple[Array, int]:

@@ -52,13 +52,13 @@ def two_body_metrics(vehicle: Vehicle, scenarios: Sequence[Scenario], duration_s
     """The metrics of each scenario's two-body run of `duration_s` from burnout."""
     rate = min(rate_hz, METRIC_RATE_HZ)
     n = round(duration_s * rate)
-    t = np.arange(n + 1) * (1.0 / rate)
+    t = np.asarray(np.arange(n + 1) * (1.0 / rate), dtype=np.float64)
     out = []
     for sc in scenarios:
         model, y, h, per = two_body_setup(vehicle, sc, rate)
         states = np.empty((n + 1, kernel.STATE))
         states[0] = y
-        kernel.rk4(y, h, 0, n * per, per, model.packed, model.tables, states[1:])  # type: ignore[attr-defined]
+        kernel.rk4(y, h, 0, n * per, per, model.packed, model.tables, states[1:])
         obs = TwoBodyObserver(vehicle, sc, model).observe(t, states)
         cone = ConeInputs(obs.roll_rate_rad_s[None], obs.stiffness_n_m_rad[None],
                           obs.damping_n_m_s_rad[None], vehicle.ixx_kg_m2, vehicle.iyy_kg_m2)
