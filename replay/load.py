@@ -216,7 +216,12 @@ def simulate_scenario(name: str, sensors: str | None = None, seed: int | None = 
     if seed is not None:
         sc = sc.with_overrides({"seed": seed})
     vehicle = load_vehicle(sc.vehicle)
-    obs = simulate(sc, vehicle=vehicle).observation
+    if sc.two_body:  # the payload on its joint, as `burnout simulate` and `run` give it
+        from sim.twobody_stepper import two_body_flight
+
+        obs = two_body_flight(vehicle, sc)[1]
+    else:
+        obs = simulate(sc, vehicle=vehicle).observation
     cols = obs.columns()
     meta = {"scenario": json.dumps(dataclasses.asdict(sc), sort_keys=True),
             "source": f"scenario {sc.name}", "generator": "burnout replay --scenario"}

@@ -79,7 +79,8 @@ def _gyro_from_mcap(path) -> np.ndarray:
 @pytest.mark.slow
 def test_run_at_max_speed_gives_the_simulated_gyro(tmp_path):
     """`burnout run --speed max` of a two-body scenario records the gyro `burnout simulate`
-    writes, every bit (ideal sensors and the mems-typical preset, its seeded noise)."""
+    writes, every bit (ideal sensors and the mems-typical preset, its seeded noise), and
+    `burnout replay --scenario` compares against the same."""
     scenario = _scenario(tmp_path, 0.5)
     for extra in ([], ["--sensors", "mems-typical"]):
         npz, mcap = tmp_path / "sim.npz", tmp_path / "run.mcap"
@@ -94,6 +95,11 @@ def test_run_at_max_speed_gives_the_simulated_gyro(tmp_path):
         run = _gyro_from_mcap(mcap)
         assert run.shape == sim.shape == (501, 3)
         np.testing.assert_array_equal(run, sim)
+        # and `burnout replay --scenario` simulates the same (replay.load.simulate_scenario)
+        from replay.load import simulate_scenario
+
+        rep = simulate_scenario(scenario, extra[1] if extra else None).channels
+        np.testing.assert_array_equal(np.column_stack([rep[n] for n in GYRO]), sim)
 
 
 @pytest.mark.slow
