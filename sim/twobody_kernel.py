@@ -1,9 +1,10 @@
 """The two-body joint's right-hand side and RK4 loop on flat float arrays, compiled by numba.
 
 The physics is sim.twobody's (its module docstring states the model); this module is its
-arithmetic: closed-form scalar algebra for both bodies' Newton-Euler equations and the
-6x6 mass matrix (a Cholesky solve written out), so that numba compiles it to machine
-code (about 1 us a right-hand side instead of 100 us in Python: docs/benchmarks.md). Without
+arithmetic: closed-form scalar algebra for both bodies' Newton-Euler equations (scalars
+numba keeps in registers; only the 6x6 mass matrix and its Cholesky solve use a scratch
+array), compiled to machine code: about 0.3 us a right-hand side instead of 100 us in
+Python (docs/benchmarks.md). Without
 numba the same functions run as plain Python, slowly but with the same numbers to rounding.
 
 Flat layouts (only here and in sim.twobody's packers; no bare indices elsewhere):
@@ -39,99 +40,6 @@ QUAT_A, QUAT_B, OMEGA_A, OMEGA_B = slice(0, 4), slice(4, 8), slice(8, 11), slice
 (P_IT_A, P_IX_A, P_IT_B, P_IX_B, P_A, P_B, P_E, P_MU, P_KB, P_KT, P_CB, P_CT, P_FREE,
  P_ARB_Y, P_ARB_Z, P_AERO, P_TABLE_HZ) = range(17)
 PARAMS = 17
-
-
-@njit(cache=True)
-def _frame(y, s, R):
-    """Rotation matrix (body -> inertial) of the unit-normalised quaternion y[s:s+4] into R."""
-    w, x, yy, z = y[s], y[s + 1], y[s + 2], y[s + 3]
-    n = 1.0 / math.sqrt(w * w + x * x + yy * yy + z * z)
-    w, x, yy, z = w * n, x * n, yy * n, z * n
-    R[0, 0] = 1 - 2 * (yy * yy + z * z)
-    R[0, 1] = 2 * (x * yy - w * z)
-    R[0, 2] = 2 * (x * z + w * yy)
-    R[1, 0] = 2 * (x * yy + w * z)
-    R[1, 1] = 1 - 2 * (x * x + z * z)
-    R[1, 2] = 2 * (yy * z - w * x)
-    R[2, 0] = 2 * (x * z - w * yy)
-    R[2, 1] = 2 * (yy * z + w * x)
-    R[2, 2] = 1 - 2 * (x * x + yy * yy)
-
-
-@njit(cache=True)
-def _cross(a, b, out):
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
-
-
-@njit(cache=True)
-def _dot(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-@njit(cache=True)
-def joint_moment(RA, RB, wa, wb, P, tau, W):
-    """Moment of the joint on the payload into tau (world, N m; the main body gets its
-    opposite); returns (spring energy J, damper power W). Bending U = k_b (beta - gap)^2/2
-    past the free-play, torsion U = k_t s^2/2 with s = (y_A . z_B - z_A . y_B)/2.
-    W: scratch, at least (3, 3)."""
-    xa, ya, za = RA[:, 0], RA[:, 1], RA[:, 2]
-    xb, yb, zb = RB[:, 0], RB[:, 1], RB[:, 2]
-    n, g1, g2 = W[0, 0:3], W[1, 0:3], W[2, 0:3]
-    _cross(xb, xa, n)
-    sb = math.sqrt(_dot(n, n))
-    beta = math.atan2(sb, _dot(xa, xb))
-    kb, kt = P[P_KB], P[P_KT]
-    over = beta - P[P_FREE]
-    energy = 0.0
-    tau[0] = 0.0
-    tau[1] = 0.0
-    tau[2] = 0.0
-    if over > 0 and sb > 0:
-        f = kb * over / sb
-        tau[0] = f * n[0]
-        tau[1] = f * n[1]
-        tau[2] = f * n[2]
-        energy = 0.5 * kb * over * over
-    s = 0.5 * (_dot(ya, zb) - _dot(za, yb))
-    _cross(zb, ya, g1)
-    _cross(yb, za, g2)
-    for i in range(3):
-        tau[i] -= kt * s * 0.5 * (g1[i] - g2[i])
-    energy += 0.5 * kt * s * s
-    dpar = (wb[0] - wa[0]) * xa[0] + (wb[1] - wa[1]) * xa[1] + (wb[2] - wa[2]) * xa[2]
-    cb, ct = P[P_CB], P[P_CT]
-    power = ct * dpar * dpar
-    for i in range(3):
-        dperp = wb[i] - wa[i] - dpar * xa[i]
-        tau[i] -= cb * dperp + ct * dpar * xa[i]
-        power += cb * dperp * dperp
-    return energy, power
-
-
-@njit(cache=True)
-def _external(t, xa, wa, P, T, out):
-    """The aerodynamic moment on the main body (world, N m): restoring k (x_A x X),
-    damping -c w_transverse, arbitrary moment times q/q0; tables linearly interpolated."""
-    out[0] = 0.0
-    out[1] = 0.0
-    out[2] = 0.0
-    if P[P_AERO] == 0.0:
-        return
-    u = t * P[P_TABLE_HZ]
-    i = min(int(u), T.shape[1] - 2)
-    f = u - i
-    k = T[0, i] + f * (T[0, i + 1] - T[0, i])
-    c = T[1, i] + f * (T[1, i + 1] - T[1, i])
-    q = T[2, i] + f * (T[2, i + 1] - T[2, i])
-    wpar = _dot(wa, xa)
-    out[1] = k * xa[2]
-    out[2] = -k * xa[1]
-    for n in range(3):
-        out[n] -= c * (wa[n] - wpar * xa[n])
-    out[1] += P[P_ARB_Y] * q
-    out[2] += P[P_ARB_Z] * q
 
 
 @njit(cache=True)
@@ -171,7 +79,7 @@ def _quat_rate(y, s, w, out):
     out[s + 3] = 0.5 * (w[2] * q0 + w[0] * q2 - w[1] * q1)
 
 
-WORK_ROWS = 24  # scratch rows (of 6) of `derivative`: no allocation per call
+WORK_ROWS = 21  # scratch rows (of 6) of `derivative`: no allocation per call
 
 
 def workspace() -> Array:
@@ -180,48 +88,122 @@ def workspace() -> Array:
 
 
 @njit(cache=True)
+def _rot(y, s):
+    """Rotation matrix entries (row-major) of the normalised quaternion y[s:s+4]."""
+    w, x, yy, z = y[s], y[s + 1], y[s + 2], y[s + 3]
+    n = 1.0 / math.sqrt(w * w + x * x + yy * yy + z * z)
+    w, x, yy, z = w * n, x * n, yy * n, z * n
+    return (1 - 2 * (yy * yy + z * z), 2 * (x * yy - w * z), 2 * (x * z + w * yy),
+            2 * (x * yy + w * z), 1 - 2 * (x * x + z * z), 2 * (yy * z - w * x),
+            2 * (x * z - w * yy), 2 * (yy * z + w * x), 1 - 2 * (x * x + yy * yy))
+
+
+@njit(cache=True)
+def _x(a0, a1, a2, b0, b1, b2):
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@njit(cache=True)
+def _joint(A, B, wa0, wa1, wa2, wb0, wb1, wb2, P):
+    """Moment of the joint on the payload (world, N m; the main body gets its opposite),
+    the springs' energy (J) and the dampers' power (W), from both rotation matrices
+    (row-major 9-tuples) and angular velocities. Both springs derive from potentials, so
+    they are exactly conservative: bending U = k_b (beta - gap)^2/2 past the free-play,
+    beta the angle between the axes (moment U'(beta) along x_B x x_A / sin beta); torsion
+    U = k_t s^2/2 with s = (y_A . z_B - z_A . y_B)/2 (the sine of the twist, zero for any
+    pure bend). The dampers act on the relative rate, c_b across and c_t along x_A."""
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = A
+    b00, b01, b02, b10, b11, b12, b20, b21, b22 = B
+    n0, n1, n2 = _x(b00, b10, b20, a00, a10, a20)
+    sb = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    beta = math.atan2(sb, a00 * b00 + a10 * b10 + a20 * b20)
+    over = beta - P[P_FREE]
+    tau0 = tau1 = tau2 = 0.0
+    energy = 0.0
+    if over > 0 and sb > 0:
+        f = P[P_KB] * over / sb
+        tau0, tau1, tau2 = f * n0, f * n1, f * n2
+        energy = 0.5 * P[P_KB] * over * over
+    s = 0.5 * ((a01 * b02 + a11 * b12 + a21 * b22) - (a02 * b01 + a12 * b11 + a22 * b21))
+    g10, g11, g12 = _x(b02, b12, b22, a01, a11, a21)
+    g20, g21, g22 = _x(b01, b11, b21, a02, a12, a22)
+    kts = P[P_KT] * s * 0.5
+    tau0 -= kts * (g10 - g20)
+    tau1 -= kts * (g11 - g21)
+    tau2 -= kts * (g12 - g22)
+    energy += 0.5 * P[P_KT] * s * s
+    dw0, dw1, dw2 = wb0 - wa0, wb1 - wa1, wb2 - wa2
+    dpar = dw0 * a00 + dw1 * a10 + dw2 * a20
+    cb, ct = P[P_CB], P[P_CT]
+    p0, p1, p2 = dw0 - dpar * a00, dw1 - dpar * a10, dw2 - dpar * a20
+    tau0 -= cb * p0 + ct * dpar * a00
+    tau1 -= cb * p1 + ct * dpar * a10
+    tau2 -= cb * p2 + ct * dpar * a20
+    power = ct * dpar * dpar + cb * (p0 * p0 + p1 * p1 + p2 * p2)
+    return tau0, tau1, tau2, energy, power
+
+
+@njit(cache=True)
 def derivative(t, y, P, T, out, W):
     """dy/dt into out (W: `workspace()` scratch). Both Euler equations with the joint
     force F = mu (rho_A'' - rho_B'') eliminated: M alpha = rhs, M the 6x6 mass matrix of
-    the two angular accelerations."""
-    M = W[0:6]
-    RA, RB = W[6:9, 0:3], W[9:12, 0:3]
-    ra, rb, tmp, ca = W[12, 0:3], W[12, 3:6], W[13, 0:3], W[13, 3:6]
-    cbv, dc, tau, ext = W[14, 0:3], W[14, 3:6], W[15, 0:3], W[15, 3:6]
-    la, lb, ga, gb = W[16, 0:3], W[16, 3:6], W[17, 0:3], W[17, 3:6]
-    ra_dc, rb_dc, rhs, alpha = W[18, 0:3], W[18, 3:6], W[19], W[20]
-    _frame(y, 0, RA)
-    _frame(y, 4, RB)
-    wa = y[8:11]
-    wb = y[11:14]
-    xa, xb, yb = RA[:, 0], RB[:, 0], RB[:, 1]
+    the two angular accelerations. Scalar algebra (registers, no arrays) but for M."""
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = _rot(y, 0)
+    b00, b01, b02, b10, b11, b12, b20, b21, b22 = _rot(y, 4)
+    wa0, wa1, wa2 = y[8], y[9], y[10]
+    wb0, wb1, wb2 = y[11], y[12], y[13]
     a, b, e, mu = P[P_A], P[P_B], P[P_E], P[P_MU]
-    for i in range(3):
-        ra[i] = a * xa[i]
-        rb[i] = b * xb[i] - e * yb[i]
-    _cross(wa, ra, tmp)
-    _cross(wa, tmp, ca)
-    _cross(wb, rb, tmp)
-    _cross(wb, tmp, cbv)
-    for i in range(3):
-        dc[i] = ca[i] - cbv[i]
-    joint_moment(RA, RB, wa, wb, P, tau, W[21:24])
-    _external(t, xa, wa, P, T, ext)
+    ra0, ra1, ra2 = a * a00, a * a10, a * a20
+    rb0, rb1, rb2 = b * b00 - e * b01, b * b10 - e * b11, b * b20 - e * b21
+    t0, t1, t2 = _x(wa0, wa1, wa2, ra0, ra1, ra2)
+    ca0, ca1, ca2 = _x(wa0, wa1, wa2, t0, t1, t2)
+    t0, t1, t2 = _x(wb0, wb1, wb2, rb0, rb1, rb2)
+    cb0, cb1, cb2 = _x(wb0, wb1, wb2, t0, t1, t2)
+    dc0, dc1, dc2 = ca0 - cb0, ca1 - cb1, ca2 - cb2
+    tau0, tau1, tau2, _, _ = _joint((a00, a01, a02, a10, a11, a12, a20, a21, a22),
+                                    (b00, b01, b02, b10, b11, b12, b20, b21, b22),
+                                    wa0, wa1, wa2, wb0, wb1, wb2, P)
+    # The aerodynamic moment on the main body: restoring k (x_A x X), damping
+    # -c w_transverse, the arbitrary moment times q/q0; tables linearly interpolated.
+    e0 = e1 = e2 = 0.0
+    if P[P_AERO] != 0.0:
+        u = t * P[P_TABLE_HZ]
+        i = min(int(u), T.shape[1] - 2)
+        fr = u - i
+        k = T[0, i] + fr * (T[0, i + 1] - T[0, i])
+        c = T[1, i] + fr * (T[1, i + 1] - T[1, i])
+        q = T[2, i] + fr * (T[2, i + 1] - T[2, i])
+        wpar = wa0 * a00 + wa1 * a10 + wa2 * a20
+        e0 = -c * (wa0 - wpar * a00)
+        e1 = k * a20 - c * (wa1 - wpar * a10) + P[P_ARB_Y] * q
+        e2 = -k * a10 - c * (wa2 - wpar * a20) + P[P_ARB_Z] * q
     # Gyroscopic w x (I w), I = it 1 + (ix - it) e e^T.
-    fa = (P[P_IX_A] - P[P_IT_A]) * _dot(xa, wa)
-    fb = (P[P_IX_B] - P[P_IT_B]) * _dot(xb, wb)
-    for i in range(3):
-        la[i] = P[P_IT_A] * wa[i] + fa * xa[i]
-        lb[i] = P[P_IT_B] * wb[i] + fb * xb[i]
-    _cross(wa, la, ga)
-    _cross(wb, lb, gb)
-    _cross(ra, dc, ra_dc)
-    _cross(rb, dc, rb_dc)
+    ita, itb = P[P_IT_A], P[P_IT_B]
+    sa, sbb = P[P_IX_A] - ita, P[P_IX_B] - itb
+    fa = sa * (a00 * wa0 + a10 * wa1 + a20 * wa2)
+    fb = sbb * (b00 * wb0 + b10 * wb1 + b20 * wb2)
+    ga0, ga1, ga2 = _x(wa0, wa1, wa2, ita * wa0 + fa * a00, ita * wa1 + fa * a10,
+                       ita * wa2 + fa * a20)
+    gb0, gb1, gb2 = _x(wb0, wb1, wb2, itb * wb0 + fb * b00, itb * wb1 + fb * b10,
+                       itb * wb2 + fb * b20)
+    x0, x1, x2 = _x(ra0, ra1, ra2, dc0, dc1, dc2)
+    z0, z1, z2 = _x(rb0, rb1, rb2, dc0, dc1, dc2)
+    rhs = W[19]
+    rhs[0] = -tau0 + e0 - ga0 - mu * x0
+    rhs[1] = -tau1 + e1 - ga1 - mu * x1
+    rhs[2] = -tau2 + e2 - ga2 - mu * x2
+    rhs[3] = tau0 - gb0 + mu * z0
+    rhs[4] = tau1 - gb1 + mu * z1
+    rhs[5] = tau2 - gb2 + mu * z2
     # Blocks from I = it 1 + (ix - it) e e^T and [a][b] = b a^T - (a . b) 1.
-    daa = P[P_IT_A] + mu * _dot(ra, ra)
-    dbb = P[P_IT_B] + mu * _dot(rb, rb)
-    dab = _dot(ra, rb)
-    sa, sbb = P[P_IX_A] - P[P_IT_A], P[P_IX_B] - P[P_IT_B]
+    M = W[0:6]
+    xa = (a00, a10, a20)
+    xb = (b00, b10, b20)
+    ra = (ra0, ra1, ra2)
+    rb = (rb0, rb1, rb2)
+    daa = ita + mu * (ra0 * ra0 + ra1 * ra1 + ra2 * ra2)
+    dbb = itb + mu * (rb0 * rb0 + rb1 * rb1 + rb2 * rb2)
+    dab = ra0 * rb0 + ra1 * rb1 + ra2 * rb2
     for i in range(3):
         for j in range(3):
             eye = 1.0 if i == j else 0.0
@@ -229,12 +211,10 @@ def derivative(t, y, P, T, out, W):
             M[i, 3 + j] = mu * (rb[i] * ra[j] - dab * eye)
             M[3 + j, i] = M[i, 3 + j]
             M[3 + i, 3 + j] = dbb * eye + sbb * xb[i] * xb[j] - mu * rb[i] * rb[j]
-    for i in range(3):
-        rhs[i] = -tau[i] + ext[i] - ga[i] - mu * ra_dc[i]
-        rhs[3 + i] = tau[i] - gb[i] + mu * rb_dc[i]
+    alpha = W[20]
     _solve_spd(M, rhs, alpha)
-    _quat_rate(y, 0, wa, out)
-    _quat_rate(y, 4, wb, out)
+    _quat_rate(y, 0, (wa0, wa1, wa2), out)
+    _quat_rate(y, 4, (wb0, wb1, wb2), out)
     for i in range(6):
         out[8 + i] = alpha[i]
 
@@ -293,14 +273,10 @@ def joint_readings(states, P):
     n = states.shape[0]
     energy = np.empty(n)
     power = np.empty(n)
-    RA = np.empty((3, 3))
-    RB = np.empty((3, 3))
-    tau = np.empty(3)
-    W = np.empty((3, 3))
     for k in range(n):
-        _frame(states[k], 0, RA)
-        _frame(states[k], 4, RB)
-        energy[k], power[k] = joint_moment(RA, RB, states[k, 8:11], states[k, 11:14], P, tau, W)
+        y = states[k]
+        _, _, _, energy[k], power[k] = _joint(_rot(y, 0), _rot(y, 4), y[8], y[9], y[10],
+                                              y[11], y[12], y[13], P)
     return energy, power
 
 
