@@ -23,9 +23,10 @@ restoring moment k(t) (x_A x X) and the damping moment -c(t) w_transverse of the
 vehicle's f1, f2 curves, and the arbitrary moment if the scenario has it.
 
 Units SI; angles in rad. Integrated by classical fourth-order Runge-Kutta at a fixed
-step, one run at a time: the vector algebra is on plain 3-tuples (numpy's per-call
-overhead on 3-vectors would dominate) and only the 6x6 solve uses numpy. About 0.15 ms
-a step, i.e. 8-16 s of CPU for 60 s of flight (docs/paper-comparison.md's last rows).
+step, one run at a time, by the compiled kernel sim.twobody_kernel (scalar algebra; about
+1.3 us a step, 0.04-0.07 s of CPU for 60 s of flight: docs/benchmarks.md); this module
+holds the parameters, states, invariants and readings (numpy over the samples).
+sim.twobody_stepper gives the instruments' view of it for `burnout simulate` and `run`.
 """
 
 from __future__ import annotations
