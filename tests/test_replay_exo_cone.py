@@ -17,8 +17,8 @@ from dataclasses import asdict
 
 import numpy as np
 import pytest
-
 from helpers.replay_files import CATS_ABSENT, CATS_LOG
+
 from replay.metrics import EXO_WINDOW_S, FREE_FALL_M_S2, exo_cone_reading, vehicle_of
 from sim.scenario import load_scenario
 from telemetry.trace import Trace
