@@ -46,6 +46,7 @@ from typing import cast
 import numpy as np
 from numpy.typing import NDArray
 
+from sim.coning import GROWTH_WINDOW_S, PAPER_EXTRAPOLATION_T_S
 from sim.errors import InputError
 from sim.integrate import (
     balance_ratio,
@@ -64,7 +65,8 @@ from sweep.coefficients import (
     NotReducibleError,
     PerRunCoefficients,
 )
-from sweep.metrics import ConeInputs, RunMetrics, metrics_from_angles
+from sweep.metrics import FREQUENCY_TIME_S, ConeInputs, RunMetrics
+from sweep.sparse import NodeOutput, node_metrics
 from sweep.spec import SweepSpec, Vary
 
 Array = NDArray[np.float64]
@@ -74,6 +76,8 @@ PER_RUN_BATCH = 32  # runs together when each has its own model (fallback)
 FINE_MAX_STEP_S = 5e-3  # largest step while the modes act on the rigid motion (measured)
 COARSE_STEP_RAD = 0.5  # coarse step times the fastest rigid rate, rad (measured: docs/sweep.md)
 COARSE_MAX_STEP_S = 0.05
+LONG_STEP_RAD = 0.25  # long steps: this over the interval's own rate (measured: docs/sweep.md)
+LONG_MAX_STEP_S = 1.0  # the longest coarse step where no metric reads between nodes (s)
 AFFINE_RTOL = 1e-9  # affine prediction vs build_model, relative to each entry's size
 _CHUNK_BYTES = 1_000_000  # matrices per time chunk: two workers then stay within L3 (measured)
 _RIGID = ("pitch", "yaw", "pitch_rate", "yaw_rate")
@@ -90,8 +94,11 @@ class FastPlan:
     """Time grid of a fast batch: fine steps up to output sample `split`, coarse after.
 
     `n_samples` output intervals of `dt_s` (s); `fine_sub` Magnus steps per interval
-    before the split; after it, steps of `coarse` intervals (the last may be shorter) on
-    the rigid states alone. `split == n_samples`: the full state throughout.
+    before the split; after it, coarse steps on the rigid states alone, from output
+    sample `bounds[i]` to `bounds[i + 1]` (bounds[0] = split, bounds[-1] = n_samples).
+    `coarse` is the shortest coarse step (output intervals): every step is that long
+    where the metrics read samples between nodes, and a power of two times it where the
+    coefficients allow (`make_fast_plan`). `split == n_samples`: the full state throughout.
     """
 
     n_samples: int
@@ -99,6 +106,7 @@ class FastPlan:
     fine_sub: int
     split: int
     coarse: int
+    bounds: tuple[int, ...] = ()
 
     def fine_steps(self) -> tuple[Array, Array]:
         """Start times and lengths (s) of the fine steps."""
@@ -106,15 +114,77 @@ class FastPlan:
         k = np.arange(self.split * self.fine_sub)
         return cast(Array, k * h), np.full(k.size, h)
 
+    def coarse_bounds(self) -> NDArray[np.int64]:
+        """Output sample indices of the coarse nodes (split .. n_samples)."""
+        if self.bounds:
+            return np.asarray(self.bounds, dtype=np.int64)
+        k = np.arange(self.split, self.n_samples, self.coarse)
+        return np.append(k, self.n_samples)
+
     def coarse_steps(self) -> tuple[Array, Array]:
         """Start times and lengths (s) of the coarse steps."""
-        k = np.arange(self.split, self.n_samples, self.coarse)
-        ends = np.minimum(k + self.coarse, self.n_samples)
-        return cast(Array, k * self.dt_s), cast(Array, (ends - k) * self.dt_s)
+        b = self.coarse_bounds()
+        return cast(Array, b[:-1] * self.dt_s), cast(Array, np.diff(b) * self.dt_s)
+
+
+def _balanced_norms(X: Array, sweeps: int = 3) -> Array:
+    """The 1-norm of each matrix of X (..., m, m) after its own diagonal (Osborne)
+    balancing: about its spectral radius, the rate a step must resolve."""
+    A = np.abs(X)
+    m = A.shape[-1]
+    d = np.ones(A.shape[:-1])
+    off = 1.0 - np.eye(m)
+    for _ in range(sweeps):
+        for i in range(m):
+            row = np.sum(A[..., i, :] * off[i] * d, axis=-1) / d[..., i]
+            col = np.sum(A[..., :, i] * off[i] / d, axis=-1) * d[..., i]
+            f = np.where((row > 0) & (col > 0),
+                         np.sqrt(np.where(col > 0, row, 1.0) / np.where(col > 0, col, 1.0)),
+                         1.0)
+            d[..., i] *= f
+    B = A * d[..., None, :] / d[..., :, None]
+    return cast(Array, np.max(np.sum(B, axis=-2), axis=-1))
+
+
+def _relative_change(blk: Array, dt: float) -> Array:
+    """The fastest relative change of an entry over each output interval, (F, intervals):
+    |dX_ij / dt| / |X_ij| from the interval's two nodes and the next interval's first
+    (the last interval: its own two)."""
+    nxt = np.concatenate([blk[:, 2::2], blk[:, -1:]], axis=1)  # the next interval's node 1
+    pairs = ((blk[:, 0::2], blk[:, 1::2]), (blk[:, 1::2], nxt))
+    out = np.zeros((*blk.shape[:1], blk.shape[1] // 2))
+    for a, b in pairs:
+        size = np.maximum(np.abs(a), np.abs(b))
+        r = np.divide(np.abs(b - a), size, out=np.zeros_like(size), where=size > 0)
+        out = np.maximum(out, np.max(r, axis=(-2, -1)) / (dt / 2))
+    return out
+
+
+def _long_bounds(split: int, n: int, coarse: int, longest: int, allowed: Array,
+                 dense: NDArray[np.bool_]) -> tuple[int, ...]:
+    """Coarse node indices from `split` to `n`: steps of `coarse` intervals, doubled
+    (up to `longest` intervals) while every interval a step spans allows that length
+    (`allowed[j]`, in intervals, (n,)) and it touches no `dense` interval."""
+    b = [split]
+    k = split
+    while k < n:
+        L = coarse
+        while True:
+            L2 = 2 * L
+            if (k + L2 > n or longest < L2
+                    or np.any(dense[k : k + L2]) or np.min(allowed[k : k + L2]) < L2):
+                break
+            L = L2
+        k = min(k + L, n)
+        b.append(k)
+    return tuple(b)
+
+
 
 
 def make_fast_plan(layout: Layout, duration_s: float, rate_hz: float,
-                   tables: Iterable[Array]) -> FastPlan:
+                   tables: Iterable[Array],
+                   dense_s: Sequence[tuple[float, float]] | None = None) -> FastPlan:
     """The plan for runs whose matrices are combinations of `tables`.
 
     Each table is (2 n, d+1, d+1) on the Gauss nodes of the output intervals (`n` of them,
@@ -122,6 +192,14 @@ def make_fast_plan(layout: Layout, duration_s: float, rate_hz: float,
     output sample after which no table lets the rigid rows read a modal state; the coarse
     step is COARSE_STEP_RAD over the fastest rate after it: the balanced norm of the rigid
     block (its natural frequency) or the fastest relative change of a coefficient.
+
+    `dense_s`: the time intervals (s) where the metrics read samples between nodes.
+    There the coarse step stays that; elsewhere it doubles while every interval of the
+    step allows it: COARSE_STEP_RAD over the interval's own rate (the balanced norm of
+    its rigid block at both nodes, or the fastest relative change of an entry), at most
+    LONG_MAX_STEP_S. As the air thins the rigid rates fall to the gyroscopic Ixx p / I
+    (0.16 rad/s here), so the late flight needs few steps. None: one step length after
+    the split (every interval dense).
     """
     dt = 1.0 / rate_hz
     n = round(duration_s * rate_hz)
@@ -148,7 +226,23 @@ def make_fast_plan(layout: Layout, duration_s: float, rate_hz: float,
     rate_change = float(np.max(np.divide(change, size, out=np.zeros_like(change),
                                          where=size > 0), initial=0.0))
     h = min(COARSE_MAX_STEP_S, COARSE_STEP_RAD / max(rate_norm, rate_change, 1e-9))
-    return FastPlan(n, dt, sub, split, max(1, int(h / dt + 1e-9)))
+    coarse = max(1, int(h / dt + 1e-9))
+    if dense_s is None:
+        return FastPlan(n, dt, sub, split, coarse)
+    # Each interval's own rate, from its two nodes (every table: the probes' extremes).
+    norms = np.max(_balanced_norms(blk), axis=0).reshape(-1, 2).max(axis=1)  # (n - split,)
+    rel = np.max(_relative_change(blk, dt), axis=0)
+    rate = np.maximum(norms, rel)
+    allowed = np.zeros(n)
+    allowed[split:] = LONG_STEP_RAD / np.maximum(rate, 1e-9) / dt
+    # A step's allowance is the smallest over its intervals (checked in _long_bounds).
+    t_mid = (np.arange(n) + 0.5) * dt
+    dense = np.zeros(n, dtype=bool)
+    for a, b in dense_s:
+        dense |= (t_mid >= a - dt) & (t_mid <= b + dt)
+    longest = max(coarse, int(LONG_MAX_STEP_S / dt + 1e-9))
+    return FastPlan(n, dt, sub, split, coarse,
+                    _long_bounds(split, n, coarse, longest, allowed, dense))
 
 
 
@@ -180,23 +274,19 @@ def _advance(nodes: NodeMatrices, h_s: Array, z: Array,
     return z
 
 
-def integrate_angles(plan: FastPlan, x0: Array, coeffs: CoefficientTables,
-                     layout: Layout) -> tuple[Array, Array, Array, Array]:
+def integrate_nodes(plan: FastPlan, x0: Array, coeffs: CoefficientTables,
+                    layout: Layout) -> NodeOutput:
     """Pitch, yaw (rad), pitch rate and yaw rate (rad/s, non-rolling frame) of every run
-    on the output grid, (R, n+1) each, from initial states `x0` (R, d): fine steps on the
-    full state, then coarse ones on the rigid states with the output samples between
-    coarse nodes by cubic Hermite interpolation (the rates: the interpolant's derivative,
-    the node rates exactly at the nodes, so that its integral is the interpolated angle)."""
+    from initial states `x0` (R, d): fine steps on the full state, every output sample
+    kept, then coarse ones on the rigid states, their nodes kept (the samples between
+    them: `NodeOutput.at`, cubic Hermite interpolation; the rates its derivative, the node
+    rates exactly at the nodes, so that its integral is the interpolated angle)."""
     R = x0.shape[0]
     n = plan.n_samples
-    pitch = np.empty((R, n + 1))
-    yaw = np.empty((R, n + 1))
-    pitch_rate = np.empty((R, n + 1))
-    yaw_rate = np.empty((R, n + 1))
+    fine_x = np.empty((4, R, plan.split + 1))
     ip, iy = layout.pitch, layout.yaw
     iwp, iwy = layout.pitch_rate, layout.yaw_rate
-    pitch[:, 0], yaw[:, 0] = x0[:, ip], x0[:, iy]
-    pitch_rate[:, 0], yaw_rate[:, 0] = x0[:, iwp], x0[:, iwy]
+    fine_x[:, :, 0] = x0[:, [ip, iy, iwp, iwy]].T
     z = np.concatenate([x0, np.ones((R, 1))], axis=1).T  # (m, R): runs last
     t0, h = plan.fine_steps()
     if t0.size:
@@ -207,12 +297,12 @@ def integrate_angles(plan: FastPlan, x0: Array, coeffs: CoefficientTables,
         def fine(j: int, zj: Array) -> None:
             if (j + 1) % sub == 0:
                 k = (j + 1) // sub
-                pitch[:, k], yaw[:, k] = zj[ip] * s[ip], zj[iy] * s[iy]
-                pitch_rate[:, k], yaw_rate[:, k] = zj[iwp] * s[iwp], zj[iwy] * s[iwy]
+                fine_x[0, :, k], fine_x[1, :, k] = zj[ip] * s[ip], zj[iy] * s[iy]
+                fine_x[2, :, k], fine_x[3, :, k] = zj[iwp] * s[iwp], zj[iwy] * s[iwy]
 
         z = _advance(nodes, h, z / s, fine) * s
     if plan.split >= n:
-        return pitch, yaw, pitch_rate, yaw_rate
+        return NodeOutput(plan.dt_s, n, fine_x, np.zeros(0, np.int64), np.zeros((0, 4, R)))
     keep = _rigid_set(layout)
     col = {int(q): i for i, q in enumerate(keep)}
     out4 = np.array([col[ip], col[iy], col[layout.pitch_rate], col[layout.yaw_rate]])
@@ -226,23 +316,38 @@ def integrate_angles(plan: FastPlan, x0: Array, coeffs: CoefficientTables,
         at[j + 1] = zj[out4] * s[out4]
 
     _advance(nodes, h, z[keep] / s, coarse)
-    # Output samples from the coarse nodes: cubic Hermite in the angle and its rate.
-    k = np.arange(plan.split, n + 1)
-    step = np.minimum((k - plan.split) // plan.coarse, t0.size - 1)
-    hs = h[step]
-    u = (k * plan.dt_s - t0[step]) / hs
-    h00, h01 = (1 + 2 * u) * (1 - u) ** 2, u * u * (3 - 2 * u)
-    h10, h11 = u * (1 - u) ** 2 * hs, u * u * (u - 1) * hs
-    w = [x[:, None] for x in (h00, h10, h01, h11)]
-    # d/dt of the same interpolant: (6u^2 - 6u)/h (y0 - y1) + (3u^2 - 4u + 1) r0 + (3u^2 - 2u) r1
-    g = [x[:, None] for x in ((6 * u * u - 6 * u) / hs, 3 * u * u - 4 * u + 1, 3 * u * u - 2 * u)]
-    for c, out, rate in ((0, pitch, pitch_rate), (1, yaw, yaw_rate)):
-        out[:, plan.split:] = (w[0] * at[step, c] + w[1] * at[step, c + 2]
-                               + w[2] * at[step + 1, c] + w[3] * at[step + 1, c + 2]).T
-        rate[:, plan.split:] = (g[0] * (at[step, c] - at[step + 1, c])
-                                + g[1] * at[step, c + 2] + g[2] * at[step + 1, c + 2]).T
-    return pitch, yaw, pitch_rate, yaw_rate
+    return NodeOutput(plan.dt_s, n, fine_x, plan.coarse_bounds(), at)
 
+
+def integrate_angles(plan: FastPlan, x0: Array, coeffs: CoefficientTables,
+                     layout: Layout) -> tuple[Array, Array, Array, Array]:
+    """`integrate_nodes` on the whole output grid: pitch, yaw, pitch rate, yaw rate,
+    (R, n+1) each."""
+    d = integrate_nodes(plan, x0, coeffs, layout).dense()
+    return d[0], d[1], d[2], d[3]
+
+
+
+WINDOW_MARGIN = 2.0  # the windows read around a sample: this many roll half-periods
+
+
+def _roll_rates(model: AttitudeModel, t_s: Array) -> Array:
+    return np.abs(np.asarray(model.coefficients(t_s).roll_rate_rad_s, dtype=float))
+
+
+def metric_windows_s(duration_s: float, roll_rate_rad_s: Array) -> list[tuple[float, float]]:
+    """The time intervals (s) where the metrics read samples between nodes
+    (`sweep.sparse`): the yaw-frequency window at 2 s, the roll period about 6 s (the
+    paper's extrapolation) and the last GROWTH_WINDOW_S plus a roll period (the exo cone
+    and its growth fit), each widened by WINDOW_MARGIN roll half-periods at the slowest
+    roll rate of `roll_rate_rad_s` (any shape; runs drawn slower than it by more than
+    that margin read a coarser Hermite output in those windows)."""
+    pos = roll_rate_rad_s[roll_rate_rad_s > 0]
+    half = math.pi / float(np.min(pos)) if pos.size else duration_s
+    w = WINDOW_MARGIN * half
+    return [(FREQUENCY_TIME_S - 0.5, FREQUENCY_TIME_S + 0.5),
+            (PAPER_EXTRAPOLATION_T_S - w, PAPER_EXTRAPOLATION_T_S + w),
+            (duration_s - GROWTH_WINDOW_S - 2 * half - w, duration_s)]
 
 
 def _probe_value(vary: Vary, value: float) -> float:
@@ -336,8 +441,11 @@ def _affine_setup(spec: SweepSpec, vehicle: Vehicle, nodes_s: Array,
     layout = models[0].layout
     # The plan from the probe scenarios' own matrices (B0 + step B_f): real magnitudes.
     B = coeffs.tables(nodes_s)
+    t_out = np.arange(round(base.duration_s * base.rate_hz) + 1) / base.rate_hz
+    p = np.concatenate([_roll_rates(m, t_out) for m in models])
     plan = make_fast_plan(layout, base.duration_s, base.rate_hz,
-                          [B[0], *(B[0] + B[1 + k] * steps[f] for k, f in enumerate(kept))])
+                          [B[0], *(B[0] + B[1 + k] * steps[f] for k, f in enumerate(kept))],
+                          metric_windows_s(base.duration_s, p))
     setup = _AffineSetup(key, vehicle, coeffs, kept, plan)
     cache.put(setup)
     return setup
@@ -377,12 +485,12 @@ def _affine_batch(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenari
 
 
 def _integrate_planned(plan: FastPlan, coeffs: CoefficientTables, x0: Array,
-                       layout: Layout) -> tuple[Array, Array, Array, Array]:
+                       layout: Layout) -> NodeOutput:
     try:
-        return integrate_angles(plan, x0, coeffs, layout)
+        return integrate_nodes(plan, x0, coeffs, layout)
     except NotReducibleError:  # a run's rigid rows read the modes on a coarse node
-        full = dataclasses.replace(plan, split=plan.n_samples, coarse=1)
-        return integrate_angles(full, x0, coeffs, layout)
+        full = dataclasses.replace(plan, split=plan.n_samples, coarse=1, bounds=())
+        return integrate_nodes(full, x0, coeffs, layout)
 
 
 _CONE_FIELDS = ("roll_rate_rad_s", "stiffness_n_m_rad", "damping_n_m_s_rad")
@@ -421,10 +529,9 @@ def fast_metrics(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario
         affine = _affine_batch(spec, vehicle, batch, nodes, cache)
         if affine is not None:
             coeffs, x0, plan = affine
-            pitch, yaw, wp, wy = _integrate_planned(plan, coeffs, x0, coeffs.models[0].layout)
+            res = _integrate_planned(plan, coeffs, x0, coeffs.models[0].layout)
             cone = _affine_cone_inputs(vehicle, coeffs, t)
-            for k, mt in enumerate(metrics_from_angles(t, pitch, yaw, rates_rad_s=(wp, wy),
-                                                       cone=cone)):
+            for k, mt in enumerate(node_metrics(res, t, cone)):
                 out[a + k] = mt
             continue
         # One model per run, each with its own plan (so a run's numbers do not depend on
@@ -432,22 +539,22 @@ def fast_metrics(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario
         models = [build_model(vehicle, sc) for sc in batch]
         groups: dict[tuple[Layout, FastPlan], list[int]] = {}
         for k, mod in enumerate(models):
-            plan = make_fast_plan(mod.layout, duration, rate, [mod.augmented_matrices(nodes)])
+            plan = make_fast_plan(mod.layout, duration, rate, [mod.augmented_matrices(nodes)],
+                                  metric_windows_s(duration, _roll_rates(mod, t)))
             groups.setdefault((mod.layout, plan), []).append(k)
         for (layout, plan), members in groups.items():
             for b in range(0, len(members), PER_RUN_BATCH):
                 part = members[b : b + PER_RUN_BATCH]
                 mods = tuple(models[k] for k in part)
-                pitch, yaw, wp, wy = _integrate_planned(
-                    plan, PerRunCoefficients(mods),
-                    np.stack([mod.initial_state() for mod in mods]), layout)
+                res = _integrate_planned(plan, PerRunCoefficients(mods),
+                                         np.stack([mod.initial_state() for mod in mods]),
+                                         layout)
                 cs = [mod.coefficients(t) for mod in mods]
                 cone = ConeInputs(np.stack([c.roll_rate_rad_s for c in cs]),
                                   np.stack([c.stiffness_n_m_rad for c in cs]),
                                   np.stack([c.damping_n_m_s_rad for c in cs]),
                                   vehicle.ixx_kg_m2, vehicle.iyy_kg_m2)
-                for k, mt in zip(part, metrics_from_angles(t, pitch, yaw, rates_rad_s=(wp, wy),
-                                                           cone=cone), strict=True):
+                for k, mt in zip(part, node_metrics(res, t, cone), strict=True):
                     out[a + k] = mt
     return [mt for mt in out if mt is not None]
 
