@@ -39,18 +39,18 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.coning import GROWTH_WINDOW_S, PAPER_EXTRAPOLATION_T_S
+from sim.coning import vacuum_time_s
 from sim.errors import InputError
 from sim.integrate import (
-    balance_ratio,
     expm_action,
+    expm_batch,
     gauss_times,
     magnus_omega,
     static_modal_start,
@@ -65,192 +65,34 @@ from sweep.coefficients import (
     NotReducibleError,
     PerRunCoefficients,
 )
-from sweep.metrics import FREQUENCY_TIME_S, ConeInputs, RunMetrics
-from sweep.sparse import NodeOutput, node_metrics
+from sweep.metrics import ConeInputs, RunMetrics
+from sweep.plan import _RIGID, FastPlan, _rigid_set, make_fast_plan, metric_windows_s
+from sweep.sparse import FlowStep, NodeOutput, node_metrics
 from sweep.spec import SweepSpec, Vary
 
 Array = NDArray[np.float64]
 
 FAST_RUNS_PER_BATCH = 512  # runs integrated together (affine path)
 PER_RUN_BATCH = 32  # runs together when each has its own model (fallback)
-FINE_MAX_STEP_S = 5e-3  # largest step while the modes act on the rigid motion (measured)
-COARSE_STEP_RAD = 0.5  # coarse step times the fastest rigid rate, rad (measured: docs/sweep.md)
-COARSE_MAX_STEP_S = 0.05
-LONG_STEP_RAD = 0.25  # long steps: this over the interval's own rate (measured: docs/sweep.md)
-LONG_MAX_STEP_S = 1.0  # the longest coarse step where no metric reads between nodes (s)
 AFFINE_RTOL = 1e-9  # affine prediction vs build_model, relative to each entry's size
+FLOW_RTOL = 1e-6  # a flow step's largest relative error on the rates between its nodes
 _CHUNK_BYTES = 1_000_000  # matrices per time chunk: two workers then stay within L3 (measured)
-_RIGID = ("pitch", "yaw", "pitch_rate", "yaw_rate")
 PROBE_QUANTILE_Z = 3.09  # probes at the 99.9 % quantile of each field's distribution
 
 
-def _rigid_set(layout: Layout) -> NDArray[np.int64]:
-    """The rigid states and the augmented constant, in state order."""
-    return np.array(sorted({getattr(layout, n) for n in _RIGID} | {layout.dim}))
-
-
-@dataclass(frozen=True)
-class FastPlan:
-    """Time grid of a fast batch: fine steps up to output sample `split`, coarse after.
-
-    `n_samples` output intervals of `dt_s` (s); `fine_sub` Magnus steps per interval
-    before the split; after it, coarse steps on the rigid states alone, from output
-    sample `bounds[i]` to `bounds[i + 1]` (bounds[0] = split, bounds[-1] = n_samples).
-    `coarse` is the shortest coarse step (output intervals): every step is that long
-    where the metrics read samples between nodes, and a power of two times it where the
-    coefficients allow (`make_fast_plan`). `split == n_samples`: the full state throughout.
-    """
-
-    n_samples: int
-    dt_s: float
-    fine_sub: int
-    split: int
-    coarse: int
-    bounds: tuple[int, ...] = ()
-
-    def fine_steps(self) -> tuple[Array, Array]:
-        """Start times and lengths (s) of the fine steps."""
-        h = self.dt_s / self.fine_sub
-        k = np.arange(self.split * self.fine_sub)
-        return cast(Array, k * h), np.full(k.size, h)
-
-    def coarse_bounds(self) -> NDArray[np.int64]:
-        """Output sample indices of the coarse nodes (split .. n_samples)."""
-        if self.bounds:
-            return np.asarray(self.bounds, dtype=np.int64)
-        k = np.arange(self.split, self.n_samples, self.coarse)
-        return np.append(k, self.n_samples)
-
-    def coarse_steps(self) -> tuple[Array, Array]:
-        """Start times and lengths (s) of the coarse steps."""
-        b = self.coarse_bounds()
-        return cast(Array, b[:-1] * self.dt_s), cast(Array, np.diff(b) * self.dt_s)
-
-
-def _balanced_norms(X: Array, sweeps: int = 3) -> Array:
-    """The 1-norm of each matrix of X (..., m, m) after its own diagonal (Osborne)
-    balancing: about its spectral radius, the rate a step must resolve."""
-    A = np.abs(X)
-    m = A.shape[-1]
-    d = np.ones(A.shape[:-1])
-    off = 1.0 - np.eye(m)
-    for _ in range(sweeps):
-        for i in range(m):
-            row = np.sum(A[..., i, :] * off[i] * d, axis=-1) / d[..., i]
-            col = np.sum(A[..., :, i] * off[i] / d, axis=-1) * d[..., i]
-            f = np.where((row > 0) & (col > 0),
-                         np.sqrt(np.where(col > 0, row, 1.0) / np.where(col > 0, col, 1.0)),
-                         1.0)
-            d[..., i] *= f
-    B = A * d[..., None, :] / d[..., :, None]
-    return cast(Array, np.max(np.sum(B, axis=-2), axis=-1))
-
-
-def _relative_change(blk: Array, dt: float) -> Array:
-    """The fastest relative change of an entry over each output interval, (F, intervals):
-    |dX_ij / dt| / |X_ij| from the interval's two nodes and the next interval's first
-    (the last interval: its own two)."""
-    nxt = np.concatenate([blk[:, 2::2], blk[:, -1:]], axis=1)  # the next interval's node 1
-    pairs = ((blk[:, 0::2], blk[:, 1::2]), (blk[:, 1::2], nxt))
-    out = np.zeros((*blk.shape[:1], blk.shape[1] // 2))
-    for a, b in pairs:
-        size = np.maximum(np.abs(a), np.abs(b))
-        r = np.divide(np.abs(b - a), size, out=np.zeros_like(size), where=size > 0)
-        out = np.maximum(out, np.max(r, axis=(-2, -1)) / (dt / 2))
-    return out
-
-
-def _long_bounds(split: int, n: int, coarse: int, longest: int, allowed: Array,
-                 dense: NDArray[np.bool_]) -> tuple[int, ...]:
-    """Coarse node indices from `split` to `n`: steps of `coarse` intervals, doubled
-    (up to `longest` intervals) while every interval a step spans allows that length
-    (`allowed[j]`, in intervals, (n,)) and it touches no `dense` interval."""
-    b = [split]
-    k = split
-    while k < n:
-        L = coarse
-        while True:
-            L2 = 2 * L
-            if (k + L2 > n or longest < L2
-                    or np.any(dense[k : k + L2]) or np.min(allowed[k : k + L2]) < L2):
-                break
-            L = L2
-        k = min(k + L, n)
-        b.append(k)
-    return tuple(b)
-
-
-
-
-def make_fast_plan(layout: Layout, duration_s: float, rate_hz: float,
-                   tables: Iterable[Array],
-                   dense_s: Sequence[tuple[float, float]] | None = None) -> FastPlan:
-    """The plan for runs whose matrices are combinations of `tables`.
-
-    Each table is (2 n, d+1, d+1) on the Gauss nodes of the output intervals (`n` of them,
-    one step each): a run's X, or a term of the affine model. The split is the first
-    output sample after which no table lets the rigid rows read a modal state; the coarse
-    step is COARSE_STEP_RAD over the fastest rate after it: the balanced norm of the rigid
-    block (its natural frequency) or the fastest relative change of a coefficient.
-
-    `dense_s`: the time intervals (s) where the metrics read samples between nodes.
-    There the coarse step stays that; elsewhere it doubles while every interval of the
-    step allows it: COARSE_STEP_RAD over the interval's own rate (the balanced norm of
-    its rigid block at both nodes, or the fastest relative change of an entry), at most
-    LONG_MAX_STEP_S. As the air thins the rigid rates fall to the gyroscopic Ixx p / I
-    (0.16 rad/s here), so the late flight needs few steps. None: one step length after
-    the split (every interval dense).
-    """
-    dt = 1.0 / rate_hz
-    n = round(duration_s * rate_hz)
-    sub = max(1, math.ceil(dt / FINE_MAX_STEP_S - 1e-9))
-    rigid = _rigid_set(layout)
-    pattern: NDArray[np.bool_] | None = None
-    blocks = []
-    for X in tables:
-        nz = (X != 0).reshape(n, 2, *X.shape[-2:]).any(axis=1)
-        pattern = nz if pattern is None else (pattern | nz)
-        blocks.append(X[:, rigid[:, None], rigid[None, :]])
-    assert pattern is not None, "no tables"
-    others = np.setdiff1d(np.arange(layout.dim + 1), rigid)
-    reads = np.any(pattern[:, rigid[:, None], others[None, :]], axis=(1, 2))  # (n,)
-    later = np.nonzero(reads)[0]
-    split = int(later[-1]) + 1 if later.size else 0
-    if split >= n:
-        return FastPlan(n, dt, sub, n, 1)
-    blk = np.stack(blocks)[:, 2 * split:]  # (F, nodes, 5, 5)
-    M = np.max(np.abs(blk), axis=(0, 1))
-    rate_norm = float(np.max(np.sum(M * balance_ratio(M), axis=0)))
-    change = np.abs(np.diff(blk, axis=1)) / (dt / 2)  # nodes about dt/2 apart
-    size = np.max(np.abs(blk), axis=1, keepdims=True)
-    rate_change = float(np.max(np.divide(change, size, out=np.zeros_like(change),
-                                         where=size > 0), initial=0.0))
-    h = min(COARSE_MAX_STEP_S, COARSE_STEP_RAD / max(rate_norm, rate_change, 1e-9))
-    coarse = max(1, int(h / dt + 1e-9))
-    if dense_s is None:
-        return FastPlan(n, dt, sub, split, coarse)
-    # Each interval's own rate, from its two nodes (every table: the probes' extremes).
-    norms = np.max(_balanced_norms(blk), axis=0).reshape(-1, 2).max(axis=1)  # (n - split,)
-    rel = np.max(_relative_change(blk, dt), axis=0)
-    rate = np.maximum(norms, rel)
-    allowed = np.zeros(n)
-    allowed[split:] = LONG_STEP_RAD / np.maximum(rate, 1e-9) / dt
-    # A step's allowance is the smallest over its intervals (checked in _long_bounds).
-    t_mid = (np.arange(n) + 0.5) * dt
-    dense = np.zeros(n, dtype=bool)
-    for a, b in dense_s:
-        dense |= (t_mid >= a - dt) & (t_mid <= b + dt)
-    longest = max(coarse, int(LONG_MAX_STEP_S / dt + 1e-9))
-    return FastPlan(n, dt, sub, split, coarse,
-                    _long_bounds(split, n, coarse, longest, allowed, dense))
-
+class FlowRefusedError(Exception):
+    """The coefficients vary too fast within a flow step for its frozen generator."""
 
 
 def _advance(nodes: NodeMatrices, h_s: Array, z: Array,
-             record: Callable[[int, Array], None]) -> Array:
+             record: Callable[[int, Array], None],
+             flow: Callable[[int, Array, Array, Array, Array, float], None] | None = None,
+             flow_from: int = -1) -> Array:
     """Magnus steps of lengths `h_s` from the balanced states z (m, R), the step maps'
-    nodes from `nodes` (two per step); `record(j, z)` after step j. The chunk arrays are
-    allocated once and reused (see `sim.integrate.magnus_omega`)."""
+    nodes from `nodes` (two per step); `record(j, z)` after step j, and for the steps
+    j >= `flow_from`, before it, `flow(j, z, Omega_j (m, m, R), X1_j, X2_j (R, m, m),
+    h_j)`. The chunk arrays are allocated once and reused (see
+    `sim.integrate.magnus_omega`)."""
     m, R = z.shape
     per = min(h_s.size, max(1, _CHUNK_BYTES // (16 * m * m * R)))
     X = np.empty((R, per, 2, m, m))
@@ -268,6 +110,8 @@ def _advance(nodes: NodeMatrices, h_s: Array, z: Array,
         np.copyto(last[:c], om.transpose(1, 2, 3, 0))  # runs last, for expm_action
         norms = np.max(np.sum(np.abs(last[:c], out=absb[:c]), axis=1), axis=(1, 2))
         for j in range(c):
+            if flow is not None and 0 <= flow_from <= a + j:
+                flow(a + j, z, last[j], Xc[:, j, 0], Xc[:, j, 1], float(hh[j]))
             acc = bufs[2] if z is not bufs[2] else bufs[3]
             z = expm_action(last[j], z, float(norms[j]), (bufs[0], bufs[1], acc))
             record(a + j, z)
@@ -306,17 +150,78 @@ def integrate_nodes(plan: FastPlan, x0: Array, coeffs: CoefficientTables,
     keep = _rigid_set(layout)
     col = {int(q): i for i, q in enumerate(keep)}
     out4 = np.array([col[ip], col[iy], col[layout.pitch_rate], col[layout.yaw_rate]])
-    t0, h = plan.coarse_steps()
+    bounds = plan.coarse_bounds()
+    i_flow = int(np.searchsorted(bounds, plan.flow_from)) if plan.flow_from >= 0 else -1
+    head = bounds if i_flow < 0 or i_flow >= bounds.size - 1 else bounds[:i_flow + 1]
+    at, z_rigid, _ = _coarse_nodes(head, plan.dt_s, z[keep], coeffs, keep, out4)
+    flows: tuple[FlowStep, ...] = ()
+    if head.size < bounds.size:
+        tail = bounds[i_flow:]
+        try:
+            at_t, _, _, flows = _flow_nodes(tail, plan.dt_s, z_rigid, coeffs, keep, out4,
+                                            head.size - 1)
+        except FlowRefusedError:  # the coefficients still vary in the last window
+            tail = plan.safe_tail()
+            at_t, _, _ = _coarse_nodes(tail, plan.dt_s, z_rigid, coeffs, keep, out4)
+        bounds = np.concatenate([head, tail[1:]])
+        at = np.concatenate([at, at_t[1:]])
+    return NodeOutput(plan.dt_s, n, fine_x, bounds, at, flows)
+
+
+def _coarse_nodes(bounds: NDArray[np.int64], dt_s: float, z: Array, coeffs: CoefficientTables,
+                  keep: NDArray[np.int64], out4: NDArray[np.int64],
+                  flow: Callable[..., None] | None = None) -> tuple[Array, Array, Array]:
+    """Coarse steps between the output samples `bounds` from the rigid state z (m, R),
+    unbalanced: pitch, yaw and their rates at the nodes (N + 1, 4, R), the last state
+    (m, R) and the balancing (m, 1) of these steps."""
+    if bounds.size < 2:
+        return z[out4][None], z, np.ones((z.shape[0], 1))
+    t0 = bounds[:-1] * dt_s
+    h = np.diff(bounds) * dt_s
     nodes = coeffs.on(gauss_times(t0, h), keep)
     s = nodes.ratio[0][:, None]
-    at = np.empty((t0.size + 1, 4, R))  # pitch, yaw and their rates at the coarse nodes
-    at[0] = z[keep[out4]]
+    at = np.empty((t0.size + 1, 4, z.shape[1]))  # pitch, yaw and their rates at the nodes
+    at[0] = z[out4]
 
     def coarse(j: int, zj: Array) -> None:
         at[j + 1] = zj[out4] * s[out4]
 
-    _advance(nodes, h, z[keep] / s, coarse)
-    return NodeOutput(plan.dt_s, n, fine_x, plan.coarse_bounds(), at)
+    def flow_hook(j: int, zj: Array, om: Array, X1: Array, X2: Array, hj: float) -> None:
+        assert flow is not None
+        flow(j, zj, om, X1, X2, hj, s)
+
+    last = _advance(nodes, h, z / s, coarse, flow_hook if flow else None, 0 if flow else -1)
+    return at, last * s, s
+
+
+def _flow_nodes(bounds: NDArray[np.int64], dt_s: float, z: Array, coeffs: CoefficientTables,
+                keep: NDArray[np.int64], out4: NDArray[np.int64], first_step: int,
+                ) -> tuple[Array, Array, Array, tuple[FlowStep, ...]]:
+    """`_coarse_nodes` with each step's flow kept (`FlowStep`, numbered from
+    `first_step`); FlowRefusedError when a step's frozen generator is not accurate."""
+    flows: list[FlowStep] = []
+    rates = out4[2:]
+    c_gap = math.sqrt(3.0) / 3.0  # the Gauss nodes' distance, in steps
+
+    def flow(j: int, zj: Array, om: Array, X1: Array, X2: Array, hj: float, s: Array) -> None:
+        L = int(bounds[j + 1] - bounds[j])
+        if L < 2:
+            return
+        # Between nodes the frozen generator Omega / h errs by (s (h - s) / 2) dA/dt:
+        # at most h^2 / 8 |dA/dt z| on the rates, relative to them (the angle rows of A
+        # are constant). Refused above FLOW_RTOL for any run.
+        dA = (X2 - X1) / (c_gap * hj)  # (R, m, m), balanced
+        err = np.einsum("rij,jr->ir", dA[:, rates], zj)
+        rel = hj * hj / 8.0 * np.hypot(err[0], err[1]) / np.maximum(
+            np.hypot(zj[rates[0]], zj[rates[1]]), 1e-300)
+        if float(np.max(rel)) > FLOW_RTOL:
+            raise FlowRefusedError
+        E1 = expm_batch(np.ascontiguousarray(om.transpose(2, 0, 1)) / L).transpose(1, 2, 0)
+        flows.append(FlowStep(first_step + j, zj.copy(), np.ascontiguousarray(E1), out4,
+                              s[out4, 0]))
+
+    at, last, s = _coarse_nodes(bounds, dt_s, z, coeffs, keep, out4, flow)
+    return at, last, s, tuple(flows)
 
 
 def integrate_angles(plan: FastPlan, x0: Array, coeffs: CoefficientTables,
@@ -328,26 +233,21 @@ def integrate_angles(plan: FastPlan, x0: Array, coeffs: CoefficientTables,
 
 
 
-WINDOW_MARGIN = 2.0  # the windows read around a sample: this many roll half-periods
-
-
 def _roll_rates(model: AttitudeModel, t_s: Array) -> Array:
     return np.abs(np.asarray(model.coefficients(t_s).roll_rate_rad_s, dtype=float))
 
 
-def metric_windows_s(duration_s: float, roll_rate_rad_s: Array) -> list[tuple[float, float]]:
-    """The time intervals (s) where the metrics read samples between nodes
-    (`sweep.sparse`): the yaw-frequency window at 2 s, the roll period about 6 s (the
-    paper's extrapolation) and the last GROWTH_WINDOW_S plus a roll period (the exo cone
-    and its growth fit), each widened by WINDOW_MARGIN roll half-periods at the slowest
-    roll rate of `roll_rate_rad_s` (any shape; runs drawn slower than it by more than
-    that margin read a coarser Hermite output in those windows)."""
-    pos = roll_rate_rad_s[roll_rate_rad_s > 0]
-    half = math.pi / float(np.min(pos)) if pos.size else duration_s
-    w = WINDOW_MARGIN * half
-    return [(FREQUENCY_TIME_S - 0.5, FREQUENCY_TIME_S + 0.5),
-            (PAPER_EXTRAPOLATION_T_S - w, PAPER_EXTRAPOLATION_T_S + w),
-            (duration_s - GROWTH_WINDOW_S - 2 * half - w, duration_s)]
+def _flow_from(windows: list[tuple[float, float]], models: Sequence[AttitudeModel],
+               t_s: Array) -> float | None:
+    """Where the flow window may start: the last read window's start, if every model has
+    reached vacuum (`sim.coning.vacuum_time_s`) by then; None otherwise."""
+    start = windows[-1][0]
+    for m in models:
+        c = m.coefficients(t_s)
+        tv = vacuum_time_s(t_s, c.stiffness_n_m_rad, c.damping_n_m_s_rad)
+        if not tv <= start:  # NaN: not in the record
+            return None
+    return start
 
 
 def _probe_value(vary: Vary, value: float) -> float:
@@ -443,9 +343,10 @@ def _affine_setup(spec: SweepSpec, vehicle: Vehicle, nodes_s: Array,
     B = coeffs.tables(nodes_s)
     t_out = np.arange(round(base.duration_s * base.rate_hz) + 1) / base.rate_hz
     p = np.concatenate([_roll_rates(m, t_out) for m in models])
+    windows = metric_windows_s(base.duration_s, p)
     plan = make_fast_plan(layout, base.duration_s, base.rate_hz,
                           [B[0], *(B[0] + B[1 + k] * steps[f] for k, f in enumerate(kept))],
-                          metric_windows_s(base.duration_s, p))
+                          windows, _flow_from(windows, models, t_out))
     setup = _AffineSetup(key, vehicle, coeffs, kept, plan)
     cache.put(setup)
     return setup
@@ -489,7 +390,8 @@ def _integrate_planned(plan: FastPlan, coeffs: CoefficientTables, x0: Array,
     try:
         return integrate_nodes(plan, x0, coeffs, layout)
     except NotReducibleError:  # a run's rigid rows read the modes on a coarse node
-        full = dataclasses.replace(plan, split=plan.n_samples, coarse=1, bounds=())
+        full = dataclasses.replace(plan, split=plan.n_samples, coarse=1, bounds=(),
+                                   flow_from=-1)
         return integrate_nodes(full, x0, coeffs, layout)
 
 
@@ -539,8 +441,9 @@ def fast_metrics(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario
         models = [build_model(vehicle, sc) for sc in batch]
         groups: dict[tuple[Layout, FastPlan], list[int]] = {}
         for k, mod in enumerate(models):
+            windows = metric_windows_s(duration, _roll_rates(mod, t))
             plan = make_fast_plan(mod.layout, duration, rate, [mod.augmented_matrices(nodes)],
-                                  metric_windows_s(duration, _roll_rates(mod, t)))
+                                  windows, _flow_from(windows, [mod], t))
             groups.setdefault((mod.layout, plan), []).append(k)
         for (layout, plan), members in groups.items():
             for b in range(0, len(members), PER_RUN_BATCH):

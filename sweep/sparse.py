@@ -37,6 +37,31 @@ from sweep.metrics import FREQUENCY_TIME_S, SPEC_LIMIT_DEG, ConeInputs, RunMetri
 
 Array = NDArray[np.float64]
 _BOUND_SLACK = 1e-12  # relative: the bound test must not drop a step by a rounding
+FLOW_RATE_SPREAD = 2.0  # bound on max|rate| / max(node rates) within a flow step
+
+
+@dataclass(frozen=True)
+class FlowStep:
+    """A coarse step whose samples between nodes come from its exact flow: the balanced
+    rigid state `z0` (m, R) at its first node, the one-interval map `E1` (m, m, R) =
+    exp(Omega / L) of its Magnus exponent over L output intervals, and `scale` (4,) the
+    balancing of pitch, yaw and their rates (state = z[rows] * scale)."""
+
+    step: int
+    z0: Array
+    E1: Array
+    rows: NDArray[np.int64]
+    scale: Array
+
+    def samples(self, count: int, runs: NDArray[np.int64] | slice) -> Array:
+        """The states after 1 .. count intervals: (count, 4, R')."""
+        z = self.z0[:, runs]
+        E = self.E1[:, :, runs]
+        out = np.empty((count, 4, z.shape[1]))
+        for i in range(count):
+            z = np.einsum("ijr,jr->ir", E, z)
+            out[i] = z[self.rows] * self.scale[:, None]
+        return out
 
 
 @dataclass(frozen=True)
@@ -54,6 +79,7 @@ class NodeOutput:
     fine: Array
     node_k: NDArray[np.int64]
     node_x: Array
+    flow: tuple[FlowStep, ...] = ()
 
     @property
     def split(self) -> int:
@@ -65,8 +91,9 @@ class NodeOutput:
 
     def at(self, k: NDArray[np.int64], rows: NDArray[np.int64] | slice = slice(None)) -> Array:
         """(4, R', len(k)): the states at the sample indices `k` of the runs `rows`, from
-        the fine samples or the Hermite interpolant between coarse nodes (the angles:
-        the cubic in the node angles and rates; the rates: its derivative)."""
+        the fine samples, the Hermite interpolant between coarse nodes (the angles:
+        the cubic in the node angles and rates; the rates: its derivative) or, inside
+        a flow step, its exact flow."""
         k = np.asarray(k, dtype=np.int64)
         fine = self.fine[:, rows]
         out = np.empty((4, fine.shape[1], k.size))
@@ -92,6 +119,12 @@ class NodeOutput:
                                + w[2] * at[step + 1, c] + w[3] * at[step + 1, c + 2]).T
             out[c + 2][:, late] = (g[0] * (at[step, c] - at[step + 1, c])
                                    + g[1] * at[step, c + 2] + g[2] * at[step + 1, c + 2]).T
+        for fs in self.flow:
+            off = kk - nk[fs.step]
+            inside = np.nonzero((step == fs.step) & (off > 0) & (kk < nk[fs.step + 1]))[0]
+            if inside.size:
+                got = fs.samples(int(np.max(off[inside])), rows)  # (count, 4, R')
+                out[:, :, late[inside]] = got[off[inside] - 1].transpose(1, 2, 0)
         return out
 
     def dense(self) -> Array:
@@ -114,6 +147,10 @@ def _peak_and_crossing(out: NodeOutput, t: Array, spec_deg: float
         h = np.diff(out.node_k) * out.dt_s
         bound = (np.maximum(a_all[:, :-1], a_all[:, 1:])
                  + (4.0 / 27.0) * h * (r_n[:, :-1] + r_n[:, 1:]))
+        for fs in out.flow:  # the flow: |y| <= max(|y0|, |y1|) + h/2 max|y'|; the rate
+            j = fs.step     # changes by under FLOW_RATE_SPREAD over such a step
+            bound[:, j] = (np.maximum(a_all[:, j], a_all[:, j + 1]) + 0.5 * h[j]
+                           * FLOW_RATE_SPREAD * np.maximum(r_n[:, j], r_n[:, j + 1]))
         best = np.maximum(np.max(a_f, axis=1), np.max(a_n, axis=1, initial=-np.inf))
         crossed = np.any(a_f > spec_deg, axis=1)
         slack = 1.0 - _BOUND_SLACK
