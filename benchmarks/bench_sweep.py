@@ -1,16 +1,19 @@
 """Benchmark: flights per second of `burnout sweep` against the single-run path, and workers.
 
-    python benchmarks/bench_sweep.py [--runs 10000] [--loop-runs 16] [--repeats 3]
-                                     [--workers 1,2] [--no-cluster] [--baseline REV]
+    python benchmarks/bench_sweep.py [--runs 10000] [--duration 60] [--loop-runs 4]
+                                     [--repeats 3] [--workers 1,2] [--no-cluster]
+                                     [--baseline REV]
 
-The issue's case: `--runs` runs of the elastic `normal` scenario over 10 s at the sweep's
-default output rate (200 Hz), with `--vary` of the restoring, damping and roll-rate scales
-and of the initial yaw angle and pitch rate (VARY below; tolerances assumed, the paper
-gives none). Measured in the same process, same run:
+The issue's case: `--runs` runs of the elastic `normal` scenario over `--duration` s
+(default 60 s: issue 13's exo cone needs vacuum, 24.5 s, and is read at the end; 10 s was
+the default before it) at the sweep's default output rate (200 Hz), with `--vary` of the
+restoring, damping and roll-rate scales and of the initial yaw angle and pitch rate
+(VARY below; tolerances assumed, the paper gives none). Measured in the same process, same run:
 
 - the single-run path: `sim.integrate.integrate(build_model(vehicle, scenario))` and
   `run_metrics`, called in a loop, on the first `--loop-runs` runs only (0.3-0.5 s a
-  flight: the whole 10 000 would take an hour) and scaled to flights per second;
+  10 s flight, 1.5 s a 60 s one: the whole 10 000 would take hours) and scaled to
+  flights per second;
 - the exact batch path (`run_chunk(method="exact")`, the pre-fast-path sweep) on the same
   subset;
 - the fast path (`run_chunk`, the default), in process, on every run, chunks of
@@ -24,13 +27,16 @@ gives none). Measured in the same process, same run:
   `local_client(processes=False)`), the default before the fast path. The clusters are
   timed in turns, round by round, with the CPU time the hypervisor stole.
 
-`--baseline REV` (e.g. b79e154, the sweep before the `sweep` package) times the code of
+`--baseline REV` (e.g. d94082e, the sweep before the long steps and sparse metrics of
+issue 13's performance, or b79e154, before the `sweep` package) times the code of
 that git revision beside this one, in turns, round by round in the same run, and prints
 the ratio new / old of each figure: the fast path in process, the exact batch path, and
-`run_sweep` on a LocalCluster of 2 worker processes. The old modules (sim/dispersion.py,
-sim/integrate.py, replay/sweep_cluster.py, replay/dispersion_report.py at REV) are
-written to a temporary directory under other names, with their imports pointed at each
-other, and the workers find them through PYTHONPATH.
+`run_sweep` on a LocalCluster of 2 worker processes. The old modules (at a REV with the
+`sweep` package: its fast, metrics, coefficients, batch, chunk and cluster modules, as
+bench_sweep_cone.py loads them; before it: sim/dispersion.py, sim/integrate.py,
+replay/sweep_cluster.py, replay/dispersion_report.py) are written to a temporary
+directory under other names, with their imports pointed at each other, and the workers
+find them through PYTHONPATH.
 
 Each figure is the median of `--repeats` timed calls after an untimed warm-up call. The
 fast path's metrics are compared with the single-run path's on the subset. This process
@@ -77,7 +83,7 @@ from sweep.spec import make_spec, run_scenario  # noqa: E402
 VARY = ["restoring_scale=normal(1, 0.05)", "damping_scale=normal(1, 0.1)",
         "roll_rate_scale=normal(1, 0.05)", "pitch_rate_rad_s=normal(0.882, 0.1)",
         "yaw_rad=normal(0.035, 0.005)"]
-DURATION_S = 10.0
+DURATION_S = 60.0  # default --duration
 RATE_HZ = 200.0
 
 
@@ -100,7 +106,8 @@ def spread(times: list[float], runs: int) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=10_000)
-    ap.add_argument("--loop-runs", type=int, default=16)
+    ap.add_argument("--duration", type=float, default=DURATION_S, help="flight length (s)")
+    ap.add_argument("--loop-runs", type=int, default=4)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--workers", default="1,2", help="worker processes of the scaling series")
     ap.add_argument("--no-cluster", action="store_true", help="skip the dask series")
@@ -119,18 +126,19 @@ def main() -> None:
           f"load average {os.getloadavg()[0]:.2f}, "
           f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
     vehicle = load_vehicle("nitehawk9")
-    base = load_scenario("normal").with_overrides({"duration_s": DURATION_S, "rate_hz": RATE_HZ})
+    duration = args.duration
+    base = load_scenario("normal").with_overrides({"duration_s": duration, "rate_hz": RATE_HZ})
     spec = make_spec(base, VARY, args.runs, 0, "normal")
     build_model(vehicle, base)  # the FE modes, cached on the vehicle: not part of any figure
     print(f"normal (elastic, {build_model(vehicle, base).layout.dim} states), {args.runs} runs, "
-          f"{DURATION_S:g} s at {RATE_HZ:g} Hz, vary {', '.join(VARY)}; "
+          f"{duration:g} s at {RATE_HZ:g} Hz, vary {', '.join(VARY)}; "
           f"median of {args.repeats} (range in brackets, flights/s)")
 
     sub = list(range(min(args.loop_runs, args.runs)))
     scen = [run_scenario(spec, i) for i in sub]
 
     def loop() -> list:
-        return [run_metrics(integrate(build_model(vehicle, sc), DURATION_S, RATE_HZ))
+        return [run_metrics(integrate(build_model(vehicle, sc), duration, RATE_HZ))
                 for sc in scen]
 
     t_loop, ts = median_time(loop, args.repeats)
@@ -230,6 +238,16 @@ def load_baseline(rev: str, where: Path) -> dict[str, object]:
     import sys
 
     root = Path(__file__).resolve().parents[1]
+    has_package = subprocess.run(["git", "-C", str(root), "cat-file", "-e",
+                                  f"{rev}:sweep/fast.py"], capture_output=True).returncode == 0
+    if has_package:
+        from bench_sweep_cone import load_old
+
+        from sweep.spec import make_spec
+
+        old = load_old(rev, where)
+        return {"run_chunk": old["chunk"].run_chunk, "make_spec": make_spec,
+                "run_sweep": old["cluster"].run_sweep}
     for path, name in BASELINE_MODULES.items():
         text = subprocess.run(["git", "-C", str(root), "show", f"{rev}:{path}"],
                               capture_output=True, text=True, check=True).stdout
