@@ -176,8 +176,8 @@ def _coarse_nodes(bounds: NDArray[np.int64], dt_s: float, z: Array, coeffs: Coef
     (m, R) and the balancing (m, 1) of these steps."""
     if bounds.size < 2:
         return z[out4][None], z, np.ones((z.shape[0], 1))
-    t0 = bounds[:-1] * dt_s
-    h = np.diff(bounds) * dt_s
+    t0 = (bounds[:-1] * dt_s).astype(np.float64)
+    h: Array = np.diff(bounds) * dt_s
     nodes = coeffs.on(gauss_times(t0, h), keep)
     s = nodes.ratio[0][:, None]
     at = np.empty((t0.size + 1, 4, z.shape[1]))  # pitch, yaw and their rates at the nodes

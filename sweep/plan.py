@@ -87,7 +87,7 @@ class FastPlan:
     def coarse_steps(self) -> tuple[Array, Array]:
         """Start times and lengths (s) of the coarse steps."""
         b = self.coarse_bounds()
-        return cast(Array, b[:-1] * self.dt_s), cast(Array, np.diff(b) * self.dt_s)
+        return (b[:-1] * self.dt_s).astype(np.float64), np.diff(b) * self.dt_s
 
 
 def _balanced_norms(X: Array, sweeps: int = 3) -> Array:

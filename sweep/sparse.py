@@ -203,7 +203,7 @@ def _vacuum_time(t: Array, cone: ConeInputs) -> Array:
     return np.where(below[:, -1], tv, np.nan)
 
 
-def _window_means(out: NodeOutput, t: Array, p: Array, centres: Array, lo_k: int,
+def _window_means(out: NodeOutput, t: Array, p: Array, centres: NDArray[np.int64], lo_k: int,
                   hi_k: int) -> Array:
     """The cone half-angle's argument at sample indices `centres` (R, M): the mean of the
     (pitch, yaw) rate over the roll period centred there, clipped to the record, as
@@ -241,7 +241,7 @@ def _window_means(out: NodeOutput, t: Array, p: Array, centres: Array, lo_k: int
     return means
 
 
-def _theta_deg(means: Array, p: Array, centres: Array, cone: ConeInputs) -> Array:
+def _theta_deg(means: Array, p: Array, centres: NDArray[np.int64], cone: ConeInputs) -> Array:
     pc = np.abs(np.take_along_axis(p, centres, axis=1))
     return np.degrees(np.arctan2(cone.itrans_kg_m2 * np.hypot(means[0], means[1]),
                                  cone.ixx_kg_m2 * pc))
