@@ -223,21 +223,25 @@ def _window_means(out: NodeOutput, t: Array, p: Array, centres: NDArray[np.int64
     ok = span > dt / 2
     if np.any(ok & ((lo < tb[0]) | (hi > tb[-1]))):
         raise AssertionError("a roll-period window reaches outside the samples read")
+    # Where lo and hi fall among the samples read (as np.interp: the interval holding them).
+    at_x = []
+    for xq in (lo, hi):
+        j = np.clip(np.searchsorted(tb, xq, side="right") - 1, 0, tb.size - 2)
+        at_x.append((j, (xq - tb[j]) / (tb[j + 1] - tb[j])))
+    raw_k = np.clip(centres - lo_k, 0, kb.size - 1)
+    dtb = np.diff(tb)
     means = np.empty((2, *centres.shape))
     for c in (0, 1):
         w = x[c + 2]
-        cs = np.concatenate([np.zeros((w.shape[0], 1)),
-                             np.cumsum(0.5 * (w[:, 1:] + w[:, :-1]) * np.diff(tb), axis=1)],
-                            axis=1)
-
-        def cum(xq: Array, cs: Array = cs) -> Array:
-            j = np.clip(np.searchsorted(tb, xq, side="right") - 1, 0, tb.size - 2)
-            f0 = np.take_along_axis(cs, j, axis=1)
-            f1 = np.take_along_axis(cs, j + 1, axis=1)
-            return f0 + (f1 - f0) / (tb[j + 1] - tb[j]) * (xq - tb[j])
-
-        raw = np.take_along_axis(w, np.clip(centres - lo_k, 0, kb.size - 1), axis=1)
-        means[c] = np.where(ok, (cum(hi) - cum(lo)) / np.where(ok, span, 1), raw)
+        cs = np.zeros((w.shape[0], tb.size))
+        np.cumsum(0.5 * (w[:, 1:] + w[:, :-1]) * dtb, axis=1, out=cs[:, 1:])
+        (jl, fl), (jh, fh) = at_x
+        c_lo = np.take_along_axis(cs, jl, axis=1)
+        c_lo += (np.take_along_axis(cs, jl + 1, axis=1) - c_lo) * fl
+        c_hi = np.take_along_axis(cs, jh, axis=1)
+        c_hi += (np.take_along_axis(cs, jh + 1, axis=1) - c_hi) * fh
+        raw = np.take_along_axis(w, raw_k, axis=1)
+        means[c] = np.where(ok, (c_hi - c_lo) / np.where(ok, span, 1), raw)
     return means
 
 
