@@ -150,7 +150,7 @@ def measure(duration: float, args: argparse.Namespace, vehicle: object,
 
         timed_pairs(f"  run_sweep, LocalCluster {nw} worker process(es) x 1 thread",
                     args.runs, {w: on_cluster(w) for w in ("old", "new")},
-                    args.repeats)
+                    args.repeats, nw)
 
 
 def main() -> None:

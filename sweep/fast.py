@@ -67,7 +67,7 @@ from sweep.coefficients import (
 )
 from sweep.metrics import ConeInputs, RunMetrics
 from sweep.plan import _RIGID, FastPlan, _rigid_set, make_fast_plan, metric_windows_s
-from sweep.sparse import FlowStep, NodeOutput, node_metrics
+from sweep.sparse import ConeSeries, FlowStep, NodeOutput, node_metrics
 from sweep.spec import SweepSpec, Vary
 
 Array = NDArray[np.float64]
@@ -398,21 +398,22 @@ def _integrate_planned(plan: FastPlan, coeffs: CoefficientTables, x0: Array,
 _CONE_FIELDS = ("roll_rate_rad_s", "stiffness_n_m_rad", "damping_n_m_s_rad")
 
 
-def _affine_cone_inputs(vehicle: Vehicle, coeffs: AffineCoefficients, t_s: Array) -> ConeInputs:
+def _affine_cone_inputs(vehicle: Vehicle, coeffs: AffineCoefficients, t_s: Array) -> ConeSeries:
     """Roll rate, restoring and damping of every run on `t_s`, by the same affine model
     as the runs' matrices: base + sum_f theta_f (probe_f - base) / step_f. These
     coefficients are entries of A(t) times an inertia (A[w2, w3], A[w2, w2]) or enter it
     through a scale, so the check of `_affine_batch` covers them; the inertias are the
-    vehicle's."""
+    vehicle's. Kept as that model (`sweep.sparse.ConeSeries`), not as R curves."""
     cs = [m.coefficients(t_s) for m in coeffs.models]
-    w = coeffs.theta / coeffs.steps  # (R, F)
-    arrays: dict[str, Array] = {}
+    base: dict[str, Array] = {}
+    terms: dict[str, Array] = {}
     for name in _CONE_FIELDS:
         c0 = np.asarray(getattr(cs[0], name), dtype=float)
-        d = np.stack([np.asarray(getattr(c, name), dtype=float) - c0 for c in cs[1:]]) \
-            if len(cs) > 1 else np.zeros((0, c0.size))
-        arrays[name] = c0[None, :] + w @ d
-    return ConeInputs(**arrays, ixx_kg_m2=vehicle.ixx_kg_m2, itrans_kg_m2=vehicle.iyy_kg_m2)
+        base[name] = c0
+        terms[name] = (np.stack([np.asarray(getattr(c, name), dtype=float) - c0
+                                 for c in cs[1:]]) if len(cs) > 1 else np.zeros((0, c0.size)))
+    return ConeSeries(vehicle.ixx_kg_m2, vehicle.iyy_kg_m2,
+                      weights=coeffs.theta / coeffs.steps, base=base, terms=terms)
 
 
 def fast_metrics(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario],
@@ -453,11 +454,11 @@ def fast_metrics(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario
                                          np.stack([mod.initial_state() for mod in mods]),
                                          layout)
                 cs = [mod.coefficients(t) for mod in mods]
-                cone = ConeInputs(np.stack([c.roll_rate_rad_s for c in cs]),
-                                  np.stack([c.stiffness_n_m_rad for c in cs]),
-                                  np.stack([c.damping_n_m_s_rad for c in cs]),
-                                  vehicle.ixx_kg_m2, vehicle.iyy_kg_m2)
-                for k, mt in zip(part, node_metrics(res, t, cone), strict=True):
+                inputs = ConeInputs(np.stack([c.roll_rate_rad_s for c in cs]),
+                                    np.stack([c.stiffness_n_m_rad for c in cs]),
+                                    np.stack([c.damping_n_m_s_rad for c in cs]),
+                                    vehicle.ixx_kg_m2, vehicle.iyy_kg_m2)
+                for k, mt in zip(part, node_metrics(res, t, inputs), strict=True):
                     out[a + k] = mt
     return [mt for mt in out if mt is not None]
 

@@ -26,6 +26,7 @@ samples only:
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,6 +63,59 @@ class FlowStep:
             z = np.einsum("ijr,jr->ir", E, z)
             out[i] = z[self.rows] * self.scale[:, None]
         return out
+
+
+_TIME_CHUNK = 1024  # samples per pass over a run's coefficient curves
+
+
+@dataclass(frozen=True)
+class ConeSeries:
+    """The roll rate (rad/s), restoring (N m/rad) and damping (N m s/rad) of R runs on
+    the output grid, without forming every run's curves at once: run r's curve of
+    coefficient `name` is base[name] + weights[r] @ terms[name] ((n,), (F, n), (R, F):
+    the affine model of `sweep.fast`), or rows[name][r] ((R, n), any model). The
+    vehicle's polar and transverse inertia (kg m^2)."""
+
+    ixx_kg_m2: float
+    itrans_kg_m2: float
+    weights: Array | None = None
+    base: dict[str, Array] | None = None
+    terms: dict[str, Array] | None = None
+    rows: dict[str, Array] | None = None
+
+    @staticmethod
+    def of(cone: ConeInputs) -> ConeSeries:
+        names = ("roll_rate_rad_s", "stiffness_n_m_rad", "damping_n_m_s_rad")
+        return ConeSeries(cone.ixx_kg_m2, cone.itrans_kg_m2,
+                          rows={k: np.asarray(getattr(cone, k), dtype=float) for k in names})
+
+    @property
+    def runs(self) -> int:
+        return int(self.weights.shape[0] if self.weights is not None
+                   else next(iter(self.rows.values())).shape[0])  # type: ignore[union-attr]
+
+    def at(self, name: str, k: NDArray[np.int64]) -> Array:
+        """Coefficient `name` of every run at the sample indices `k` ((M,) or (R, M))."""
+        if self.rows is not None:
+            arr = self.rows[name]
+            return (arr[:, k] if k.ndim == 1 else np.take_along_axis(arr, k, axis=1))
+        assert self.weights is not None and self.base is not None and self.terms is not None
+        kk = k if k.ndim == 1 else k[0]
+        if k.ndim == 2 and not np.all(k == kk[None, :]):
+            return np.stack([self.at(name, k[r])[r] for r in range(k.shape[0])])
+        return self.base[name][kk][None, :] + self.weights @ self.terms[name][:, kk]
+
+    def size(self) -> int:
+        if self.rows is not None:
+            return int(next(iter(self.rows.values())).shape[1])
+        assert self.base is not None
+        return int(next(iter(self.base.values())).size)
+
+    def chunks(self, name: str) -> Iterator[tuple[int, Array]]:
+        """(first sample, values (R, L)) over the record in pieces of _TIME_CHUNK."""
+        n = self.size()
+        for a in range(0, n, _TIME_CHUNK):
+            yield a, self.at(name, np.arange(a, min(n, a + _TIME_CHUNK)))
 
 
 @dataclass(frozen=True)
@@ -190,20 +244,28 @@ def _peak_and_crossing(out: NodeOutput, t: Array, spec_deg: float
     return peak, peak_t, exit_, exceed
 
 
-def _vacuum_time(t: Array, cone: ConeInputs) -> Array:
-    """`sim.coning.vacuum_time_s` of every run (NaN where not reached)."""
-    below = np.ones(cone.stiffness_n_m_rad.shape, dtype=bool)
-    for arr in (cone.stiffness_n_m_rad, cone.damping_n_m_s_rad):
-        ref = np.abs(arr[:, :1])
-        below &= (ref == 0) | (np.abs(arr) <= VACUUM_FRACTION * ref)
-    n = t.size
-    last_above = n - 1 - np.argmax(~below[:, ::-1], axis=1)  # valid where any is above
-    any_above = np.any(~below, axis=1)
-    tv = np.where(any_above, t[np.minimum(last_above + 1, n - 1)], t[0])
-    return np.where(below[:, -1], tv, np.nan)
+def _vacuum_time(t: Array, cone: ConeSeries) -> Array:
+    """`sim.coning.vacuum_time_s` of every run (NaN where not reached), a piece of the
+    record at a time."""
+    R, n = cone.runs, t.size
+    last_above = np.full(R, -1)
+    below_end = np.ones(R, dtype=bool)
+    for name in ("stiffness_n_m_rad", "damping_n_m_s_rad"):
+        ref = np.abs(cone.at(name, np.zeros(1, dtype=np.int64)))  # (R, 1)
+        for a, vals in cone.chunks(name):
+            below = (ref == 0) | (np.abs(vals) <= VACUUM_FRACTION * ref)
+            above = ~below
+            idx = vals.shape[1] - 1 - np.argmax(above[:, ::-1], axis=1)
+            last_above = np.where(np.any(above, axis=1), np.maximum(last_above, a + idx),
+                                  last_above)
+            if a + vals.shape[1] == n:
+                below_end &= below[:, -1]
+    tv = np.where(last_above >= 0, t[np.minimum(last_above + 1, n - 1)], t[0])
+    return np.where(below_end, tv, np.nan)
 
 
-def _window_means(out: NodeOutput, t: Array, p: Array, centres: NDArray[np.int64], lo_k: int,
+def _window_means(out: NodeOutput, t: Array, cone: ConeSeries, centres: NDArray[np.int64],
+                  lo_k: int,
                   hi_k: int) -> Array:
     """The cone half-angle's argument at sample indices `centres` (R, M): the mean of the
     (pitch, yaw) rate over the roll period centred there, clipped to the record, as
@@ -213,7 +275,7 @@ def _window_means(out: NodeOutput, t: Array, p: Array, centres: NDArray[np.int64
     x = out.at(kb)
     tb = t[kb]
     dt = float(np.median(np.diff(t)))
-    pc = np.abs(np.take_along_axis(p, centres, axis=1))
+    pc = np.abs(cone.at("roll_rate_rad_s", centres))
     with np.errstate(divide="ignore"):
         half = np.where(pc > 0, np.pi / np.maximum(pc, 1e-300), 0.0)
     tc = t[centres]
@@ -245,23 +307,23 @@ def _window_means(out: NodeOutput, t: Array, p: Array, centres: NDArray[np.int64
     return means
 
 
-def _theta_deg(means: Array, p: Array, centres: NDArray[np.int64], cone: ConeInputs) -> Array:
-    pc = np.abs(np.take_along_axis(p, centres, axis=1))
+def _theta_deg(means: Array, centres: NDArray[np.int64], cone: ConeSeries) -> Array:
+    pc = np.abs(cone.at("roll_rate_rad_s", centres))
     return np.degrees(np.arctan2(cone.itrans_kg_m2 * np.hypot(means[0], means[1]),
                                  cone.ixx_kg_m2 * pc))
 
 
-def _exo_cone(out: NodeOutput, t: Array, cone: ConeInputs) -> tuple[Array, Array, Array, Array]:
+def _exo_cone(out: NodeOutput, t: Array, cone: ConeSeries) -> tuple[Array, Array, Array, Array]:
     """exo cone (deg), reached (1/0), growth (1/s), paper extrapolation (deg) per run."""
     R, n = out.runs, t.size - 1
-    p = np.asarray(cone.roll_rate_rad_s, dtype=float)
     dt = float(np.median(np.diff(t))) if n else 1.0
-    pos = np.abs(p)[p != 0]
-    w = math.ceil(math.pi / float(np.min(pos)) / dt) + 2 if pos.size else 2
+    p_min = min((float(np.min(np.abs(v)[v != 0], initial=np.inf))
+                 for _, v in cone.chunks("roll_rate_rad_s")), default=np.inf)
+    w = math.ceil(math.pi / p_min / dt) + 2 if np.isfinite(p_min) else 2
     i6 = min(int(np.searchsorted(t, PAPER_EXTRAPOLATION_T_S)), n)
     c6 = np.full((R, 1), i6)
-    paper = _theta_deg(_window_means(out, t, p, c6, max(0, i6 - w), min(n, i6 + w)),
-                       p, c6, cone)[:, 0]
+    paper = _theta_deg(_window_means(out, t, cone, c6, max(0, i6 - w), min(n, i6 + w)),
+                       c6, cone)[:, 0]
     tv = _vacuum_time(t, cone)
     reached = ~np.isnan(tv)
     cone_deg = np.full(R, np.nan)
@@ -269,7 +331,7 @@ def _exo_cone(out: NodeOutput, t: Array, cone: ConeInputs) -> tuple[Array, Array
     if not np.any(reached):
         return cone_deg, reached.astype(float), growth, paper
     iv = np.searchsorted(t, np.where(reached, tv, t[-1]))
-    p_end = np.abs(p[:, -1])
+    p_end = np.abs(cone.at("roll_rate_rad_s", np.array([n]))[:, 0])
     with np.errstate(divide="ignore"):
         back = np.where(p_end > 0, math.pi / np.where(p_end > 0, p_end, 1.0), 0.0)
     i_end = np.where(p_end == 0, n, np.maximum(iv, np.searchsorted(t, t[-1] - back) - 1))
@@ -278,7 +340,7 @@ def _exo_cone(out: NodeOutput, t: Array, cone: ConeInputs) -> tuple[Array, Array
     first = int(np.min(np.where(reached, i_fit, n)))
     m = n - first + 1
     centres = np.minimum(first + np.arange(m)[None, :], n) + np.zeros((R, 1), dtype=np.int64)
-    theta = _theta_deg(_window_means(out, t, p, centres, max(0, first - w), n), p, centres, cone)
+    theta = _theta_deg(_window_means(out, t, cone, centres, max(0, first - w), n), centres, cone)
     cone_deg = np.where(reached, np.take_along_axis(theta, (i_end - first)[:, None], 1)[:, 0],
                         np.nan)
     k = centres[0]
@@ -299,7 +361,7 @@ def _exo_cone(out: NodeOutput, t: Array, cone: ConeInputs) -> tuple[Array, Array
     return cone_deg, reached.astype(float), growth, paper
 
 
-def node_metrics(out: NodeOutput, t_s: Array, cone: ConeInputs | None,
+def node_metrics(out: NodeOutput, t_s: Array, cone: ConeInputs | ConeSeries | None,
                  spec_deg: float = SPEC_LIMIT_DEG) -> list[RunMetrics]:
     """`sweep.metrics.metrics_from_angles` of the runs of `out` on the times `t_s` (s),
     from the samples the metrics read (module docstring)."""
@@ -316,7 +378,7 @@ def node_metrics(out: NodeOutput, t_s: Array, cone: ConeInputs | None,
         nan = np.full(R, np.nan)
         ec: tuple[Array, Array, Array, Array] = (nan, np.zeros(R), nan, nan)
     else:
-        ec = _exo_cone(out, t, cone)
+        ec = _exo_cone(out, t, cone if isinstance(cone, ConeSeries) else ConeSeries.of(cone))
     return [RunMetrics(float(peak[r]), float(peak_t[r]), float(exit_[r]), float(exceed[r]),
                        float(freq[r]), float(ec[0][r]), float(ec[1][r]), float(ec[2][r]),
                        float(ec[3][r])) for r in range(R)]
