@@ -208,7 +208,7 @@ def _peak_and_crossing(out: NodeOutput, t: Array, spec_deg: float
         best = np.maximum(np.max(a_f, axis=1), np.max(a_n, axis=1, initial=-np.inf))
         crossed = np.any(a_f > spec_deg, axis=1)
         slack = 1.0 - _BOUND_SLACK
-        dense = (np.any(bound * 1.0 >= best[:, None] * slack, axis=1)
+        dense = (np.any(bound >= best[:, None] * slack, axis=1)
                  | (~crossed & np.any(bound >= spec_deg * slack, axis=1)))
         a_sparse = np.concatenate([a_f, a_n], axis=1)
         k_sparse = np.concatenate([np.arange(out.split + 1), out.node_k[1:]])
