@@ -39,17 +39,18 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
 
+from sim.coning import vacuum_time_s
 from sim.errors import InputError
 from sim.integrate import (
-    balance_ratio,
     expm_action,
+    expm_batch,
     gauss_times,
     magnus_omega,
     static_modal_start,
@@ -64,99 +65,34 @@ from sweep.coefficients import (
     NotReducibleError,
     PerRunCoefficients,
 )
-from sweep.metrics import ConeInputs, RunMetrics, metrics_from_angles
+from sweep.metrics import ConeInputs, RunMetrics
+from sweep.plan import _RIGID, FastPlan, _rigid_set, make_fast_plan, metric_windows_s
+from sweep.sparse import ConeSeries, FlowStep, NodeOutput, node_metrics
 from sweep.spec import SweepSpec, Vary
 
 Array = NDArray[np.float64]
 
 FAST_RUNS_PER_BATCH = 512  # runs integrated together (affine path)
 PER_RUN_BATCH = 32  # runs together when each has its own model (fallback)
-FINE_MAX_STEP_S = 5e-3  # largest step while the modes act on the rigid motion (measured)
-COARSE_STEP_RAD = 0.5  # coarse step times the fastest rigid rate, rad (measured: docs/sweep.md)
-COARSE_MAX_STEP_S = 0.05
 AFFINE_RTOL = 1e-9  # affine prediction vs build_model, relative to each entry's size
+FLOW_RTOL = 1e-6  # a flow step's largest relative error on the rates between its nodes
 _CHUNK_BYTES = 1_000_000  # matrices per time chunk: two workers then stay within L3 (measured)
-_RIGID = ("pitch", "yaw", "pitch_rate", "yaw_rate")
 PROBE_QUANTILE_Z = 3.09  # probes at the 99.9 % quantile of each field's distribution
 
 
-def _rigid_set(layout: Layout) -> NDArray[np.int64]:
-    """The rigid states and the augmented constant, in state order."""
-    return np.array(sorted({getattr(layout, n) for n in _RIGID} | {layout.dim}))
-
-
-@dataclass(frozen=True)
-class FastPlan:
-    """Time grid of a fast batch: fine steps up to output sample `split`, coarse after.
-
-    `n_samples` output intervals of `dt_s` (s); `fine_sub` Magnus steps per interval
-    before the split; after it, steps of `coarse` intervals (the last may be shorter) on
-    the rigid states alone. `split == n_samples`: the full state throughout.
-    """
-
-    n_samples: int
-    dt_s: float
-    fine_sub: int
-    split: int
-    coarse: int
-
-    def fine_steps(self) -> tuple[Array, Array]:
-        """Start times and lengths (s) of the fine steps."""
-        h = self.dt_s / self.fine_sub
-        k = np.arange(self.split * self.fine_sub)
-        return cast(Array, k * h), np.full(k.size, h)
-
-    def coarse_steps(self) -> tuple[Array, Array]:
-        """Start times and lengths (s) of the coarse steps."""
-        k = np.arange(self.split, self.n_samples, self.coarse)
-        ends = np.minimum(k + self.coarse, self.n_samples)
-        return cast(Array, k * self.dt_s), cast(Array, (ends - k) * self.dt_s)
-
-
-def make_fast_plan(layout: Layout, duration_s: float, rate_hz: float,
-                   tables: Iterable[Array]) -> FastPlan:
-    """The plan for runs whose matrices are combinations of `tables`.
-
-    Each table is (2 n, d+1, d+1) on the Gauss nodes of the output intervals (`n` of them,
-    one step each): a run's X, or a term of the affine model. The split is the first
-    output sample after which no table lets the rigid rows read a modal state; the coarse
-    step is COARSE_STEP_RAD over the fastest rate after it: the balanced norm of the rigid
-    block (its natural frequency) or the fastest relative change of a coefficient.
-    """
-    dt = 1.0 / rate_hz
-    n = round(duration_s * rate_hz)
-    sub = max(1, math.ceil(dt / FINE_MAX_STEP_S - 1e-9))
-    rigid = _rigid_set(layout)
-    pattern: NDArray[np.bool_] | None = None
-    blocks = []
-    for X in tables:
-        nz = (X != 0).reshape(n, 2, *X.shape[-2:]).any(axis=1)
-        pattern = nz if pattern is None else (pattern | nz)
-        blocks.append(X[:, rigid[:, None], rigid[None, :]])
-    assert pattern is not None, "no tables"
-    others = np.setdiff1d(np.arange(layout.dim + 1), rigid)
-    reads = np.any(pattern[:, rigid[:, None], others[None, :]], axis=(1, 2))  # (n,)
-    later = np.nonzero(reads)[0]
-    split = int(later[-1]) + 1 if later.size else 0
-    if split >= n:
-        return FastPlan(n, dt, sub, n, 1)
-    blk = np.stack(blocks)[:, 2 * split:]  # (F, nodes, 5, 5)
-    M = np.max(np.abs(blk), axis=(0, 1))
-    rate_norm = float(np.max(np.sum(M * balance_ratio(M), axis=0)))
-    change = np.abs(np.diff(blk, axis=1)) / (dt / 2)  # nodes about dt/2 apart
-    size = np.max(np.abs(blk), axis=1, keepdims=True)
-    rate_change = float(np.max(np.divide(change, size, out=np.zeros_like(change),
-                                         where=size > 0), initial=0.0))
-    h = min(COARSE_MAX_STEP_S, COARSE_STEP_RAD / max(rate_norm, rate_change, 1e-9))
-    return FastPlan(n, dt, sub, split, max(1, int(h / dt + 1e-9)))
-
+class FlowRefusedError(Exception):
+    """The coefficients vary too fast within a flow step for its frozen generator."""
 
 
 def _advance(nodes: NodeMatrices, h_s: Array, z: Array,
-             record: Callable[[int, Array], None]) -> Array:
+             record: Callable[[int, Array], None],
+             flow: Callable[[int, Array, Array, Array, Array, float], None] | None = None,
+             flow_from: int = -1) -> Array:
     """Magnus steps of lengths `h_s` from the balanced states z (m, R), the step maps'
-    nodes from `nodes` (two per step); `record(j, z)` after step j. The chunk arrays are
-    allocated once and reused (see `sim.integrate.magnus_omega`)."""
+    nodes from `nodes` (two per step); `record(j, z)` after step j, and for the steps
+    j >= `flow_from`, before it, `flow(j, z, Omega_j (m, m, R), X1_j, X2_j (R, m, m),
+    h_j)`. The chunk arrays are allocated once and reused (see
+    `sim.integrate.magnus_omega`)."""
     m, R = z.shape
     per = min(h_s.size, max(1, _CHUNK_BYTES // (16 * m * m * R)))
     X = np.empty((R, per, 2, m, m))
@@ -174,29 +110,27 @@ def _advance(nodes: NodeMatrices, h_s: Array, z: Array,
         np.copyto(last[:c], om.transpose(1, 2, 3, 0))  # runs last, for expm_action
         norms = np.max(np.sum(np.abs(last[:c], out=absb[:c]), axis=1), axis=(1, 2))
         for j in range(c):
+            if flow is not None and 0 <= flow_from <= a + j:
+                flow(a + j, z, last[j], Xc[:, j, 0], Xc[:, j, 1], float(hh[j]))
             acc = bufs[2] if z is not bufs[2] else bufs[3]
             z = expm_action(last[j], z, float(norms[j]), (bufs[0], bufs[1], acc))
             record(a + j, z)
     return z
 
 
-def integrate_angles(plan: FastPlan, x0: Array, coeffs: CoefficientTables,
-                     layout: Layout) -> tuple[Array, Array, Array, Array]:
+def integrate_nodes(plan: FastPlan, x0: Array, coeffs: CoefficientTables,
+                    layout: Layout) -> NodeOutput:
     """Pitch, yaw (rad), pitch rate and yaw rate (rad/s, non-rolling frame) of every run
-    on the output grid, (R, n+1) each, from initial states `x0` (R, d): fine steps on the
-    full state, then coarse ones on the rigid states with the output samples between
-    coarse nodes by cubic Hermite interpolation (the rates: the interpolant's derivative,
-    the node rates exactly at the nodes, so that its integral is the interpolated angle)."""
+    from initial states `x0` (R, d): fine steps on the full state, every output sample
+    kept, then coarse ones on the rigid states, their nodes kept (the samples between
+    them: `NodeOutput.at`, cubic Hermite interpolation; the rates its derivative, the node
+    rates exactly at the nodes, so that its integral is the interpolated angle)."""
     R = x0.shape[0]
     n = plan.n_samples
-    pitch = np.empty((R, n + 1))
-    yaw = np.empty((R, n + 1))
-    pitch_rate = np.empty((R, n + 1))
-    yaw_rate = np.empty((R, n + 1))
+    fine_x = np.empty((4, R, plan.split + 1))
     ip, iy = layout.pitch, layout.yaw
     iwp, iwy = layout.pitch_rate, layout.yaw_rate
-    pitch[:, 0], yaw[:, 0] = x0[:, ip], x0[:, iy]
-    pitch_rate[:, 0], yaw_rate[:, 0] = x0[:, iwp], x0[:, iwy]
+    fine_x[:, :, 0] = x0[:, [ip, iy, iwp, iwy]].T
     z = np.concatenate([x0, np.ones((R, 1))], axis=1).T  # (m, R): runs last
     t0, h = plan.fine_steps()
     if t0.size:
@@ -207,42 +141,113 @@ def integrate_angles(plan: FastPlan, x0: Array, coeffs: CoefficientTables,
         def fine(j: int, zj: Array) -> None:
             if (j + 1) % sub == 0:
                 k = (j + 1) // sub
-                pitch[:, k], yaw[:, k] = zj[ip] * s[ip], zj[iy] * s[iy]
-                pitch_rate[:, k], yaw_rate[:, k] = zj[iwp] * s[iwp], zj[iwy] * s[iwy]
+                fine_x[0, :, k], fine_x[1, :, k] = zj[ip] * s[ip], zj[iy] * s[iy]
+                fine_x[2, :, k], fine_x[3, :, k] = zj[iwp] * s[iwp], zj[iwy] * s[iwy]
 
         z = _advance(nodes, h, z / s, fine) * s
     if plan.split >= n:
-        return pitch, yaw, pitch_rate, yaw_rate
+        return NodeOutput(plan.dt_s, n, fine_x, np.zeros(0, np.int64), np.zeros((0, 4, R)))
     keep = _rigid_set(layout)
     col = {int(q): i for i, q in enumerate(keep)}
     out4 = np.array([col[ip], col[iy], col[layout.pitch_rate], col[layout.yaw_rate]])
-    t0, h = plan.coarse_steps()
+    bounds = plan.coarse_bounds()
+    i_flow = int(np.searchsorted(bounds, plan.flow_from)) if plan.flow_from >= 0 else -1
+    head = bounds if i_flow < 0 or i_flow >= bounds.size - 1 else bounds[:i_flow + 1]
+    at, z_rigid, _ = _coarse_nodes(head, plan.dt_s, z[keep], coeffs, keep, out4)
+    flows: tuple[FlowStep, ...] = ()
+    if head.size < bounds.size:
+        tail = bounds[i_flow:]
+        try:
+            at_t, _, _, flows = _flow_nodes(tail, plan.dt_s, z_rigid, coeffs, keep, out4,
+                                            head.size - 1)
+        except FlowRefusedError:  # the coefficients still vary in the last window
+            tail = plan.safe_tail()
+            at_t, _, _ = _coarse_nodes(tail, plan.dt_s, z_rigid, coeffs, keep, out4)
+        bounds = np.concatenate([head, tail[1:]])
+        at = np.concatenate([at, at_t[1:]])
+    return NodeOutput(plan.dt_s, n, fine_x, bounds, at, flows)
+
+
+def _coarse_nodes(bounds: NDArray[np.int64], dt_s: float, z: Array, coeffs: CoefficientTables,
+                  keep: NDArray[np.int64], out4: NDArray[np.int64],
+                  flow: Callable[..., None] | None = None) -> tuple[Array, Array, Array]:
+    """Coarse steps between the output samples `bounds` from the rigid state z (m, R),
+    unbalanced: pitch, yaw and their rates at the nodes (N + 1, 4, R), the last state
+    (m, R) and the balancing (m, 1) of these steps."""
+    if bounds.size < 2:
+        return z[out4][None], z, np.ones((z.shape[0], 1))
+    t0 = (bounds[:-1] * dt_s).astype(np.float64)
+    h: Array = np.diff(bounds) * dt_s
     nodes = coeffs.on(gauss_times(t0, h), keep)
     s = nodes.ratio[0][:, None]
-    at = np.empty((t0.size + 1, 4, R))  # pitch, yaw and their rates at the coarse nodes
-    at[0] = z[keep[out4]]
+    at = np.empty((t0.size + 1, 4, z.shape[1]))  # pitch, yaw and their rates at the nodes
+    at[0] = z[out4]
 
     def coarse(j: int, zj: Array) -> None:
         at[j + 1] = zj[out4] * s[out4]
 
-    _advance(nodes, h, z[keep] / s, coarse)
-    # Output samples from the coarse nodes: cubic Hermite in the angle and its rate.
-    k = np.arange(plan.split, n + 1)
-    step = np.minimum((k - plan.split) // plan.coarse, t0.size - 1)
-    hs = h[step]
-    u = (k * plan.dt_s - t0[step]) / hs
-    h00, h01 = (1 + 2 * u) * (1 - u) ** 2, u * u * (3 - 2 * u)
-    h10, h11 = u * (1 - u) ** 2 * hs, u * u * (u - 1) * hs
-    w = [x[:, None] for x in (h00, h10, h01, h11)]
-    # d/dt of the same interpolant: (6u^2 - 6u)/h (y0 - y1) + (3u^2 - 4u + 1) r0 + (3u^2 - 2u) r1
-    g = [x[:, None] for x in ((6 * u * u - 6 * u) / hs, 3 * u * u - 4 * u + 1, 3 * u * u - 2 * u)]
-    for c, out, rate in ((0, pitch, pitch_rate), (1, yaw, yaw_rate)):
-        out[:, plan.split:] = (w[0] * at[step, c] + w[1] * at[step, c + 2]
-                               + w[2] * at[step + 1, c] + w[3] * at[step + 1, c + 2]).T
-        rate[:, plan.split:] = (g[0] * (at[step, c] - at[step + 1, c])
-                                + g[1] * at[step, c + 2] + g[2] * at[step + 1, c + 2]).T
-    return pitch, yaw, pitch_rate, yaw_rate
+    def flow_hook(j: int, zj: Array, om: Array, X1: Array, X2: Array, hj: float) -> None:
+        assert flow is not None
+        flow(j, zj, om, X1, X2, hj, s)
 
+    last = _advance(nodes, h, z / s, coarse, flow_hook if flow else None, 0 if flow else -1)
+    return at, last * s, s
+
+
+def _flow_nodes(bounds: NDArray[np.int64], dt_s: float, z: Array, coeffs: CoefficientTables,
+                keep: NDArray[np.int64], out4: NDArray[np.int64], first_step: int,
+                ) -> tuple[Array, Array, Array, tuple[FlowStep, ...]]:
+    """`_coarse_nodes` with each step's flow kept (`FlowStep`, numbered from
+    `first_step`); FlowRefusedError when a step's frozen generator is not accurate."""
+    flows: list[FlowStep] = []
+    rates = out4[2:]
+    c_gap = math.sqrt(3.0) / 3.0  # the Gauss nodes' distance, in steps
+
+    def flow(j: int, zj: Array, om: Array, X1: Array, X2: Array, hj: float, s: Array) -> None:
+        L = int(bounds[j + 1] - bounds[j])
+        if L < 2:
+            return
+        # Between nodes the frozen generator Omega / h errs by (s (h - s) / 2) dA/dt:
+        # at most h^2 / 8 |dA/dt z| on the rates, relative to them (the angle rows of A
+        # are constant). Refused above FLOW_RTOL for any run.
+        dA = (X2 - X1) / (c_gap * hj)  # (R, m, m), balanced
+        err = np.einsum("rij,jr->ir", dA[:, rates], zj)
+        rel = hj * hj / 8.0 * np.hypot(err[0], err[1]) / np.maximum(
+            np.hypot(zj[rates[0]], zj[rates[1]]), 1e-300)
+        if float(np.max(rel)) > FLOW_RTOL:
+            raise FlowRefusedError
+        E1 = expm_batch(np.ascontiguousarray(om.transpose(2, 0, 1)) / L).transpose(1, 2, 0)
+        flows.append(FlowStep(first_step + j, zj.copy(), np.ascontiguousarray(E1), out4,
+                              s[out4, 0]))
+
+    at, last, s = _coarse_nodes(bounds, dt_s, z, coeffs, keep, out4, flow)
+    return at, last, s, tuple(flows)
+
+
+def integrate_angles(plan: FastPlan, x0: Array, coeffs: CoefficientTables,
+                     layout: Layout) -> tuple[Array, Array, Array, Array]:
+    """`integrate_nodes` on the whole output grid: pitch, yaw, pitch rate, yaw rate,
+    (R, n+1) each."""
+    d = integrate_nodes(plan, x0, coeffs, layout).dense()
+    return d[0], d[1], d[2], d[3]
+
+
+
+def _roll_rates(model: AttitudeModel, t_s: Array) -> Array:
+    return np.abs(np.asarray(model.coefficients(t_s).roll_rate_rad_s, dtype=float))
+
+
+def _flow_from(windows: list[tuple[float, float]], models: Sequence[AttitudeModel],
+               t_s: Array) -> float | None:
+    """Where the flow window may start: the last read window's start, if every model has
+    reached vacuum (`sim.coning.vacuum_time_s`) by then; None otherwise."""
+    start = windows[-1][0]
+    for m in models:
+        c = m.coefficients(t_s)
+        tv = vacuum_time_s(t_s, c.stiffness_n_m_rad, c.damping_n_m_s_rad)
+        if not tv <= start:  # NaN: not in the record
+            return None
+    return start
 
 
 def _probe_value(vary: Vary, value: float) -> float:
@@ -336,8 +341,12 @@ def _affine_setup(spec: SweepSpec, vehicle: Vehicle, nodes_s: Array,
     layout = models[0].layout
     # The plan from the probe scenarios' own matrices (B0 + step B_f): real magnitudes.
     B = coeffs.tables(nodes_s)
+    t_out = np.arange(round(base.duration_s * base.rate_hz) + 1) / base.rate_hz
+    p = np.concatenate([_roll_rates(m, t_out) for m in models])
+    windows = metric_windows_s(base.duration_s, p)
     plan = make_fast_plan(layout, base.duration_s, base.rate_hz,
-                          [B[0], *(B[0] + B[1 + k] * steps[f] for k, f in enumerate(kept))])
+                          [B[0], *(B[0] + B[1 + k] * steps[f] for k, f in enumerate(kept))],
+                          windows, _flow_from(windows, models, t_out))
     setup = _AffineSetup(key, vehicle, coeffs, kept, plan)
     cache.put(setup)
     return setup
@@ -377,32 +386,34 @@ def _affine_batch(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenari
 
 
 def _integrate_planned(plan: FastPlan, coeffs: CoefficientTables, x0: Array,
-                       layout: Layout) -> tuple[Array, Array, Array, Array]:
+                       layout: Layout) -> NodeOutput:
     try:
-        return integrate_angles(plan, x0, coeffs, layout)
+        return integrate_nodes(plan, x0, coeffs, layout)
     except NotReducibleError:  # a run's rigid rows read the modes on a coarse node
-        full = dataclasses.replace(plan, split=plan.n_samples, coarse=1)
-        return integrate_angles(full, x0, coeffs, layout)
+        full = dataclasses.replace(plan, split=plan.n_samples, coarse=1, bounds=(),
+                                   flow_from=-1)
+        return integrate_nodes(full, x0, coeffs, layout)
 
 
 _CONE_FIELDS = ("roll_rate_rad_s", "stiffness_n_m_rad", "damping_n_m_s_rad")
 
 
-def _affine_cone_inputs(vehicle: Vehicle, coeffs: AffineCoefficients, t_s: Array) -> ConeInputs:
+def _affine_cone_inputs(vehicle: Vehicle, coeffs: AffineCoefficients, t_s: Array) -> ConeSeries:
     """Roll rate, restoring and damping of every run on `t_s`, by the same affine model
     as the runs' matrices: base + sum_f theta_f (probe_f - base) / step_f. These
     coefficients are entries of A(t) times an inertia (A[w2, w3], A[w2, w2]) or enter it
     through a scale, so the check of `_affine_batch` covers them; the inertias are the
-    vehicle's."""
+    vehicle's. Kept as that model (`sweep.sparse.ConeSeries`), not as R curves."""
     cs = [m.coefficients(t_s) for m in coeffs.models]
-    w = coeffs.theta / coeffs.steps  # (R, F)
-    arrays: dict[str, Array] = {}
+    base: dict[str, Array] = {}
+    terms: dict[str, Array] = {}
     for name in _CONE_FIELDS:
         c0 = np.asarray(getattr(cs[0], name), dtype=float)
-        d = np.stack([np.asarray(getattr(c, name), dtype=float) - c0 for c in cs[1:]]) \
-            if len(cs) > 1 else np.zeros((0, c0.size))
-        arrays[name] = c0[None, :] + w @ d
-    return ConeInputs(**arrays, ixx_kg_m2=vehicle.ixx_kg_m2, itrans_kg_m2=vehicle.iyy_kg_m2)
+        base[name] = c0
+        terms[name] = (np.stack([np.asarray(getattr(c, name), dtype=float) - c0
+                                 for c in cs[1:]]) if len(cs) > 1 else np.zeros((0, c0.size)))
+    return ConeSeries(vehicle.ixx_kg_m2, vehicle.iyy_kg_m2,
+                      weights=coeffs.theta / coeffs.steps, base=base, terms=terms)
 
 
 def fast_metrics(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario],
@@ -421,10 +432,9 @@ def fast_metrics(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario
         affine = _affine_batch(spec, vehicle, batch, nodes, cache)
         if affine is not None:
             coeffs, x0, plan = affine
-            pitch, yaw, wp, wy = _integrate_planned(plan, coeffs, x0, coeffs.models[0].layout)
+            res = _integrate_planned(plan, coeffs, x0, coeffs.models[0].layout)
             cone = _affine_cone_inputs(vehicle, coeffs, t)
-            for k, mt in enumerate(metrics_from_angles(t, pitch, yaw, rates_rad_s=(wp, wy),
-                                                       cone=cone)):
+            for k, mt in enumerate(node_metrics(res, t, cone)):
                 out[a + k] = mt
             continue
         # One model per run, each with its own plan (so a run's numbers do not depend on
@@ -432,22 +442,23 @@ def fast_metrics(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario
         models = [build_model(vehicle, sc) for sc in batch]
         groups: dict[tuple[Layout, FastPlan], list[int]] = {}
         for k, mod in enumerate(models):
-            plan = make_fast_plan(mod.layout, duration, rate, [mod.augmented_matrices(nodes)])
+            windows = metric_windows_s(duration, _roll_rates(mod, t))
+            plan = make_fast_plan(mod.layout, duration, rate, [mod.augmented_matrices(nodes)],
+                                  windows, _flow_from(windows, [mod], t))
             groups.setdefault((mod.layout, plan), []).append(k)
         for (layout, plan), members in groups.items():
             for b in range(0, len(members), PER_RUN_BATCH):
                 part = members[b : b + PER_RUN_BATCH]
                 mods = tuple(models[k] for k in part)
-                pitch, yaw, wp, wy = _integrate_planned(
-                    plan, PerRunCoefficients(mods),
-                    np.stack([mod.initial_state() for mod in mods]), layout)
+                res = _integrate_planned(plan, PerRunCoefficients(mods),
+                                         np.stack([mod.initial_state() for mod in mods]),
+                                         layout)
                 cs = [mod.coefficients(t) for mod in mods]
-                cone = ConeInputs(np.stack([c.roll_rate_rad_s for c in cs]),
-                                  np.stack([c.stiffness_n_m_rad for c in cs]),
-                                  np.stack([c.damping_n_m_s_rad for c in cs]),
-                                  vehicle.ixx_kg_m2, vehicle.iyy_kg_m2)
-                for k, mt in zip(part, metrics_from_angles(t, pitch, yaw, rates_rad_s=(wp, wy),
-                                                           cone=cone), strict=True):
+                inputs = ConeInputs(np.stack([c.roll_rate_rad_s for c in cs]),
+                                    np.stack([c.stiffness_n_m_rad for c in cs]),
+                                    np.stack([c.damping_n_m_s_rad for c in cs]),
+                                    vehicle.ixx_kg_m2, vehicle.iyy_kg_m2)
+                for k, mt in zip(part, node_metrics(res, t, inputs), strict=True):
                     out[a + k] = mt
     return [mt for mt in out if mt is not None]
 
