@@ -119,6 +119,26 @@ def density_and_sound_speed(altitude_m: float) -> tuple[float, float]:
     return math.exp(log_rho), math.sqrt(GAMMA_AIR * GAS_CONSTANT_J_KG_K * t)
 
 
+def density_and_sound_speed_array(altitude_m: Array) -> tuple[Array, Array]:
+    """(density kg/m^3, speed of sound m/s) at an array of altitudes: the vectorised form
+    of `density_and_sound_speed` (the same table and extension, the same numbers), for
+    the batched trajectory (`sim.trajectory_batch`), which calls it thousands of times
+    on arrays of a few hundred runs: only the two quantities it needs."""
+    tab = _table()
+    h = np.asarray(altitude_m, dtype=float)
+    if not np.all(h >= MIN_ALTITUDE_M):
+        _check(h)
+    hc = np.minimum(h, TABLE_TOP_M)
+    pos = (_R * hc / (_R + hc) - _H_MIN) / _GRID_STEP_M
+    i = np.minimum(pos.astype(np.intp), tab.t_k.size - 2)
+    f = pos - i
+    lr, tk = tab.log_rho, tab.t_k
+    log_rho = lr[i] + f * (lr[i + 1] - lr[i]) - np.maximum(h - TABLE_TOP_M, 0.0) / \
+        tab.top_scale_height_m
+    t = tk[i] + f * (tk[i + 1] - tk[i])
+    return np.exp(log_rho), np.sqrt((GAMMA_AIR * GAS_CONSTANT_J_KG_K) * t)
+
+
 def pressure_altitude_m(pressure_pa: ArrayLike) -> Array:
     """The altitude (m) at which the standard atmosphere has `pressure_pa`: what a
     barometric altimeter reports. The inverse of `atmosphere(...).pressure_pa`, on the
