@@ -71,21 +71,40 @@ def derive(vehicle: Vehicle, trajectory: Trajectory, horizon_s: float) -> Trajec
     lv = trajectory.vehicle
     t_b = trajectory.burnout_s
     span = min(horizon_s, trajectory.end_s - t_b - TABLE_STEP_S)
-    tau = np.arange(0.0, max(span, 2 * TABLE_STEP_S) + 0.5 * TABLE_STEP_S, TABLE_STEP_S)
+    tau = table_times_s(span)
     tr = trajectory.sample(t_b + tau)
     tf = t_b + tau - trajectory.conditions.pad_hold_s
-    k = tr.dynamic_pressure_pa * vehicle.reference_area_m2 * vehicle.diameter_m \
-        * lv.cm_alpha_per_rad(tr.mach)
-    mq = 0.5 * lv.cmq_per_rad(tr.mach) * tr.density_kg_m3 * vehicle.reference_area_m2 \
-        * lv.damping_reference_length_m**2 * tr.airspeed_m_s
-    mdot = lv.mass_flow_kg_s(tf, trajectory.conditions.thrust_scale)
-    return TrajectoryAero(tau, tr.mach, tr.dynamic_pressure_pa, k, mq,
-                          mdot * vehicle.nozzle_arm_m**2, tr.thrust_n)
+    k, mq, jet = aero_coefficients(vehicle, lv, tr.mach, tr.dynamic_pressure_pa,
+                                   tr.density_kg_m3, tr.airspeed_m_s,
+                                   lv.mass_flow_kg_s(tf, trajectory.conditions.thrust_scale))
+    return TrajectoryAero(tau, tr.mach, tr.dynamic_pressure_pa, k, mq, jet, tr.thrust_n)
+
+
+def table_times_s(span_s: float) -> Array:
+    """Attitude times (s from burnout) of the derived tables over `span_s`."""
+    return np.arange(0.0, max(span_s, 2 * TABLE_STEP_S) + 0.5 * TABLE_STEP_S, TABLE_STEP_S)
+
+
+def aero_coefficients(vehicle: Vehicle, lv: LaunchVehicle, mach: Array, q_pa: Array,
+                      density_kg_m3: Array, airspeed_m_s: Array,
+                      mass_flow_kg_s: Array) -> tuple[Array, Array, Array]:
+    """Restoring stiffness (N m/rad), aerodynamic and jet damping (N m s/rad) from the
+    air data along a trajectory (arrays of one shape; the module docstring's formulas)."""
+    k = q_pa * vehicle.reference_area_m2 * vehicle.diameter_m * lv.cm_alpha_per_rad(mach)
+    mq = 0.5 * lv.cmq_per_rad(mach) * density_kg_m3 * vehicle.reference_area_m2 \
+        * lv.damping_reference_length_m**2 * airspeed_m_s
+    return k, mq, mass_flow_kg_s * vehicle.nozzle_arm_m**2
 
 
 def _positive(v: Array) -> tuple[float, ...]:
-    # Exponential profiles need one sign; after the vehicle lands q is zero.
-    return tuple(np.maximum(v, 1e-12 * max(float(np.max(v)), 1e-300)))
+    return tuple(positive_floor(v))
+
+
+def positive_floor(v: Array) -> Array:
+    """`v` (..., n) floored at 1e-12 of its largest value along the last axis: exponential
+    profiles need one sign, and after the vehicle lands q is zero."""
+    top = np.maximum(np.max(v, axis=-1, keepdims=True), 1e-300)
+    return np.maximum(v, 1e-12 * top)
 
 
 def trajectory_vehicle(vehicle: Vehicle, scenario: object) -> Vehicle:
@@ -98,7 +117,12 @@ def trajectory_vehicle(vehicle: Vehicle, scenario: object) -> Vehicle:
 
 def with_trajectory_aero(vehicle: Vehicle, trajectory: Trajectory, horizon_s: float) -> Vehicle:
     """`vehicle` with f1, f2 and the thrust of `trajectory`, `horizon_s` past burnout."""
-    a = derive(vehicle, trajectory, horizon_s)
+    return with_aero(vehicle, derive(vehicle, trajectory, horizon_s))
+
+
+def with_aero(vehicle: Vehicle, a: TrajectoryAero) -> Vehicle:
+    """`vehicle` with f1, f2 and the thrust of the derived coefficients `a` (the sweep
+    derives them for many trajectories at once, `sweep.trajectory`)."""
     tau = tuple(a.tau_s)
     return dataclasses.replace(
         vehicle,

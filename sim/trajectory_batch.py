@@ -70,13 +70,16 @@ class BatchFlight:
     `sim.trajectory`); `events[name]` (R,) run times of rail_exit, atmosphere_exit,
     apogee, impact (NaN where a run has none); `samples_t_s` (m,) the requested sample
     times and `samples` (6, R, m) the ENU position (m) and velocity (m/s) there;
-    `end_state` (6, R) at each run's end (impact or max time); `max_mach` (R,) over the
-    flight (step ends and samples); `steps` accepted steps, `rejected` rejected ones."""
+    `event_states[name]` (6, R) the states there (zero where none); `end_state` (6, R)
+    at each run's end (impact or max time); `max_mach` (R,) over the flight (the largest
+    of each step's parabola through its start, middle and end); `steps` accepted steps
+    and `rejected` rejected ones, summed over the runs."""
 
     conditions: tuple[LaunchConditions, ...]
     burnout_s: float
     end_s: Array
     events: dict[str, Array]
+    event_states: dict[str, Array]
     samples_t_s: Array
     samples: Array
     end_state: Array
@@ -323,6 +326,7 @@ def fly_batch(vehicle: LaunchVehicle, conditions: Sequence[LaunchConditions], *,
     t_b = vehicle.burnout_s
     q_exit = vehicle.atmosphere_exit_dynamic_pressure_pa
     events = {n: np.full(R, math.nan) for n in EVENT_NAMES}
+    ev_states = {n: np.zeros((6, R)) for n in EVENT_NAMES}
     all_runs = np.arange(R)
     y = np.zeros((6, R))
     tf = np.zeros(R)
@@ -379,6 +383,7 @@ def fly_batch(vehicle: LaunchVehicle, conditions: Sequence[LaunchConditions], *,
                             rail_fn(y_new[:, rr], rr))
             # The step ends at the rail exit (the force model changes form there).
             events["rail_exit"][rr] = pad + tf[rr] + x * h[rr]
+            ev_states["rail_exit"][:, rr] = st
             stop[rr] = x
             y_new[:, rr] = st
             t_new[rr] = tf[rr] + x * h[rr]
@@ -394,6 +399,7 @@ def fly_batch(vehicle: LaunchVehicle, conditions: Sequence[LaunchConditions], *,
 
             x, st = _locate(ground_fn, y, K, h, rr, alt0[rr] - F.h0[rr], alt1[rr] - F.h0[rr])
             events["impact"][rr] = pad + tf[rr] + x * h[rr]
+            ev_states["impact"][:, rr] = st
             stop[rr] = x
             y_new[:, rr] = st
             y_new[3:, rr] = 0.0  # on the ground: held, at rest
@@ -407,12 +413,14 @@ def fly_batch(vehicle: LaunchVehicle, conditions: Sequence[LaunchConditions], *,
             def vert_fn(st: Array, runs: Array) -> Array:
                 return np.asarray((F.centre(st, runs)[1] * st[3:]).sum(axis=0))
 
-            x, _ = _locate(vert_fn, y, K, h, rr, vr0[rr], vr1[rr])
+            x, st = _locate(vert_fn, y, K, h, rr, vr0[rr], vr1[rr])
             events["apogee"][rr] = pad + tf[rr] + x * h[rr]
+            ev_states["apogee"][:, rr] = st
             seen_apogee |= top
         # Atmosphere exit, from burnout on; at burnout itself when already above it.
         at_b = ok & ~seen_exit & (np.abs(t_new - t_b) < 1e-12) & (q_new <= q_exit)
         events["atmosphere_exit"][at_b] = pad + t_b
+        ev_states["atmosphere_exit"][:, at_b] = y_new[:, at_b]
         seen_exit |= at_b
         leaving = (ok & ~seen_exit & (tf >= t_b - 1e-12) & (q0 > q_exit) & (q_new <= q_exit)
                    & ~landing)
@@ -423,8 +431,9 @@ def fly_batch(vehicle: LaunchVehicle, conditions: Sequence[LaunchConditions], *,
                 _, air, rho, _ = F.air(st, runs)
                 return np.asarray(0.5 * rho * air**2 - q_exit)
 
-            x, _ = _locate(q_fn, y, K, h, rr, q0[rr] - q_exit, q_new[rr] - q_exit)
+            x, st = _locate(q_fn, y, K, h, rr, q0[rr] - q_exit, q_new[rr] - q_exit)
             events["atmosphere_exit"][rr] = pad + tf[rr] + x * h[rr]
+            ev_states["atmosphere_exit"][:, rr] = st
             seen_exit |= leaving
         # -- samples inside the accepted steps -------------------------------------------
         k_end = np.where(ok, np.searchsorted(ts, t_new + 1e-12, side="right"), k_s)
@@ -457,8 +466,8 @@ def fly_batch(vehicle: LaunchVehicle, conditions: Sequence[LaunchConditions], *,
         h = h_next
     for r in range(R):  # past the end of the flight: held
         samples[:, r, k_s[r]:] = y[:, r, None]
-    return BatchFlight(conds, pad + t_b, pad + tf, events, ts + pad, samples, y, max_mach,
-                       steps, rejected)
+    return BatchFlight(conds, pad + t_b, pad + tf, events, ev_states, ts + pad, samples, y,
+                       max_mach, steps, rejected)
 
 
 @dataclass(frozen=True)
@@ -494,3 +503,16 @@ def geodetic(flight: BatchFlight, states: Array) -> tuple[Array, Array, Array]:
         la, lo, al = enu_to_geodetic(site, states[0, idx], states[1, idx], states[2, idx])
         lat[idx], lon[idx], alt[idx] = la, lo, al
     return lat, lon, alt
+
+
+def ground_range_m(flight: BatchFlight, states: Array) -> Array:
+    """Distance (m) over the Earth's surface from each run's pad to the point below its
+    position in `states` (>= 3, R): the great-circle arc on the integration's sphere, or
+    the horizontal distance on a flat Earth."""
+    x, y, z = states[0], states[1], states[2]
+    if flight.conditions[0].earth == "flat":
+        return np.asarray(np.hypot(x, y))
+    r0 = np.array([c.site.earth_radius_m + c.site.altitude_m for c in flight.conditions])
+    radius = np.array([c.site.earth_radius_m for c in flight.conditions])
+    cz = z + r0
+    return np.asarray(radius * np.arctan2(np.hypot(x, y), cz))

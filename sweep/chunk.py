@@ -27,6 +27,10 @@ def run_chunk(spec: SweepSpec, vehicle: Vehicle, indices: Sequence[int] | NDArra
     every state at the output rate: the single-run numbers to rounding.
     """
     idx = np.asarray(indices, dtype=np.int64)
+    if spec.trajectory:  # each run flies its own trajectory
+        from sweep.trajectory import trajectory_chunk
+
+        return trajectory_chunk(spec, vehicle, idx, cache)
     scenarios = [run_scenario(spec, int(i)) for i in idx]
     if method == "fast":
         done = fast_metrics(spec, vehicle, scenarios, cache)

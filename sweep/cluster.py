@@ -219,7 +219,8 @@ def run_sweep(
     if chunk < 1:
         raise InputError(f"{names.chunk}: expected a number of runs >= 1, got {chunk}")
     check_draws(spec)  # a draw out of a field's range fails before any work
-    store = ResultStore(out, spec.definition(), spec.varied_fields, names.out)
+    store = ResultStore(out, spec.definition(), spec.varied_fields, names.out,
+                        spec.extra_metrics)
     have = store.open()
     missing = np.setdiff1d(np.arange(spec.n), have.index)
     tasks = chunks(missing, chunk)

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -144,7 +144,9 @@ def metrics_from_angles(t_s: Array, pitch_rad: Array, yaw_rad: Array,
 class SweepResults:
     """Results of some runs of a sweep, columnar: run indices, drawn values, metrics.
 
-    `params` maps each varied field to its drawn values as float64 (bools as 0/1).
+    `params` maps each varied field to its drawn values as float64 (bools as 0/1);
+    `extra` the metrics beyond METRIC_NAMES of sweeps that have them (the trajectory's,
+    `sweep.trajectory`), as float64 columns after the others.
     """
 
     index: NDArray[np.int64]
@@ -158,6 +160,7 @@ class SweepResults:
     vacuum_reached: Array
     cone_growth_per_s: Array
     paper_extrapolation_deg: Array
+    extra: dict[str, Array] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return int(self.index.size)
@@ -167,25 +170,31 @@ class SweepResults:
         out: dict[str, np.ndarray] = {"run": self.index}
         out.update(self.params)
         out.update({name: getattr(self, name) for name in METRIC_NAMES})
+        out.update(self.extra)
         return out
 
     @staticmethod
-    def from_columns(cols: dict[str, np.ndarray], param_fields: Sequence[str]) -> SweepResults:
+    def from_columns(cols: dict[str, np.ndarray], param_fields: Sequence[str],
+                     extra_metrics: Sequence[str] = ()) -> SweepResults:
         return SweepResults(
             index=np.asarray(cols["run"], dtype=np.int64),
             params={f: np.asarray(cols[f], dtype=float) for f in param_fields},
             **{name: np.asarray(cols[name], dtype=float) for name in METRIC_NAMES},
+            extra={name: np.asarray(cols[name], dtype=float) for name in extra_metrics},
         )
 
     @staticmethod
-    def concat(parts: Sequence[SweepResults], param_fields: Sequence[str]) -> SweepResults:
+    def concat(parts: Sequence[SweepResults], param_fields: Sequence[str],
+               extra_metrics: Sequence[str] = ()) -> SweepResults:
         """All `parts` in one, sorted by run index (duplicates: the first part wins)."""
         if not parts:
             return SweepResults.from_columns(
                 {"run": np.zeros(0, np.int64), **{f: np.zeros(0) for f in param_fields},
-                 **{k: np.zeros(0) for k in METRIC_NAMES}}, param_fields)
+                 **{k: np.zeros(0) for k in (*METRIC_NAMES, *extra_metrics)}}, param_fields,
+                extra_metrics)
         cols = {k: np.concatenate([p.columns()[k] for p in parts])
                 for k in parts[0].columns()}
         _, first = np.unique(cols["run"], return_index=True)  # sorted unique indices
-        return SweepResults.from_columns({k: v[first] for k, v in cols.items()}, param_fields)
+        return SweepResults.from_columns({k: v[first] for k, v in cols.items()}, param_fields,
+                                         extra_metrics)
 

@@ -136,6 +136,9 @@ class SweepSpec:
     correlations: tuple[tuple[str, str, float], ...] = ()
     # How the caller names its inputs in errors (not part of the definition).
     origins: Origins = dataclasses.field(default_factory=Origins, compare=False)
+    # Each run flies its own trajectory (sweep.trajectory): launch fields varied, or a
+    # flight scenario; its results carry the trajectory metrics too.
+    trajectory: bool = False
 
     def definition(self) -> dict[str, object]:
         """What identifies the sweep's results (stored with them; compared on resume)."""
@@ -151,7 +154,20 @@ class SweepSpec:
         }
         if self.correlations:  # absent otherwise: files of uncorrelated sweeps stay as they were
             out["correlate"] = [f"{a},{b}={rho!r}" for a, b, rho in self.correlations]
+        if self.trajectory:  # likewise: files of the other sweeps stay as they were
+            from sweep.trajectory import TRAJECTORY_METRIC_NAMES
+
+            out["trajectory_metrics"] = list(TRAJECTORY_METRIC_NAMES)
         return out
+
+    @property
+    def extra_metrics(self) -> tuple[str, ...]:
+        """Metric columns beyond `sweep.metrics.METRIC_NAMES` (the trajectory's)."""
+        if not self.trajectory:
+            return ()
+        from sweep.trajectory import TRAJECTORY_METRIC_NAMES
+
+        return TRAJECTORY_METRIC_NAMES
 
     @property
     def cholesky(self) -> Array | None:
@@ -194,9 +210,13 @@ def parse_correlation(text: str, fields_varied: Sequence[str],
 
 def make_spec(base: Scenario, vary_texts: Sequence[str], n: int, seed: int,
               label: str, correlate_texts: Sequence[str] = (),
-              origins: Origins | None = None) -> SweepSpec:
+              origins: Origins | None = None, trajectory: bool | None = None) -> SweepSpec:
     """Parse and check a sweep; InputError (one line, naming the input as `origins` calls
-    it) when it is bad."""
+    it) when it is bad.
+
+    `trajectory` (default: when `base` is a flight scenario or a launch field is varied)
+    makes each run fly its own trajectory (`sweep.trajectory`). A flight scenario is swept
+    by its burnout window: `base` with ``flight`` off, `duration_s` long from burnout."""
     o = origins or Origins()
     c = o.correlate
     if n <= 0:
@@ -214,7 +234,14 @@ def make_spec(base: Scenario, vary_texts: Sequence[str], n: int, seed: int,
     pairs = [frozenset((a, b)) for a, b, _ in corr]
     if len(set(pairs)) != len(pairs):
         raise InputError(f"{c}: a pair of fields given twice")
-    spec = SweepSpec(base, varies, n, seed, label, corr, o)
+    from sweep.trajectory import check_trajectory_sweep, wants_trajectory
+
+    if trajectory is None:
+        trajectory = wants_trajectory(base, names)
+    if trajectory:
+        base = dataclasses.replace(base, flight=False)
+        check_trajectory_sweep(base, names, o)
+    spec = SweepSpec(base, varies, n, seed, label, corr, o, trajectory)
     try:
         spec.cholesky  # noqa: B018 - the check: the matrix must be positive definite
     except np.linalg.LinAlgError:

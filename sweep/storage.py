@@ -2,7 +2,9 @@
 
 Files hold one row per run: ``run`` (the run index), the varied fields (bools as 0/1),
 then the metrics of `sweep.metrics` (``peak_angle_deg``, ``peak_time_s``,
-``exit_angle_deg``, ``exceed_time_s``, ``yaw_frequency_hz``). The sweep's definition
+``exit_angle_deg``, ``exceed_time_s``, ``yaw_frequency_hz``, the exo cone's), then, for a
+trajectory sweep, the trajectory metrics of `sweep.trajectory` (listed in the
+definition's ``trajectory_metrics``). The sweep's definition
 (scenario and its fields, n, vary specs, seed, duration, rate) is stored with the rows,
 so a later run can tell whether the file belongs to the same sweep:
 
@@ -69,8 +71,10 @@ class ResultStore:
     """The results file of one sweep: append chunks as they finish, then finalize sorted."""
 
     def __init__(self, path: str | Path, definition: dict[str, object],
-                 param_fields: Sequence[str], origin: str = "out") -> None:
-        """`origin` names the file in errors as the caller does (the CLI: ``--out``)."""
+                 param_fields: Sequence[str], origin: str = "out",
+                 extra_metrics: Sequence[str] = ()) -> None:
+        """`origin` names the file in errors as the caller does (the CLI: ``--out``);
+        `extra_metrics` are the metric columns after METRIC_NAMES (a trajectory sweep's)."""
         self.path = Path(path)
         self.origin = origin
         self.kind = self.path.suffix.lower()
@@ -79,7 +83,8 @@ class ResultStore:
                              f"got {str(path)!r}")
         self.definition = _canonical(definition)
         self.fields = tuple(param_fields)
-        self.columns = ("run", *self.fields, *METRIC_NAMES)
+        self.extra = tuple(extra_metrics)
+        self.columns = ("run", *self.fields, *METRIC_NAMES, *self.extra)
         self.parts_dir = self.path.with_name(self.path.name + ".parts")
 
     # -- opening and resuming ----------------------------------------------------------
@@ -135,10 +140,10 @@ class ResultStore:
         else:
             self.parts_dir.mkdir(parents=True)
             (self.parts_dir / "sweep.json").write_text(json.dumps(self.definition, sort_keys=True))
-        return SweepResults.concat(parts, self.fields)
+        return SweepResults.concat(parts, self.fields, self.extra)
 
     def _empty(self) -> SweepResults:
-        return SweepResults.concat([], self.fields)
+        return SweepResults.concat([], self.fields, self.extra)
 
     def _from_rows(self, rows: list[list[str]]) -> SweepResults:
         try:
@@ -148,7 +153,8 @@ class ResultStore:
             raise InputError(f"{self.origin}: {self.path}: expected numbers in every "
                              f"column ({exc})") from None
         cols["run"] = cols["run"].astype(np.int64)
-        return SweepResults.concat([SweepResults.from_columns(cols, self.fields)], self.fields)
+        return SweepResults.concat([SweepResults.from_columns(cols, self.fields, self.extra)],
+                                   self.fields, self.extra)
 
     # -- writing -----------------------------------------------------------------------
 
@@ -219,7 +225,7 @@ class ResultStore:
         cols = {name: table.column(name).to_numpy() for name in table.column_names}
         if tuple(cols) != self.columns:
             raise InputError(f"{self.origin}: {path}: unexpected columns {list(cols)}")
-        return SweepResults.from_columns(cols, self.fields)
+        return SweepResults.from_columns(cols, self.fields, self.extra)
 
 
 def read_results(path: str | Path) -> tuple[dict[str, object], SweepResults]:
@@ -245,7 +251,8 @@ def read_results(path: str | Path) -> tuple[dict[str, object], SweepResults]:
         definition = None
     if not isinstance(definition, dict):
         raise InputError(f"{p}: not a burnout sweep results file (no sweep definition)")
-    store = ResultStore(p, definition, fields, origin="results file")
+    extra = [str(v) for v in definition.get("trajectory_metrics") or []]
+    store = ResultStore(p, definition, fields, origin="results file", extra_metrics=extra)
     if store.kind == ".csv":
         return definition, store._load_csv()
-    return definition, SweepResults.concat([store._read_parquet(p)], fields)
+    return definition, SweepResults.concat([store._read_parquet(p)], fields, extra)

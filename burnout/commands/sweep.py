@@ -33,6 +33,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Run a scenario N times with fields drawn from distributions "
         "(--vary FIELD=normal(m,sd)|uniform(lo,hi)|lognormal(mu,sigma)|[a,b,...]|bernoulli(p)) "
         "and summarise the exo-atmospheric cone against the +-5 deg specification. "
+        "Varying a launch field (launch_elevation_deg, thrust_scale, wind_east_m_s, ...) or "
+        "sweeping a flight scenario flies each run's own trajectory and adds its metrics. "
         "See docs/sweep.md.",
     )
     p.add_argument("scenario", help="packaged scenario name or a scenario .toml file")
@@ -66,6 +68,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 DEFAULT_RATE_HZ = 200.0
+WINDOW_DEFAULT_S = 6.0  # a flight scenario's burnout window before the vacuum default
 
 
 def run(args: argparse.Namespace) -> int:
@@ -91,6 +94,11 @@ def run(args: argparse.Namespace) -> int:
     if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
         raise InputError(f"--plot: expected a file name ending in .png, got {args.plot!r}")
     sc = load_scenario(args.scenario)
+    # A flight scenario is swept by its burnout window, each run on its own trajectory
+    # (sweep.trajectory): its duration from the pad is not the window's.
+    flight = sc.flight
+    if flight:
+        sc = sc.with_overrides({"flight": False, "duration_s": WINDOW_DEFAULT_S})
     overrides: dict[str, str | float | int | bool] = {"rate_hz": args.rate or DEFAULT_RATE_HZ}
     if args.duration is not None:
         overrides["duration_s"] = args.duration
@@ -101,11 +109,16 @@ def run(args: argparse.Namespace) -> int:
         from sim.model import build_model
         from sweep.metrics import vacuum_duration_s
 
-        need = vacuum_duration_s(build_model(load_vehicle(base.vehicle), base))
+        probe = base
+        if base.aero_source == "trajectory":
+            # Tables from the trajectory over a long horizon, not extrapolated from 6 s.
+            probe = base.with_overrides({"duration_s": max(base.duration_s, 120.0)})
+        need = vacuum_duration_s(build_model(load_vehicle(base.vehicle), probe))
         if need > base.duration_s:
             base = base.with_overrides({"duration_s": need})
     seed = sc.seed if args.seed is None else args.seed
-    spec = make_spec(base, args.vary, args.n, seed, args.scenario, args.correlate, flags)
+    spec = make_spec(base, args.vary, args.n, seed, args.scenario, args.correlate, flags,
+                     trajectory=True if flight else None)
     vehicle = load_vehicle(base.vehicle)
     tmpdir = None
     out = args.out
@@ -124,6 +137,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"resumed {args.out}: {outcome.skipped} runs already there, "
               f"{outcome.computed} computed")
     print(summary_table(spec.definition(), summary))
+    if spec.trajectory:
+        from sweep.trajectory import summary_lines
+
+        print("\n".join(summary_lines(outcome.results)))
     if args.out:
         print(f"wrote {args.out}")
     if args.plot:
