@@ -223,12 +223,14 @@ class _Batch:
         moving = air > 1e-9
         rail = self.rail
         inv = 1.0 / np.where(moving, air, np.inf)
+        dx, dy_, dz = rx * inv, ry * inv, rz * inv
         if not np.any(on_rail) and np.all(moving):
-            # Off the rail the thrust is along the air-relative velocity, as the drag.
-            net = (thrust_m - drag_m) * inv
-            ax, ay, az = net * rx + gx, net * ry + gy, net * rz + gz
+            # Off the rail the thrust is along the air-relative velocity, as the drag (the
+            # same arithmetic as below: a run's numbers do not depend on its batch).
+            ax = thrust_m * dx - drag_m * dx + gx
+            ay = thrust_m * dy_ - drag_m * dy_ + gy
+            az = thrust_m * dz - drag_m * dz + gz
         else:
-            dx, dy_, dz = rx * inv, ry * inv, rz * inv
             axis_rail = on_rail | ~moving
             ax = thrust_m * np.where(axis_rail, rail[0], dx) - drag_m * dx + gx
             ay = thrust_m * np.where(axis_rail, rail[1], dy_) - drag_m * dy_ + gy
@@ -257,20 +259,24 @@ def _locate(fn: Callable[[Array, Array], Array], y0: Array, K: Array, h: Array,
     a, b = np.zeros(runs.size), np.ones(runs.size)
     fa, fb = g0.astype(float), g1.astype(float)
     side = np.zeros(runs.size)
-    x = b
+    x = b.copy()
+    todo = np.ones(runs.size, dtype=bool)  # each run stops on its own: batch-independent
     for _ in range(iterations):
         den = fb - fa
-        x = np.clip(np.where(den != 0, (a * fb - b * fa) / np.where(den != 0, den, 1.0), b),
-                    0.0, 1.0)
+        xn = np.clip(np.where(den != 0, (a * fb - b * fa) / np.where(den != 0, den, 1.0), b),
+                     0.0, 1.0)
+        x = np.where(todo, xn, x)
         fx = fn(_dense(y0, K, h, x, runs), runs)
-        left = np.sign(fx) == np.sign(fa)
+        left = todo & (np.sign(fx) == np.sign(fa))
+        right = todo & ~left
         a, fa = np.where(left, x, a), np.where(left, fx, fa)
-        b, fb = np.where(left, b, x), np.where(left, fb, fx)
+        b, fb = np.where(right, x, b), np.where(right, fx, fb)
         # Illinois: halve the value at the end kept twice in a row.
         fb = np.where(left & (side == 1), fb / 2, fb)
-        fa = np.where(~left & (side == -1), fa / 2, fa)
-        side = np.where(left, 1, -1)
-        if np.all((np.abs(b - a) * h[runs] < 1e-9) | (fx == 0)):
+        fa = np.where(right & (side == -1), fa / 2, fa)
+        side = np.where(left, 1, np.where(right, -1, side))
+        todo &= ~((np.abs(b - a) * h[runs] < 1e-9) | (fx == 0))
+        if not np.any(todo):
             break
     return x, _dense(y0, K, h, x, runs)
 

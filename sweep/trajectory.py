@@ -37,6 +37,7 @@ impact_range_m (over the Earth's surface from the pad), impact_lat_deg, impact_l
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -353,10 +354,9 @@ def _probe_scenarios(spec: SweepSpec) -> list[Scenario]:
         if v.kind != "float":
             continue
         for z in (-PROBE_QUANTILE_Z, PROBE_QUANTILE_Z):
-            try:
+            # Outside the field's range: skipped (the sweep's own draws are checked).
+            with contextlib.suppress(InputError):
                 out.append(spec.base.with_overrides({v.field: float(v.from_normal(z))}))
-            except InputError:  # outside the field's range: the sweep's draws are checked
-                pass
     return out
 
 
