@@ -52,6 +52,8 @@ from sim.launch_vehicle import LaunchVehicle
 from sim.units import G0_M_S2
 
 Array = NDArray[np.float64]
+Index = NDArray[np.intp]  # run indices
+Mask = NDArray[np.bool_]
 
 # Dormand-Prince 5(4) tableau, error weights and dense-output matrix (scipy's RK45,
 # Dormand & Prince 1980, Shampine 1986): the coefficients of a public class.
@@ -125,7 +127,7 @@ class _Batch:
         self.wind_e = np.array([w.east_m_s for w in winds]).T  # (layers, R)
         self.wind_n = np.array([w.north_m_s for w in winds]).T
 
-    def wind_at(self, h: Array, rr: Array | slice = _ALL) -> tuple[Array, Array]:
+    def wind_at(self, h: Array, rr: Index | slice = _ALL) -> tuple[Array, Array]:
         """Wind east, north (m/s) at altitudes h of the runs `rr` (each column's run)."""
         if self.wind_layers is None:
             return self.wind_e[rr], self.wind_n[rr]
@@ -139,7 +141,7 @@ class _Batch:
         n = self.wind_n[i, r] * (1 - f) + self.wind_n[i + 1, r] * f
         return e, n
 
-    def centre(self, y: Array, rr: Array | slice = _ALL) -> tuple[Array, Array]:
+    def centre(self, y: Array, rr: Index | slice = _ALL) -> tuple[Array, Array]:
         """Altitude above MSL (m) and the unit local up (3, k) at states y (6, k) of the
         runs `rr`."""
         if self.flat:
@@ -149,7 +151,7 @@ class _Batch:
         d = np.sqrt(y[0] * y[0] + y[1] * y[1] + cz * cz)
         return d - self.radius[rr], np.stack([y[0] / d, y[1] / d, cz / d])
 
-    def air(self, y: Array, rr: Array | slice = _ALL) -> tuple[Array, Array, Array, Array]:
+    def air(self, y: Array, rr: Index | slice = _ALL) -> tuple[Array, Array, Array, Array]:
         """Altitude h (m MSL), airspeed (m/s), density (kg/m^3), speed of sound (m/s) at
         states y (6, k) of the runs `rr`."""
         h, _ = self.centre(y, rr)
@@ -160,13 +162,14 @@ class _Batch:
         airspeed = np.sqrt(rx * rx + ry * ry + y[5] * y[5])
         return h, airspeed, rho, a
 
-    def thrust_mass(self, tf: Array, seg: Array) -> tuple[Array, Array, Array]:
+    def thrust_mass(self, tf: Array, seg: Array) -> tuple[Array, Array, Index]:
         """Each run's thrust (N), mass (kg, the closed form of `LaunchVehicle.mass_kg`,
         thrust-scaled burn) and bottom-stage index at its flight time tf (R,), with the
         stages attached during the step that contains the flight time `seg` (R,)."""
         stages = self.vehicle.stages
         if float(np.min(seg)) >= stages[-1].burn_end_s:  # every run coasting: no thrust
-            return np.zeros_like(tf), self.burnt_out_kg, np.full(tf.size, len(stages) - 1)
+            return (np.zeros_like(tf), self.burnt_out_kg,
+                    np.full(tf.size, len(stages) - 1, dtype=np.intp))
         thrust = np.zeros_like(tf)
         mass = np.zeros_like(tf)
         for i, s in enumerate(stages):
@@ -177,10 +180,10 @@ class _Batch:
             left = s.inert_kg + s.propellant_kg - burnt
             # A stage below the last drops off when its thrust ends (LaunchVehicle.attached).
             mass += left if i + 1 == len(stages) else np.where(seg < s.burn_end_s, left, 0.0)
-        stage = np.searchsorted(self.separations, seg, side="right")
+        stage = np.searchsorted(self.separations, seg, side="right").astype(np.intp)
         return thrust * self.scale, mass, stage
 
-    def rhs(self, tf: Array, y: Array, on_rail: Array,
+    def rhs(self, tf: Array, y: Array, on_rail: Mask,
             seg: Array | None = None) -> tuple[Array, Array, Array]:
         """(dy/dt (6, R), Mach, dynamic pressure) at each run's flight time tf (R,), on
         the rail where `on_rail`, with the stages attached in the step containing the
@@ -243,7 +246,7 @@ class _Batch:
         return np.stack([y[3], y[4], y[5], ax, ay, az]), mach, q
 
 
-def _dense(y0: Array, K: Array, h: Array, theta: Array, runs: Array) -> Array:
+def _dense(y0: Array, K: Array, h: Array, theta: Array, runs: Index) -> Array:
     """The Dormand-Prince interpolant at step fractions `theta` (k,) of the runs `runs`
     (k,; repeats allowed): states (6, k). y0 (6, R) the steps' starts, K (7, 6, R) their
     stages, h (R,) their lengths."""
@@ -252,8 +255,8 @@ def _dense(y0: Array, K: Array, h: Array, theta: Array, runs: Array) -> Array:
     return y0[:, runs] + h[runs] * np.einsum("ipk,pk->ik", Q, pw)
 
 
-def _locate(fn: Callable[[Array, Array], Array], y0: Array, K: Array, h: Array,
-            runs: Array, g0: Array, g1: Array, iterations: int = 40) -> tuple[Array, Array]:
+def _locate(fn: Callable[[Array, Index], Array], y0: Array, K: Array, h: Array,
+            runs: Index, g0: Array, g1: Array, iterations: int = 40) -> tuple[Array, Array]:
     """Step fractions (k,) where fn(states (6, k), runs) crosses zero between g0 and g1 of
     opposite signs (Illinois regula falsi on the interpolant), and the states there."""
     a, b = np.zeros(runs.size), np.ones(runs.size)
@@ -281,7 +284,7 @@ def _locate(fn: Callable[[Array, Array], Array], y0: Array, K: Array, h: Array,
     return x, _dense(y0, K, h, x, runs)
 
 
-def _step_max_mach(F: _Batch, y0: Array, K: Array, h: Array, runs: Array, m0: Array,
+def _step_max_mach(F: _Batch, y0: Array, K: Array, h: Array, runs: Index, m0: Array,
                    m1: Array) -> Array:
     """The largest Mach number over the step of each run of `runs`: the parabola through
     the Mach numbers at the start, middle and end, and the interpolant's Mach at its
@@ -326,8 +329,9 @@ def fly_batch(vehicle: LaunchVehicle, conditions: Sequence[LaunchConditions], *,
     samples = np.zeros((6, R, ts.size))
     tf_max = conds[0].max_time_s - pad
     cuts = {b for b in vehicle.breakpoints_s() if 0.0 < b < tf_max} | {vehicle.burnout_s}
-    for st in vehicle.stages:
-        cuts |= {st.ignition_s + x for x in st.thrust_n.x if 0.0 < st.ignition_s + x < tf_max}
+    for stage in vehicle.stages:
+        cuts |= {stage.ignition_s + x for x in stage.thrust_n.x
+                 if 0.0 < stage.ignition_s + x < tf_max}
     cut_arr = np.array([*sorted(cuts), tf_max])
     t_b = vehicle.burnout_s
     q_exit = vehicle.atmosphere_exit_dynamic_pressure_pa
@@ -382,7 +386,7 @@ def fly_batch(vehicle: LaunchVehicle, conditions: Sequence[LaunchConditions], *,
         if np.any(newly):
             rr = np.nonzero(newly)[0]
 
-            def rail_fn(st: Array, runs: Array) -> Array:
+            def rail_fn(st: Array, runs: Index) -> Array:
                 return np.asarray((st[:3] * F.rail[:, runs]).sum(axis=0) - F.rail_len[runs])
 
             x, st = _locate(rail_fn, y, K, h, rr, rail_fn(y[:, rr], rr),
@@ -400,7 +404,7 @@ def fly_batch(vehicle: LaunchVehicle, conditions: Sequence[LaunchConditions], *,
         if np.any(landing):
             rr = np.nonzero(landing)[0]
 
-            def ground_fn(st: Array, runs: Array) -> Array:
+            def ground_fn(st: Array, runs: Index) -> Array:
                 return np.asarray(F.centre(st, runs)[0] - F.h0[runs])
 
             x, st = _locate(ground_fn, y, K, h, rr, alt0[rr] - F.h0[rr], alt1[rr] - F.h0[rr])
@@ -416,7 +420,7 @@ def fly_batch(vehicle: LaunchVehicle, conditions: Sequence[LaunchConditions], *,
         if np.any(top):
             rr = np.nonzero(top)[0]
 
-            def vert_fn(st: Array, runs: Array) -> Array:
+            def vert_fn(st: Array, runs: Index) -> Array:
                 return np.asarray((F.centre(st, runs)[1] * st[3:]).sum(axis=0))
 
             x, st = _locate(vert_fn, y, K, h, rr, vr0[rr], vr1[rr])
@@ -433,7 +437,7 @@ def fly_batch(vehicle: LaunchVehicle, conditions: Sequence[LaunchConditions], *,
         if np.any(leaving):
             rr = np.nonzero(leaving)[0]
 
-            def q_fn(st: Array, runs: Array) -> Array:
+            def q_fn(st: Array, runs: Index) -> Array:
                 _, air, rho, _ = F.air(st, runs)
                 return np.asarray(0.5 * rho * air**2 - q_exit)
 

@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from sim.vehicle import Vehicle
 from sweep.batch import MAX_BATCH_BYTES, RUNS_PER_BATCH, exact_metrics
 from sweep.fast import ProbeCache, fast_metrics
-from sweep.metrics import METRIC_NAMES, SweepResults
+from sweep.metrics import SweepResults
 from sweep.spec import SweepSpec, run_scenario
 
 
@@ -41,7 +41,4 @@ def run_chunk(spec: SweepSpec, vehicle: Vehicle, indices: Sequence[int] | NDArra
         raise ValueError(f"method must be 'fast' or 'exact', got {method!r}")
     params = {v.field: np.array([float(getattr(sc, v.field)) for sc in scenarios])
               for v in spec.varies}
-    return SweepResults(
-        index=idx, params=params,
-        **{name: np.array([getattr(mt, name) for mt in done]) for name in METRIC_NAMES},
-    )
+    return SweepResults.from_runs(idx, params, done)

@@ -165,6 +165,22 @@ class SweepResults:
     def __len__(self) -> int:
         return int(self.index.size)
 
+    @staticmethod
+    def from_runs(index: NDArray[np.int64], params: dict[str, Array],
+                  runs: Sequence[RunMetrics], extra: dict[str, Array] | None = None,
+                  ) -> SweepResults:
+        """The results of runs `index` from their drawn values and per-run metrics."""
+        def col(name: str) -> Array:
+            return np.array([getattr(mt, name) for mt in runs], dtype=float)
+
+        return SweepResults(
+            index=np.asarray(index, dtype=np.int64), params=params,
+            peak_angle_deg=col("peak_angle_deg"), peak_time_s=col("peak_time_s"),
+            exit_angle_deg=col("exit_angle_deg"), exceed_time_s=col("exceed_time_s"),
+            yaw_frequency_hz=col("yaw_frequency_hz"), exo_cone_deg=col("exo_cone_deg"),
+            vacuum_reached=col("vacuum_reached"), cone_growth_per_s=col("cone_growth_per_s"),
+            paper_extrapolation_deg=col("paper_extrapolation_deg"), extra=dict(extra or {}))
+
     def columns(self) -> dict[str, np.ndarray]:
         """Column name -> array: ``run``, the varied fields, then the metrics."""
         out: dict[str, np.ndarray] = {"run": self.index}

@@ -76,7 +76,7 @@ from sweep.fast import (
     integrate_angles,
     make_fast_plan,
 )
-from sweep.metrics import METRIC_NAMES, ConeInputs, RunMetrics, SweepResults, metrics_from_angles
+from sweep.metrics import ConeInputs, RunMetrics, SweepResults, metrics_from_angles
 from sweep.spec import Origins, SweepSpec, run_scenario
 
 Array = NDArray[np.float64]
@@ -444,10 +444,7 @@ def trajectory_chunk(spec: SweepSpec, vehicle: Vehicle, indices: NDArray[np.int6
     extra = trajectory_metrics(flown, t, stiff, damp)
     params = {v.field: np.array([float(getattr(sc, v.field)) for sc in scenarios])
               for v in spec.varies}
-    return SweepResults(
-        index=np.asarray(indices, dtype=np.int64), params=params,
-        **{name: np.array([getattr(mt, name) for mt in metrics]) for name in METRIC_NAMES},
-        extra=extra)
+    return SweepResults.from_runs(np.asarray(indices, dtype=np.int64), params, metrics, extra)
 
 
 def summary_lines(results: SweepResults) -> list[str]:
