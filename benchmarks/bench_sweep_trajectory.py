@@ -1,7 +1,7 @@
 """Benchmark: flights per second of the trajectory sweep against the single-run loop.
 
-    python benchmarks/bench_sweep_trajectory.py [--runs 1024] [--loop-runs 6] [--repeats 3]
-                                                [--chunk 256] [--no-cluster]
+    python benchmarks/bench_sweep_trajectory.py [--runs 2048] [--loop-runs 6] [--repeats 3]
+                                                [--chunk 1024] [--no-cluster]
 
 The issue's case (issue 14, "Performance": "the sweep can vary trajectory parameters
 (launch angle, thrust scale, wind) at no less than 200 flights per second on 2 cores"):
@@ -53,7 +53,11 @@ from sweep.cluster import local_client, run_sweep  # noqa: E402
 from sweep.fast import ProbeCache  # noqa: E402
 from sweep.metrics import run_metrics  # noqa: E402
 from sweep.spec import make_spec, run_scenario  # noqa: E402
-from sweep.trajectory import launch_conditions, trajectory_chunk  # noqa: E402
+from sweep.trajectory import (  # noqa: E402
+    TRAJECTORY_CHUNK_RUNS,
+    launch_conditions,
+    trajectory_chunk,
+)
 
 VARY = ["launch_elevation_deg=normal(85, 1)", "thrust_scale=normal(1, 0.02)",
         "wind_east_m_s=normal(0, 5)", "wind_north_m_s=normal(0, 5)"]
@@ -77,10 +81,10 @@ def _median_cpu(fn, repeats: int) -> tuple[float, list[float]]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=1024)
+    ap.add_argument("--runs", type=int, default=2048)
     ap.add_argument("--loop-runs", type=int, default=6)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--chunk", type=int, default=256)
+    ap.add_argument("--chunk", type=int, default=TRAJECTORY_CHUNK_RUNS)
     ap.add_argument("--no-cluster", action="store_true")
     args = ap.parse_args()
     flight = load_scenario("flight")

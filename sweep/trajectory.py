@@ -86,6 +86,11 @@ TRAJECTORY_METRIC_NAMES = (
     "burnout_alt_m", "atmosphere_exit_time_s", "vacuum_time_s", "impact_time_s",
     "impact_range_m", "impact_lat_deg", "impact_lon_deg")
 ATTITUDE_RUNS_PER_BATCH = 128  # runs integrated together (the cone inputs: 3 x R x n floats)
+# Runs per task of a trajectory sweep (`burnout sweep`'s default --chunk for it): the
+# batched trajectory's cost per run falls with the runs flown together (its numpy calls
+# are per step, not per run): 1024 runs a task were 1.3-1.4x faster than 256 (measured,
+# docs/benchmarks.md, "Trajectory sweep").
+TRAJECTORY_CHUNK_RUNS = 1024
 HORIZON_MARGIN_S = 1.0  # tables past the window, as sim.flight_aero.trajectory_vehicle
 # Shared by every run of a trajectory sweep: the batch integrator's time axis.
 SHARED_LAUNCH_FIELDS = ("pad_hold_s",)

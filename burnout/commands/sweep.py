@@ -62,7 +62,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     where.add_argument("--in-process", action="store_true", help="run without dask")
     p.add_argument("--chunk", type=_int("a number of runs per task", 1), metavar="RUNS",
                    help="runs per task (default: sweep.cluster.DEFAULT_CHUNK_RUNS, "
-                        "256)")
+                        "256; a trajectory sweep sweep.trajectory.TRAJECTORY_CHUNK_RUNS, 1024)")
     p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     p.set_defaults(run=run)
 
@@ -86,8 +86,6 @@ def run(args: argparse.Namespace) -> int:
                     duration_s="--duration", rate_hz="--rate", out="--out", chunk="--chunk",
                     scheduler="--scheduler")
 
-    if args.chunk is None:
-        args.chunk = DEFAULT_CHUNK_RUNS
     if args.out is not None and Path(args.out).suffix.lower() not in SUFFIXES:
         raise InputError(f"--out: expected a file name ending in .csv or .parquet, "
                          f"got {args.out!r}")
@@ -119,6 +117,10 @@ def run(args: argparse.Namespace) -> int:
     seed = sc.seed if args.seed is None else args.seed
     spec = make_spec(base, args.vary, args.n, seed, args.scenario, args.correlate, flags,
                      trajectory=True if flight else None)
+    if args.chunk is None:
+        from sweep.trajectory import TRAJECTORY_CHUNK_RUNS
+
+        args.chunk = TRAJECTORY_CHUNK_RUNS if spec.trajectory else DEFAULT_CHUNK_RUNS
     vehicle = load_vehicle(base.vehicle)
     tmpdir = None
     out = args.out
