@@ -10,29 +10,34 @@ Dormand-Prince 5(4) step for every run, numpy arrays with the runs on the last a
 numpy operations on (R,) arrays, whatever R, so the cost per run falls as R grows.
 
 What is shared and what is per run:
-- one step size for all runs, from the largest error estimate among the runs still in
-  flight (the standard controller: safety 0.9, factors 0.2-10, error exponent 1/5), and
-  cuts at the times where the thrust model changes form (every point of every stage's
-  thrust table, the vehicle's ignitions, separations and burnout), which are the same
-  for all runs: a thrust scale scales thrust and mass flow, not their times;
+- each run has its own step size from its own error estimate (the standard controller:
+  safety 0.9, factors 0.2-10, error exponent 1/5, steps up to MAX_STEP_S); every
+  iteration, every run still in flight takes one step, accepted or rejected, so the
+  iterations are those of the hardest run (about 260 for the Nitehawk flight) and a
+  run's numbers do not depend on the other runs of its batch (to rounding);
+- steps end at the times where the thrust model changes form (every point of every
+  stage's thrust table, the ignitions, separations and burnout), which are the same for
+  all runs: a thrust scale scales thrust and mass flow, not their times. A step ending at
+  a separation is integrated with the stage attached; the next starts without it;
 - per run: site, elevation, azimuth, rail length, thrust scale and wind;
 - shared (ValueError otherwise): pad hold, Earth and gravity model, drag switch, maximum
   time: they set the time axis or the equations' form.
 
 The mass is the closed form of `LaunchVehicle.mass_kg` (exact; `sim.trajectory`
-integrates it). On the rail only the component along it acts and the vehicle does not
-slide back: liftoff happens by itself when thrust exceeds the weight's component along
-the rail. Rail exit is latched per run after each step (the right-hand side switches
-inside a step, where the step control sees it). Events per run (rail exit, atmosphere
-exit, apogee, impact) are located on the step's dense output (the 4th-order
-Dormand-Prince interpolant) by a few Illinois iterations; states at the requested sample
-times come from the same interpolant. A run stops at impact (its state then held, its
-velocity zero), as `sim.trajectory.Trajectory.states` holds it.
+integrates the mass flow, which for a thrust scale above 1 burns past the propellant
+load: there the two differ). On the rail only the component along it acts and the
+vehicle does not slide back: liftoff happens by itself when thrust exceeds the weight's
+component along the rail. A step that leaves the rail is cut back to the rail exit,
+located on the step's dense output (the 4th-order Dormand-Prince interpolant) by
+Illinois iterations, as are the other events per run (atmosphere exit, apogee, impact);
+states at the requested sample times come from the same interpolant. A run stops at
+impact (its state then held, its velocity zero), as `sim.trajectory.Trajectory.states`
+holds it.
 
-Accuracy (tests/test_trajectory_batch.py): against `sim.trajectory.fly` with the default
-rtol 1e-8, apogee within 1e-4 relative and event times within 1 ms; the vacuum parabola
-(drag off, flat Earth, constant gravity) to 1e-6, as tests/test_trajectory.py checks the
-single path.
+Accuracy (tests/test_trajectory_batch.py): against `sim.trajectory.fly` (thrust scales
+up to 1) apogee within 1e-4 relative and event times within 10 ms (measured about 1e-6
+and under 1 ms at the default rtol 1e-8, atol 1e-6); the vacuum parabola (drag off, flat
+Earth, constant gravity) to 1e-6, as tests/test_trajectory.py checks the single path.
 """
 
 from __future__ import annotations

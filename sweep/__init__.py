@@ -10,6 +10,8 @@ the report on top of it):
 - `sweep.batch`: the exact batch path (each run's model through `sim.integrate`);
 - `sweep.coefficients`, `sweep.fast`: the fast path (shared coefficient tables, coarse
   steps after burnout; its probe tables kept in an explicit `ProbeCache`);
+- `sweep.trajectory`: the trajectory sweep (launch fields varied, or a flight scenario):
+  each run's trajectory (`sim.trajectory_batch`) and its burnout window on its own f1, f2;
 - `sweep.chunk`: one task, `run_chunk`;
 - `sweep.stats`: the failed fraction, its Wilson interval, percentiles, correlations;
 - `sweep.storage`: results files (CSV, Parquet), resume, `read_results`;
