@@ -177,7 +177,10 @@ class _Batch:
                     np.full(tf.size, len(stages) - 1, dtype=np.intp))
         thrust = np.zeros_like(tf)
         mass = np.zeros_like(tf)
+        seg_min = float(np.min(seg))
         for i, s in enumerate(stages):
+            if i + 1 < len(stages) and seg_min >= s.burn_end_s:
+                continue  # dropped by every run: it adds exact zeros to thrust and mass
             t = tf - s.ignition_s
             thrust += np.interp(t, s.thrust_n.x, s.thrust_n.y, left=0.0, right=0.0)
             burnt = np.minimum(s.thrust_n.integral(t) * self.scale / s.exhaust_speed_m_s,
