@@ -33,6 +33,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Run a scenario N times with fields drawn from distributions "
         "(--vary FIELD=normal(m,sd)|uniform(lo,hi)|lognormal(mu,sigma)|[a,b,...]|bernoulli(p)) "
         "and summarise the exo-atmospheric cone against the +-5 deg specification. "
+        "Varying a launch field (launch_elevation_deg, thrust_scale, wind_east_m_s, ...) or "
+        "sweeping a flight scenario flies each run's own trajectory and adds its metrics. "
         "See docs/sweep.md.",
     )
     p.add_argument("scenario", help="packaged scenario name or a scenario .toml file")
@@ -60,12 +62,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     where.add_argument("--in-process", action="store_true", help="run without dask")
     p.add_argument("--chunk", type=_int("a number of runs per task", 1), metavar="RUNS",
                    help="runs per task (default: sweep.cluster.DEFAULT_CHUNK_RUNS, "
-                        "256)")
+                        "256; a trajectory sweep sweep.trajectory.TRAJECTORY_CHUNK_RUNS, 1024)")
     p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     p.set_defaults(run=run)
 
 
 DEFAULT_RATE_HZ = 200.0
+WINDOW_DEFAULT_S = 6.0  # a flight scenario's burnout window before the vacuum default
 
 
 def run(args: argparse.Namespace) -> int:
@@ -83,14 +86,17 @@ def run(args: argparse.Namespace) -> int:
                     duration_s="--duration", rate_hz="--rate", out="--out", chunk="--chunk",
                     scheduler="--scheduler")
 
-    if args.chunk is None:
-        args.chunk = DEFAULT_CHUNK_RUNS
     if args.out is not None and Path(args.out).suffix.lower() not in SUFFIXES:
         raise InputError(f"--out: expected a file name ending in .csv or .parquet, "
                          f"got {args.out!r}")
     if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
         raise InputError(f"--plot: expected a file name ending in .png, got {args.plot!r}")
     sc = load_scenario(args.scenario)
+    # A flight scenario is swept by its burnout window, each run on its own trajectory
+    # (sweep.trajectory): its duration from the pad is not the window's.
+    flight = sc.flight
+    if flight:
+        sc = sc.with_overrides({"flight": False, "duration_s": WINDOW_DEFAULT_S})
     overrides: dict[str, str | float | int | bool] = {"rate_hz": args.rate or DEFAULT_RATE_HZ}
     if args.duration is not None:
         overrides["duration_s"] = args.duration
@@ -101,11 +107,20 @@ def run(args: argparse.Namespace) -> int:
         from sim.model import build_model
         from sweep.metrics import vacuum_duration_s
 
-        need = vacuum_duration_s(build_model(load_vehicle(base.vehicle), base))
+        probe = base
+        if base.aero_source == "trajectory":
+            # Tables from the trajectory over a long horizon, not extrapolated from 6 s.
+            probe = base.with_overrides({"duration_s": max(base.duration_s, 120.0)})
+        need = vacuum_duration_s(build_model(load_vehicle(base.vehicle), probe))
         if need > base.duration_s:
             base = base.with_overrides({"duration_s": need})
     seed = sc.seed if args.seed is None else args.seed
-    spec = make_spec(base, args.vary, args.n, seed, args.scenario, args.correlate, flags)
+    spec = make_spec(base, args.vary, args.n, seed, args.scenario, args.correlate, flags,
+                     trajectory=True if flight else None)
+    if args.chunk is None:
+        from sweep.trajectory import TRAJECTORY_CHUNK_RUNS
+
+        args.chunk = TRAJECTORY_CHUNK_RUNS if spec.trajectory else DEFAULT_CHUNK_RUNS
     vehicle = load_vehicle(base.vehicle)
     tmpdir = None
     out = args.out
@@ -124,6 +139,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"resumed {args.out}: {outcome.skipped} runs already there, "
               f"{outcome.computed} computed")
     print(summary_table(spec.definition(), summary))
+    if spec.trajectory:
+        from sweep.trajectory import summary_lines
+
+        print("\n".join(summary_lines(outcome.results)))
     if args.out:
         print(f"wrote {args.out}")
     if args.plot:
