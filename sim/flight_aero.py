@@ -52,6 +52,12 @@ class TrajectoryAero:
     jet_damping_n_m_s_rad: Array
     thrust_n: Array
 
+    def until(self, tau_s: float) -> TrajectoryAero:
+        """The tables up to the first point at or after `tau_s` (at least two points)."""
+        n = max(2, int(np.searchsorted(self.tau_s, tau_s - 1e-9)) + 1)
+        return TrajectoryAero(*(np.asarray(getattr(self, f.name))[:n]
+                                for f in dataclasses.fields(self)))
+
 
 def launch_vehicle_of(vehicle: Vehicle) -> LaunchVehicle:
     """The ``[flight]`` section of the vehicle's file (InputError if it has none)."""
@@ -66,12 +72,14 @@ def fly_scenario(vehicle: Vehicle, scenario: object) -> Trajectory:
     return fly(launch_vehicle_of(vehicle), conditions_from(values))
 
 
-def derive(vehicle: Vehicle, trajectory: Trajectory, horizon_s: float) -> TrajectoryAero:
-    """Coefficients from burnout to `horizon_s` after it (or the end of the flight)."""
+def derive(vehicle: Vehicle, trajectory: Trajectory, horizon_s: float, *,
+           step_s: float = TABLE_STEP_S) -> TrajectoryAero:
+    """Coefficients from burnout to `horizon_s` after it (or the end of the flight), every
+    `step_s` of attitude time."""
     lv = trajectory.vehicle
     t_b = trajectory.burnout_s
-    span = min(horizon_s, trajectory.end_s - t_b - TABLE_STEP_S)
-    tau = np.arange(0.0, max(span, 2 * TABLE_STEP_S) + 0.5 * TABLE_STEP_S, TABLE_STEP_S)
+    span = min(horizon_s, trajectory.end_s - t_b - step_s)
+    tau = np.arange(0.0, max(span, 2 * step_s) + 0.5 * step_s, step_s)
     tr = trajectory.sample(t_b + tau)
     tf = t_b + tau - trajectory.conditions.pad_hold_s
     k = tr.dynamic_pressure_pa * vehicle.reference_area_m2 * vehicle.diameter_m \
@@ -98,7 +106,13 @@ def trajectory_vehicle(vehicle: Vehicle, scenario: object) -> Vehicle:
 
 def with_trajectory_aero(vehicle: Vehicle, trajectory: Trajectory, horizon_s: float) -> Vehicle:
     """`vehicle` with f1, f2 and the thrust of `trajectory`, `horizon_s` past burnout."""
-    a = derive(vehicle, trajectory, horizon_s)
+    return vehicle_with_aero(vehicle, derive(vehicle, trajectory, horizon_s))
+
+
+def vehicle_with_aero(vehicle: Vehicle, a: TrajectoryAero) -> Vehicle:
+    """`vehicle` with the tables of `a` as its f1, f2 and thrust (past the last point
+    the restoring and damping curves continue their exponential decay, the jet damping
+    and the thrust are zero)."""
     tau = tuple(a.tau_s)
     return dataclasses.replace(
         vehicle,

@@ -14,34 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.flight import FlightRun, lateral_axes
-from sim.model import Observation
+from sim.flight import FlightRun
 from sim.sensors.barometer import Barometer, BaroReadings
 from sim.sensors.gps import Gps, GpsReadings
 from sim.sensors.magnetometer import Magnetometer, field_enu
-from sim.trajectory import FlightTrack
 
 Array = NDArray[np.float64]
-
-
-def body_axes_enu(track: FlightTrack, obs: Observation) -> Array:
-    """Rows: the rolling body's x, y, z axes in ENU, (n, 3, 3).
-
-    The aeroballistic frame of the track (`sim.flight.lateral_axes`) turned by the
-    model's pitch r2 (about y) and yaw r3 (about z), to first order in the angles as the
-    model is linear in them, then rolled by the roll angle about the body axis.
-    """
-    x, y, z = lateral_axes(track)
-    r2 = np.asarray(obs.pitch_rad)[:, None]
-    r3 = np.asarray(obs.yaw_rad)[:, None]
-    xb = x + r3 * y - r2 * z
-    xb /= np.linalg.norm(xb, axis=1)[:, None]
-    yn = y - np.sum(y * xb, axis=1)[:, None] * xb
-    yn /= np.linalg.norm(yn, axis=1)[:, None]
-    zn = np.cross(xb, yn)
-    c = np.cos(obs.roll_angle_rad)[:, None]
-    s = np.sin(obs.roll_angle_rad)[:, None]
-    return np.stack([xb, c * yn + s * zn, -s * yn + c * zn], axis=1)
 
 
 @dataclass(frozen=True)
@@ -77,10 +55,10 @@ def measure_flight(run: FlightRun, rng: np.random.Generator, *, barometer: str =
                    gps: str = "cocom-generic", magnetometer: str = "lis3mdl") -> FlightReadings:
     """The flight instruments' readings over `run` (preset names or .toml paths)."""
     streams = rng.spawn(3)
-    tk, obs = run.track, run.observation
+    tk = run.track
     baro = Barometer.from_preset(barometer, streams[0]).measure(tk.t_s, tk.pressure_pa)
     fixes = Gps.from_preset(gps, run.trajectory.conditions.site, streams[1]).measure(
         run.trajectory.sample, float(tk.t_s[0]), float(tk.t_s[-1]))
     mag = Magnetometer.from_preset(magnetometer, streams[2]).measure(
-        body_axes_enu(tk, obs), field_enu(tk.alt_msl_m))
+        run.body_axes_enu, field_enu(tk.alt_msl_m))
     return FlightReadings(baro, fixes, mag)

@@ -101,34 +101,49 @@ class Barometer:
         p = np.asarray(pressure_pa, dtype=float)
         s = self.spec
         n = t.size
-        out_p = np.empty(n)
-        out_t = np.empty(n)
-        upd = np.zeros(n, dtype=bool)
-        sat = np.zeros(n, dtype=bool)
         period = 1.0 / s.rate_hz
-        for i in range(n):
-            if self._lagged is None or self._last_t is None:
-                self._lagged = float(p[i])
-                self._next_update_s = float(t[i])
+        # The vent lag and the conversion clock are recurrences: one pass on Python
+        # floats (the same IEEE arithmetic as numpy scalars, a tenth of the cost over a
+        # whole flight's samples); the conversions then vectorised, their draws taken
+        # in the order a sample-by-sample loop takes them (noise, temperature, ...).
+        lagged_out = [0.0] * n
+        updates: list[int] = []
+        lagged, last_t, next_up = self._lagged, self._last_t, self._next_update_s
+        for i, (ti, pi) in enumerate(zip(t.tolist(), p.tolist(), strict=True)):
+            if lagged is None or last_t is None:
+                lagged = pi
+                next_up = ti
             elif s.lag_s > 0:
-                a = 1.0 - math.exp(-(t[i] - self._last_t) / s.lag_s)
-                self._lagged += a * (float(p[i]) - self._lagged)
+                lagged += (1.0 - math.exp(-(ti - last_t) / s.lag_s)) * (pi - lagged)
             else:
-                self._lagged = float(p[i])
-            self._last_t = float(t[i])
-            assert self._next_update_s is not None
-            if t[i] >= self._next_update_s - 1e-9:
-                raw = self._lagged + s.noise_pa * float(self.rng.standard_normal())
-                clipped = min(max(raw, s.range_min_pa), s.range_max_pa)
-                if s.resolution_pa > 0:
-                    clipped = round(clipped / s.resolution_pa) * s.resolution_pa
-                temp = s.bay_temperature_k - 273.15 + s.temperature_noise_k * float(
-                    self.rng.standard_normal())
-                self._held = (clipped, temp, raw != min(max(raw, s.range_min_pa),
-                                                        s.range_max_pa))
-                upd[i] = True
-                self._next_update_s += period * max(1, math.floor(
-                    (t[i] - self._next_update_s) / period + 1e-9) + 1)
-            out_p[i], out_t[i], sat[i] = self._held
+                lagged = pi
+            last_t = ti
+            lagged_out[i] = lagged
+            assert next_up is not None
+            if ti >= next_up - 1e-9:
+                updates.append(i)
+                next_up += period * max(1, math.floor((ti - next_up) / period + 1e-9) + 1)
+        self._lagged, self._last_t, self._next_update_s = lagged, last_t, next_up
+        upd = np.zeros(n, dtype=bool)
+        idx = np.asarray(updates, dtype=int)
+        upd[idx] = True
+        draws = self.rng.standard_normal(2 * idx.size)
+        raw = np.asarray(lagged_out)[idx] + s.noise_pa * draws[0::2]
+        clipped = np.minimum(np.maximum(raw, s.range_min_pa), s.range_max_pa)
+        sat_u = raw != clipped
+        if s.resolution_pa > 0:
+            clipped = np.rint(clipped / s.resolution_pa) * s.resolution_pa
+        temp = s.bay_temperature_k - 273.15 + s.temperature_noise_k * draws[1::2]
+        # Held between conversions: each sample takes the latest conversion's values
+        # (before the first one of this call, the previous call's held reading).
+        which = np.cumsum(upd) - 1
+        held_p = np.concatenate([[self._held[0]], clipped])
+        held_t = np.concatenate([[self._held[1]], temp])
+        held_s = np.concatenate([[self._held[2]], sat_u])
+        out_p = held_p[which + 1]
+        out_t = held_t[which + 1]
+        sat = held_s[which + 1].astype(bool)
+        if n:
+            self._held = (float(out_p[-1]), float(out_t[-1]), bool(sat[-1]))
         alt = pressure_altitude_m(np.maximum(out_p, 1e-3))
         return BaroReadings(t, out_p, out_t, alt, upd, sat)
