@@ -169,6 +169,10 @@ def event_time(trace: Trace, is_simulation: bool = False) -> tuple[float, str]:
         t = phase_event(trace)
         if t is not None:
             return t, "phase boost->coast"
+    elif "burnout_s" in trace.metadata:
+        # A whole-flight simulation knows its (last stage's) burnout; the accelerometer
+        # of a multi-stage flight would find the first stage's.
+        return float(trace.metadata["burnout_s"]), "the simulated flight's burnout"
     # The simulation's body x axis is the thrust axis by construction.
     ch = ("accel_x_m_s2" if is_simulation and "accel_x_m_s2" in trace.channels
           else axial_channel(trace))

@@ -13,6 +13,11 @@ Entity paths (timeline ``time``, a duration in seconds on the simulation's time 
     /spectrogram/recorded/{x,y,z}  short-time power spectrum (static image: frequency
                               up, time right, dB), its axes described in .../axes
     /channels/<name>          further numeric channels (--channels)
+    /flight/{recorded,simulated}/{altitude,speed,accel}  with a whole-flight simulation
+                              (replay.flight_compare): altitude above the pad (m), climb
+                              rate (m/s), axial acceleration (m/s^2), both on the
+                              simulation's time base after the alignment; with several
+                              recordings /flight/<name>/... per file
     /phases                   flight-phase transitions and burnout (TextLog)
     /metrics                  the metrics report (markdown code block, static): source,
                               choices, alignment and confidence, table, warnings
@@ -39,6 +44,9 @@ Array = NDArray[np.float64]
 AXES = ("x", "y", "z")
 COLORS = {"recorded": (31, 119, 180), "simulated": (255, 127, 14), "residual": (120, 120, 120),
           "threshold": (214, 39, 40), "band": (255, 187, 120)}
+FLIGHT_UNITS = {"altitude": "m", "speed": "m/s", "accel": "m/s^2"}
+FLIGHT_NAMES = {"altitude": "altitude above the pad", "speed": "climb rate",
+                "accel": "axial acceleration"}
 _PALETTE = ((44, 160, 44), (148, 103, 189), (140, 86, 75), (227, 119, 194), (23, 190, 207),
             (188, 189, 34), (127, 127, 127))
 
@@ -74,6 +82,8 @@ class OverlayData:
     band: tuple[Array, dict[str, Array], dict[str, Array], str] | None = None  # t, lo, hi, label
     spectrograms: dict[str, tuple[Array, Array, Array]] = field(default_factory=dict)
     channels: dict[str, tuple[Array, Array]] = field(default_factory=dict)  # name -> (t, y)
+    # "recorded/altitude", "simulated/speed", "<name>/accel" ... -> (t, y)
+    flight: dict[str, tuple[Array, Array]] = field(default_factory=dict)
 
 
 def _series(rec: rr.RecordingStream, path: str, t: Array, y: Array) -> int:
@@ -123,6 +133,12 @@ def blueprint(has_sim: bool, data: OverlayData | None = None) -> rrb.Blueprint:
                                       name=f"spectrogram {key.split('/')[-1]} (Hz up, time right)")
                     for key in data.spectrograms]
     views.append(rrb.Tabs(*spectra) if len(spectra) > 1 else spectra[0])
+    if data is not None and data.flight:
+        for q, unit in FLIGHT_UNITS.items():
+            paths = [f"/flight/{k}" for k in data.flight if k.endswith("/" + q)]
+            if paths:
+                views.append(rrb.TimeSeriesView(origin="/", contents=paths,
+                                                name=f"{FLIGHT_NAMES[q]} ({unit})"))
     if data is not None and data.channels:
         views.append(rrb.TimeSeriesView(origin="/channels", name="other channels"))
     side = rrb.Vertical(rrb.TextLogView(origin="/phases", name="phases"),
@@ -204,6 +220,12 @@ def write_rrd(data: OverlayData, path: str | Path, application_id: str = "burnou
     for name, (ts, y) in data.channels.items():
         p = f"/channels/{entity_name(name)}"
         _style(rec, p, f"{data.label} {name}", COLORS["recorded"])
+        counts[p] = _series(rec, p, ts, y)
+    for key, (ts, y) in data.flight.items():
+        p = f"/flight/{key}"
+        who, _, q = key.rpartition("/")
+        color = COLORS["simulated"] if who == "simulated" else COLORS["recorded"]
+        _style(rec, p, f"{data.label if who == 'recorded' else who} {FLIGHT_NAMES[q]}", color)
         counts[p] = _series(rec, p, ts, y)
     for key, (ts, fs, power) in data.spectrograms.items():
         p = f"/spectrogram/{key}"

@@ -20,6 +20,13 @@ from numpy.typing import NDArray
 
 from replay.align import Alignment, align_auto, align_event, common_time_base, resample
 from replay.common import GYRO, warnings_of
+from replay.flight_compare import (
+    FlightMetrics,
+    compare_channels,
+    flight_channels,
+    recorded_span,
+    simulated_channels,
+)
 from replay.metrics import Metrics, compare
 from sim.errors import InputError
 from telemetry.trace import Trace
@@ -53,6 +60,11 @@ class Flight:
     metrics: Metrics
     warnings: tuple[str, ...] = ()
     outside_band: dict[str, float] = field(default_factory=dict)
+    # A whole-flight simulation (replay.flight_compare): altitude, climb rate and axial
+    # acceleration of each side, quantity -> (times on the simulation's base, values).
+    flight_recorded: dict[str, tuple[Array, Array]] = field(default_factory=dict)
+    flight_simulated: dict[str, tuple[Array, Array]] = field(default_factory=dict)
+    flight_metrics: FlightMetrics | None = None
 
 
 def parse_offset(text: str) -> float:
@@ -139,7 +151,12 @@ def compare_flight(label: str, recorded: Trace, simulated: Trace | None, how: st
                                  "confidence": alignment.confidence,
                                  "detail": alignment.detail},
                       warnings=warns, source=source, outside_band=outside)
-    return Flight(label, recorded, alignment, t, rec_c, sim_c, metrics, tuple(warns), outside)
+    fl_rec = flight_channels(recorded, alignment.offset_s)
+    fl_sim = simulated_channels(simulated) if simulated is not None else {}
+    fl_metrics = (compare_channels(fl_rec, fl_sim, recorded_span(fl_rec))
+                  if fl_rec and fl_sim else None)
+    return Flight(label, recorded, alignment, t, rec_c, sim_c, metrics, tuple(warns), outside,
+                  fl_rec, fl_sim, fl_metrics)
 
 
 def unique_labels(paths: list[str]) -> list[str]:

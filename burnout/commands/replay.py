@@ -18,8 +18,8 @@ from sim.errors import InputError
 # Flight channels drawn by default when a recording has them: Altus Metrum exports
 # height and speed (the axial accelerometer is read as axial_accel_m_s2), burnout
 # simulate flight's alt_msl_m, speed_m_s and axial_specific_force_m_s2.
-FLIGHT_CHANNELS = ("height", "speed", "axial_accel_m_s2", "alt_msl_m", "speed_m_s",
-                   "axial_specific_force_m_s2")
+FLIGHT_CHANNELS = ("height", "speed", "velocity", "axial_accel_m_s2", "alt_msl_m",
+                   "speed_m_s", "axial_specific_force_m_s2")
 
 # The replay library's argument names (the origins of its InputErrors) -> the flags that
 # carry them: `replay.load.load_recording`/`remap_axes`/`load_simulation`,
@@ -97,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
+    from replay.flight_compare import RECORDED_CHANNELS, flight_trace
     from replay.load import load_recording, load_simulation, remap_axes, simulate_scenario
     from replay.session import compare_flight, flights_table, parse_offset, unique_labels
 
@@ -110,7 +111,8 @@ def _replay(args: argparse.Namespace) -> int:
     channels = tuple(c.strip() for c in (args.channels or "").split(",") if c.strip())
     # Without --channels: the flight's altitude, speed and acceleration where the log has
     # them (issue 14 item 5), drawn beside the gyro traces on the same alignment.
-    wanted = channels or FLIGHT_CHANNELS
+    # The flight comparison's channels are read whatever is drawn (replay.flight_compare).
+    wanted = tuple(dict.fromkeys((*(channels or FLIGHT_CHANNELS), *RECORDED_CHANNELS)))
     labels = unique_labels(args.recorded)
     recs = []
     for path, label in zip(args.recorded, labels, strict=True):
@@ -129,7 +131,12 @@ def _replay(args: argparse.Namespace) -> int:
     if args.sim:
         sim = load_simulation(args.sim)
     elif args.scenario:
-        sim = simulate_scenario(args.scenario, args.sensors)
+        from sim.scenario import load_scenario
+
+        # A flight scenario is flown whole (sim.flight): its altitude, climb rate and
+        # axial acceleration are then compared beside the gyro traces.
+        sim = (flight_trace(args.scenario, args.sensors) if load_scenario(args.scenario).flight
+               else simulate_scenario(args.scenario, args.sensors))
     band = None
     if args.vary:
         from replay.band import simulate_band
@@ -149,11 +156,14 @@ def _replay(args: argparse.Namespace) -> int:
         print(flights[0].metrics.table())
     else:
         print(flights_table(flights))
+    for fl in flights:
+        if fl.flight_metrics is not None:
+            print((f"{fl.label}: " if len(flights) > 1 else "") + fl.flight_metrics.table())
     if args.json:
         import json
 
-        text = (flights[0].metrics.to_json() if len(flights) == 1 else
-                "[\n" + ",\n".join(fl.metrics.to_json() for fl in flights) + "\n]")
+        text = (_metrics_json(flights[0]) if len(flights) == 1 else
+                "[\n" + ",\n".join(_metrics_json(fl) for fl in flights) + "\n]")
         json.loads(text)  # a list of the same objects, valid JSON
         _write(args.json, lambda p: Path(p).write_text(text + "\n"))
     if (args.serve or args.spawn) and not args.rrd:
@@ -195,6 +205,18 @@ def _replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def _metrics_json(fl) -> str:
+    """The flight's metrics as JSON, with the whole-flight comparison under "flight"."""
+    import json
+
+    text = fl.metrics.to_json()
+    if fl.flight_metrics is None:
+        return text
+    obj = json.loads(text)
+    obj["flight"] = fl.flight_metrics.as_dict()
+    return json.dumps(obj, indent=2, sort_keys=True)
+
+
 def _reader_warnings(fl) -> list[str]:
     from replay.common import warnings_of
 
@@ -218,6 +240,8 @@ def _describe(path: str, rec) -> None:
 
 def _overlay_data(flights, band, channels: tuple[str, ...], title: str):
     """The Rerun overlay's data: the first flight in full, the others as overlays."""
+    import numpy as np
+
     from replay.common import phases_of
     from replay.metrics import coning_envelope, dominant_frequency, spectrogram
     from replay.overlay import OtherFlight, OverlayData
@@ -246,11 +270,28 @@ def _overlay_data(flights, band, channels: tuple[str, ...], title: str):
     chans = {f"{fl.label}/{c}" if len(flights) > 1 else c:
              (fl.source.t_s + fl.alignment.offset_s, fl.source.channels[c])
              for fl in flights for c in channels if c in fl.source.channels}
-    text = "\n\n".join(fl.metrics.report() for fl in flights)
+    text = "\n\n".join(fl.metrics.report() + ("\n" + fl.flight_metrics.table()
+                                               if fl.flight_metrics is not None else "")
+                       for fl in flights)
+    flight: dict = {}
+    if first.flight_simulated:
+        from replay.overlay import entity_name
+
+        for fl in flights:
+            who = "recorded" if len(flights) == 1 else entity_name(fl.label)
+            flight.update({f"{who}/{q}": v for q, v in fl.flight_recorded.items()})
+        flight.update({f"simulated/{q}": v for q, v in first.flight_simulated.items()})
+        m = first.flight_metrics
+        if m is not None:
+            for who, t_ap, alt in (("recorded", m.t_apogee_recorded_s, m.apogee_recorded_m),
+                                   ("simulated", m.t_apogee_simulated_s, m.apogee_simulated_m)):
+                if np.isfinite(t_ap):
+                    phases.append((t_ap, f"apogee ({who}) {alt:.0f} m above the pad"))
+        phases.sort()
     band_t = (band.t_s, band.lo, band.hi, band.label) if band is not None else None
     return OverlayData(t, recd, simd, env_r, env_s, unit, first.metrics.envelope_threshold,
                        spectrum, phases, text, title, first.label, others, band_t, grams,
-                       chans)
+                       chans, flight)
 
 
 def _write(path: str, fn) -> None:
