@@ -1,14 +1,28 @@
-"""Benchmark: the whole-flight trajectory, and a whole-flight `burnout simulate`, beside RocketPy.
+"""Benchmark: the whole-flight trajectory, the precompute before `burnout run flight`, and
+a whole-flight `burnout simulate`, beside RocketPy.
 
-    python benchmarks/bench_trajectory.py [--repeats N]
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_trajectory.py [--repeats N] [--starts N]
 
-Prints medians of N repeats for: the two-stage nitehawk9 trajectory from the pad to
-impact (sim.trajectory.fly), the same sampled at 100 Hz, the whole-flight simulation
-of the packaged `flight` scenario at 100 Hz (trajectory + rigid attitude model from
-burnout, what `burnout simulate flight` computes), and, in the same run, the single-stage
-check vehicle to apogee in burnout and in RocketPy (6 DOF, rtol 1e-8: the flight of
-docs/trajectory-comparison.md). Targets (issue 14): trajectory < 0.5 s; whole-flight
-simulate at 100 Hz < 2 s.
+CPU-time medians (`time.process_time`: a loaded shared machine slows the wall clock far
+more) of N repeats, each figure beside the trajectory alone measured in the same run:
+
+- the nitehawk9 trajectory from the pad to impact (sim.trajectory.fly): the baseline;
+- the same sampled at 100 Hz;
+- `sim.flight.simulate_flight` of the packaged `flight` scenario at 100 Hz (trajectory,
+  f1/f2 tables to the vacuum hand-over, the paper's model to it, the torque-free closed
+  form after): what `burnout simulate flight` computes;
+- the whole precompute of `burnout run flight` (`telemetry.flight_feed.build_flight`:
+  the above plus barometer, GPS and magnetometer);
+- the same attitude with the linear model integrated over the whole flight (the
+  pre-closed-form cost, `closed_form=False`), for the ratio;
+- time to first sample of `burnout run flight` (wall time from the spawn to its first
+  ATTITUDE on a loopback UDP socket) against `burnout run` of the paper scenario in the
+  same rounds: the difference is what the flight adds before the pacer starts;
+- the single-stage check vehicle in burnout and in RocketPy (6 DOF, rtol 1e-8, to
+  apogee), as docs/trajectory-comparison.md flies it.
+
+Targets (issue 14): trajectory < 0.5 s before a real-time run; whole-flight simulate at
+100 Hz < 2 s. The load average is printed with the figures.
 """
 
 from __future__ import annotations
@@ -17,11 +31,17 @@ import argparse
 import importlib.util
 import os
 import platform
+import signal
+import socket
+import statistics
+import subprocess
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
-from timing import timed  # benchmarks/timing.py (scripts run from their folder)
 
 from sim.flight import simulate_flight
 from sim.launch import LaunchConditions
@@ -29,8 +49,22 @@ from sim.launch_vehicle import load_launch_vehicle
 from sim.scenario import load_scenario
 from sim.trajectory import fly
 from sim.vehicle import load_vehicle
+from telemetry.flight_feed import build_flight
 
 ROOT = Path(__file__).resolve().parents[1]
+ATTITUDE_ID = 30
+T = TypeVar("T")
+
+
+def cpu(fn: Callable[[], T], repeats: int) -> tuple[float, T]:
+    """Median CPU time (s) of `repeats` calls after one untimed warm-up, and a result."""
+    out = fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.process_time()
+        out = fn()
+        times.append(time.process_time() - t0)
+    return statistics.median(times), out
 
 
 def _comparison():
@@ -43,31 +77,87 @@ def _comparison():
     return mod
 
 
+def _is_attitude(data: bytes) -> bool:
+    if data[:1] == b"\xfd" and len(data) >= 10:
+        return data[7] | data[8] << 8 | data[9] << 16 == ATTITUDE_ID
+    return data[:1] == b"\xfe" and len(data) >= 6 and data[5] == ATTITUDE_ID
+
+
+def first_sample_s(scenario: str, timeout_s: float = 60.0) -> float:
+    """Wall time from spawning `burnout run SCENARIO` to its first ATTITUDE."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(0.05)
+    port = sock.getsockname()[1]
+    cmd = [sys.executable, "-m", "burnout", "run", scenario, "--no-mcap", "--duration", "30",
+           "--mavlink", f"udpout:127.0.0.1:{port}"]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
+    try:
+        while time.perf_counter() - t0 < timeout_s:
+            try:
+                data = sock.recv(65536)
+            except TimeoutError:
+                continue
+            if _is_attitude(data):
+                return time.perf_counter() - t0
+        raise RuntimeError("no ATTITUDE within the time-out")
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        sock.close()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--starts", type=int, default=3, help="rounds of the start-up timing")
+    ap.add_argument("--no-rocketpy", action="store_true")
     args = ap.parse_args()
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()}, numpy {np.__version__}")
+          f"Python {platform.python_version()}, numpy {np.__version__}; load average "
+          f"{os.getloadavg()[0]:.1f} at the start")
     lv = load_launch_vehicle("nitehawk9")
     cond = LaunchConditions(pad_hold_s=2.0)
-    t_fly, tr = timed(lambda: fly(lv, cond), args.repeats)
+    t_fly, tr = cpu(lambda: fly(lv, cond), args.repeats)
     grid = np.arange(0.0, tr.end_s, 0.01)
-    t_sample, _ = timed(lambda: tr.sample(grid), args.repeats)
-    print(f"nitehawk9 trajectory pad to impact ({tr.end_s:.0f} s, {tr.integration_steps} "
-          f"steps): {t_fly * 1e3:.0f} ms (target < 500 ms); sampled at 100 Hz "
-          f"({grid.size} samples): {t_sample * 1e3:.0f} ms")
+    t_sample, _ = cpu(lambda: tr.sample(grid), args.repeats)
     sc, veh = load_scenario("flight"), load_vehicle("nitehawk9")
-    t_sim, run = timed(lambda: simulate_flight(sc, veh), args.repeats)
-    print(f"whole-flight simulation, 100 Hz ({len(run.track)} samples): {t_sim * 1e3:.0f} ms "
+    t_sim, run = cpu(lambda: simulate_flight(sc, veh), args.repeats)
+    t_pre, _ = cpu(lambda: build_flight(sc, veh, 0), args.repeats)
+    t_int, _ = cpu(lambda: simulate_flight(sc, veh, closed_form=False), args.repeats)
+    print(f"trajectory pad to impact ({tr.end_s:.0f} s, {tr.integration_steps} steps): "
+          f"{t_fly * 1e3:.0f} ms CPU (target < 500 ms); sampled at 100 Hz ({grid.size}): "
+          f"{t_sample * 1e3:.0f} ms")
+    print(f"simulate_flight, 100 Hz ({len(run.track)} samples, torque-free from "
+          f"{run.vacuum_s:.2f} s): {t_sim * 1e3:.0f} ms CPU = {t_sim / t_fly:.2f} x trajectory "
           "(target < 2000 ms)")
+    print(f"run-flight precompute (build_flight): {t_pre * 1e3:.0f} ms CPU = "
+          f"{t_pre / t_fly:.2f} x trajectory")
+    print(f"same attitude, linear model integrated to impact: {t_int * 1e3:.0f} ms CPU = "
+          f"{t_int / t_fly:.2f} x trajectory ({t_int / t_sim:.1f} x simulate_flight)")
+    print(f"load average {os.getloadavg()[0]:.1f}")
+    paper, flight = [], []
+    for _ in range(args.starts):
+        paper.append(first_sample_s("rigid-normal"))
+        flight.append(first_sample_s("flight"))
+    mp, mf = statistics.median(paper), statistics.median(flight)
+    print(f"first ATTITUDE, wall (median of {args.starts}): burnout run flight {mf:.2f} s, "
+          f"burnout run rigid-normal {mp:.2f} s, difference {mf - mp:+.2f} s; load average "
+          f"{os.getloadavg()[0]:.1f}")
+    if args.no_rocketpy:
+        return
     tc = _comparison()
     single = load_launch_vehicle(tc.VEHICLE)
-    t_ours, _ = timed(lambda: fly(single, tc.CONDITIONS), args.repeats)
-    t_rp, _ = timed(lambda: tc.rocketpy_flight(single, tc.CONDITIONS),
-                    max(1, args.repeats // 2))
-    print(f"single-stage check vehicle to apogee: burnout {t_ours * 1e3:.1f} ms (to impact), "
-          f"RocketPy {t_rp * 1e3:.0f} ms (to apogee); ratio {t_rp / t_ours:.0f}x")
+    t_ours, _ = cpu(lambda: fly(single, tc.CONDITIONS), args.repeats)
+    t_rp, _ = cpu(lambda: tc.rocketpy_flight(single, tc.CONDITIONS), max(1, args.repeats // 2))
+    print(f"single-stage check vehicle: burnout {t_ours * 1e3:.1f} ms CPU (to impact), "
+          f"RocketPy {t_rp * 1e3:.0f} ms (to apogee); ratio {t_rp / t_ours:.0f}x; load "
+          f"average {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":

@@ -233,8 +233,11 @@ def _closed_form_applies(model: AttitudeModel, tau_v: float, tau_end: float) -> 
 
 
 def simulate_flight(scenario: Scenario, vehicle: Vehicle,
-                    elastic: ElasticCoupling | None = None) -> FlightRun:
-    """Fly `scenario` (its launch fields) from the pad for `duration_s` or to impact."""
+                    elastic: ElasticCoupling | None = None, *,
+                    closed_form: bool = True) -> FlightRun:
+    """Fly `scenario` (its launch fields) from the pad for `duration_s` or to impact.
+    `closed_form` False integrates the linear model through the vacuum coast even where
+    the torque-free closed form applies (the slower path, for comparison)."""
     traj = fly_scenario(vehicle, scenario)
     dt = 1.0 / scenario.rate_hz
     t_b = traj.burnout_s
@@ -271,7 +274,7 @@ def simulate_flight(scenario: Scenario, vehicle: Vehicle,
         if not math.isnan(tau_v) and math.ceil(tau_v / dt - 1e-9) < n_post:
             n_a = max(1, math.ceil(tau_v / dt - 1e-9))
             vacuum_s = t_b + n_a * dt
-            closed = _closed_form_applies(model, n_a * dt, n_post * dt)
+            closed = closed_form and _closed_form_applies(model, n_a * dt, n_post * dt)
         obs, R = _attitude_after_burnout(model, sc, post_track, dt, n_a, closed)
         parts.append(dataclasses.replace(obs, t_s=t_b + obs.t_s))
         axes.append(R)
@@ -291,7 +294,7 @@ def _attitude_after_burnout(model: AttitudeModel, sc: Scenario, track: FlightTra
     n_post = len(track) - 1
     F = path_frame(track)
     tau = np.arange(n_post + 1) * dt
-    wf = frame_rates(F, tau)
+    wf = frame_rates(F[: n_a + 2], tau[: n_a + 2])  # only stage 2 turns with the path
     f_enu = np.column_stack([track.specific_force_east_m_s2, track.specific_force_north_m_s2,
                              track.specific_force_up_m_s2])
     span = n_a if closed else n_post

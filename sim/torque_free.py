@@ -30,14 +30,26 @@ Array = NDArray[np.float64]
 
 
 def rotations_about(axis: ArrayLike, angle_rad: ArrayLike) -> Array:
-    """Rodrigues' rotation by each angle (n,) about one unit `axis` (3,): (n, 3, 3)."""
+    """Rodrigues' rotation by each angle (n,) about one unit `axis` (3,): (n, 3, 3),
+    c I + s [u]x + (1 - c) u u^T written out element by element (no (n, 3, 3)
+    temporaries: a whole flight's samples at once)."""
     u = np.asarray(axis, dtype=float)
     u = u / np.linalg.norm(u)
     a = np.atleast_1d(np.asarray(angle_rad, dtype=float))
-    K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-    s = np.sin(a)[:, None, None]
-    c = np.cos(a)[:, None, None]
-    return np.eye(3)[None] + s * K[None] + (1.0 - c) * (K @ K)[None]
+    s, c = np.sin(a), np.cos(a)
+    k = 1.0 - c
+    x, y, z = (float(v) for v in u)
+    out = np.empty((a.size, 3, 3))
+    out[:, 0, 0] = c + k * x * x
+    out[:, 0, 1] = k * x * y - s * z
+    out[:, 0, 2] = k * x * z + s * y
+    out[:, 1, 0] = k * x * y + s * z
+    out[:, 1, 1] = c + k * y * y
+    out[:, 1, 2] = k * y * z - s * x
+    out[:, 2, 0] = k * x * z - s * y
+    out[:, 2, 1] = k * y * z + s * x
+    out[:, 2, 2] = c + k * z * z
+    return out
 
 
 def zyx_matrix(roll_rad: ArrayLike, pitch_rad: ArrayLike, yaw_rad: ArrayLike) -> Array:
