@@ -136,8 +136,8 @@ def test_angular_momentum_and_cone_are_conserved_to_impact(nominal):
 def test_the_body_stays_inertially_fixed_while_the_flight_path_turns(quiet):
     """With no disturbance the residual cone after exit is the flight path's turning rate
     at the hand-over: the wire's quaternion keeps the body x axis within twice that cone
-    (0.2 deg here) of its hand-over direction through apogee, where the flight path has
-    turned to horizontal and the angle of attack is the hand-over's flight-path angle."""
+    (0.2 deg here) of its hand-over direction to impact, while the flight path turns over:
+    horizontal at apogee, where the angle of attack is then the axis's elevation."""
     run, o = quiet, quiet.observation
     i0 = int(np.searchsorted(o.t_s, run.vacuum_s - 1e-9))
     i_ap = int(np.searchsorted(o.t_s, run.trajectory.event_time("apogee")))
@@ -147,8 +147,15 @@ def test_the_body_stays_inertially_fixed_while_the_flight_path_turns(quiet):
     x0 = _wire_body_x(run, i0)
     for i in np.linspace(i0, len(o.t_s) - 1, 60).astype(int):
         assert math.acos(min(1.0, float(_wire_body_x(run, i) @ x0))) < 2 * cone + 1e-6
-    gamma_v = math.degrees(run.track.flight_path_angle_rad[i0])
-    assert abs(run.angle_of_attack_deg()[i_ap] - gamma_v) < 2 * math.degrees(cone) + 0.05
+    # At apogee the velocity is horizontal: the angle of attack is the hand-over axis's
+    # elevation above the local horizontal there (the spherical Earth's up at the
+    # apogee position: 0.3 deg off the pad's up this far downrange).
+    tk, site = run.track, run.trajectory.conditions.site
+    up = np.array([tk.east_m[i_ap], tk.north_m[i_ap],
+                   tk.up_m[i_ap] + site.earth_radius_m + site.altitude_m])
+    elevation = math.degrees(math.asin(float(x0 @ up) / float(np.linalg.norm(up))))
+    assert abs(run.angle_of_attack_deg()[i_ap] - elevation) < 2 * math.degrees(cone) + 0.01
+    assert elevation > 80.0
     assert run.angle_of_attack_deg()[-1] > 150.0  # tail first on the way down
 
 
