@@ -293,7 +293,7 @@ def _attitude_after_burnout(model: AttitudeModel, sc: Scenario, track: FlightTra
     frame frozen at sample n_a. Times from burnout; R (n, 3, 3) body to ENU."""
     n_post = len(track) - 1
     F = path_frame(track)
-    tau = np.arange(n_post + 1) * dt
+    tau: Array = np.arange(n_post + 1, dtype=float) * dt
     wf = frame_rates(F[: n_a + 2], tau[: n_a + 2])  # only stage 2 turns with the path
     f_enu = np.column_stack([track.specific_force_east_m_s2, track.specific_force_north_m_s2,
                              track.specific_force_up_m_s2])
