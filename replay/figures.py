@@ -106,15 +106,20 @@ def comparison_figure(flights: list, band, path: str | Path, title: str = "") ->
     `replay.session.Band`): one panel per gyro axis focused on the compared window
     (each recording, the simulation, the residual of a single recording, the band),
     the coning envelopes, the dominant frequency, and a last panel with the whole of
-    the first recording (|gyro|, rad/s) with the compared window shaded. Times on the
-    simulation's time base (s); flight phases as dotted lines; every series named."""
+    the first recording (|gyro|, rad/s) with the compared window shaded; against a
+    whole-flight simulation, one panel more per flight quantity (altitude above the pad,
+    climb rate, axial acceleration: recorded and simulated, `replay.flight_compare`).
+    Times on the simulation's time base (s); flight phases as dotted lines; every series
+    named."""
     plt = _pyplot()
     from replay.metrics import coning_envelope, dominant_frequency
 
     first = flights[0]
     axes_names = [a for a in ("x", "y", "z") if f"gyro_{a}_rad_s" in first.recorded.channels]
-    n_rows = len(axes_names) + 3
+    quantities = [q for q in ("altitude", "speed", "accel") if q in first.flight_simulated]
+    n_rows = len(axes_names) + 3 + len(quantities)
     fig, axs = plt.subplots(n_rows, 1, figsize=(10, 2.1 * n_rows))
+    i_whole = len(axes_names) + 2
     lo = min(float(fl.t_s[0]) for fl in flights)
     hi = max(float(fl.t_s[-1]) for fl in flights)
     single = len(flights) == 1
@@ -156,10 +161,10 @@ def comparison_figure(flights: list, band, path: str | Path, title: str = "") ->
             ax.plot(ts, hz, marker=".", lw=0.5, ms=3, color=f"C{(3 * k + 'xyz'.index(name)) % 10}",
                     label=f"{fl.label} {name}")
     ax.set_ylabel("dominant f (Hz)")
-    for a in axs[:-1]:
+    for a in axs[:i_whole]:
         a.set_xlim(lo, hi)
-    axs[-2].set_xlabel("time, simulation time base (s): the compared window")
-    whole = axs[-1]
+    axs[i_whole - 1].set_xlabel("time, simulation time base (s): the compared window")
+    whole = axs[i_whole]
     src = first.source
     t_all = src.t_s + first.alignment.offset_s
     mag = np.sqrt(sum(np.nan_to_num(src.channels[f"gyro_{a}_rad_s"]) ** 2 for a in axes_names))
@@ -169,6 +174,19 @@ def comparison_figure(flights: list, band, path: str | Path, title: str = "") ->
     whole.axvspan(lo, hi, color="tab:orange", alpha=0.2, label="compared window")
     whole.set_ylabel("|gyro| (rad/s)")
     whole.set_xlabel("time, simulation time base (s): the whole recording")
+    labels = {"altitude": "altitude above pad (m)", "speed": "climb rate (m/s)",
+              "accel": "axial accel (m/s^2)"}
+    for ax, q in zip(axs[i_whole + 1:], quantities, strict=True):
+        for k, fl in enumerate(flights):
+            if q in fl.flight_recorded:
+                t_q, y_q = fl.flight_recorded[q]
+                ax.plot(t_q, y_q, lw=0.7, color="tab:blue" if single else f"C{(k + 2) % 10}",
+                        label=f"{fl.label}")
+        t_q, y_q = first.flight_simulated[q]
+        ax.plot(t_q, y_q, lw=0.8, color="tab:orange", label="simulated flight")
+        ax.set_ylabel(labels[q])
+    if quantities:
+        axs[-1].set_xlabel("time, simulation time base (s): the whole flight")
     from replay.common import phases_of
 
     phases = [(tp + first.alignment.offset_s, n) for tp, n in phases_of(src)]

@@ -15,7 +15,8 @@ Which recorded channel stands for what (the first one the log has):
   ``--axes`` has put x along the thrust).
 
 The simulated side is the whole flight of a ``flight = true`` scenario (`sim.flight`):
-altitude above the pad, climb rate and the axial specific force on its run times. The
+altitude above the pad, climb rate and the specific force along the body axis (what
+its accelerometer reads) on its run times. The
 recorded channels take the gyro alignment's offset, so both sides are on the
 simulation's time base and the events (liftoff, burnout, apogee) line up as the gyro
 traces do. Metrics: apogee (the highest altitude sample) and its time, maximum climb
@@ -73,11 +74,18 @@ def flight_channels(trace: Trace, offset_s: float = 0.0) -> dict[str, tuple[Arra
 def simulated_channels(trace: Trace) -> dict[str, tuple[Array, Array]]:
     """The simulated flight's altitude above the pad, climb rate and axial specific force
     (empty for a simulation without a trajectory, e.g. a paper scenario)."""
-    if "alt_msl_m" not in trace.channels:
+    ch = trace.channels
+    if "alt_msl_m" not in ch:
         return {}
-    names = ("alt_msl_m", "vel_up_m_s", "axial_specific_force_m_s2")
-    return flight_channels(Trace(trace.t_s, {k: trace.channels[k] for k in names
-                                             if k in trace.channels}))
+    names = ("alt_msl_m", "vel_up_m_s")
+    picked = {k: ch[k] for k in names if k in ch}
+    # What the accelerometer along the body axis reads (the attitude's specific force,
+    # the body resolved: tail first on the way down it reads the drag as positive), else
+    # the trajectory's along its point-mass axis.
+    accel = ch.get("specific_force_x_m_s2", ch.get("axial_specific_force_m_s2"))
+    if accel is not None:
+        picked["axial_specific_force_m_s2"] = accel
+    return flight_channels(Trace(trace.t_s, picked))
 
 
 @dataclass(frozen=True)

@@ -114,6 +114,23 @@ def test_altus_flight_against_the_simulated_flight(recorded, tmp_path, env, caps
 
 
 @pytest.mark.slow
+def test_a_simulate_flight_output_is_the_same_simulation(recorded, tmp_path, env, capsys):
+    """`--sim` of a `burnout simulate flight` output aligns on the same burnout and gives
+    the same apogee error as `--scenario flight` (its trajectory columns, its burnout in
+    the metadata)."""
+    _, path = recorded
+    npz, js = tmp_path / "flight.npz", tmp_path / "m.json"
+    assert main(["simulate", "flight", "--out", str(npz)]) == 0
+    assert main(["replay", str(path), "--sim", str(npz), "--align", "event",
+                 "--json", str(js)]) == 0
+    capsys.readouterr()
+    m = json.loads(js.read_text())
+    assert abs(m["alignment"]["offset_s"] + CLOCK_AHEAD_S) <= 1.0 / RATE_HZ + 1e-6
+    (h_rec, _), (h_sim, _) = _apogee(recorded[0]), _apogee(_fly())
+    assert abs(m["flight"]["apogee_error_m"] - (h_rec - h_sim)) < 2.0
+
+
+@pytest.mark.slow
 @pytest.mark.skipif(not CATS_LOG.is_file(), reason=CATS_ABSENT)
 def test_real_cats_log_against_the_flight_says_what_it_lacks(tmp_path, env, capsys):
     rrd, js = tmp_path / "h.rrd", tmp_path / "h.json"

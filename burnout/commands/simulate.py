@@ -103,6 +103,8 @@ def run(args: argparse.Namespace) -> int:
         "generator": "burnout simulate",
     }
     columns = obs.columns() if flight is None else flight.columns()
+    if flight is not None:  # what `burnout replay --sim --align event` aligns on
+        metadata["burnout_s"] = repr(flight.burnout_s)
     if args.sensors or sc.sensor_faults.strip():
         # The one instrument pipeline, as `burnout run` and `burnout replay --scenario`
         # use it: the preset (or ideal sensors) at the vehicle's stations, seeded with the
