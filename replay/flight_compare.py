@@ -3,9 +3,9 @@
 
 Which recorded channel stands for what (the first one the log has):
 
-- altitude above the pad, m: ``height`` (Altus Metrum and CATS flight exports, above the
-  pad), ``alt_agl_m``, or ``alt_msl_m`` less its first sample (a `burnout simulate`
-  output, which starts on the pad);
+- altitude above the pad, m: ``height`` (Altus Metrum's export; the CATS flight export's
+  name too, in a CSV that also has the gyro columns), ``alt_agl_m``, or ``alt_msl_m``
+  less its first sample (a `burnout simulate` output, which starts on the pad);
 - speed, m/s: ``speed`` (Altus) or ``velocity`` (CATS): the flight computers' filtered
   *vertical* velocity, so the simulated counterpart is the climb rate (``vel_up_m_s``),
   not the speed along the path (the two differ by the sine of the flight-path angle:
