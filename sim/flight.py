@@ -172,12 +172,14 @@ def _boost_observation(track: FlightTrack, spin: Array, roll0: float,
 
 
 def _free_observation(t: Array, F: Array, R: Array, wb: Array, ab: Array, fb: Array,
-                      roll_before: float) -> Observation:
+                      roll_before: float, yaw_before: float) -> Observation:
     """An Observation from the body's attitude R, body rates wb, their derivative ab and
     the body-frame specific force fb (all (n, ...)), angles relative to the path frames
-    F; the roll angle continued from `roll_before` without a 2 pi jump."""
+    F; the roll and yaw angles continued from the previous sample's without 2 pi jumps
+    (tail first the yaw angle is near +-pi)."""
     roll, pitch, yaw = zyx_angles(np.transpose(F, (0, 2, 1)) @ R)
     roll = np.unwrap(np.concatenate([[roll_before], roll]))[1:]
+    yaw = np.unwrap(np.concatenate([[yaw_before], yaw]))[1:]
     p = wb[:, 0]
     w2, w3 = _to_nonrolling(roll, wb[:, 1], wb[:, 2])
     # sim.instruments.body_angular_accel adds p x w to these: take it out here.
@@ -332,7 +334,8 @@ def _attitude_after_burnout(model: AttitudeModel, sc: Scenario, track: FlightTra
         ab[:, 2] -= wb[:, 0] * wb[:, 1]
         a_free = ab[later]
     f_body = np.einsum("nji,nj->ni", R_free, f_enu[later])
-    stage3 = _free_observation(tau[later], F[later], R_free, w_free, a_free, f_body, roll_v)
+    stage3 = _free_observation(tau[later], F[later], R_free, w_free, a_free, f_body, roll_v,
+                               float(lin.yaw_rad[n_a]))
     obs = Observation(**{n: np.concatenate([np.asarray(getattr(stage2, n)),
                                             np.asarray(getattr(stage3, n))])
                          for n in Observation.names()})
