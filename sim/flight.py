@@ -16,8 +16,9 @@ The attitude is the rotation R(t) of the body in the launch site's east-north-up
 2. In the atmosphere (burnout to vacuum): the paper's linear model (sim.model) gives the
    angles of the body to the flight path, i.e. the angle of attack, in the flight-path
    frame F(t) that turns with the air-relative velocity; R = F(t) E(angles). Like the
-   paper, the model neglects the flight path's turning in its equations (the trim it
-   would add is below k_exit-scale 0.3 deg here); the gyro still sees the body's
+   paper, the model neglects the flight path's turning in its equations (the yaw of
+   repose Ixx p |w_path| / k it would add grows from 4e-5 deg at burnout to 0.45 deg at
+   the hand-over for nitehawk9, docs/flight.md); the gyro still sees the body's
    inertial rate, the model's rates plus F's. The axial specific force is the
    trajectory's, the lateral one the model's.
 3. Out of the atmosphere (from sim.coning's vacuum, restoring and damping below 1e-4 of
