@@ -194,3 +194,65 @@ def test_a_moment_that_persists_in_vacuum_keeps_the_linear_model_in_a_fixed_fram
     assert run.vacuum_s is not None and not run.closed_form
     i_ap = int(np.searchsorted(run.track.t_s, run.trajectory.event_time("apogee")))
     assert run.angle_of_attack_deg()[i_ap] > 60.0
+
+
+@pytest.mark.slow
+def test_a_ground_station_sees_the_body_stay_put_out_of_the_atmosphere():
+    """End to end, as a pymavlink station gets it: ATTITUDE_QUATERNION (the body in the
+    flight-path frame) with VFR_HUD's course, ground speed and climb (the path's
+    direction: the frame's x axis, y = up x x). With no burnout disturbance the body
+    axis so reconstructed stays within 0.5 deg of where it was at 60 s (the hand-over
+    is at 48.75 s) up to 220 s, while the path turns by more than 8 deg."""
+    import socket
+    import threading
+    import time
+
+    from pymavlink.dialects.v20 import common as m2
+
+    from telemetry.runner import RunConfig, Runner
+    from tests.test_flight_wire import _collect, _free_tcp_port
+    from tests.test_mavlink_conformance import TIMEOUT_S
+
+    sc = load_scenario("flight").with_overrides(
+        {"pitch_rate_rad_s": 0.0, "yaw_rad": 0.0, "duration_s": 220.0, "rate_hz": 20.0})
+    off = ("ATTITUDE", "SCALED_IMU", "HIGHRES_IMU", "SYSTEM_TIME", "SYS_STATUS",
+           "EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "GPS_RAW_INT", "ALTITUDE",
+           "SCALED_PRESSURE")
+    rates = (*((n, 0.0) for n in off), ("ATTITUDE_QUATERNION", 20.0), ("VFR_HUD", 4.0))
+    port = _free_tcp_port()
+    runner = Runner(RunConfig(sc, mavlink=(f"tcpin:127.0.0.1:{port}",), speed=None,
+                              status="off", stream_rates=rates))
+    sock = socket.create_connection(("127.0.0.1", port), timeout=TIMEOUT_S)
+    gcs = m2.MAVLink(None, srcSystem=255, srcComponent=190)
+    sock.sendall(gcs.heartbeat_encode(m2.MAV_TYPE_GCS, m2.MAV_AUTOPILOT_INVALID, 0, 0,
+                                      0).pack(gcs))
+    end = time.monotonic() + TIMEOUT_S
+    while runner.vehicle.gcs_seen_on[0] is None and time.monotonic() < end:
+        runner.vehicle.service()
+        time.sleep(0.01)  # polling the socket: the heartbeat's arrival decides
+    msgs: list = []
+    done = threading.Event()
+    reader = threading.Thread(target=_collect, args=(sock, msgs, done), daemon=True)
+    reader.start()
+    runner.run()
+    reader.join(4 * TIMEOUT_S)
+    sock.close()
+    assert done.is_set()
+    pairs = []  # (t s, body x in ENU, path direction) at each VFR_HUD
+    q = None
+    for m in msgs:
+        if m.get_type() == "ATTITUDE_QUATERNION":
+            q = (m.time_boot_ms / 1e3, (m.q1, m.q2, m.q3, m.q4))
+        elif m.get_type() == "VFR_HUD" and q is not None and m.groundspeed > 0:
+            h = math.radians(m.heading)
+            x = np.array([m.groundspeed * math.sin(h), m.groundspeed * math.cos(h), m.climb])
+            x /= np.linalg.norm(x)
+            y = np.cross([0.0, 0.0, 1.0], x)
+            y /= np.linalg.norm(y)
+            F = np.column_stack([x, y, np.cross(x, y)])
+            pairs.append((q[0], F @ _quat_matrix(q[1])[:, 0], x))
+    later = [(t, b, x) for t, b, x in pairs if t >= 60.0]
+    assert len(later) > 300
+    b0, x0 = later[0][1], later[0][2]
+    assert max(math.degrees(math.acos(min(1.0, float(b @ b0)))) for _, b, _ in later) < 0.5
+    assert math.degrees(math.acos(float(later[-1][2] @ x0))) > 8.0
