@@ -9,8 +9,8 @@ and north, rail length, site) or its scenario is a flight scenario. Per chunk:
    with its states on the attitude tables' times (burnout + 0, 0.05, ... s);
 2. the trajectory metrics (`TRAJECTORY_METRIC_NAMES`, below);
 3. each run's f1, f2, jet damping and thrust on those times (`sim.flight_aero`'s
-   formulas, `aero_coefficients`), interpolated as `sim.flight_aero.with_aero` makes the
-   model interpolate them (PCHIP, in log space and extrapolated exponentially for f1 and
+   formulas, `aero_coefficients`), interpolated as `sim.flight_aero.vehicle_with_aero`
+   makes the model interpolate them (PCHIP, in log space and extrapolated exponentially for f1 and
    the aerodynamic damping), for all runs at once;
 4. the burnout window's attitude by the fast path's integrator (`sweep.fast.
    integrate_angles`) on per-run coefficient tables (`RunTables`, a `CoefficientTables`),
@@ -58,7 +58,7 @@ from sim.flight_aero import (
     launch_vehicle_of,
     positive_floor,
     table_times_s,
-    with_aero,
+    vehicle_with_aero,
 )
 from sim.integrate import balance_ratio, gauss_times
 from sim.launch import LaunchConditions, conditions_from
@@ -150,7 +150,7 @@ class _RunNodes:
 class RunTables:
     """The rigid, unperturbed model's coefficients of R runs from their own trajectory
     tables on the attitude times `tau_s` (m,): `stiffness`, `aero_damping` and
-    `jet_damping` (R, m) as `sim.flight_aero.with_aero` tabulates them (f1 and the
+    `jet_damping` (R, m) as `sim.flight_aero.vehicle_with_aero` tabulates them (f1 and the
     aerodynamic damping floored at 1e-12 of their largest value), interpolated the same
     way (`sim.profiles.Profile`: PCHIP in log space, extrapolated exponentially; the jet
     damping PCHIP, zero after the table); the scenario scales per run (R,); the roll rate
@@ -305,7 +305,7 @@ def run_models(vehicle: Vehicle, flown: FlownRuns, runs: Sequence[int]) -> list[
     out = []
     for r in runs:
         sc = flown.scenarios[r]
-        veh = with_aero(vehicle, flown.run_aero(r))
+        veh = vehicle_with_aero(vehicle, flown.run_aero(r))
         if sc.aero_source != "trajectory":
             veh = vehicle  # the reconstructed tables: the trajectory only for its metrics
         out.append(build_model(veh, dataclasses.replace(sc, aero_source="paper-reconstruction")))
