@@ -11,6 +11,7 @@ first line (`burnout.signals`).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from typing import NoReturn
@@ -68,8 +69,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def pin_blas_threads() -> None:
+    """One BLAS thread unless the environment says otherwise, set before numpy loads.
+
+    Why: the models' matrices are small (5x5 to 17x17), where BLAS threads only spin
+    (CPU the real-time loop and the programs beside it need), and OpenBLAS rounds the
+    same product differently with another thread count, so the numbers of a seed would
+    depend on the machine's cores. With one thread they do not (the golden tests pin
+    it the same way, tests/conftest.py). No effect once numpy is loaded (a library
+    caller's process keeps its own setting)."""
+    if "numpy" not in sys.modules:
+        for name in BLAS_THREAD_VARIABLES:
+            os.environ.setdefault(name, "1")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the tool; returns the exit status."""
+    pin_blas_threads()
     stop = StopRequest()
     previous = stop.install()
     try:

@@ -84,7 +84,7 @@ def derive(vehicle: Vehicle, trajectory: Trajectory, horizon_s: float, *,
     tf = t_b + tau - trajectory.conditions.pad_hold_s
     k, mq, jet = aero_coefficients(vehicle, lv, tr.mach, tr.dynamic_pressure_pa,
                                    tr.density_kg_m3, tr.airspeed_m_s,
-                                   lv.mass_flow_kg_s(tf, trajectory.conditions.thrust_scale))
+                                   lv.mass_flow_kg_s(tf))
     return TrajectoryAero(tau, tr.mach, tr.dynamic_pressure_pa, k, mq, jet, tr.thrust_n)
 
 

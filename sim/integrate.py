@@ -13,11 +13,12 @@ bending modes) wants: no step-size stability limit and no phase drift from the s
 The same steps serve both paths: `Stepper` advances one output sample at a time (the
 real-time emitter pulls samples from it, and its model can be replaced between steps;
 full exponentials, chained per chunk of samples), and `integrate` computes a chunk of
-steps' maps at once in the structure they have (`sim.structured`: after the burn the
-modes no longer act on the rigid rows, so most steps need only the rigid 5x5
-exponential and a constant modal map), then chains them. Both give the same numbers up
-to rounding (tests/test_integrate_golden.py). The exponent and the exponentials live in
-`sim.magnus`.
+steps' maps at once, by default with the Stepper's arithmetic (bit for bit its
+numbers), or with `method="structured"` in the structure the maps have
+(`sim.structured`: after the burn the modes no longer act on the rigid rows, so most
+steps need only the rigid 5x5 exponential and a constant modal map), about 3 times
+faster for the elastic model and equal up to rounding (tests/test_integrate_golden.py).
+The exponent and the exponentials live in `sim.magnus`.
 
 The Monte Carlo sweep builds on the same pieces, with its
 specialisations as parameters rather than copies: a run axis (`integrate_runs`,
@@ -48,6 +49,8 @@ from sim.magnus import expm_action as expm_action
 from sim.magnus import gauss_times as gauss_times
 from sim.model import AttitudeModel, Layout, Observation
 from sim.structured import CHUNK_STEPS, integrate_samples
+
+EXACT_CHUNK_STEPS = 20000  # the exact route's chunk (its maps: 8 (m+1)^2 bytes a step)
 
 Array = NDArray[np.float64]
 
@@ -287,27 +290,56 @@ def initial_augmented(model: AttitudeModel) -> Array:
     return np.append(model.initial_state(), 1.0)
 
 
+INTEGRATION_METHODS = ("exact", "structured")
+
+
 def integrate(
     model: AttitudeModel,
     duration_s: float,
     rate_hz: float,
     *,
     substeps: int | None = None,
-    chunk_steps: int = CHUNK_STEPS,
+    chunk_steps: int | None = None,
+    method: str = "exact",
 ) -> Run:
     """Integrate from t = 0 to `duration_s`, returning samples at `rate_hz` (both included).
 
-    The Magnus steps in the structure of their maps (`sim.structured`), `chunk_steps`
-    steps at a time (memory stays bounded on long runs beyond the output itself). The
-    same steps as `Stepper`, so the same numbers up to rounding.
+    `method`:
+    - ``"exact"`` (the default): the Stepper's arithmetic, full exponentials chained per
+      chunk, so the states equal the real-time path's (`burnout run`) bit for bit and
+      every run of the same seed gives the same numbers as before issue 17.
+    - ``"structured"``: the same Magnus steps in the structure of their maps
+      (`sim.structured`: after the burn the modes no longer act on the rigid rows, so
+      most steps need only the rigid 5x5 exponential and a constant modal map), about
+      3 times faster for the elastic model; the same numbers up to rounding (within
+      1e-11 of each state's scale, tests/test_integrate_golden.py), not bit for bit.
+
+    Steps are taken `chunk_steps` at a time (memory stays bounded on long runs beyond
+    the output itself).
     """
+    if method not in INTEGRATION_METHODS:
+        raise ValueError(f"method must be one of {INTEGRATION_METHODS}, not {method!r}")
     if not (duration_s > 0 and rate_hz > 0):
         raise ValueError("duration_s and rate_hz must be positive")
     dt = 1.0 / rate_hz
     n_samples = round(duration_s * rate_hz)
     sub = substeps or substeps_for(dt)
-    states = integrate_samples(model, n_samples, sub, dt / sub, chunk_steps)
     t = cast(Array, np.arange(n_samples + 1) * dt)
+    if method == "structured":
+        states = integrate_samples(model, n_samples, sub, dt / sub,
+                                   chunk_steps or CHUNK_STEPS)
+        return Run(model, t, states, model.observe(t, states))
+    per_chunk = max(1, (chunk_steps or EXACT_CHUNK_STEPS) // sub)
+    z = initial_augmented(model)
+    states = np.empty((n_samples + 1, model.layout.dim))
+    states[0] = z[:-1]
+    done = 0
+    while done < n_samples:
+        count = min(per_chunk, n_samples - done)
+        zs = _propagate(model, z, done, count, dt, sub)
+        states[done + 1 : done + count + 1] = zs[:, :-1]
+        z = zs[-1]
+        done += count
     return Run(model, t, states, model.observe(t, states))
 
 
@@ -333,7 +365,7 @@ def integrate_runs(
         if len(models) != 1:
             raise ValueError("batched=False takes one model")
         return [integrate(models[0], duration_s, rate_hz, substeps=substeps,
-                          chunk_steps=chunk_steps)]
+                          chunk_steps=chunk_steps)]  # the exact route
     if not (duration_s > 0 and rate_hz > 0):
         raise ValueError("duration_s and rate_hz must be positive")
     if not models:

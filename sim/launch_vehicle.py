@@ -108,12 +108,12 @@ class Stage:
     def reference_area_m2(self) -> float:
         return math.pi * self.diameter_m**2 / 4.0
 
-    def propellant_burnt_kg(self, t_s: ArrayLike, thrust_scale: float = 1.0) -> Array:
-        """Propellant burnt by flight time `t_s` (kg). A thrust scale burns the same
-        propellant at the same exhaust speed, faster: it scales mass flow and thrust alike
-        (the sweep's thrust dispersion), capped at the load."""
+    def propellant_burnt_kg(self, t_s: ArrayLike) -> Array:
+        """Propellant burnt by flight time `t_s` (kg): mass flow proportional to the thrust
+        table, the whole load by the end of the table. A thrust scale does not change it
+        (`LaunchVehicle.thrust_n`)."""
         t = np.asarray(t_s, dtype=float) - self.ignition_s
-        burnt = self.thrust_n.integral(t) * thrust_scale / self.exhaust_speed_m_s
+        burnt = self.thrust_n.integral(t) / self.exhaust_speed_m_s
         return np.minimum(burnt, self.propellant_kg)
 
 
@@ -157,7 +157,7 @@ class LaunchVehicle:
             i += 1
         return i
 
-    def mass_kg(self, t_s: ArrayLike, thrust_scale: float = 1.0) -> Array:
+    def mass_kg(self, t_s: ArrayLike) -> Array:
         """Mass of what is attached at flight times `t_s` (kg)."""
         t = np.asarray(t_s, dtype=float)
         out = np.zeros_like(t)
@@ -167,24 +167,29 @@ class LaunchVehicle:
                 # Attached until its thrust ends; the last stage is always on board.
                 on = t < s.burn_end_s
             out += np.where(on, s.inert_kg + s.propellant_kg
-                            - s.propellant_burnt_kg(t, thrust_scale), 0.0)
+                            - s.propellant_burnt_kg(t), 0.0)
         return out
 
     def thrust_n(self, t_s: ArrayLike, thrust_scale: float = 1.0) -> Array:
-        """Thrust at flight times `t_s` (N): the sum over firing stages."""
+        """Thrust at flight times `t_s` (N): the sum over firing stages, times
+        `thrust_scale`. The scale disperses the total impulse at the same propellant
+        load, burn time and mass flow (the specific impulse scales with it), as
+        RocketPy's motors do (mass flow = thrust / total impulse x propellant mass), so
+        thrust, mass and the propellant load stay consistent for any scale."""
         t = np.asarray(t_s, dtype=float)
         out = np.zeros_like(t)
         for s in self.stages:
             out += s.thrust_n(t - s.ignition_s)
         return out * thrust_scale
 
-    def mass_flow_kg_s(self, t_s: ArrayLike, thrust_scale: float = 1.0) -> Array:
-        """Propellant mass flow at flight times `t_s` (kg/s)."""
+    def mass_flow_kg_s(self, t_s: ArrayLike) -> Array:
+        """Propellant mass flow at flight times `t_s` (kg/s); a thrust scale does not
+        change it (`thrust_n`)."""
         t = np.asarray(t_s, dtype=float)
         out = np.zeros_like(t)
         for s in self.stages:
             out += s.thrust_n(t - s.ignition_s) / s.exhaust_speed_m_s
-        return out * thrust_scale
+        return out
 
     def breakpoints_s(self) -> tuple[float, ...]:
         """Flight times where the force model changes form (ignitions, ends of thrust)."""

@@ -13,11 +13,14 @@ def simulate(
     *,
     vehicle: Vehicle | None = None,
     elastic: ElasticCoupling | None = None,
+    method: str = "exact",
 ) -> Run:
     """Run `scenario` (a Scenario or a packaged name/path) for its duration at its rate.
 
-    The vehicle defaults to the one the scenario names.
+    The vehicle defaults to the one the scenario names; `method` is `sim.integrate.
+    integrate`'s ("exact": the real-time path's numbers bit for bit; "structured":
+    faster, equal to rounding).
     """
     sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
     veh = vehicle if vehicle is not None else load_vehicle(sc.vehicle)
-    return integrate(build_model(veh, sc, elastic), sc.duration_s, sc.rate_hz)
+    return integrate(build_model(veh, sc, elastic), sc.duration_s, sc.rate_hz, method=method)

@@ -258,8 +258,7 @@ class _Forces:
                 ti = _lerp(tx, ty, tt)
                 thrust += ti
                 mdot += ti * per_ve
-        thrust *= self.c.thrust_scale
-        mdot *= self.c.thrust_scale
+        thrust *= self.c.thrust_scale  # the impulse, not the mass flow (LaunchVehicle.thrust_n)
         ux, uy, uz = self.rail
         if air > 1e-9:
             dx, dy, dz = rx / air, ry / air, rz / air
@@ -299,7 +298,7 @@ class _Forces:
             area = np.where(here, s.reference_area_m2, area)
         drag = q * cd * area if cond.drag else np.zeros_like(q)
         thrust = veh.thrust_n(tf, cond.thrust_scale)
-        mass = veh.mass_kg(tf, cond.thrust_scale)
+        mass = veh.mass_kg(tf)
         rail = self.rail.reshape((3,) + (1,) * (r.ndim - 1))
         safe = np.where(airspeed > 1e-9, airspeed, 1.0)
         axis = np.where(on_rail | (airspeed <= 1e-9), rail, vrel / safe)
@@ -449,7 +448,7 @@ def fly(vehicle: LaunchVehicle, conditions: LaunchConditions | None = None, *,
     # Liftoff: when thrust first exceeds the weight's component along the rail.
     first = vehicle.stages[0]
     tt = np.linspace(0.0, first.thrust_n.x[-1], 20001)
-    weight = vehicle.mass_kg(tt, cond.thrust_scale) * g0 * cond.rail_direction[2]
+    weight = vehicle.mass_kg(tt) * g0 * cond.rail_direction[2]
     over = np.nonzero(vehicle.thrust_n(tt, cond.thrust_scale) > weight)[0]
     if over.size == 0:
         raise InputError(f"{vehicle.source_file}: field 'flight.stages[0].thrust_lb': "
@@ -501,7 +500,7 @@ def fly(vehicle: LaunchVehicle, conditions: LaunchConditions | None = None, *,
         if on_rail:
             evs.append(ev_rail)
         # The mass restarts from its closed form at every cut (a separation drops it).
-        y0[6] = float(vehicle.mass_kg(t0, cond.thrust_scale))
+        y0[6] = float(vehicle.mass_kg(t0))
         if not on_rail and t0 >= vehicle.burnout_s:
             if not seen_exit and ev_exit(t0, y0) <= 0.0:
                 seen_exit = True  # burnout above the atmosphere: it has left already

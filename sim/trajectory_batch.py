@@ -17,15 +17,15 @@ What is shared and what is per run:
   run's numbers do not depend on the other runs of its batch (to rounding);
 - steps end at the times where the thrust model changes form (every point of every
   stage's thrust table, the ignitions, separations and burnout), which are the same for
-  all runs: a thrust scale scales thrust and mass flow, not their times. A step ending at
+  all runs: a thrust scale scales the thrust (the impulse), not its times or the mass
+  flow (`LaunchVehicle.thrust_n`). A step ending at
   a separation is integrated with the stage attached; the next starts without it;
 - per run: site, elevation, azimuth, rail length, thrust scale and wind;
 - shared (ValueError otherwise): pad hold, Earth and gravity model, drag switch, maximum
   time: they set the time axis or the equations' form.
 
 The mass is the closed form of `LaunchVehicle.mass_kg` (exact; `sim.trajectory`
-integrates the mass flow, which for a thrust scale above 1 burns past the propellant
-load: there the two differ). On the rail only the component along it acts and the
+integrates the same mass flow). On the rail only the component along it acts and the
 vehicle does not slide back: liftoff happens by itself when thrust exceeds the weight's
 component along the rail. A step that leaves the rail is cut back to the rail exit,
 located on the step's dense output (the 4th-order Dormand-Prince interpolant) by
@@ -34,10 +34,10 @@ states at the requested sample times come from the same interpolant. A run stops
 impact (its state then held, its velocity zero), as `sim.trajectory.Trajectory.states`
 holds it.
 
-Accuracy (tests/test_trajectory_batch.py): against `sim.trajectory.fly` (thrust scales
-up to 1) apogee within 1e-4 relative and event times within 10 ms (measured about 1e-6
-and under 1 ms at the default rtol 1e-8, atol 1e-6); the vacuum parabola (drag off, flat
-Earth, constant gravity) to 1e-6, as tests/test_trajectory.py checks the single path.
+Accuracy (tests/test_trajectory_batch.py): against `sim.trajectory.fly` apogee within
+1e-4 relative and event times within 10 ms (measured about 1e-6 and under 1 ms at the
+default rtol 1e-8, atol 1e-6); the vacuum parabola (drag off, flat Earth, constant
+gravity) to 1e-6, as tests/test_trajectory.py checks the single path.
 """
 
 from __future__ import annotations
@@ -114,7 +114,7 @@ class _Batch:
         self.separations = [s.burn_end_s for s in vehicle.stages[:-1]]
         last = vehicle.stages[-1]
         self.burnt_out_kg = last.inert_kg + last.propellant_kg - np.minimum(
-            last.thrust_n.total * self.scale / last.exhaust_speed_m_s, last.propellant_kg)
+            last.thrust_n.total / last.exhaust_speed_m_s, last.propellant_kg)
         self._wind(conds)
 
     def _wind(self, conds: Sequence[LaunchConditions]) -> None:
@@ -183,7 +183,7 @@ class _Batch:
                 continue  # dropped by every run: it adds exact zeros to thrust and mass
             t = tf - s.ignition_s
             thrust += np.interp(t, s.thrust_n.x, s.thrust_n.y, left=0.0, right=0.0)
-            burnt = np.minimum(s.thrust_n.integral(t) * self.scale / s.exhaust_speed_m_s,
+            burnt = np.minimum(s.thrust_n.integral(t) / s.exhaust_speed_m_s,
                                s.propellant_kg)
             left = s.inert_kg + s.propellant_kg - burnt
             # A stage below the last drops off when its thrust ends (LaunchVehicle.attached).

@@ -254,7 +254,7 @@ def fly_runs(vehicle: Vehicle, lv: LaunchVehicle, scenarios: Sequence[Scenario],
     scale = np.array([c.thrust_scale for c in conds])[:, None]
     k, mq, jet = aero_coefficients(vehicle, lv, ad.mach, ad.dynamic_pressure_pa,
                                    ad.density_kg_m3, ad.airspeed_m_s,
-                                   lv.mass_flow_kg_s(tf)[None, :] * scale)
+                                   np.broadcast_to(lv.mass_flow_kg_s(tf)[None, :], ad.mach.shape))
     aero = TrajectoryAero(tau, ad.mach, ad.dynamic_pressure_pa, positive_floor(k),
                           positive_floor(mq), jet, lv.thrust_n(tf)[None, :] * scale)
     return FlownRuns(tuple(scenarios), bf, tau, aero)

@@ -1,5 +1,18 @@
 from __future__ import annotations
 
+# ruff: noqa: E402  (the BLAS setting below must come before anything imports numpy)
+import os
+import sys
+
+assert "numpy" not in sys.modules, "tests/conftest.py must pin the BLAS threads before numpy loads"
+
+# One BLAS thread before numpy loads, as the `burnout` command sets it
+# (burnout.cli.pin_blas_threads): OpenBLAS rounds the models' small products differently
+# with another thread count, and the golden tests compare bit for bit. Child processes
+# the tests start inherit it.
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
 import dataclasses
 
 import pytest

@@ -5,10 +5,11 @@ reference: the physics is checked against closed forms and DOP853 in test_dynami
 and test_elastic.py). A speed-up is correct when it changes no number beyond rounding.
 
 - The real-time `Stepper` feeds the wire: bit for bit (its path is unchanged).
-- The batch `integrate` takes another route through the same Magnus steps (the modes
-  decoupled from the rigid rows once the thrust is gone, the modal block's constant
-  exponential, a blocked chain of the step maps): the same steps, so the same numbers
-  up to rounding. Tolerance GOLDEN_RTOL of each state's largest magnitude over the run:
+- The batch `integrate` by default takes the Stepper's route: bit for bit too.
+- `integrate(method="structured")` takes another route through the same Magnus steps
+  (the modes decoupled from the rigid rows once the thrust is gone, the modal block's
+  constant exponential, a blocked chain of the step maps): the same steps, so the same
+  numbers up to rounding. Tolerance GOLDEN_RTOL of each state's largest magnitude over the run:
   rounding of 1e4 steps (about 1e4 x 1e-16), and far below the method's own error,
   which bench_simulate.py measures against DOP853 at rtol 1e-9 as about 4e-9 on the
   states (1.6e-10 rad on the angles), i.e. about 1e-6 of the state scale.
@@ -49,10 +50,18 @@ def golden():
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
-def test_batch_integrate_matches_the_old_code(name, golden):
+def test_batch_integrate_is_bit_for_bit_the_old_code(name, golden):
     scenario, overrides, duration, _ = CASES[name]
     model = MAKER.model_of(scenario, overrides, duration)
     run = integrate(model, duration, MAKER.RATE_HZ)
+    assert run.states.tobytes() == golden[f"{name}/states"].tobytes()
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_structured_integrate_matches_the_old_code(name, golden):
+    scenario, overrides, duration, _ = CASES[name]
+    model = MAKER.model_of(scenario, overrides, duration)
+    run = integrate(model, duration, MAKER.RATE_HZ, method="structured")
     want = golden[f"{name}/states"]
     assert run.states.shape == want.shape
     scale = np.max(np.abs(want), axis=0)
@@ -60,6 +69,12 @@ def test_batch_integrate_matches_the_old_code(name, golden):
     assert np.all(err <= GOLDEN_RTOL * scale), (err / np.where(scale > 0, scale, 1.0)).max()
     # The observation is the model's of these states (the instruments read it).
     assert np.array_equal(run.observation.t_s, np.arange(want.shape[0]) * (1.0 / MAKER.RATE_HZ))
+
+
+def test_an_unknown_method_is_refused():
+    model = MAKER.model_of("rigid-normal", {}, 0.1)
+    with pytest.raises(ValueError, match="method"):
+        integrate(model, 0.1, MAKER.RATE_HZ, method="fast")
 
 
 @pytest.mark.parametrize("name", sorted(n for n, c in CASES.items() if c[3]))
@@ -82,14 +97,17 @@ def test_stepper_is_bit_for_bit_the_old_code(name, golden):
 @pytest.mark.parametrize("scenario", ["case5", "rigid-normal"])
 def test_batch_path_equals_the_stepper_with_substeps_and_odd_chunks(scenario):
     """At 200 Hz (5 Magnus steps per sample) and chunks that split samples' steps unevenly
-    (7 steps), the batch path gives the Stepper's states (the old, unchanged route through
-    the same steps: full exponentials, chained per sample) to rounding."""
+    (7 steps), the batch path gives the Stepper's states to rounding, by either route
+    (the chunks group the chained products otherwise); with its default chunks the
+    exact route gives them bit for bit."""
     model = MAKER.model_of(scenario, {}, 1.5)
-    run = integrate(model, 1.5, 200.0, chunk_steps=7)
     st = Stepper(model, 1.0 / 200.0)
     ref = np.array([st.state] + [(st.advance(), st.state)[1] for _ in range(300)])
+    assert integrate(model, 1.5, 200.0).states.tobytes() == ref.tobytes()
     scale = np.max(np.abs(ref), axis=0)
-    assert np.all(np.abs(run.states - ref).max(axis=0) <= GOLDEN_RTOL * scale)
+    for method in ("exact", "structured"):
+        run = integrate(model, 1.5, 200.0, chunk_steps=7, method=method)
+        assert np.all(np.abs(run.states - ref).max(axis=0) <= GOLDEN_RTOL * scale), method
 
 
 def test_blocked_chains_equal_the_plain_recurrence():

@@ -2,14 +2,13 @@
 
 References: the vacuum parabola x0 + v0 t, z0 + w0 t - g t^2 / 2 under constant gravity
 and its apogee and impact times (as tests/test_trajectory.py checks the single path);
-Tsiolkovsky's rocket equation v = ve ln(m0 / m) - g (t - t_lift) for a vertical burn in
-vacuum, t_lift the root of thrust = weight found here on a fine grid; and
+Tsiolkovsky's rocket equation v = s ve ln(m0 / m) - g (t - t_lift) for a vertical burn
+in vacuum (a thrust scale s scales the impulse at the same mass flow, so the exhaust
+speed), t_lift the root of thrust = weight found here on a fine grid; and
 `sim.trajectory.fly` (scipy DOP853, rtol 1e-9) for the same inputs: apogee altitude
 within 1e-4 relative (the issue's 0.1 % with margin), event times within 10 ms (one
 sample of a 100 Hz whole-flight run), states at the samples within 1 m and 0.05 m/s
-(1e-5 of their scale). Thrust scales here are at most 1: above 1 `sim.trajectory`
-integrates the mass flow past the propellant load (its mass falls below the closed form
-`LaunchVehicle.mass_kg` the batch uses), which moves a 1.05 scale's apogee by 0.4 s.
+(1e-5 of their scale), thrust scales on both sides of 1.
 """
 
 from __future__ import annotations
@@ -37,7 +36,7 @@ CASES = [
     LaunchConditions(elevation_deg=85.0, pad_hold_s=2.0),
     LaunchConditions(elevation_deg=80.0, azimuth_deg=30.0, wind=Wind.constant(10.0, -5.0),
                      thrust_scale=0.97, pad_hold_s=2.0),
-    LaunchConditions(elevation_deg=89.0, azimuth_deg=200.0, thrust_scale=0.95,
+    LaunchConditions(elevation_deg=89.0, azimuth_deg=200.0, thrust_scale=1.05,
                      wind=Wind.constant(-4.0, 7.0), pad_hold_s=2.0),
     LaunchConditions(elevation_deg=75.0, rail_length_m=12.0, pad_hold_s=2.0,
                      wind=Wind((0.0, 5000.0, 12000.0), (2.0, 15.0, 30.0), (0.0, -3.0, 5.0))),
@@ -111,7 +110,7 @@ def test_vacuum_coast_is_the_parabola():
 def test_vertical_vacuum_burn_follows_the_rocket_equation():
     lv = load_launch_vehicle("single-stage-check")
     st = lv.stages[0]
-    scales = (1.0, 0.9)
+    scales = (1.0, 0.9, 1.1)
     # Liftoff: where thrust first exceeds the weight (a fine grid, independent of the
     # integrator, which lifts off by itself when the rail stops holding the vehicle).
     grid = np.linspace(0.0, st.burn_end_s, 400001)
@@ -119,9 +118,9 @@ def test_vertical_vacuum_burn_follows_the_rocket_equation():
     bf = fly_batch(lv, [LaunchConditions(elevation_deg=90.0, thrust_scale=s, **VACUUM)
                         for s in scales], sample_times_s=t)
     for r, s in enumerate(scales):
-        t_lift = grid[np.argmax(lv.thrust_n(grid, s) > lv.mass_kg(grid, s) * G0_M_S2)]
-        m_lift = float(lv.mass_kg(t_lift, s))
-        v = st.exhaust_speed_m_s * np.log(m_lift / lv.mass_kg(t, s)) - G0_M_S2 * (t - t_lift)
+        t_lift = grid[np.argmax(lv.thrust_n(grid, s) > lv.mass_kg(grid) * G0_M_S2)]
+        m_lift = float(lv.mass_kg(t_lift))
+        v = s * st.exhaust_speed_m_s * np.log(m_lift / lv.mass_kg(t)) - G0_M_S2 * (t - t_lift)
         assert bf.samples[5, r] == pytest.approx(np.where(t > t_lift, v, 0.0), rel=1e-5,
                                                  abs=1e-3)
 

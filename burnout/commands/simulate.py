@@ -29,6 +29,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=positive_float("a duration in seconds"), metavar="S")
     p.add_argument("--rate", type=positive_float("a sample rate in Hz"), metavar="HZ")
     p.add_argument("--rigid", action="store_true", help="switch the elastic part off")
+    p.add_argument("--integrator", choices=("exact", "structured"), default="exact",
+                   help="exact (default): the real-time path's arithmetic, the same numbers "
+                        "as `burnout run` bit for bit; structured: the same Magnus steps in "
+                        "the block structure of their maps, about 3x faster for the elastic "
+                        "model, equal to rounding (1e-11 of each state's scale)")
     p.add_argument(
         "--set",
         type=assignment,
@@ -100,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
         two_body_run, obs = two_body_flight(vehicle, sc)
         model = build_model(vehicle, sc)
     else:
-        result = simulate(sc, vehicle=vehicle)
+        result = simulate(sc, vehicle=vehicle, method=args.integrator)
         obs, model = result.observation, result.model
     metadata = {
         "scenario": json.dumps(dataclasses.asdict(sc), sort_keys=True),
