@@ -32,10 +32,11 @@ def simulate_band(scenario: str, vary_texts: Sequence[str], runs: int, seed: int
     from sim.scenario import load_scenario
     from sim.simulation import simulate
     from sim.vehicle import load_vehicle
+    from telemetry.fault_spec import SCENARIO_KEYS
 
     if runs < 2:
         raise InputError(f"a band needs at least 2 runs, got {runs}", origin="runs")
-    base = load_scenario(scenario)
+    base = load_scenario(scenario, claim=SCENARIO_KEYS)  # link_faults: the wire's
     traces = []
     for sc in varied_scenarios(base, vary_texts, runs, seed, scenario):
         obs = simulate(sc, vehicle=load_vehicle(sc.vehicle)).observation

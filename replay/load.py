@@ -211,8 +211,9 @@ def simulate_scenario(name: str, sensors: str | None = None, seed: int | None = 
     from sim.scenario import load_scenario
     from sim.simulation import simulate
     from sim.vehicle import load_vehicle
+    from telemetry.fault_spec import SCENARIO_KEYS
 
-    sc = load_scenario(name)
+    sc = load_scenario(name, claim=SCENARIO_KEYS)  # link_faults: the wire's, not ours
     if seed is not None:
         sc = sc.with_overrides({"seed": seed})
     vehicle = load_vehicle(sc.vehicle)

@@ -3,6 +3,11 @@
 A scenario file is flat TOML whose keys are the fields of `Scenario` (plus ``format``).
 Values are SI or dimensionless: imperial data belong in vehicle files. The packaged
 catalogue (``sim/data/scenarios``) holds one file per case of the paper.
+
+The same file may carry keys that configure other layers (the link faults that
+telemetry reads): the simulator knows nothing of them, so the caller names them
+(`read_scenario_file`'s ``claim``) and gets their raw values back beside the Scenario.
+A key nobody claims is an error, so a misspelt field is never silently ignored.
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
+from collections.abc import Collection
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Literal, get_args
@@ -93,10 +99,6 @@ class Scenario:
     yaw_rate_rad_s: float = 0.0
     roll_angle_rad: float = 0.0
     seed: int = 0
-    # Link faults for `burnout run` (telemetry/faults.py's spec, '[ENDPOINT@]SPEC; ...'):
-    # kept as text here, because the simulator knows nothing of the wire; the runner
-    # parses it and names this field in its errors.
-    link_faults: str = ""
     # Faults of the vehicle's sensors, in the spec syntax of sim.sensor_faults
     # (docs/faults-sensors.md); "" is none.
     sensor_faults: str = ""
@@ -223,15 +225,34 @@ def _coerce(f: dataclasses.Field[Any], raw: object, origin: str) -> Any:
     raise AssertionError(f"unhandled field type {typ}")  # a programming error, not input
 
 
-def parse_scenario(text: str, file: str) -> Scenario:
-    """Parse scenario TOML text; `file` names it in error messages."""
+@dataclass(frozen=True)
+class ScenarioFile:
+    """A scenario file as read: the Scenario, the label that names the file in messages,
+    and the raw TOML values of the keys the caller claimed for its own layer (absent
+    keys are left out)."""
+
+    scenario: Scenario
+    origin: str
+    claimed: dict[str, object]
+
+
+def parse_scenario_file(text: str, file: str, claim: Collection[str] = ()) -> ScenarioFile:
+    """Parse scenario TOML text; `file` names it in error messages. The keys in `claim`
+    belong to the caller's layer: they are set aside, not parsed as Scenario fields."""
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML: {exc}", origin=file) from None
     if doc.pop("format", None) != SCENARIO_FORMAT:
         raise InputError(f"expected '{SCENARIO_FORMAT}'", origin=file, field="format")
-    return Scenario().with_overrides(doc, origin=file)
+    claimed = {key: doc.pop(key) for key in claim if key in doc}
+    return ScenarioFile(Scenario().with_overrides(doc, origin=file), file, claimed)
+
+
+def parse_scenario(text: str, file: str, claim: Collection[str] = ()) -> Scenario:
+    """Parse scenario TOML text; `file` names it in error messages. The keys in `claim`
+    (other layers' configuration in the same file) are ignored."""
+    return parse_scenario_file(text, file, claim).scenario
 
 
 def packaged_scenario_names() -> list[str]:
@@ -262,8 +283,15 @@ def _catalogue_key(name: str) -> tuple[int, str]:
     return (_ORDER.index(name) if name in _ORDER else len(_ORDER), name)
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Load a packaged scenario by name (``"normal"``) or a scenario file by path."""
+def read_scenario_file(name_or_path: str | Path, claim: Collection[str] = ()) -> ScenarioFile:
+    """Read a packaged scenario by name (``"normal"``) or a scenario file by path, setting
+    aside the keys in `claim` (other layers' configuration) with their raw values."""
     text, label = read_data_file(name_or_path, folder="scenarios", kind="scenario",
                                  known=packaged_scenario_names)
-    return parse_scenario(text, label)
+    return parse_scenario_file(text, label, claim)
+
+
+def load_scenario(name_or_path: str | Path, claim: Collection[str] = ()) -> Scenario:
+    """Load a packaged scenario by name (``"normal"``) or a scenario file by path; the
+    keys in `claim` (other layers' configuration in the same file) are ignored."""
+    return read_scenario_file(name_or_path, claim).scenario

@@ -1,5 +1,9 @@
-"""Link fault specs: the text of `--faults` and of a scenario's `link_faults`, parsed into
-`LinkFaults` (what to inject on one link) and assigned to the run's endpoints.
+"""Link fault specs: the text of `--faults` and of a scenario file's `link_faults` key,
+parsed into `LinkFaults` (what to inject on one link) and assigned to the run's endpoints.
+
+Link faults are the wire's configuration, so telemetry reads them: `sim.Scenario` has no
+such field, and a scenario file's ``link_faults`` is claimed here (`SCENARIO_KEYS`,
+`scenario_link_faults`) when the file is read (`sim.scenario.read_scenario_file`).
 
 The grammar and the meaning of each fault are in `telemetry.faults`, which applies them.
 """
@@ -11,7 +15,13 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from sim.errors import InputError
+
 JITTER_KINDS = ("normal", "uniform", "exponential")
+# The key of a scenario file that holds its link faults ('[ENDPOINT@]SPEC; ...'), and the
+# keys of a scenario file that telemetry reads (claimed when the file is read).
+SCENARIO_FIELD = "link_faults"
+SCENARIO_KEYS = (SCENARIO_FIELD,)
 DEFAULT_REORDER_WINDOW = 3
 DEFAULT_RADIO_BUFFER_BYTES = 2048  # SiK radios buffer about 2 kB on the serial side
 
@@ -221,3 +231,19 @@ def assign(options: Sequence[FaultAssignment], urls: Sequence[str]) -> list[Link
             raise FaultSpecError(f"{opt.endpoint!r}: two fault specs for one endpoint")
         own[opt.endpoint] = opt.faults
     return [own.get(u, general or LinkFaults()) for u in urls]
+
+
+def scenario_link_faults(claimed: dict[str, object], origin: str) -> tuple[FaultAssignment, ...]:
+    """The link faults of a scenario file, from its claimed keys
+    (`sim.scenario.ScenarioFile.claimed`): '[ENDPOINT@]SPEC' items separated by ';'.
+
+    Raises InputError naming `origin` (the file) and the field.
+    """
+    text = claimed.get(SCENARIO_FIELD, "")
+    if not isinstance(text, str):
+        raise InputError(f"expected a string such as 'loss=0.05; URL@dup=0.1', got {text!r}",
+                         origin=origin, field=SCENARIO_FIELD)
+    try:
+        return tuple(parse_fault_option(t) for t in text.split(";") if t.strip())
+    except FaultSpecError as exc:
+        raise InputError(str(exc), origin=origin, field=SCENARIO_FIELD) from None

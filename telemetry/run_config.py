@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from sim.errors import InputError
-from sim.scenario import Scenario
-from telemetry.faults import FaultAssignment
+from sim.scenario import Scenario, read_scenario_file
+from telemetry.fault_spec import SCENARIO_KEYS, FaultAssignment, scenario_link_faults
 from telemetry.links import DEFAULT_MAVLINK
 from telemetry.pacing import PacerStats
 
@@ -57,13 +57,28 @@ class RunConfig:
     status: str = "auto"  # "auto" (tty line or periodic lines), "lines", "off"
     record_lateness: bool = False
     prefetch: bool = True  # compute the next chunk of samples on a worker thread
-    faults: tuple[FaultAssignment, ...] = ()  # link faults; () = the scenario's link_faults
+    faults: tuple[FaultAssignment, ...] = ()  # link faults (--faults); replace the next
+    # The scenario file's link faults (its `link_faults` key: `RunConfig.from_scenario_file`
+    # or telemetry.fault_spec.scenario_link_faults), used when `faults` is empty.
+    scenario_link_faults: tuple[FaultAssignment, ...] = ()
     sensor_faults: str = ""  # added after the scenario's sensor_faults (--sensor-faults)
     scenario_origin: str = ""  # where the scenario came from, for error messages
     # Live viewing (telemetry.live); off by default, and then the loop does not pay for it.
     foxglove: str | None = None  # Foxglove WebSocket server "HOST:PORT" ("" = 127.0.0.1:8765)
     rerun: bool = False  # spawn a Rerun viewer and stream gyro/attitude to it
     rerun_connect: str | None = None  # or stream to this Rerun gRPC URL
+
+    @classmethod
+    def from_scenario_file(cls, name_or_path: str | Path, **fields: Any) -> RunConfig:
+        """The config of a packaged scenario (by name) or scenario file, with the file's
+        link faults (its `link_faults` key) and its name for messages; `fields` are the
+        other RunConfig fields. Raises InputError naming the file and field."""
+        doc = read_scenario_file(name_or_path, claim=SCENARIO_KEYS)
+        fields.setdefault("scenario_origin", str(name_or_path))
+        return cls(doc.scenario,
+                   scenario_link_faults=scenario_link_faults(doc.claimed,
+                                                             fields["scenario_origin"]),
+                   **fields)
 
 
 @dataclass

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, TextIO
 
 from sim.errors import InputError
 from telemetry import udp_plain
+from telemetry.fault_spec import SCENARIO_FIELD
 from telemetry.faults import (
     FaultEvent,
     FaultParams,
@@ -35,7 +36,6 @@ from telemetry.faults import (
     FaultyLink,
     assign,
     lazy_fault_rngs,
-    parse_fault_option,
 )
 from telemetry.links import open_link, parse_endpoint
 from telemetry.pacing import Pacer
@@ -184,16 +184,12 @@ class Runner:
     def _fault_specs(self, urls: list[str]):
         c = self.config
         try:
-            if c.faults:
-                return assign(c.faults, urls)
-            text = c.scenario.link_faults
-            options = [parse_fault_option(t) for t in text.split(";") if t.strip()]
-            return assign(options, urls)
+            return assign(c.faults or c.scenario_link_faults, urls)
         except FaultSpecError as exc:
             if c.faults:
                 raise RunConfigError("faults", str(exc)) from None
-            where = f"{c.scenario_origin or c.scenario.name}: field 'link_faults'"
-            raise InputError(f"{where}: {exc}") from None
+            raise InputError(str(exc), origin=c.scenario_origin or c.scenario.name,
+                             field=SCENARIO_FIELD) from None
 
     def _sensor_faults(self):
         """The run's sensor faults, the scenario's then the flag's (the order in which the

@@ -97,6 +97,7 @@ def test_sensor_preset_and_seed_recorded(tmp_path):
         (["--sensors", "no-such-preset"], "--sensors"),
         (["--stream", "NOPE=3"], "--stream"),
         (["--set", "nosuchfield=1"], "--set"),
+        (["--set", "link_faults=loss=3"], "--set"),  # link faults, read by telemetry
         (["--sysid", "0"], "--sysid"),
         (["--signing-key", "short.key"], "--signing-key"),
         (["--mavlink-version", "1", "--signing-key", "good.key"], "--signing-key"),
@@ -119,3 +120,20 @@ def test_bad_input_is_one_line_exit_2(tmp_path, monkeypatch, capsys, args, flag)
     assert err.count("\n") == 1 and flag in err and "error" in err
     assert not (tmp_path / "runs").exists()
 
+
+
+def test_link_faults_of_a_scenario_file_through_the_commands(tmp_path, monkeypatch, capsys):
+    """A scenario file's `link_faults` key is the wire's: `burnout run` reads it (a bad
+    value is one line naming the file and the field), and the commands that do not use
+    it read the rest of the file as before."""
+    monkeypatch.chdir(tmp_path)
+    bad = tmp_path / "lossy.toml"
+    bad.write_text('format = "burnout-scenario/1"\nrigid = true\nlink_faults = "loss=3"\n',
+                   encoding="utf-8")
+    assert main(["run", str(bad), "--duration", "0.1", "--no-mcap"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert f"{bad}: field 'link_faults': 'loss=3': expected a probability in [0, 1]" in err
+    assert not (tmp_path / "runs").exists()
+    assert main(["simulate", str(bad), "--duration", "0.05", "--out", "s.csv"]) == 0
+    assert (tmp_path / "s.csv").read_text().count("\n") > 40  # 1 kHz for 0.05 s

@@ -9,6 +9,7 @@ frames minus the lost ones plus the duplicates, with the corrupted ones failing 
 from __future__ import annotations
 
 import base64
+import dataclasses
 import socket
 import threading
 import time
@@ -144,22 +145,54 @@ def test_faults_apply_to_one_endpoint_only(tmp_path) -> None:
     assert meta_faults["outage"] > 0
 
 
+def _scenario_file(tmp_path, name: str, link_faults: str) -> str:
+    path = tmp_path / name
+    path.write_text('format = "burnout-scenario/1"\nduration_s = 0.5\nrigid = true\n'
+                    f"link_faults = {link_faults!r}\n", encoding="utf-8")
+    return str(path)
+
+
 def test_fault_spec_in_the_scenario_file_and_its_errors(tmp_path) -> None:
     sink = _sink()
     url = f"udpout:127.0.0.1:{sink.getsockname()[1]}"
-    sc = load_scenario("normal").with_overrides(
-        {"duration_s": 0.5, "rigid": True, "link_faults": "loss=1"})
-    s = Runner(RunConfig(sc, speed=None, mavlink=(url,), status="off")).run()
+    good = _scenario_file(tmp_path, "lossy.toml", "loss=1")
+    cfg = RunConfig.from_scenario_file(good, speed=None, mavlink=(url,), status="off")
+    assert not hasattr(cfg.scenario, "link_faults")  # the wire's, not the simulator's
+    s = Runner(cfg).run()
     assert s.frames and s.faults[url]["loss"] == sum(s.frames.values())
-    bad = sc.with_overrides({"link_faults": "loss=3"})
-    with pytest.raises(InputError, match=r"^flight\.toml: field 'link_faults': 'loss=3': "
-                                         r"expected a probability"):
-        Runner(RunConfig(bad, speed=None, mavlink=(url,), status="off",
-                         scenario_origin="flight.toml"))
-    with pytest.raises(InputError, match="no such endpoint among the links"):
-        Runner(RunConfig(sc, speed=None, mavlink=(url,), status="off",
+    # The file's key is read by telemetry, which names the file and the field.
+    bad = _scenario_file(tmp_path, "flight.toml", "loss=3")
+    with pytest.raises(InputError, match=r"flight\.toml: field 'link_faults': 'loss=3': "
+                                         r"expected a probability") as err:
+        RunConfig.from_scenario_file(bad, speed=None, mavlink=(url,), status="off")
+    assert (err.value.field, err.value.origin.endswith("flight.toml")) == ("link_faults", True)
+    # An endpoint the file names that the run does not have: the file and field again.
+    elsewhere = _scenario_file(tmp_path, "elsewhere.toml", "udpout:127.0.0.1:1@loss=0.1")
+    with pytest.raises(InputError, match=r"elsewhere\.toml: field 'link_faults': .*"
+                                         r"no such endpoint among the links"):
+        Runner(RunConfig.from_scenario_file(elsewhere, speed=None, mavlink=(url,),
+                                            status="off"))
+    with pytest.raises(InputError, match=r"^faults: .*no such endpoint among the links"):
+        Runner(RunConfig(cfg.scenario, speed=None, mavlink=(url,), status="off",
                          faults=(parse_fault_option("udpout:127.0.0.1:1@loss=0.1"),)))
     sink.close()
+
+
+def test_link_faults_key_is_left_to_telemetry(tmp_path) -> None:
+    """sim reads the file without the key (its Scenario has no wire field); a key nobody
+    claims is still an unknown field."""
+    from sim.scenario import Scenario, read_scenario_file
+    from telemetry.fault_spec import SCENARIO_KEYS
+
+    path = _scenario_file(tmp_path, "f.toml", "loss=0.2; udpout:127.0.0.1:9@dup=0.1")
+    assert "link_faults" not in {f.name for f in dataclasses.fields(Scenario)}
+    doc = read_scenario_file(path, claim=SCENARIO_KEYS)
+    assert doc.claimed == {"link_faults": "loss=0.2; udpout:127.0.0.1:9@dup=0.1"}
+    assert doc.scenario == Scenario(duration_s=0.5, rigid=True)
+    with pytest.raises(InputError, match=r"f\.toml: unknown scenario field 'link_faults'"):
+        load_scenario(path)
+    # The CLI's other commands read the same file (simulate, sweep, replay --scenario).
+    assert load_scenario(path, claim=SCENARIO_KEYS) == doc.scenario
 
 
 @pytest.mark.slow

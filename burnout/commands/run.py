@@ -159,11 +159,21 @@ def _signing_key(path: str | None) -> bytes | None:
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:
     """The RunConfig the command line describes (raises InputError on bad values)."""
+    from sim.scenario import read_scenario_file
+    from telemetry.fault_spec import SCENARIO_FIELD, SCENARIO_KEYS, scenario_link_faults
     from telemetry.run_config import RunConfig, default_mcap_path
 
     if args.seed is not None:
         args.overrides = [*args.overrides, ("seed", str(args.seed))]
-    sc = resolve_scenario(args)
+    # Link faults are the wire's: the scenario file's `link_faults` key (or
+    # `--set link_faults=...`, as when it was a scenario field) is read here, not by sim.
+    doc = read_scenario_file(args.scenario, claim=SCENARIO_KEYS)
+    link_faults = scenario_link_faults(doc.claimed, str(args.scenario))
+    if any(k == SCENARIO_FIELD for k, _ in args.overrides):
+        link_faults = scenario_link_faults(
+            {k: v for k, v in args.overrides if k == SCENARIO_FIELD}, "overrides")
+        args.overrides = [(k, v) for k, v in args.overrides if k != SCENARIO_FIELD]
+    sc = resolve_scenario(args, doc.scenario)
     try:
         check_paced_rate(sc.rate_hz, args.speed)
     except ValueError as exc:
@@ -180,6 +190,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         stream_rates=tuple(args.stream), signing_key=_signing_key(args.signing_key),
         udp=args.udp, udp_format=args.udp_format, mcap=mcap, sensors=args.sensors,
         linger_s=args.linger or 0.0, faults=tuple(args.faults),
+        scenario_link_faults=link_faults,
         sensor_faults=args.sensor_faults,
         scenario_origin=str(args.scenario),
         foxglove=args.foxglove, rerun=args.rerun, rerun_connect=args.rerun_connect,

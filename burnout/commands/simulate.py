@@ -10,6 +10,7 @@ from pathlib import Path
 from burnout.commands.common import assignment, positive_float
 from sim.errors import InputError
 from sim.scenario import Scenario, load_scenario
+from telemetry.fault_spec import SCENARIO_KEYS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -49,9 +50,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def resolve_scenario(args: argparse.Namespace) -> Scenario:
-    """The scenario the arguments describe, overrides applied and validated."""
-    sc = load_scenario(args.scenario)
+def resolve_scenario(args: argparse.Namespace, base: Scenario | None = None) -> Scenario:
+    """The scenario the arguments describe, overrides applied and validated: `base`, or
+    the file `args.scenario` names (its keys for other layers, such as the wire's
+    link_faults, are left to the commands that use them)."""
+    sc = base if base is not None else load_scenario(args.scenario, claim=SCENARIO_KEYS)
     overrides: dict[str, str | float | bool] = dict(args.overrides)
     if args.duration is not None:
         overrides["duration_s"] = args.duration

@@ -77,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
     from sweep.spec import Origins, make_spec
     from sweep.stats import summarize
     from sweep.storage import SUFFIXES
+    from telemetry.fault_spec import SCENARIO_KEYS
 
     # The library names its inputs by parameter; the command line by flag.
     flags = Origins(n="--n", seed="--seed", vary="--vary", correlate="--correlate",
@@ -90,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
                          f"got {args.out!r}")
     if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
         raise InputError(f"--plot: expected a file name ending in .png, got {args.plot!r}")
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(args.scenario, claim=SCENARIO_KEYS)  # link_faults: run's, not ours
     overrides: dict[str, str | float | int | bool] = {"rate_hz": args.rate or DEFAULT_RATE_HZ}
     if args.duration is not None:
         overrides["duration_s"] = args.duration
