@@ -176,7 +176,7 @@ def event_time(trace: Trace, is_simulation: bool = False) -> tuple[float, str]:
         if is_simulation:
             return 0.0, "simulation starts at burnout"
         raise InputError(f"{trace.metadata.get('source', 'recorded trace')}: no flight phases "
-                         "and no accelerometer channel to find burnout in (use --align auto "
+                         "and no accelerometer channel to find burnout in (use `how=auto` "
                          "or an offset)")
     sign = 1.0 if is_simulation and ch == "accel_x_m_s2" else None
     return detect_burnout(trace.t_s, trace.channels[ch], sign=sign), f"axial accel drop ({ch})"

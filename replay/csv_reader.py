@@ -156,7 +156,7 @@ def _auto_map(path: Path, header: list[str]) -> ColumnMap:
     tcol = next((h for h in header if h in TIME_NAMES), None)
     if tcol is None:
         raise InputError(f"{path}: line 1: no time column (expected one of "
-                         f"{', '.join(TIME_NAMES)}, or give --columns t=COLUMN,...)")
+                         f"{', '.join(TIME_NAMES)}, or give `columns=t=COLUMN,...`)")
     chans: dict[str, tuple[str, float]] = {}
     for h in header:
         if h == tcol:
@@ -362,6 +362,6 @@ def read_generic(path: str | Path, columns: str | ColumnMap | None = None,
     if not any(c.startswith("gyro_") for c in cmap.channels):
         found = ", ".join(c for _, (c, _f) in cmap.channels.items()) or "none"
         raise InputError(f"{p}: no gyro column (expected gyro_x_rad_s, gyro_y_rad_s, "
-                         f"gyro_z_rad_s, *_deg_s or a --columns map with gx, gy, gz; "
+                         f"gyro_z_rad_s, *_deg_s or a `columns` map with gx, gy, gz; "
                          f"found: {found[:200]})")
     return _read(p, cmap, "csv", extra=extra)[""]

@@ -21,8 +21,8 @@ def guess_format(path: str | Path) -> str:
         return sniff(path)
     table = {".tlog": "tlog", ".bin": "bin", ".ulg": "ulog", ".mcap": "mcap"}
     if suffix not in table:
-        raise InputError(f"{path}: unknown file type {suffix!r} (give --format "
-                         f"{'|'.join(FORMATS)})")
+        raise InputError(f"{path}: unknown file type {suffix!r} (give `fmt="
+                         f"{'|'.join(FORMATS)}`)")
     return table[suffix]
 
 
@@ -63,7 +63,7 @@ def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
             raise InputError(f"{path}: no IMU {key!r} (IMUs: {', '.join(traces)})")
         cands = ", ".join(f"{k} ({len(v)} samples)" for k, v in traces.items())
         traces[key].metadata.update(
-            candidates=cands, choice=f"IMU {key} ({'--imu' if imu else 'the first in the file'}"
+            candidates=cands, choice=f"IMU {key} ({'`imu`' if imu else 'the first in the file'}"
                                      f"; IMUs: {cands}), columns Gx, Gy, Gz, Ax, Ay, Az")
         return traces[key]
     if fmt == "altus":
@@ -98,7 +98,7 @@ def _read_recording(path: str | Path, fmt: str | None, columns: str | None,
         raise InputError(f"{path}: no topic {key!r} (topics: {', '.join(traces)})")
     tr = traces[key]
     gyro_topics = [k for k, v in traces.items() if "gyro_x_rad_s" in v.channels]
-    why = ("--imu" if imu else "burnout's /imu/gyro" if key == "/imu/gyro"
+    why = ("`imu`" if imu else "burnout's /imu/gyro" if key == "/imu/gyro"
            else "first topic with gyro_x_rad_s" if key in gyro_topics else "first topic")
     tr.metadata.update(candidates=", ".join(f"{k} ({len(v)} samples)" for k, v in traces.items()),
                        choice=f"topic {key} ({why}; time from {tr.metadata.get('time_field')})")
@@ -220,7 +220,7 @@ def simulate_scenario(name: str, sensors: str | None = None, seed: int | None = 
     obs = simulate(sc, vehicle=vehicle).observation
     cols = obs.columns()
     meta = {"scenario": json.dumps(dataclasses.asdict(sc), sort_keys=True),
-            "source": f"scenario {sc.name}", "generator": "burnout replay --scenario"}
+            "source": f"scenario {sc.name}", "generator": "replay.load.simulate_scenario"}
     if sensors or sc.sensor_faults.strip():
         cols.update(build_instruments(vehicle, sc, sensors).measure(obs).columns())
         meta["sensors"] = sensors or "ideal"

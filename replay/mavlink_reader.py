@@ -127,7 +127,7 @@ def read_tlog(path: str | Path, source: str | None = None) -> Trace:
     if n_bad:
         warns.append(f"{n_bad} corrupt or cut-short frames skipped (first at byte {first_bad})")
     cands = ", ".join(f"{k} x{len(v)}" for k, v in per.items())
-    why = "--imu" if source else "best source present (order: " + ", ".join(TLOG_SOURCES) + ")"
+    why = "`imu`" if source else "best source present (order: " + ", ".join(TLOG_SOURCES) + ")"
     meta = {"format": "tlog", "message": chosen, "time_source": time_source,
             "choice": f"message {chosen} ({why}; time from the {time_source} stamps); "
                       f"candidates: {cands}", "candidates": cands,
@@ -238,7 +238,7 @@ def _read_dataflash(p: Path, DFReader, sink: _BadHeaderSink, source: str | None,
         warns.append(f"{sink.count} bytes of bad record headers skipped (first at byte "
                      f"{sink.first})")
     cands = ", ".join(f"{k} x{len(v)}" for k, v in rows.items())
-    choice = (f"message {chosen} instance {instance} ({'--imu' if source else 'IMU before GYR'}"
+    choice = (f"message {chosen} instance {instance} ({'`imu`' if source else 'IMU before GYR'}"
               f"); candidates: {cands}")
     return finish(str(p), a[:, 0], chans, {"format": "dataflash", "message": chosen,
                                            "instance": str(instance), "choice": choice,

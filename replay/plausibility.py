@@ -122,7 +122,7 @@ def boost_seen(trace: Trace) -> list[str]:
         return []
     return [f"accelerometer does not see the boost: |accel| peaks at {top:.2f} m/s^2 {where} "
             f"(< {BOOST_M_S2:.1f} = 2 g): broken accelerometer export, or a log starting after "
-            "burnout; --align event cannot use it"]
+            "burnout; `how=event` cannot use it"]
 
 
 def rate_changes(trace: Trace) -> list[str]:

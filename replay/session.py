@@ -81,10 +81,10 @@ def align(recorded: Trace, simulated: Trace | None, how: str,
         return align_event(recorded, simulated)
     except InputError as exc:
         cands = recorded.metadata.get("candidates")
-        hint = (f"; other sources in the file: {cands} (pick one with --imu)" if cands
-                else "; try --align auto or an offset")
-        raise InputError(f"--align event: {recorded.metadata.get('source', 'recorded')}: "
-                         f"{exc}{hint}") from None
+        hint = (f"; other sources in the file: {cands} (pick one with `imu`)" if cands
+                else "; try `how=auto` or an offset")
+        raise InputError(f"{recorded.metadata.get('source', 'recorded')}: {exc}{hint}",
+                         origin="`how=event`") from None
 
 
 def band_outside(t_s: Array, values: dict[str, Array], band: Band) -> dict[str, float]:
@@ -123,7 +123,7 @@ def compare_flight(label: str, recorded: Trace, simulated: Trace | None, how: st
         sim_c = resample(simulated, t)
     if alignment.method == "auto" and alignment.confidence < LOW_CONFIDENCE:
         warns.append(f"low alignment confidence ({alignment.confidence:.2f} < {LOW_CONFIDENCE}): "
-                     "the traces share little shape; try --align event or an offset")
+                     "the traces share little shape; try `how=event` or an offset")
     outside: dict[str, float] = {}
     if band is not None:
         outside = band_outside(t, {c.split("_")[1]: rec_c.channels[c] for c in GYRO

@@ -64,7 +64,7 @@ def read_ulog(path: str | Path, topic: str | None = None, multi_id: int | None =
     # Raw sensors first, then the highest rate, then the lowest instance.
     d = min(found, key=lambda d: (d.name not in RAW, -rates[(d.name, d.multi_id)], d.multi_id))
     name = d.name
-    why = ("--imu" if topic else "raw gyro at the highest rate" if name in RAW
+    why = ("`imu`" if topic else "raw gyro at the highest rate" if name in RAW
            else "no raw gyro topic in the log")
     gyro_f, acc_f = TOPICS.get(name, (("x", "y", "z"), None))
     # "timestamp" too: a damaged format definition can rename or drop it.

@@ -1,6 +1,34 @@
-"""The one exception type that input problems raise."""
+"""The one exception type that input problems raise, and how library messages point at
+the caller's arguments (`argument`, `with_flags`) without knowing the command line."""
 
 from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+
+# An argument reference in a library message: `name` or `name=value` between backticks.
+_ARGUMENT = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)(?:=([^`]*))?`")
+
+
+def argument(name: str, value: str | None = None) -> str:
+    """How a library message (an error, a warning, a hint) points at one of the caller's
+    arguments: the name, or name=value, between backticks ("`how=event`", "`imu`"), as a
+    library user would pass it. The command line writes each one as the flag that carries
+    it (`with_flags`: "--align event"), so the library names no flag."""
+    return f"`{name}`" if value is None else f"`{name}={value}`"
+
+
+def with_flags(text: str, flags: Mapping[str, str]) -> str:
+    """`text` with every argument reference (`argument`) whose name `flags` lists written
+    as that flag ("`how=event`" -> "--align event"); other references stay as they are."""
+
+    def flag_of(m: re.Match[str]) -> str:
+        flag = flags.get(m.group(1))
+        if flag is None:
+            return m.group(0)
+        return flag if m.group(2) is None else f"{flag} {m.group(2)}"
+
+    return _ARGUMENT.sub(flag_of, text)
 
 
 class InputError(ValueError):
@@ -39,12 +67,18 @@ class InputError(ValueError):
     def __reduce__(self):  # keep the structured fields through pickling (worker processes)
         return (_rebuild, (self.detail, self.origin, self.field))
 
-    def renamed(self, origins: dict[str, str]) -> InputError:
-        """The same error with its origin replaced by ``origins[origin]`` when listed
-        (the command line's argument-name-to-flag table); itself otherwise."""
-        if self.origin is None or self.origin not in origins:
+    def renamed(self, origins: Mapping[str, str]) -> InputError:
+        """The same error in the command line's words: its origin replaced by
+        ``origins[origin]`` when listed (the argument-name-to-flag table), and the argument
+        references in its origin and detail (`argument`) written as those flags; itself
+        when nothing changes."""
+        origin = self.origin
+        if origin is not None:
+            origin = origins.get(origin) or with_flags(origin, origins)
+        detail = with_flags(self.detail, origins)
+        if (origin, detail) == (self.origin, self.detail):
             return self
-        return InputError(self.detail, origin=origins[self.origin], field=self.field)
+        return InputError(detail, origin=origin, field=self.field)
 
 
 def _rebuild(detail: str, origin: str | None, field: str | None) -> InputError:

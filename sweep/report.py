@@ -38,7 +38,7 @@ def summary_table(definition: dict[str, object], summary: Summary) -> str:
             f"{100 * summary.ci_low:.1f}-{100 * summary.ci_high:.1f} %)")
     else:
         spec_line = (f"above the {summary.spec_deg:g} deg spec (exo cone): no run reached "
-                     f"vacuum in {definition['duration_s']:g} s (a longer --duration)")
+                     f"vacuum in {definition['duration_s']:g} s (a longer `duration_s`)")
     lines = [
         f"sweep {definition['scenario']}: {summary.n} runs, {definition['duration_s']:g} s at "
         f"{definition['rate_hz']:g} Hz, seed {definition['seed']}",

@@ -35,7 +35,7 @@ def check_paced_rate(rate_hz: float, speed: float | None) -> None:
             f"{rate_hz:g} Hz at speed {speed:g} is {per_wall_s:g} samples per wall second; "
             f"the real-time loop holds at most {PACED_CEILING_HZ:g} (docs/benchmarks.md: p99 "
             "lateness under 1 ms at 1 kHz, 3 ms at 1.5 kHz, the core saturated at 2 kHz); "
-            "lower the rate or the speed, or use --speed max")
+            "lower the rate or the speed, or run unpaced (`speed=max`)")
 
 
 @dataclass(frozen=True)

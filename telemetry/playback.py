@@ -81,7 +81,8 @@ def frames_from_mcap(path: str | Path) -> list[Frame]:
             raise InputError(f"{path}: /mavlink/frames message {i}: expected base64 'data'") \
                 from None
     if not frames:
-        raise InputError(f"{path}: no /mavlink/frames channel (recorded with --no-mavlink?)")
+        raise InputError(f"{path}: no /mavlink/frames channel "
+                         "(recorded without a MAVLink endpoint?)")
     return frames
 
 

@@ -371,7 +371,7 @@ class Runner:
         hints = [w for w in (watch_hint(lk.endpoint.url) for lk in self.links) if w]
         live = [sink.describe() for sink in (self.live.sinks if self.live is not None else ())]
         # The live viewers: where they are when on, how to have them when off.
-        hints += live or ["live: add --foxglove (ws://127.0.0.1:8765) or --rerun"]
+        hints += live or ["live: add `foxglove` (ws://127.0.0.1:8765) or `rerun`"]
         watch = "; ".join(hints)
         span = (f"{sc.duration_s:g} s" if self.flight is None else
                 f"whole flight {min(sc.duration_s, float(self.flight.t_s[-1])):.2f} s")

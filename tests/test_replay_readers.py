@@ -317,4 +317,4 @@ def test_ulog_prefers_the_raw_highest_rate_gyro_and_says_so(tmp_path):
     assert "250 Hz; raw gyro at the highest rate" in tr.metadata["choice"]
     assert "vehicle_angular_velocity[0] 50 Hz" in tr.metadata["candidates"]
     forced = read_ulog(p, "vehicle_angular_velocity")
-    assert len(forced) == t_slow.size and "--imu" in forced.metadata["choice"]
+    assert len(forced) == t_slow.size and "`imu`" in forced.metadata["choice"]  # the caller asked

@@ -68,6 +68,7 @@ def test_a_rate_the_loop_cannot_hold_is_refused_in_one_line(capsys, argv):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert err.startswith("burnout: error: --rate:") and "docs/benchmarks.md" in err
+    assert "or run unpaced (--speed max)" in err  # the library's `speed=max`, as the flag
     assert f"{PACED_CEILING_HZ:g}" in err
 
 

@@ -13,7 +13,7 @@ import signal
 from pathlib import Path
 
 from burnout.commands.common import positive_float
-from sim.errors import InputError
+from sim.errors import InputError, with_flags
 
 # Flight channels drawn by default when a recording has them: Altus Metrum exports
 # height and speed (the axial accelerometer is read as axial_accel_m_s2), burnout
@@ -25,8 +25,11 @@ FLIGHT_CHANNELS = ("height", "speed", "axial_accel_m_s2", "alt_msl_m", "speed_m_
 # carry them: `replay.load.load_recording`/`remap_axes`/`load_simulation`,
 # `replay.session.align` (`how`), `replay.band.simulate_band` (`runs`). `burnout play`
 # reads recordings through the same functions.
+# The same table writes the argument references in the library's hints and warnings
+# (sim.errors.argument: "`how=event`") as flags ("--align event").
 FLAGS = {"fmt": "--format", "columns": "--columns", "imu": "--imu", "axes": "--axes",
-         "simulation": "--sim", "how": "--align", "runs": "--runs"}
+         "simulation": "--sim", "how": "--align", "runs": "--runs", "seed": "--seed",
+         "vary": "--vary"}
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -144,7 +147,7 @@ def _replay(args: argparse.Namespace) -> int:
         print(f"{pre}alignment: {a.method}, offset {a.offset_s:+.4f} s, confidence "
               f"{a.confidence:.3f}{'; ' + a.detail if a.detail else ''}")
         for w in fl.warnings[len(_reader_warnings(fl)):]:
-            print(f"{pre}warning: {w}")
+            print(f"{pre}warning: {with_flags(w, FLAGS)}")
     if len(flights) == 1:
         print(flights[0].metrics.table())
     else:
@@ -211,9 +214,9 @@ def _describe(path: str, rec) -> None:
           f"{rec.t_s[0]:.3f} .. {rec.t_s[-1]:.3f} s"
           + (f" from {meta['time_origin_utc']}" if "time_origin_utc" in meta else ""))
     if meta.get("choice"):
-        print(f"  used: {meta['choice']}")
+        print(f"  used: {with_flags(meta['choice'], FLAGS)}")
     for w in warnings_of(rec):
-        print(f"warning: {w}")
+        print(f"warning: {with_flags(w, FLAGS)}")
 
 
 def _overlay_data(flights, band, channels: tuple[str, ...], title: str):

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 from burnout.commands.common import assignment, positive_float
 from burnout.commands.simulate import resolve_scenario
-from sim.errors import InputError
+from sim.errors import InputError, with_flags
 from telemetry.links import DEFAULT_MAVLINK
 from telemetry.pacing import check_paced_rate, parse_speed
 
@@ -178,7 +178,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         check_paced_rate(sc.rate_hz, args.speed)
     except ValueError as exc:
         flag = "--rate" if args.rate is not None else f"{args.scenario}: field 'rate_hz'"
-        raise InputError(f"{flag}: {exc}") from None
+        raise InputError(f"{flag}: {with_flags(str(exc), FLAGS)}") from None
     if args.no_mavlink:
         mavlink: tuple[str, ...] = ()
     else:
@@ -197,8 +197,10 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     )
 
 
-# RunConfig field -> the flag that sets it, for the library's errors (RunConfigError).
-FLAGS = {"udp": "--udp", "udp_format": "--udp-format", "mavlink_version": "--mavlink-version",
+# RunConfig field -> the flag that sets it, for the library's errors (RunConfigError)
+# and the argument references in its messages (sim.errors.argument: "`speed=max`").
+FLAGS = {"speed": "--speed",
+         "udp": "--udp", "udp_format": "--udp-format", "mavlink_version": "--mavlink-version",
          "signing_key": "--signing-key", "sysid": "--sysid", "mavlink": "--mavlink",
          "stream_rates": "--stream", "mcap": "--mcap", "faults": "--faults",
          "foxglove": "--foxglove", "rerun": "--rerun", "rerun_connect": "--rerun-connect"}
@@ -234,7 +236,7 @@ def run(args: argparse.Namespace) -> int:
             runner = Runner(config)
         except InputError as exc:  # RunConfigError and the outputs' errors name fields
             raise exc.renamed(FLAGS) from None
-        print(f"burnout: {runner.start_line()}", file=sys.stderr, flush=True)
+        print(f"burnout: {with_flags(runner.start_line(), FLAGS)}", file=sys.stderr, flush=True)
         # A signal from here on ends the run at once and finalises the recording.
         summary = runner.run(stop)
     finally:

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import tempfile
 from pathlib import Path
 
 from burnout.commands.common import positive_float
-from sim.errors import InputError
+from sim.errors import InputError, with_flags
 
 
 def _int(what: str, minimum: int):
@@ -124,7 +125,8 @@ def run(args: argparse.Namespace) -> int:
     if outcome.skipped:
         print(f"resumed {args.out}: {outcome.skipped} runs already there, "
               f"{outcome.computed} computed")
-    print(summary_table(spec.definition(), summary))
+    # The report names the sweep's inputs as the library does ("`duration_s`"): as flags here.
+    print(with_flags(summary_table(spec.definition(), summary), dataclasses.asdict(flags)))
     if args.out:
         print(f"wrote {args.out}")
     if args.plot:
