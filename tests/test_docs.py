@@ -30,15 +30,17 @@ def test_verdicts_are_computed_not_typed():
     """Every Row's verdict (its fourth argument) is an expression evaluated from measured
     numbers and stated thresholds, never a bare string literal: so the freshness test
     above guards the verdicts as well as the numbers."""
-    tree = ast.parse(SCRIPT.read_text(encoding="utf-8"))
-    rows = [n for n in ast.walk(tree)
-            if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "Row"]
+    rows = []
+    for path in (SCRIPT, *sorted((ROOT / "docs" / "comparison").glob("*.py"))):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        rows += [(path.name, n) for n in ast.walk(tree)
+                 if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "Row"]
     assert len(rows) >= 20
-    for call in rows:
+    for file, call in rows:
         verdict = call.args[3] if len(call.args) > 3 else next(
             k.value for k in call.keywords if k.arg == "verdict")
         assert not (isinstance(verdict, ast.Constant) and isinstance(verdict.value, str)), (
-            f"line {call.lineno}: verdict is a literal {verdict.value!r}")
+            f"{file}:{call.lineno}: verdict is a literal {verdict.value!r}")
         assert not isinstance(verdict, ast.JoinedStr) or any(
             isinstance(v, ast.FormattedValue) for v in verdict.values), (
-            f"line {call.lineno}: verdict is an f-string with nothing computed in it")
+            f"{file}:{call.lineno}: verdict is an f-string with nothing computed in it")
