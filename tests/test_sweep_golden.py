@@ -61,6 +61,8 @@ def test_sweep_output_is_bit_for_bit_the_old_codes(name, tmp_path, capsys):
     assert got_rows == want_rows
     fields_now = got_def.pop("scenario_fields")
     fields_then = want_def.pop("scenario_fields")
+    # link_faults left sim.Scenario for telemetry (issue 16): the wire's, never a sweep input.
+    fields_then.pop("link_faults", None)
     assert got_def == want_def
     assert {k: fields_now[k] for k in fields_then} == fields_then
 
