@@ -1,8 +1,10 @@
 from __future__ import annotations
 
 import dataclasses
+import subprocess
 
 import pytest
+from helpers.background import PAPER_TEST, start_paper_check
 from helpers.replay_files import rerun_env
 
 from sim.profiles import Profile
@@ -43,3 +45,30 @@ def env(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CONFIG_HOME", e["XDG_CONFIG_HOME"])
     monkeypatch.setenv("CI", "1")
     return e
+
+
+# The paper comparison's freshness check runs beside the suite (tests/helpers/background.py)
+# when the session selected its test; its test waits for it and reads the verdict.
+PAPER_CHECK_KEY = pytest.StashKey[subprocess.Popen]()
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    if any(item.nodeid.endswith(PAPER_TEST) for item in session.items):
+        session.config.stash[PAPER_CHECK_KEY] = start_paper_check()
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    proc = session.config.stash.get(PAPER_CHECK_KEY, None)
+    if proc is not None and proc.poll() is None:  # the session ended first (-x, Ctrl-C)
+        proc.kill()
+        proc.communicate()
+
+
+@pytest.fixture()
+def paper_check(request: pytest.FixtureRequest) -> subprocess.Popen:
+    """The background `docs/paper_comparison.py --check` of this session (started here
+    when the test was not collected as such, e.g. run by a pattern the hook missed)."""
+    stash = request.config.stash
+    if PAPER_CHECK_KEY not in stash:
+        stash[PAPER_CHECK_KEY] = start_paper_check()
+    return stash[PAPER_CHECK_KEY]

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers.cli import burnout
 
 from burnout.cli import main
 from sim.analysis import oscillation_frequency_hz
@@ -152,9 +153,9 @@ def _run(*args: str) -> subprocess.CompletedProcess[str]:
         (["frobnicate"], "invalid choice: 'frobnicate'"),
     ],
 )
-@pytest.mark.slow
-def test_bad_input_is_one_line_and_exit_2(args, needle):
-    res = _run(*args)
+def test_bad_input_is_one_line_and_exit_2(capsys, tmp_path, monkeypatch, args, needle):
+    monkeypatch.chdir(tmp_path)  # nothing the command might write lands in the tree
+    res = burnout(capsys, *args)
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1, res.stderr
@@ -163,10 +164,19 @@ def test_bad_input_is_one_line_and_exit_2(args, needle):
 
 
 @pytest.mark.slow
-def test_malformed_scenario_and_vehicle_files_on_the_command_line(tmp_path):
+def test_bad_input_through_the_real_process():
+    """The same contract through `python -m burnout` (the cases above run in process):
+    one line, exit status 2, no traceback."""
+    res = _run("simulate", "--set", "bogus=1")
+    assert res.returncode == 2
+    assert res.stderr.count("\n") == 1 and "unknown scenario field 'bogus'" in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+def test_malformed_scenario_and_vehicle_files_on_the_command_line(tmp_path, capsys):
     sc = tmp_path / "mine.toml"
     sc.write_text('format = "burnout-scenario/1"\nrestoring_scale = "lots"\n')
-    res = _run("simulate", str(sc))
+    res = burnout(capsys, "simulate", str(sc))
     assert res.returncode == 2
     assert res.stderr.strip() == (
         f"burnout: error: {sc}: field 'restoring_scale': expected a number, got 'lots'"
@@ -174,7 +184,7 @@ def test_malformed_scenario_and_vehicle_files_on_the_command_line(tmp_path):
     veh = tmp_path / "veh.toml"
     good = resources.files("sim").joinpath("data/vehicles/nitehawk9.toml").read_text()
     veh.write_text(re.sub(r"^weight_lb = .*$", "weight_lb = 3", good, flags=re.MULTILINE))
-    res = _run("simulate", "--vehicle", str(veh))
+    res = burnout(capsys, "simulate", "--vehicle", str(veh))
     assert res.returncode == 2
     assert res.stderr.strip() == (
         f"burnout: error: {veh}: field 'mass.weight_lb': expected an "
@@ -232,7 +242,6 @@ def test_modes_command(tmp_path, capsys):
     (["modes", "--count", "99"], "--count: expected 1 to 12"),
     (["modes", "--plot", "m.jpg"], "--plot: expected a file name ending in .png"),
 ])
-@pytest.mark.slow
-def test_modes_bad_input(args, needle):
-    res = _run(*args)
+def test_modes_bad_input(capsys, args, needle):
+    res = burnout(capsys, *args)
     assert res.returncode == 2 and needle in res.stderr and len(res.stderr.splitlines()) == 1

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import ast
-import importlib.util
-import sys
 from pathlib import Path
 
 import pytest
@@ -14,16 +12,14 @@ SCRIPT = ROOT / "docs" / "paper_comparison.py"
 
 
 @pytest.mark.slow
-def test_paper_comparison_is_current():
+def test_paper_comparison_is_current(paper_check):
     """docs/paper-comparison.md equals what docs/paper_comparison.py measures now: a change to
     the model that moves a quoted figure or flips a computed verdict fails here until the
-    doc is regenerated."""
-    spec = importlib.util.spec_from_file_location("paper_comparison", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses look their module up there
-    spec.loader.exec_module(mod)
-    assert mod.main(["--check"]) == 0
+    doc is regenerated. The script runs as the README runs it (`--check`), started in the
+    background when the session collected this test (tests/conftest.py)."""
+    out, err = paper_check.communicate(timeout=1800)
+    assert paper_check.returncode == 0, f"{' '.join(paper_check.args)}: {err}{out}"
+    assert out == "" and err == ""  # current: nothing to say
 
 
 def test_verdicts_are_computed_not_typed():

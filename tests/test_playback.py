@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers.cli import burnout
 
 from telemetry.links import open_link, parse_endpoint
 from telemetry.mcap_reader import read_messages
@@ -107,7 +108,7 @@ def test_tlog_frames_match_pymavlink_parsing():
 
 
 @pytest.mark.slow
-def test_bad_recordings_give_one_line(tmp_path):
+def test_bad_recordings_give_one_line(tmp_path, capsys):
     junk = tmp_path / "junk.tlog"
     junk.write_bytes(b"\x00" * 8 + b"\x42" * 50)
     cut = tmp_path / "cut.tlog"
@@ -120,8 +121,7 @@ def test_bad_recordings_give_one_line(tmp_path):
          "trailing bytes after frame"),
         ([str(cut), "--mavlink", "bogus:1"], 2, "--mavlink bogus:1: expected KIND:HOST:PORT"),
     ):
-        res = subprocess.run([sys.executable, "-m", "burnout", "play", *args],
-                             capture_output=True, text=True, timeout=60)
+        res = burnout(capsys, "play", *args)
         assert res.returncode == code, res.stderr
         assert needle in res.stderr
         assert "Traceback" not in res.stderr

@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import math
 import re
-import subprocess
-import sys
 from importlib import resources
 
 import numpy as np
 import pytest
+from helpers.cli import burnout
 
 from sim.geodesy import LaunchSite, enu_to_geodetic, geodetic_to_enu
 from sim.launch import LaunchConditions
@@ -129,9 +128,6 @@ def test_two_stage_flight_phases_and_events():
     assert tr.sample([tr.event_time("impact")]).alt_msl_m[0] == pytest.approx(3.0, abs=30.0)
 
 
-def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "burnout", *args], capture_output=True,
-                          text=True, timeout=120)
 
 
 def _vehicle_variant(tmp_path, pattern: str, replacement: str):
@@ -151,11 +147,10 @@ def _vehicle_variant(tmp_path, pattern: str, replacement: str):
     (r"propellant_weight_lb = \{ value = 760\.0", "propellant_weight_lb = { value = -760.0",
      "flight.stages[0].propellant_weight_lb.value"),
 ])
-@pytest.mark.slow
-def test_bad_vehicle_file_is_one_line_naming_file_and_field(tmp_path, pattern, replacement,
-                                                             field):
+def test_bad_vehicle_file_is_one_line_naming_file_and_field(tmp_path, capsys, pattern,
+                                                             replacement, field):
     veh = _vehicle_variant(tmp_path, pattern, replacement)
-    res = _run("simulate", "flight", "--vehicle", str(veh), "--duration", "5")
+    res = burnout(capsys, "simulate", "flight", "--vehicle", str(veh), "--duration", "5")
     assert res.returncode == 2, res.stderr
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and str(veh) in lines[0] and f"field '{field}'" in lines[0]
@@ -167,11 +162,10 @@ def test_bad_vehicle_file_is_one_line_naming_file_and_field(tmp_path, pattern, r
     ("site_latitude_deg = 91.0", "site_latitude_deg"),
     ("site_latitude_deg = -90.5", "site_latitude_deg"),
 ])
-@pytest.mark.slow
-def test_bad_launch_fields_are_one_line_naming_file_and_field(tmp_path, line, field):
+def test_bad_launch_fields_are_one_line_naming_file_and_field(tmp_path, capsys, line, field):
     sc = tmp_path / "sc.toml"
     sc.write_text(f'format = "burnout-scenario/1"\nflight = true\n{line}\n')
-    res = _run("simulate", str(sc))
+    res = burnout(capsys, "simulate", str(sc))
     assert res.returncode == 2, res.stderr
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and str(sc) in lines[0] and f"field '{field}'" in lines[0]
