@@ -144,22 +144,35 @@ def test_ulog_timestamp_bit_flip_dropped_or_harmless(tmp_path, bit):
                                atol=1e-6)
 
 
+def _cats_ulog_arrays() -> tuple[np.ndarray, np.ndarray]:
+    """The CATS log's gyro as a ULog would hold it: microseconds from 1 s, rad/s."""
+    t, cols = _cats_arrays()
+    return np.round((t - t[0] + 1.0) * 1e6), np.radians(cols[:, 3:6])
+
+
+@pytest.fixture(scope="module")
+def clean_ulog_replay(tmp_path_factory, sim_npz) -> dict:
+    """The whole command on the clean ULog, once for every flipped bit below (the same
+    file and the same bounds each time)."""
+    t_us, gyro = _cats_ulog_arrays()
+    clean = tmp_path_factory.mktemp("clean") / "clean.ulg"
+    write_ulog(clean, t_us * 1e-6, gyro)
+    return run_bounded(["replay", str(clean), "--sim", str(sim_npz)])
+
+
 @needs_cats
 @pytest.mark.slow
 @pytest.mark.parametrize("bit", [20, 30, 40, 50, 62])
-def test_bit_flip_whole_command_bounded(tmp_path, sim_npz, bit):
+def test_bit_flip_whole_command_bounded(tmp_path, sim_npz, clean_ulog_replay, bit):
     """The issue's failure: bit 40 of one ULog timestamp used 24 GB, bits 50 and 62 gave
     a MemoryError traceback. The whole command with auto alignment now finds the same
     offset as on the clean file, within bounded memory."""
-    t, cols = _cats_arrays()
-    t_us = np.round((t - t[0] + 1.0) * 1e6)
-    gyro = np.radians(cols[:, 3:6])
-    clean, bad_p = tmp_path / "clean.ulg", tmp_path / "bad.ulg"
-    write_ulog(clean, t_us * 1e-6, gyro)
+    t_us, gyro = _cats_ulog_arrays()
+    bad_p = tmp_path / "bad.ulg"
     bad = t_us.copy()
     bad[12000] = float(int(bad[12000]) ^ (1 << bit))
     write_ulog(bad_p, bad * 1e-6, gyro)
-    ref = run_bounded(["replay", str(clean), "--sim", str(sim_npz)])
+    ref = clean_ulog_replay
     out = run_bounded(["replay", str(bad_p), "--sim", str(sim_npz)])
     assert out["rc"] == 0 and ref["rc"] == 0, out["err"]
     assert abs(_offset(out) - _offset(ref)) < 0.011  # within about one 10 ms sample

@@ -132,6 +132,7 @@ SEVERAL = ([str(FIXTURES / "synthetic_case5_altus.csv"), str(FIXTURES / "synthet
            ("recorded", "simulated", "second", "band"))
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (.ci/run installs it)")
 @pytest.mark.parametrize("files, colours", [ONE, SEVERAL], ids=["one", "several+band"])
 def test_served_overlay_draws_traces_in_a_browser(tmp_path, files, colours):
