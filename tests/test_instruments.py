@@ -24,6 +24,7 @@ from sim.scenario import load_scenario
 from sim.sensors import Accelerometer, Gyroscope, from_preset
 from sim.sensors.presets import load_preset
 from sim.simulation import simulate
+from sim.vehicle import load_vehicle
 from telemetry.csv_log import read_csv
 
 
@@ -157,7 +158,8 @@ def test_elastic_motion_reaches_the_instruments():
 def test_instrumented_stepper_equals_batch_and_survives_retune():
     """The real-time path's readings equal the batch measurement bit for bit; a retune to the
     same parameters mid-chunk changes nothing; a real retune changes what follows."""
-    model = build_model(simulate("case5").model.vehicle, load_scenario("case5"))
+    sc = load_scenario("case5")
+    model = build_model(load_vehicle(sc.vehicle), sc)  # simulate's model, without its 6 s run
     ref_obs = simulate(load_scenario("case5").with_overrides({"duration_s": 0.5})).observation
     ref = InstrumentSuite.from_preset("mems-typical", 1000.0, np.random.default_rng(9)).measure(
         ref_obs)

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers.cli import burnout
 from pymavlink.dialects.v20 import common as m2
 
 from burnout.cli import main
@@ -77,11 +78,11 @@ def test_speed_max_runs_faster_than_real_time(tmp_path):
     assert len(read_messages(tmp_path / "max.mcap", ["/truth"])) == 3001
 
 
-@pytest.mark.slow
-def test_sensor_preset_and_seed_recorded(tmp_path):
-    r = _burnout(["run", "--duration", "0.2", "--speed", "max", "--no-mavlink", "--mcap",
-                  "s.mcap", "--sensors", "mems-typical", "--seed", "7"], tmp_path)
-    assert r.returncode == 0, r.stderr.decode()
+def test_sensor_preset_and_seed_recorded(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)  # in process: the real process is the tests above
+    r = burnout(capsys, "run", "--duration", "0.2", "--speed", "max", "--no-mavlink", "--mcap",
+                "s.mcap", "--sensors", "mems-typical", "--seed", "7")
+    assert r.returncode == 0, r.stderr
     meta = read_summary(tmp_path / "s.mcap")["metadata"]
     assert (meta["sensors"]["preset"], meta["sensors"]["seed"]) == ("mems-typical", "7")
     assert '"seed": 7' in meta["scenario"]["json"]
@@ -106,7 +107,6 @@ def test_sensor_preset_and_seed_recorded(tmp_path):
         (["--faults", "latency=soon"], "--faults"),
     ],
 )
-@pytest.mark.slow
 def test_bad_input_is_one_line_exit_2(tmp_path, monkeypatch, capsys, args, flag):
     (tmp_path / "short.key").write_bytes(b"x" * 5)
     (tmp_path / "good.key").write_bytes(b"k" * 32)
