@@ -78,6 +78,7 @@ def test_speed_max_runs_faster_than_real_time(tmp_path):
     assert len(read_messages(tmp_path / "max.mcap", ["/truth"])) == 3001
 
 
+@pytest.mark.slow
 def test_sensor_preset_and_seed_recorded(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)  # in process: the real process is the tests above
     r = burnout(capsys, "run", "--duration", "0.2", "--speed", "max", "--no-mavlink", "--mcap",
