@@ -53,6 +53,8 @@ PAPER_CHECK_KEY = pytest.StashKey[subprocess.Popen]()
 
 
 def pytest_collection_finish(session: pytest.Session) -> None:
+    if session.config.option.collectonly:
+        return
     if any(item.nodeid.endswith(PAPER_TEST) for item in session.items):
         session.config.stash[PAPER_CHECK_KEY] = start_paper_check()
 
