@@ -52,6 +52,12 @@ def env(tmp_path, monkeypatch):
 PAPER_CHECK_KEY = pytest.StashKey[subprocess.Popen]()
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The paper check's test goes last: its process then has the whole suite's time to
+    finish beside the other tests (tests/test_docs.py comes early in the alphabet)."""
+    items.sort(key=lambda item: item.nodeid.endswith(PAPER_TEST))  # stable: others keep order
+
+
 def pytest_collection_finish(session: pytest.Session) -> None:
     if session.config.option.collectonly:
         return
