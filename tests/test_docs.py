@@ -18,7 +18,7 @@ def test_paper_comparison_is_current(paper_check):
     doc is regenerated. The script runs as the README runs it (`--check`), started in the
     background when the session collected this test (tests/conftest.py)."""
     out, err = paper_check.communicate(timeout=1800)
-    assert paper_check.returncode == 0, f"{' '.join(paper_check.args)}: {err}{out}"
+    assert paper_check.returncode == 0, f"{' '.join(map(str, paper_check.args))}: {err}{out}"
     assert out == "" and err == ""  # current: nothing to say
 
 

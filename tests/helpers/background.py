@@ -10,6 +10,7 @@ finished, or nearly, when its test comes up, which then only reads the result.
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -22,7 +23,11 @@ PAPER_CHECK = [sys.executable, str(PAPER_SCRIPT), "--check"]
 
 def start_paper_check() -> subprocess.Popen[str]:
     """`python docs/paper_comparison.py --check`, as the README regenerates the file, in
-    the background (one BLAS thread: it is one process on one core)."""
+    the background: one BLAS thread (one process on one core) and a lower priority
+    (`nice`), so that it takes the time the tests leave idle and never slows one down
+    (the integrator's BLAS-heavy tests suffer most from a busy second core)."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    return subprocess.Popen(PAPER_CHECK, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+    nice = shutil.which("nice")
+    argv = [nice, "-n", "15", *PAPER_CHECK] if nice else PAPER_CHECK
+    return subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
