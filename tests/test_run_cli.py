@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers.cli import burnout
 from pymavlink.dialects.v20 import common as m2
 
 from burnout.cli import main
@@ -78,10 +79,11 @@ def test_speed_max_runs_faster_than_real_time(tmp_path):
 
 
 @pytest.mark.slow
-def test_sensor_preset_and_seed_recorded(tmp_path):
-    r = _burnout(["run", "--duration", "0.2", "--speed", "max", "--no-mavlink", "--mcap",
-                  "s.mcap", "--sensors", "mems-typical", "--seed", "7"], tmp_path)
-    assert r.returncode == 0, r.stderr.decode()
+def test_sensor_preset_and_seed_recorded(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)  # in process: the real process is the tests above
+    r = burnout(capsys, "run", "--duration", "0.2", "--speed", "max", "--no-mavlink", "--mcap",
+                "s.mcap", "--sensors", "mems-typical", "--seed", "7")
+    assert r.returncode == 0, r.stderr
     meta = read_summary(tmp_path / "s.mcap")["metadata"]
     assert (meta["sensors"]["preset"], meta["sensors"]["seed"]) == ("mems-typical", "7")
     assert '"seed": 7' in meta["scenario"]["json"]
@@ -97,6 +99,7 @@ def test_sensor_preset_and_seed_recorded(tmp_path):
         (["--sensors", "no-such-preset"], "--sensors"),
         (["--stream", "NOPE=3"], "--stream"),
         (["--set", "nosuchfield=1"], "--set"),
+        (["--set", "link_faults=loss=3"], "--set"),  # link faults, read by telemetry
         (["--sysid", "0"], "--sysid"),
         (["--signing-key", "short.key"], "--signing-key"),
         (["--mavlink-version", "1", "--signing-key", "good.key"], "--signing-key"),
@@ -105,7 +108,6 @@ def test_sensor_preset_and_seed_recorded(tmp_path):
         (["--faults", "latency=soon"], "--faults"),
     ],
 )
-@pytest.mark.slow
 def test_bad_input_is_one_line_exit_2(tmp_path, monkeypatch, capsys, args, flag):
     (tmp_path / "short.key").write_bytes(b"x" * 5)
     (tmp_path / "good.key").write_bytes(b"k" * 32)
@@ -119,3 +121,20 @@ def test_bad_input_is_one_line_exit_2(tmp_path, monkeypatch, capsys, args, flag)
     assert err.count("\n") == 1 and flag in err and "error" in err
     assert not (tmp_path / "runs").exists()
 
+
+
+def test_link_faults_of_a_scenario_file_through_the_commands(tmp_path, monkeypatch, capsys):
+    """A scenario file's `link_faults` key is the wire's: `burnout run` reads it (a bad
+    value is one line naming the file and the field), and the commands that do not use
+    it read the rest of the file as before."""
+    monkeypatch.chdir(tmp_path)
+    bad = tmp_path / "lossy.toml"
+    bad.write_text('format = "burnout-scenario/1"\nrigid = true\nlink_faults = "loss=3"\n',
+                   encoding="utf-8")
+    assert main(["run", str(bad), "--duration", "0.1", "--no-mcap"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert f"{bad}: field 'link_faults': 'loss=3': expected a probability in [0, 1]" in err
+    assert not (tmp_path / "runs").exists()
+    assert main(["simulate", str(bad), "--duration", "0.05", "--out", "s.csv"]) == 0
+    assert (tmp_path / "s.csv").read_text().count("\n") > 40  # 1 kHz for 0.05 s

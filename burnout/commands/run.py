@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 from burnout.commands.common import assignment, positive_float
 from burnout.commands.simulate import resolve_scenario
-from sim.errors import InputError
+from sim.errors import InputError, with_flags
 from telemetry.links import DEFAULT_MAVLINK
 from telemetry.pacing import check_paced_rate, parse_speed
 
@@ -159,16 +159,26 @@ def _signing_key(path: str | None) -> bytes | None:
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:
     """The RunConfig the command line describes (raises InputError on bad values)."""
+    from sim.scenario import read_scenario_file
+    from telemetry.fault_spec import SCENARIO_FIELD, SCENARIO_KEYS, scenario_link_faults
     from telemetry.run_config import RunConfig, default_mcap_path
 
     if args.seed is not None:
         args.overrides = [*args.overrides, ("seed", str(args.seed))]
-    sc = resolve_scenario(args)
+    # Link faults are the wire's: the scenario file's `link_faults` key (or
+    # `--set link_faults=...`, as when it was a scenario field) is read here, not by sim.
+    doc = read_scenario_file(args.scenario, claim=SCENARIO_KEYS)
+    link_faults = scenario_link_faults(doc.claimed, str(args.scenario))
+    if any(k == SCENARIO_FIELD for k, _ in args.overrides):
+        link_faults = scenario_link_faults(
+            {k: v for k, v in args.overrides if k == SCENARIO_FIELD}, "overrides")
+        args.overrides = [(k, v) for k, v in args.overrides if k != SCENARIO_FIELD]
+    sc = resolve_scenario(args, doc.scenario)
     try:
         check_paced_rate(sc.rate_hz, args.speed)
     except ValueError as exc:
         flag = "--rate" if args.rate is not None else f"{args.scenario}: field 'rate_hz'"
-        raise InputError(f"{flag}: {exc}") from None
+        raise InputError(f"{flag}: {with_flags(str(exc), FLAGS)}") from None
     if args.no_mavlink:
         mavlink: tuple[str, ...] = ()
     else:
@@ -180,14 +190,17 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         stream_rates=tuple(args.stream), signing_key=_signing_key(args.signing_key),
         udp=args.udp, udp_format=args.udp_format, mcap=mcap, sensors=args.sensors,
         linger_s=args.linger or 0.0, faults=tuple(args.faults),
+        scenario_link_faults=link_faults,
         sensor_faults=args.sensor_faults,
         scenario_origin=str(args.scenario),
         foxglove=args.foxglove, rerun=args.rerun, rerun_connect=args.rerun_connect,
     )
 
 
-# RunConfig field -> the flag that sets it, for the library's errors (RunConfigError).
-FLAGS = {"udp": "--udp", "udp_format": "--udp-format", "mavlink_version": "--mavlink-version",
+# RunConfig field -> the flag that sets it, for the library's errors (RunConfigError)
+# and the argument references in its messages (sim.errors.argument: "`speed=max`").
+FLAGS = {"speed": "--speed",
+         "udp": "--udp", "udp_format": "--udp-format", "mavlink_version": "--mavlink-version",
          "signing_key": "--signing-key", "sysid": "--sysid", "mavlink": "--mavlink",
          "stream_rates": "--stream", "mcap": "--mcap", "faults": "--faults",
          "foxglove": "--foxglove", "rerun": "--rerun", "rerun_connect": "--rerun-connect"}
@@ -223,7 +236,7 @@ def run(args: argparse.Namespace) -> int:
             runner = Runner(config)
         except InputError as exc:  # RunConfigError and the outputs' errors name fields
             raise exc.renamed(FLAGS) from None
-        print(f"burnout: {runner.start_line()}", file=sys.stderr, flush=True)
+        print(f"burnout: {with_flags(runner.start_line(), FLAGS)}", file=sys.stderr, flush=True)
         # A signal from here on ends the run at once and finalises the recording.
         summary = runner.run(stop)
     finally:

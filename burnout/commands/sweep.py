@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import tempfile
 from pathlib import Path
 
 from burnout.commands.common import positive_float
-from sim.errors import InputError
+from sim.errors import InputError, with_flags
 
 
 def _int(what: str, minimum: int):
@@ -80,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
     from sweep.spec import Origins, make_spec
     from sweep.stats import summarize
     from sweep.storage import SUFFIXES
+    from telemetry.fault_spec import SCENARIO_KEYS
 
     # The library names its inputs by parameter; the command line by flag.
     flags = Origins(n="--n", seed="--seed", vary="--vary", correlate="--correlate",
@@ -91,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
                          f"got {args.out!r}")
     if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
         raise InputError(f"--plot: expected a file name ending in .png, got {args.plot!r}")
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(args.scenario, claim=SCENARIO_KEYS)  # link_faults: run's, not ours
     # A flight scenario is swept by its burnout window, each run on its own trajectory
     # (sweep.trajectory): its duration from the pad is not the window's.
     flight = sc.flight
@@ -138,7 +140,8 @@ def run(args: argparse.Namespace) -> int:
     if outcome.skipped:
         print(f"resumed {args.out}: {outcome.skipped} runs already there, "
               f"{outcome.computed} computed")
-    print(summary_table(spec.definition(), summary))
+    # The report names the sweep's inputs as the library does ("`duration_s`"): as flags here.
+    print(with_flags(summary_table(spec.definition(), summary), dataclasses.asdict(flags)))
     if spec.trajectory:
         from sweep.trajectory import summary_lines
 
