@@ -162,27 +162,34 @@ def main() -> None:
         for name in ("normal", "case5", "rigid-normal"):
             new_m, old_m = model_of(name), model_of(name, old_elastic)
             def run_new(m: AttitudeModel = new_m) -> object:
-                return integrate(m, DURATION_S, RATE_HZ)
+                return integrate(m, DURATION_S, RATE_HZ, method="structured")
+
+            def run_exact(m: AttitudeModel = new_m) -> object:
+                return integrate(m, DURATION_S, RATE_HZ)  # the default: the Stepper's bits
 
             def run_old(m: AttitudeModel = old_m) -> object:
                 return old_integrate.integrate(m, DURATION_S, RATE_HZ)
 
-            t = cpu_times({"new": run_new, "old": run_old}, args.repeats)
+            t = cpu_times({"new": run_new, "exact": run_exact, "old": run_old}, args.repeats)
             new, old = statistics.median(t["new"]), statistics.median(t["old"])
+            exact = statistics.median(t["exact"])
             ratios = [o / n for o, n in zip(t["old"], t["new"], strict=True)]
-            a = integrate(new_m, DURATION_S, RATE_HZ).states
+            a = integrate(new_m, DURATION_S, RATE_HZ, method="structured").states
             b = old_integrate.integrate(old_m, DURATION_S, RATE_HZ).states
             rel = float(np.max(np.abs(a - b).max(axis=0) / np.abs(b).max(axis=0)))
-            print(f"{name} ({new_m.layout.dim} states): new {new * 1e3:.1f} ms "
+            print(f"{name} ({new_m.layout.dim} states): structured {new * 1e3:.1f} ms "
                   f"[{min(t['new']) * 1e3:.1f}-{max(t['new']) * 1e3:.1f}] = "
-                  f"{DURATION_S / new:.0f}x real time; {args.baseline} {old * 1e3:.1f} ms = "
+                  f"{DURATION_S / new:.0f}x real time; exact (default) {exact * 1e3:.1f} ms = "
+                  f"{DURATION_S / exact:.0f}x; {args.baseline} {old * 1e3:.1f} ms = "
                   f"{DURATION_S / old:.0f}x; speed-up {statistics.median(ratios):.1f}x "
                   f"(rounds {min(ratios):.1f}-{max(ratios):.1f}); states differ by "
                   f"{rel:.1e} of their scale; {load()}")
             rows.append((f"`{name}` ({new_m.layout.dim} states) batch",
-                         f"{new * 1e3:.1f} ms: **{DURATION_S / new:.0f}x real time** "
+                         f"structured {new * 1e3:.1f} ms: **{DURATION_S / new:.0f}x real time**; "
+                         f"exact (default) {exact * 1e3:.1f} ms, {DURATION_S / exact:.0f}x "
                          f"({args.baseline}: {old * 1e3:.1f} ms, {DURATION_S / old:.0f}x; "
-                         f"speed-up {statistics.median(ratios):.1f}x; difference {rel:.0e})"))
+                         f"structured speed-up {statistics.median(ratios):.1f}x; "
+                         f"difference {rel:.0e})"))
 
     # The real-time Stepper: per sample (the path the wire is fed from).
     n_steps = 5000
