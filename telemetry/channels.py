@@ -192,6 +192,22 @@ def frame_header(frame: bytes) -> dict[str, int]:
     return {"mavlink_version": 0, "seq": 0, "sysid": 0, "compid": 0, "msgid": -1}
 
 
+_FRAME_JSON = (b'{"t_s": %r, "name": "%s", "mavlink_version": %d, "seq": %d, "sysid": %d, '
+               b'"compid": %d, "msgid": %d, "data": "%s"}')
+
+
+def frame_json(t_s: float, frame: bytes, name: str) -> bytes:
+    """The /mavlink/frames message of one frame: json.dumps of t_s, name, the header
+    fields (`frame_header`) and the frame in base64, written through one template when
+    the name needs no escaping (every MAVLink message name)."""
+    h = frame_header(frame)
+    if type(t_s) is float and name.isascii() and name.isidentifier():
+        return _FRAME_JSON % (t_s, name.encode(), h["mavlink_version"], h["seq"], h["sysid"],
+                              h["compid"], h["msgid"], base64.b64encode(frame))
+    return json.dumps({"t_s": t_s, "name": name, **h,
+                       "data": base64.b64encode(frame).decode()}).encode()
+
+
 def _num(x: object) -> str:
     """A number as JSON text: float repr (what json.dumps writes), null when not finite."""
     v = float(x)  # type: ignore[arg-type]
@@ -255,6 +271,16 @@ class Encoder:
                     + PARENT_FRAME.encode() + b'","child_frame_id":"' + CHILD_FRAME.encode()
                     + b'","translation":{"x":0.0,"y":0.0,"z":0.0},'
                     b'"rotation":{"x":%s,"y":%s,"z":%s,"w":%s},"t_s":%s}')
+        # The fast path (every value finite, every channel valid: nearly every sample):
+        # the same text with %r (a float's repr, which is what json.dumps and `_num`
+        # write) straight into one template per message, no per-value calls.
+        self._truth_r = self._truth.replace(b"%s", b"%r")
+        self._gyro_r = (b'{"t_s":%r,"x_rad_s":%r,"y_rad_s":%r,"z_rad_s":%r,"yaw_gyro_rad":%r,'
+                        b'"valid":{"x":true,"y":true,"z":true,"yaw_gyro":true}}')
+        self._accel_r = (b'{"t_s":%r,"x_m_s2":%r,"y_m_s2":%r,"z_m_s2":%r,'
+                         b'"valid":{"x":true,"y":true,"z":true}}')
+        self._att_r = self._att.replace(b"%s", b"%r")
+        self._tf_r = self._tf.replace(b"%s", b"%r")
 
     def encode(self, item: tuple, clock: WallClock
                ) -> Iterator[tuple[str, float, int | None, bytes]]:
@@ -263,9 +289,7 @@ class Encoder:
         channels (sequence: the sample index; None: the writer numbers them per topic)."""
         index, values, g, a, yaw_trace, euler, q, valid, frames, logs, flight = item
         for t_s, frame, name in frames:
-            yield "/mavlink/frames", t_s, None, json.dumps({
-                "t_s": t_s, "name": name, **frame_header(frame),
-                "data": base64.b64encode(frame).decode()}).encode()
+            yield "/mavlink/frames", t_s, None, frame_json(t_s, frame, name)
         for t_s, text, level in logs:
             if t_s is None:  # a fault event (a dict): see McapRecorder.fault
                 yield "/link/faults", text["t_s"], None, json.dumps(
@@ -278,6 +302,19 @@ class Encoder:
         if index is None:
             return
         t = values[self.t_index]
+        total = sum(values) + sum(g) + sum(a) + yaw_trace + sum(euler) + sum(q)
+        if (total - total == 0.0 and all(valid)  # NaN or inf anywhere: the general path
+                and type(t) is type(g[0]) is type(a[0]) is type(q[0]) is float):
+            yield "/truth", t, index, self._truth_r % values
+            yield "/imu/gyro", t, index, self._gyro_r % (t, *g, yaw_trace)
+            yield "/imu/accel", t, index, self._accel_r % (t, *a)
+            yield "/attitude", t, index, self._att_r % (t, *euler, *q)
+            ns = clock.ns(t)
+            yield "/tf", t, index, self._tf_r % (ns // 1_000_000_000, ns % 1_000_000_000,
+                                                 q[1], q[2], q[3], q[0], t)
+            if flight is not None:
+                yield from self._flight(index, t, flight, clock)
+            return
         ts = repr(float(t)).encode()
         yield "/truth", t, index, self._truth % tuple([_num(v).encode() for v in values])
         yield "/imu/gyro", t, index, self._gyro % (

@@ -212,6 +212,7 @@ class FaultyLink(Link):
     def set_faults(self, faults: LinkFaults) -> None:
         """Change the spec from now on (frames already held keep their schedule)."""
         self.faults = faults
+        self._active = faults.active  # read for every frame sent
         f = faults
         self._p_gb = f.burst_rate / (f.burst_len * (1.0 - f.burst_rate)) if f.burst_rate else 0.0
         self._p_bg = 1.0 / f.burst_len if f.burst_rate else 1.0
@@ -262,7 +263,7 @@ class FaultyLink(Link):
         index = self._frame
         self._frame += 1
         self.counts.offered += 1
-        if not f.active and not self.forced_outage:
+        if not self._active and not self.forced_outage:
             return self._wire(data)  # the fast path: no draws, no events
         if self.in_outage(t):
             self._event(t, "outage", index, data)

@@ -10,6 +10,7 @@ the gaps, per (link, system, component).
 
 from __future__ import annotations
 
+import inspect
 import math
 import struct
 import time
@@ -90,6 +91,83 @@ class Sequencer:
                 enc.seq = (enc.seq + 1) % 256
             out.append((i, frame))
         return out
+
+
+class FastMessage:
+    """A MAVLink 2 message of a high-rate stream, packed straight from its field values.
+
+    pymavlink builds a message object per message and packs it field by field; for the
+    streams sent every sample that is most of the send path's cost. This packs the same
+    bytes (the dialect's payload struct in wire order, trailing zeros stripped, the
+    MAVLink 2 header, CRC-16/MCRF4XX with the message's CRC extra) with one struct call
+    and one CRC call. Signed or MAVLink 1 encoders, and any attribute access (a test
+    reading a field), go through the real pymavlink message, built on demand.
+    """
+
+    __slots__ = ("_args", "_cls", "_order")
+
+    def __init__(self, cls, order: tuple[int, ...], args: tuple) -> None:
+        self._cls = cls
+        self._order = order
+        self._args = args
+
+    def get_type(self) -> str:
+        return self._cls.msgname
+
+    def message(self):
+        """The pymavlink message with these fields."""
+        return self._cls(*self._args)
+
+    def pack(self, mav, force_mavlink1: bool = False) -> bytes:
+        if force_mavlink1 or mav.signing.sign_outgoing or not isinstance(mav, mavlink2.MAVLink):
+            return self.message().pack(mav, force_mavlink1)
+        cls, args = self._cls, self._args
+        payload = cls.unpacker.pack(*[args[i] for i in self._order]).rstrip(b"\0") or b"\0"
+        msgid = cls.id
+        head = _V2_HEADER.pack(253, len(payload), 0, 0, mav.seq, mav.srcSystem,
+                               mav.srcComponent, msgid & 0xFFFF, msgid >> 16)
+        body = head + payload
+        crc = _mcrf4xx(_CRC_EXTRA[cls.crc_extra], _mcrf4xx(body[1:], 0xFFFF))
+        return body + _CRC.pack(crc)
+
+    def __getattr__(self, name: str):
+        return getattr(self.message(), name)
+
+
+_V2_HEADER = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+_CRC_EXTRA = [bytes([i]) for i in range(256)]
+try:
+    from fastcrc.crc16 import mcrf4xx as _fast_mcrf4xx  # pymavlink's own fast CRC
+
+    def _mcrf4xx(data: bytes, crc: int) -> int:
+        return _fast_mcrf4xx(data, crc)
+except ImportError:  # pragma: no cover - fastcrc comes with pymavlink
+    def _mcrf4xx(data: bytes, crc: int) -> int:
+        acc = mavlink2.x25crc()
+        acc.crc = crc
+        acc.accumulate(data)
+        return acc.crc
+
+
+def fast_message_type(name: str):
+    """A constructor `(*fields in the encode function's order) -> FastMessage` for the
+    MAVLink 2 message `name` (fields without arrays only)."""
+    cls = mavlink2.mavlink_map[getattr(mavlink2, f"MAVLINK_MSG_ID_{name}")]
+    if any(cls.array_lengths):
+        raise ValueError(f"{name} has array fields: not packed by FastMessage")
+    order = tuple(cls.fieldnames.index(n) for n in cls.ordered_fieldnames)
+    # Extension fields left out take their defaults (as pymavlink's constructor does).
+    params = list(inspect.signature(cls.__init__).parameters.values())[1:]
+    defaults = tuple(p.default for p in params)
+    n = len(params)
+
+    def make(*args) -> FastMessage:
+        if len(args) < n:
+            args = args + defaults[len(args):]
+        return FastMessage(cls, order, args)
+
+    return make
 
 
 def frame_header(frame: bytes) -> tuple[int, int, int, int] | None:

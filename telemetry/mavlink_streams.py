@@ -106,6 +106,15 @@ class StreamSchedule:
         self._frame_len = frame_len
         self._heartbeat_len = heartbeat_len
         self._last_index: dict[str, int] = {}
+        self._snapshot: dict[str, float] = {}
+        self._active: tuple[str, ...] = ()
+
+    def active(self) -> tuple[str, ...]:
+        """The streams with a rate above 0, in STREAMS order (what a sample checks)."""
+        if self.rates != self._snapshot:  # a dict compare: the rates change rarely
+            self._snapshot = dict(self.rates)
+            self._active = tuple(s.name for s in STREAMS if self.rates.get(s.name, 0.0) > 0)
+        return self._active
 
     def set_rate(self, name: str, hz: float, t_s: float) -> None:
         """Set a stream's rate from simulated time `t_s` on: the new schedule starts at
@@ -163,6 +172,15 @@ class StreamEncoder:
     def __init__(self, enc, unix_at_boot_s: float, status: Callable[..., object],
                  warn: Callable[[str], None]) -> None:
         self.enc = enc
+        # The streams sent every sample: packed straight from their fields on MAVLink 2
+        # (telemetry.mavlink_frames.FastMessage, the same bytes as pymavlink's).
+        self._attitude = enc.attitude_encode
+        self._highres_imu = enc.highres_imu_encode
+        if isinstance(enc, mav.MAVLink):
+            from telemetry.mavlink_frames import fast_message_type  # (it imports this module)
+
+            self._attitude = fast_message_type("ATTITUDE")
+            self._highres_imu = fast_message_type("HIGHRES_IMU")
         self.unix_at_boot_s = unix_at_boot_s
         self.status = status
         self.warn = warn
@@ -225,7 +243,7 @@ class StreamEncoder:
         gx, gy, gz = gyro
         ax, ay, az = accel
         if name == "ATTITUDE":
-            return e.attitude_encode(ms, att.roll_rad, att.pitch_rad, att.yaw_rad, gx, gy, gz)
+            return self._attitude(ms, att.roll_rad, att.pitch_rad, att.yaw_rad, gx, gy, gz)
         if name == "ATTITUDE_QUATERNION":
             return e.attitude_quaternion_encode(ms, *att.q, gx, gy, gz)
         if name == "HIGHRES_IMU":
@@ -234,7 +252,7 @@ class StreamEncoder:
             extra, bits = fl.hil_pressure_fields(self.flight, self.highres_baro_pending,
                                                  self.flight is not None)
             self.highres_baro_pending = False
-            return e.highres_imu_encode(us, ax, ay, az, gx, gy, gz, *extra, fields | bits)
+            return self._highres_imu(us, ax, ay, az, gx, gy, gz, *extra, fields | bits)
         if name == "SCALED_IMU":
             raw = [g * 1e3 for g in gyro] + [a / G0_M_S2 * 1e3 for a in accel]
             if fields != HIGHRES_FIELDS or not all(math.isfinite(v) for v in raw):

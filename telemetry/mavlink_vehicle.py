@@ -286,9 +286,10 @@ class MavlinkVehicle:
         if idx > self._hb_index:
             self._hb_index = idx
             self.heartbeat()
-        for spec in STREAMS:
-            if self.schedule.due(spec.name, t_s):
-                self._send_stream(spec.name)
+        due = self.schedule.due
+        for name in self.schedule.active():  # streams at rate 0 are never due
+            if due(name, t_s):
+                self._send_stream(name)
 
     def _send_stream(self, name: str, to: Iterable[int] | None = None) -> bool:
         if self._sample is None:

@@ -2,10 +2,18 @@
 
 Deadlines are absolute, computed from k (never an accumulation of sleeps), so a late
 sample does not push the schedule back: the next ones are simply due sooner and the
-loop catches up. `wait(k)` sleeps most of the gap with `time.sleep` (whose wake-up is
-late by 0.05-1 ms on a loaded machine) and finishes the last `spin_s` (0.3 ms) in a
-short busy wait, then returns how late the sample is. Late samples are counted, never skipped:
-every sample is produced, some of them after their deadline.
+loop catches up. Late samples are counted, never skipped: every sample is produced,
+some of them after their deadline.
+
+`wait(k)` sleeps until a short margin before the deadline and finishes the margin in a
+busy wait. The margin is measured, not guessed: `time.sleep` wakes late by the kernel's
+timer slack (50 us by default for a thread; the pacer sets its own thread's to 1 ns on
+Linux, `prctl(PR_SET_TIMERSLACK)`) plus the scheduler's wake-up latency (a few us on a
+quiet machine, up to milliseconds on a loaded one). The pacer starts from a short
+calibration (a few trial sleeps) and then tracks the 95th percentile of the overshoot
+of its own sleeps (a stochastic-approximation quantile estimate, one comparison per
+sample), so the spin costs what this machine's wake-ups need right now: the old fixed
+0.3 ms of spinning was a third of a core at 1 kHz (docs/benchmarks.md, "Pacing").
 
 `speed=None` is "as fast as possible" (`--speed max`): no sleeping at all, lateness 0.
 """
@@ -13,9 +21,18 @@ every sample is produced, some of them after their deadline.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+
+PR_SET_TIMERSLACK, PR_GET_TIMERSLACK = 29, 30  # linux/prctl.h
+MARGIN_QUANTILE = 0.95  # of the sleep overshoot the margin tracks
+MARGIN_STEP_S = 4e-6  # up by this on an overshoot past the margin, down by 1/19 of it else
+MARGIN_FLOOR_S = 5e-6
+MARGIN_CAP_S = 5e-4  # and at most half a period: a stall must not turn into spinning
+CALIBRATION_SLEEPS = 16
+CALIBRATION_SLEEP_S = 1e-4
 
 # The sample rate per wall-clock second at which the real-time loop was measured to
 # saturate a core (docs/benchmarks.md, "Pacing": p99 lateness 0.47-0.9 ms at 1 kHz,
@@ -55,6 +72,8 @@ class Pacer:
     wall-clock second (0.5 = half speed, 4 = four times real time, None = no pacing).
     late_threshold_s: a sample is late when it is released more than this after its
     deadline (default: a quarter of a sample period, at least 0.2 ms).
+    spin_s: a fixed busy-wait margin (s) before each deadline; None (default): the
+    margin is measured and tracked (see the module docstring).
     clock/sleep are injectable so tests can drive a fake clock.
     """
 
@@ -63,7 +82,7 @@ class Pacer:
         rate_hz: float,
         speed: float | None = 1.0,
         *,
-        spin_s: float = 3e-4,
+        spin_s: float | None = None,
         late_threshold_s: float | None = None,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
@@ -74,7 +93,7 @@ class Pacer:
             raise ValueError(f"speed must be positive or None (max), got {speed}")
         self.rate_hz = float(rate_hz)
         self.speed = speed
-        self.spin_s = spin_s
+        self.adaptive = spin_s is None
         self.period_s = math.inf if speed is None else 1.0 / (rate_hz * speed)
         if late_threshold_s is None:
             late_threshold_s = 0.0 if speed is None else max(2e-4, 0.25 * self.period_s)
@@ -86,11 +105,41 @@ class Pacer:
         self.late = 0
         self.max_lateness_s = 0.0
         self.sleep_calls = 0
+        cap = MARGIN_CAP_S if math.isinf(self.period_s) else min(MARGIN_CAP_S,
+                                                                 0.5 * self.period_s)
+        self.margin_cap_s = cap
+        self.margin_s = min(cap, 1e-4) if spin_s is None else spin_s
+        self.spun_s = 0.0  # total busy-wait time (s): what the margin costs
+        self.overshoots = 0  # sleeps that woke past the deadline itself
+        self._slack_before: int | None = None
 
     def start(self, t0: float | None = None) -> float:
-        """Fix the schedule origin (default: now). Sample 0 is due at t0."""
+        """Fix the schedule origin (default: now). Sample 0 is due at t0.
+
+        A paced pacer on the real clock first sets this thread's timer slack to 1 ns
+        (Linux; `stop()` puts it back) and calibrates its margin with a few sleeps."""
+        if self.speed is not None and self._clock is time.monotonic:
+            self._slack_before = set_timer_slack_ns(1)
+            if self.adaptive:
+                self.margin_s = self.calibrate()
         self.t0 = self._clock() if t0 is None else t0
         return self.t0
+
+    def calibrate(self) -> float:
+        """A starting margin (s): the second-largest overshoot of a few short sleeps."""
+        over = []
+        for _ in range(CALIBRATION_SLEEPS):
+            t = self._clock()
+            self._sleep(CALIBRATION_SLEEP_S)
+            over.append(self._clock() - t - CALIBRATION_SLEEP_S)
+        over.sort()
+        return min(self.margin_cap_s, max(MARGIN_FLOOR_S, over[-2]))
+
+    def stop(self) -> None:
+        """Put the thread's timer slack back (after the run)."""
+        if self._slack_before is not None:
+            set_timer_slack_ns(self._slack_before)
+            self._slack_before = None
 
     def deadline(self, k: int) -> float:
         """Monotonic-clock time (s) at which sample k is due: t0 + k / (rate * speed)."""
@@ -109,16 +158,31 @@ class Pacer:
             return 0.0
         due = self.deadline(k)
         now = self._clock()
-        gap = due - now
-        if gap > self.spin_s:
-            # Coarse sleep up to spin_s before the deadline: the OS may wake us late.
-            self._sleep(gap - self.spin_s)
+        margin = self.margin_s
+        if due - now > margin:
+            # Sleep up to the margin before the deadline: the OS wakes us late by about it.
+            target = due - margin
+            self._sleep(target - now)
             self.sleep_calls += 1
             now = self._clock()
-        while now < due:
-            # Fine finish: a short busy wait. It keeps the GIL (a sleep(0) would hand it
-            # to the recorder thread, which may keep it for a whole switch interval).
-            now = self._clock()
+            if self.adaptive:
+                # Track the overshoot's MARGIN_QUANTILE: up a step when it went past the
+                # margin, down by step (1 - q) / q otherwise (equilibrium at quantile q).
+                if now - target > margin:
+                    margin = min(self.margin_cap_s, margin + MARGIN_STEP_S)
+                else:
+                    margin = max(MARGIN_FLOOR_S, margin - MARGIN_STEP_S
+                                 * (1.0 - MARGIN_QUANTILE) / MARGIN_QUANTILE)
+                self.margin_s = margin
+            if now > due:
+                self.overshoots += 1
+        if now < due:
+            spin_from = now
+            while now < due:
+                # Fine finish: a short busy wait. It keeps the GIL (a sleep(0) would hand
+                # it to another thread, which may keep it for a whole switch interval).
+                now = self._clock()
+            self.spun_s += now - spin_from
         lateness = now - due
         if lateness > self.late_threshold_s:
             self.late += 1
@@ -135,6 +199,23 @@ class Pacer:
         """Counts so far; elapsed is wall time since start."""
         elapsed = 0.0 if self.t0 is None else self._clock() - self.t0
         return PacerStats(self.samples, self.late, self.max_lateness_s, elapsed)
+
+
+def set_timer_slack_ns(ns: int) -> int | None:
+    """Set the calling thread's timer slack (Linux prctl); return the previous value, or
+    None where it cannot be set (another OS, no libc)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    import ctypes  # here: `burnout --help` need not load it
+
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        before = libc.prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0)
+        if before < 0 or libc.prctl(PR_SET_TIMERSLACK, ctypes.c_ulong(max(1, ns)), 0, 0, 0):
+            return None
+        return int(before)
+    except (OSError, AttributeError):
+        return None
 
 
 def parse_speed(text: str) -> float | None:

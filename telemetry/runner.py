@@ -53,6 +53,10 @@ if TYPE_CHECKING:
 
 GCS_TIMEOUT_S = 5.0
 SWITCH_INTERVAL_S = 2e-4
+# Samples computed at once, by the model (on the prefetch worker) and by the instruments
+# (in the loop, in the slack after a sample is sent): a chunk's fixed costs (coefficient
+# tables, the step maps' set-up, numpy call overheads) over more samples.
+LOOKAHEAD_SAMPLES = 128
 
 
 class Runner:
@@ -175,11 +179,13 @@ class Runner:
             self.model = build_model(self.vehicle_model, sc)
             # Prefetch: the next chunk of samples is computed on a worker thread while the
             # pacer sleeps, so no sample's deadline pays a whole chunk (1-2 ms elastic).
-            self.stepper = Stepper(self.model, 1.0 / sc.rate_hz, prefetch=config.prefetch)
+            self.stepper = Stepper(self.model, 1.0 / sc.rate_hz, prefetch=config.prefetch,
+                                   lookahead=LOOKAHEAD_SAMPLES)
         # The one instrument pipeline (sim.instruments): the scenario's sensor faults,
         # then the flag's, so that its `stuck` wins over the scenario's.
         self.instruments = InstrumentedStepper(self.stepper, build_instruments(
-            self.vehicle_model, sc, config.sensors, extra_faults=self._extra_sensor_faults))
+            self.vehicle_model, sc, config.sensors, extra_faults=self._extra_sensor_faults),
+            lookahead=LOOKAHEAD_SAMPLES)
 
     def _fault_specs(self, urls: list[str]):
         c = self.config

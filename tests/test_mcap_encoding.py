@@ -1,0 +1,92 @@
+"""The recorder's JSON text: the fast templates write what json.dumps writes.
+
+The reference is the standard library's `json.dumps` of the message as a dict (compact
+separators for the sample channels, the default ones for /mavlink/frames, as the
+recorder wrote them before the templates), so a template that drifts from plain JSON
+text, or from the general path's text, fails here byte for byte.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+
+import numpy as np
+import pytest
+
+from sim.model import Observation
+from telemetry.channels import Encoder, WallClock, frame_json
+from telemetry.mavlink_frames import make_encoder, pack
+
+NAMES = Observation.names()
+CLOCK = WallClock(1_700_000_000_123_456_789, 1.0)
+
+
+def _dump(o: dict) -> bytes:
+    return json.dumps(o, separators=(",", ":")).encode()
+
+
+def _item(rng: np.random.Generator, index: int, *, bad: float | None = None):
+    scale = 10.0 ** rng.integers(-12, 12, size=len(NAMES))
+    values = [float(v) for v in rng.standard_normal(len(NAMES)) * scale]
+    values[NAMES.index("t_s")] = index * 1e-3
+    g = tuple(float(v) for v in rng.standard_normal(3))
+    a = tuple(float(v) for v in rng.standard_normal(3) * 9.8)
+    if bad is not None:
+        g = (g[0], bad, g[2])
+    euler = tuple(float(v) for v in rng.uniform(-3, 3, 3))
+    q = tuple(float(v) for v in rng.standard_normal(4))
+    return (index, tuple(values), g, a, float(rng.standard_normal()), euler, q,
+            (True,) * 7, [], [], None)
+
+
+def _expected(item) -> dict[str, bytes]:
+    _index, values, g, a, yaw, euler, q, _valid, _f, _l, _fl = item
+    t = values[NAMES.index("t_s")]
+
+    def num(v):
+        return v if math.isfinite(v) else None
+
+    ns = CLOCK.ns(t)
+    out = {
+        "/truth": _dump({n: num(v) for n, v in zip(NAMES, values, strict=True)}),
+        "/imu/gyro": _dump({"t_s": t, "x_rad_s": num(g[0]), "y_rad_s": num(g[1]),
+                            "z_rad_s": num(g[2]), "yaw_gyro_rad": num(yaw),
+                            "valid": {"x": True, "y": True, "z": True, "yaw_gyro": True}}),
+        "/imu/accel": _dump({"t_s": t, "x_m_s2": a[0], "y_m_s2": a[1], "z_m_s2": a[2],
+                             "valid": {"x": True, "y": True, "z": True}}),
+        "/attitude": _dump({"t_s": t, "roll_rad": euler[0], "pitch_rad": euler[1],
+                            "yaw_rad": euler[2],
+                            "q": {"w": q[0], "x": q[1], "y": q[2], "z": q[3]}}),
+        "/tf": _dump({"timestamp": {"sec": ns // 10**9, "nsec": ns % 10**9},
+                      "parent_frame_id": "flight_path", "child_frame_id": "rocket",
+                      "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
+                      "rotation": {"x": q[1], "y": q[2], "z": q[3], "w": q[0]}, "t_s": t}),
+    }
+    return out
+
+
+@pytest.mark.parametrize("bad", [None, math.nan, math.inf])
+def test_sample_channels_are_json_dumps_text(bad):
+    rng = np.random.default_rng(17)
+    enc = Encoder(NAMES)
+    for index in range(200):
+        item = _item(rng, index, bad=bad)
+        got = {topic: data for topic, _t, _seq, data in enc.encode(item, CLOCK)}
+        assert got == _expected(item)
+
+
+def test_frame_messages_are_json_dumps_text():
+    mav = make_encoder(2, 7, 1)
+    for k in range(300):
+        t = k * 1e-3 + 1e-9 * k
+        frame = pack(mav.attitude_encode(k, 0.1 * k, -0.2, 0.3, 1e-7 * k, 2.0, -3.0), mav)
+        want = json.dumps({"t_s": t, "name": "ATTITUDE", "mavlink_version": 2,
+                           "seq": frame[4], "sysid": 7, "compid": 1, "msgid": 30,
+                           "data": base64.b64encode(frame).decode()}).encode()
+        assert frame_json(t, frame, "ATTITUDE") == want
+    # not a float time, or a name that JSON must escape: the general path, still JSON
+    assert json.loads(frame_json(0, b"\xfd", 'A"B')) == {
+        "t_s": 0, "name": 'A"B', "mavlink_version": 0, "seq": 0, "sysid": 0, "compid": 0,
+        "msgid": -1, "data": base64.b64encode(b"\xfd").decode()}
