@@ -21,6 +21,7 @@ sample), so the spin costs what this machine's wake-ups need right now: the old 
 from __future__ import annotations
 
 import math
+import select
 import sys
 import time
 from collections.abc import Callable
@@ -30,7 +31,7 @@ PR_SET_TIMERSLACK, PR_GET_TIMERSLACK = 29, 30  # linux/prctl.h
 MARGIN_QUANTILE = 0.95  # of the sleep overshoot the margin tracks
 MARGIN_STEP_S = 4e-6  # up by this on an overshoot past the margin, down by 1/19 of it else
 MARGIN_FLOOR_S = 5e-6
-MARGIN_CAP_S = 5e-4  # and at most half a period: a stall must not turn into spinning
+MARGIN_CAP_S = 2.5e-4  # and at most half a period: a stall must not turn into spinning
 CALIBRATION_SLEEPS = 16
 CALIBRATION_SLEEP_S = 1e-4
 
@@ -112,6 +113,7 @@ class Pacer:
         self.spun_s = 0.0  # total busy-wait time (s): what the margin costs
         self.overshoots = 0  # sleeps that woke past the deadline itself
         self._slack_before: int | None = None
+        self.input_ready = False  # a watched descriptor was readable (see wait)
 
     def start(self, t0: float | None = None) -> float:
         """Fix the schedule origin (default: now). Sample 0 is due at t0.
@@ -149,12 +151,19 @@ class Pacer:
             return self.t0
         return self.t0 + k / (self.rate_hz * self.speed)
 
-    def wait(self, k: int) -> float:
-        """Block until sample k is due; return its lateness (s, >= 0) and count it."""
+    def wait(self, k: int, fds: list[int] | None = None) -> float:
+        """Block until sample k is due; return its lateness (s, >= 0) and count it.
+
+        `fds`: file descriptors to watch meanwhile (the links' sockets): the sleep is a
+        `select` on them, and `input_ready` is set when one is readable (checked with a
+        zero timeout when there is no time to sleep), so that the caller reads its
+        links only when something arrived, at no cost per sample otherwise."""
         if self.t0 is None:
             self.start()
         self.samples += 1
         if self.speed is None:
+            if fds:
+                self._poll_fds(fds, 0.0)
             return 0.0
         due = self.deadline(k)
         now = self._clock()
@@ -162,7 +171,12 @@ class Pacer:
         if due - now > margin:
             # Sleep up to the margin before the deadline: the OS wakes us late by about it.
             target = due - margin
-            self._sleep(target - now)
+            if fds and self._poll_fds(fds, target - now):
+                now = self._clock()  # something arrived early: sleep the rest
+                if target > now:
+                    self._sleep(target - now)
+            elif not fds:
+                self._sleep(target - now)
             self.sleep_calls += 1
             now = self._clock()
             if self.adaptive:
@@ -176,6 +190,8 @@ class Pacer:
                 self.margin_s = margin
             if now > due:
                 self.overshoots += 1
+        elif fds:
+            self._poll_fds(fds, 0.0)
         if now < due:
             spin_from = now
             while now < due:
@@ -188,6 +204,17 @@ class Pacer:
             self.late += 1
         self.max_lateness_s = max(self.max_lateness_s, lateness)
         return lateness
+
+    def _poll_fds(self, fds: list[int], timeout_s: float) -> bool:
+        """Wait up to `timeout_s` for one of `fds` to be readable; True (and
+        `input_ready` set) if one is. A descriptor closed meanwhile counts as input."""
+        try:
+            ready = select.select(fds, (), (), max(0.0, timeout_s))[0]
+        except (OSError, ValueError):
+            ready = fds
+        if ready:
+            self.input_ready = True
+        return bool(ready)
 
     def sleep_until(self, when: float) -> None:
         """Sleep (coarsely) until monotonic time `when`; used for idle service loops."""

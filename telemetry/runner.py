@@ -52,7 +52,7 @@ if TYPE_CHECKING:
     from telemetry.mavlink_vehicle import MavlinkVehicle
 
 GCS_TIMEOUT_S = 5.0
-SWITCH_INTERVAL_S = 2e-4
+SWITCH_INTERVAL_S = 5e-5
 # Samples computed at once, by the model (on the prefetch worker) and by the instruments
 # (in the loop, in the slack after a sample is sent): a chunk's fixed costs (coefficient
 # tables, the step maps' set-up, numpy call overheads) over more samples.
@@ -416,8 +416,9 @@ class Runner:
         gc.freeze()
         switch = sys.getswitchinterval()
         if self.config.speed is not None:
-            # The recorder thread may hold the GIL for a whole switch interval (5 ms by
-            # default) when the loop wakes up: a short interval bounds that wait.
+            # The prefetch worker or the recorder's thread may hold the GIL for a whole
+            # switch interval (5 ms by default) when the loop wakes up: a short interval
+            # bounds that wait (a switch is forced only while another thread waits).
             sys.setswitchinterval(SWITCH_INTERVAL_S)
         # A signal during start-up (before the loop): no flight, straight to finalising.
         interrupted = stop.is_set()
@@ -431,12 +432,14 @@ class Runner:
                 self.pacer.start()
                 self._start_clock()
             live = self.live
+            pacer = self.pacer
+            fds = self._wake_fds()
             for k in range(0 if interrupted else n + 1):
                 if k:
                     obs, rd = self.instruments.advance()
                 att = attitude_of(obs)
                 self._t_link_s = float(obs.t_s)
-                late = self.pacer.wait(k)
+                late = pacer.wait(k, fds)
                 if lateness is not None:
                     lateness.append(late)
                 t = float(obs.t_s)
@@ -464,7 +467,12 @@ class Runner:
                     self.recorder.sample(k, obs, rd, att, packed)
                 if live is not None:
                     live.sample(k, obs, rd, att, packed)
-                v.service()
+                # The links are read only when something arrived (the pacer watched their
+                # sockets while it slept), frames are held, or parameters wait to go out.
+                if fds is None or pacer.input_ready or v.table.pending or self._held():
+                    pacer.input_ready = False
+                    v.service()
+                    fds = self._wake_fds()
                 if stop.is_set():
                     interrupted = True
                     break
@@ -477,6 +485,7 @@ class Runner:
         finally:
             sys.setswitchinterval(switch)
             gc.unfreeze()
+            self.pacer.stop()
         samples = self.pacer.samples
         try:
             self._event(f"end of run{' (interrupted)' if interrupted else ''}: {samples} "
@@ -487,6 +496,22 @@ class Runner:
             interrupted = True
         self._status(k, final=True)
         return self._finish(samples, interrupted, lateness)
+
+    def _wake_fds(self) -> list[int] | None:
+        """Every link's descriptors to watch for input; None if a link must be polled
+        at every sample (telemetry.links.Link.wake_fds)."""
+        fds: list[int] = []
+        for lk in self.links:
+            own = getattr(lk, "inner", lk).wake_fds()
+            if own is None:
+                return None
+            fds += own
+        return fds
+
+    def _held(self) -> bool:
+        """Whether a faulty link holds frames (delayed, reordered, in the radio) that
+        its poll releases when due."""
+        return any(lk.held_frames for lk in self.links if isinstance(lk, FaultyLink))
 
     def _linger(self, stop: threading.Event) -> None:
         """Keep answering in STANDBY for linger_s (wall time), heartbeats at 1 Hz."""

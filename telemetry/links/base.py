@@ -75,6 +75,13 @@ class Link:
         """Whether a frame of `nbytes` would go out now (bandwidth-limited links)."""
         return True
 
+    def wake_fds(self) -> list[int] | None:
+        """File descriptors whose readability is all `poll()` waits for: while none is
+        readable, poll() would find nothing, so the run loop need not call it (it watches
+        them during its sleep instead). None: poll at every sample (a link with work of
+        its own: a reconnect to try, queued output, a device without a descriptor)."""
+        return None
+
     def close(self) -> None:
         raise NotImplementedError
 

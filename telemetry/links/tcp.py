@@ -133,6 +133,11 @@ class TcpInLink(Link):
                 del self.clients[cid]
         return out
 
+    def wake_fds(self) -> list[int] | None:
+        if any(c.out for c in self.clients.values()):
+            return None  # output waiting for room: poll() flushes it
+        return [self.server.fileno(), *(c.sock.fileno() for c in self.clients.values())]
+
     @property
     def connected(self) -> bool:
         return bool(self.clients)
@@ -212,6 +217,11 @@ class TcpLink(Link):
             self.received_bytes += len(data)
             return [("tcp", data)]
         return []
+
+    def wake_fds(self) -> list[int] | None:
+        if self.conn is None or self.conn.out:
+            return None  # connecting, or output waiting for room
+        return [self.conn.sock.fileno()]
 
     @property
     def connected(self) -> bool:

@@ -60,6 +60,9 @@ class _UdpLink(Link):
     def accept_from(self, addr: tuple[str, int]) -> bool:
         return True
 
+    def wake_fds(self) -> list[int] | None:
+        return [self.sock.fileno()]
+
     def close(self) -> None:
         self.sock.close()
 
