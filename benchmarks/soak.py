@@ -146,9 +146,27 @@ def main() -> None:
 
     mem_thread = threading.Thread(target=sample_memory, daemon=True)
     mem_thread.start()
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_pacing import proc_cpu_s
+
+    writer = runner.recorder._proc.pid if runner.recorder is not None else None
+    writer_cpu0 = proc_cpu_s(writer) if writer is not None else 0.0
+    load0 = os.getloadavg()
+    t0 = os.times()
     t_start = time.monotonic()
     summary = runner.run()
     wall = time.monotonic() - t_start
+    t1 = os.times()
+    load1 = os.getloadavg()
+    own = t1.user - t0.user + t1.system - t0.system
+    child = (t1.children_user - t0.children_user + t1.children_system
+             - t0.children_system - writer_cpu0)
+    print(f"CPU: emitter {100 * own / wall:.1f} % of a core, MCAP writer "
+          f"{100 * child / wall:.1f} % (the ground-station double not counted); pacer "
+          f"spin {100 * runner.pacer.spun_s / wall:.1f} %, final margin "
+          f"{runner.pacer.margin_s * 1e6:.0f} us; load average at the start "
+          f"{load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}, at the end "
+          f"{load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
     done.set()
     stop.set()
     gcs.join(10)

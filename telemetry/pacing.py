@@ -31,7 +31,7 @@ PR_SET_TIMERSLACK, PR_GET_TIMERSLACK = 29, 30  # linux/prctl.h
 MARGIN_QUANTILE = 0.95  # of the sleep overshoot the margin tracks
 MARGIN_STEP_S = 4e-6  # up by this on an overshoot past the margin, down by 1/19 of it else
 MARGIN_FLOOR_S = 5e-6
-MARGIN_CAP_S = 2.5e-4  # and at most half a period: a stall must not turn into spinning
+MARGIN_CAP_S = 1.5e-4  # and at most half a period: a stall must not turn into spinning
 CALIBRATION_SLEEPS = 16
 CALIBRATION_SLEEP_S = 1e-4
 

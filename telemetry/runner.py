@@ -45,13 +45,13 @@ from telemetry.run_config import (
     RunSummary,
     software_versions,
 )
+from telemetry.run_status import flight_event_text, link_state, udp_dropout_flags, watch_hint
 
 if TYPE_CHECKING:
     from sim.integrate import Stepper
-    from telemetry.flight_feed import FlightFeed, FlightSample
+    from telemetry.flight_feed import FlightFeed
     from telemetry.mavlink_vehicle import MavlinkVehicle
 
-GCS_TIMEOUT_S = 5.0
 SWITCH_INTERVAL_S = 5e-5
 # Samples computed at once, by the model (on the prefetch worker) and by the instruments
 # (in the loop, in the slack after a sample is sent): a chunk's fixed costs (coefficient
@@ -346,23 +346,14 @@ class Runner:
 
     # ----- status -----------------------------------------------------------------
 
-    def _link_state(self) -> str:
-        parts = []
-        now = time.monotonic()
-        for lk, seen in zip(self.links, self.vehicle.gcs_seen_on, strict=True):
-            gcs = ("GCS heartbeat" if seen is not None and now - seen < GCS_TIMEOUT_S
-                   else "GCS lost" if seen is not None else "no GCS yet")
-            refused = getattr(lk, "inner", lk).refused_frames
-            parts.append(f"{lk.state} ({gcs}, {refused} refused by the OS)")
-        return "; ".join(parts) or "no MAVLink"
-
     def _status(self, k: int, final: bool = False) -> None:
         if self.config.status == "off":
             return
         st = self.pacer.stats()
         line = (f"t={self.stepper.t_s:7.3f} s  samples={st.samples}  "
                 f"late={st.late} (>{self.pacer.late_threshold_s * 1e3:.2f} ms after due)  "
-                f"max late={st.max_lateness_s * 1e3:.2f} ms  links: {self._link_state()}")
+                f"max late={st.max_lateness_s * 1e3:.2f} ms  "
+                f"links: {link_state(self.links, self.vehicle.gcs_seen_on)}")
         if self._tty:
             end = "\n" if final else ""
             print(f"\r\x1b[K{line}", end=end, file=self.status_stream, flush=True)
@@ -579,30 +570,6 @@ class Runner:
         )
 
 
-def watch_hint(url: str) -> str:
-    """How a ground station connects to the link `url`: the MAVProxy command line and
-    the QGroundControl setting (its default UDP link listens on 14550)."""
-    try:
-        ep = parse_endpoint(url)
-    except ValueError:
-        return ""
-    hp = f"{ep.host}:{ep.port}"
-    # --streamrate -1: keep the vehicle's stream rates (MAVProxy's default 4 Hz replaces
-    # them, README "Ground stations").
-    mp = "mavproxy.py --streamrate -1 --master="
-    if ep.kind == "udpout":
-        qgc = ("QGroundControl listens on UDP 14550 by default" if ep.port == 14550
-               else f"QGroundControl: a UDP comm link listening on port {ep.port}")
-        return f"{mp}udpin:{hp} or {qgc}"
-    if ep.kind == "udpin":
-        return f"{mp}udpout:{hp} or QGroundControl: a UDP comm link with server {hp}"
-    if ep.kind == "tcpin":
-        return f"{mp}tcp:{hp} or QGroundControl: a TCP comm link to {hp}"
-    if ep.kind == "tcp":
-        return f"{mp}tcpin:{hp} (a ground station must listen there)"
-    return f"the ground station on the other end of {ep.host} at {ep.port} baud"
-
-
 def _accel_position_m(vehicle_model) -> tuple[float, float, float]:
     from sim.instruments import accel_position_m
 
@@ -613,20 +580,6 @@ def _make_vehicle(*args, **kwargs) -> MavlinkVehicle:
     from telemetry.mavlink_vehicle import MavlinkVehicle
 
     return MavlinkVehicle(*args, **kwargs)
-
-
-def flight_event_text(event, fs: FlightSample) -> str:
-    """The STATUSTEXT of a flight event (liftoff, staging, burnout, apogee...)."""
-    from telemetry.mavlink_flight import event_text
-
-    return event_text(event.name, event.stage, event.t_s, fs.state.alt_msl_m)
-
-
-def udp_dropout_flags(rd) -> int:
-    """Plain-UDP flag bits of the channels a sensor dropout silenced on this sample."""
-    return ((0 if all(rd.gyro_valid) else udp_plain.FLAG_GYRO_DROPOUT)
-            | (0 if all(rd.accel_valid) else udp_plain.FLAG_ACCEL_DROPOUT)
-            | (0 if rd.yaw_gyro_valid else udp_plain.FLAG_YAW_GYRO_DROPOUT))
 
 
 def run(config: RunConfig, stop: threading.Event | None = None,
