@@ -122,3 +122,69 @@ def test_bad_arguments():
         Pacer(0.0)
     with pytest.raises(ValueError):
         Pacer(1000.0, -2.0)
+
+
+class LateSleeper(FakeClock):
+    """A fake clock whose sleeps wake up late: `late_s[i % len]` after the target."""
+
+    def __init__(self, late_s: list[float]) -> None:
+        super().__init__()
+        self.late_s = late_s
+        self.n = 0
+
+    def sleep(self, s: float) -> None:
+        self.sleeps.append(s)
+        self.now += s + self.late_s[self.n % len(self.late_s)]
+        self.n += 1
+
+
+def test_the_margin_tracks_the_overshoot_quantile_and_spins_only_that():
+    # Wake-ups late by 20 us, one in ten by 60 us: the 95th percentile of the overshoot
+    # is 60 us, where the margin settles (within one 4 us step), so the releases are on
+    # time and the spin costs about margin - 20 us per sample, not a fixed 0.3 ms.
+    fc = LateSleeper([20e-6] * 9 + [60e-6])
+    p = Pacer(1000.0, 1.0, clock=fc.clock, sleep=fc.sleep)
+    p.start()
+    lateness = [p.wait(k) for k in range(4000)]
+    assert 55e-6 < p.margin_s < 70e-6
+    late_tail = sorted(lateness[2000:])
+    assert late_tail[int(0.85 * len(late_tail))] < 1e-6  # most samples released on time
+    assert max(lateness[2000:]) < 60e-6  # never later than the worst wake-up
+    assert p.spun_s / 4000 < 70e-6  # spinning: the margin's excess, well under 0.3 ms
+
+
+def test_the_margin_stays_bounded_when_wakeups_are_very_late():
+    # A loaded host (every wake-up 5 ms late): the margin stops at its cap instead of
+    # spinning whole periods away.
+    fc = LateSleeper([5e-3])
+    p = Pacer(1000.0, 1.0, clock=fc.clock, sleep=fc.sleep)
+    p.start()
+    for k in range(500):
+        p.wait(k)
+    assert p.margin_s == p.margin_cap_s <= 0.5e-3
+    assert p.samples == 500  # late, never skipped
+
+
+def test_watched_descriptors_flag_input_during_the_sleep():
+    import socket
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        p = Pacer(1000.0, 1.0)
+        p.start()
+        for k in range(3):
+            p.wait(k, [rx.fileno()])
+        assert not p.input_ready  # nothing arrived: nothing to read
+        tx.sendto(b"x", rx.getsockname())
+        p.wait(3, [rx.fileno()])
+        assert p.input_ready
+        unpaced = Pacer(1000.0, None)
+        unpaced.start()
+        unpaced.wait(0, [rx.fileno()])  # no sleep at all: a zero-timeout check
+        assert unpaced.input_ready
+        p.stop()
+    finally:
+        rx.close()
+        tx.close()
