@@ -136,8 +136,9 @@ def paced(duration_s: float, rate_hz: float, *, mcap: bool = True, imu_only: boo
     p = runner.pacer
     out["skipped"] = out["samples"] - (round(duration_s * rate_hz) + 1)
     out["mcap_dropped"] = summary.mcap.dropped if summary.mcap else 0
-    out["margin_us"] = p.margin_s * 1e6
-    out["spin_percent"] = 100.0 * p.spun_s / wall
+    if hasattr(p, "spun_s"):  # (a pacer from before issue 17 spun a fixed 0.3 ms)
+        out["margin_us"] = p.margin_s * 1e6
+        out["spin_percent"] = 100.0 * p.spun_s / wall
     out["frames"] = summary.frames
     return out
 
@@ -282,19 +283,28 @@ def run_case(name: str, a, rate_hz: float, imu_only: bool, values_cache: dict) -
 
 
 def find_max(a) -> None:
-    """Paced runs at increasing rates (HIGHRES_IMU every sample, MCAP on): the highest
-    rate whose p99 lateness stays under 1 ms with nothing skipped."""
-    print("| rate Hz | p99 ms | late | CPU % | skipped |\n|---|---|---|---|---|")
-    best = None
+    """Paced runs at increasing rates (HIGHRES_IMU every sample, MCAP on). Two limits:
+    the highest rate the loop keeps up with (nothing skipped, end drift under 1 ms, the
+    process under a core: `telemetry.pacing.PACED_CEILING_HZ`), and the highest with p99
+    lateness under 1 ms as well."""
+    print("| rate Hz | p99 ms | late | end drift ms | CPU % | writer % | spin % | skipped |\n"
+          "|---|---|---|---|---|---|---|---|")
+    kept = held = None
+    p99_ok = True
     for rate in (1000, 2000, 3000, 4000, 5000, 6000, 8000):
         r = paced(a.duration, rate, mcap=not a.no_mcap, imu_only=True, rigid=a.rigid)
-        print(f"| {rate} | {r['p99_ms']:.3f} | {r['late_count']} | {r['cpu_percent']:.1f} | "
-              f"{r['skipped']} |", flush=True)
-        if r["p99_ms"] < 1.0 and r["skipped"] == 0 and r["cpu_percent"] < 100:
-            best = rate
-        else:
+        print(f"| {rate} | {r['p99_ms']:.3f} | {r['late_count']} | {r['end_drift_ms']:.3f} | "
+              f"{r['cpu_percent']:.1f} | {r['writer_cpu_percent']:.1f} | "
+              f"{r.get('spin_percent', float('nan')):.1f} | {r['skipped']} |", flush=True)
+        keeps_up = (r["skipped"] == 0 and r["end_drift_ms"] < 1.0
+                    and r["cpu_percent"] - r["writer_cpu_percent"] < 100.0)
+        if not keeps_up:
             break
-    print(f"\nhighest rate with p99 under 1 ms: {best} Hz")
+        kept = rate
+        p99_ok = p99_ok and r["p99_ms"] < 1.0
+        if p99_ok:
+            held = rate
+    print(f"\nhighest rate kept up with: {kept} Hz; highest with p99 under 1 ms: {held} Hz")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 # (category, function names: the frame text starts with one of them), in priority order.
 CATEGORIES: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("pacer: spin", ("Pacer.wait",)),
+    ("pacer: spin", ("Pacer.wait", "Pacer._poll_fds")),
     ("stepping (model, worker thread)", ("_worker",)),
     ("instruments (sensors, yaw trace, faults)", ("InstrumentSuite.measure",)),
     ("stepping (model, loop thread)", ("Stepper.advance", "Stepper.peek", "Stepper.observe")),
@@ -70,7 +70,8 @@ def categorise(path: str, samples: int, rate_hz: float,
             if leaf.startswith(IDLE_LEAVES):
                 continue  # a thread blocked in a wait (not CPU)
             cat = "other (start-up, imports, GC)"
-            if leaf.startswith("Pacer.wait") and "_sleep(" in _source_line(root, leaf):
+            if leaf.startswith(("Pacer.wait", "Pacer._poll_fds")) and any(
+                    call in _source_line(root, leaf) for call in ("_sleep(", "select.select(")):
                 counts["pacer: the sleep call, waking, the GIL"] += int(n)
                 continue
             for name, funcs in CATEGORIES:

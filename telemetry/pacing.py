@@ -35,11 +35,13 @@ MARGIN_CAP_S = 1.5e-4  # and at most half a period: a stall must not turn into s
 CALIBRATION_SLEEPS = 16
 CALIBRATION_SLEEP_S = 1e-4
 
-# The sample rate per wall-clock second at which the real-time loop was measured to
-# saturate a core (docs/benchmarks.md, "Pacing": p99 lateness 0.47-0.9 ms at 1 kHz,
-# 3.0 ms at 1.5 kHz with 91 % of a core, 14 ms at 2 kHz with the core saturated). Above
-# it the loop cannot keep up at all: refused.
-PACED_CEILING_HZ = 2000.0
+# The sample rate per wall-clock second up to which the real-time loop was measured to
+# keep up (docs/benchmarks.md, "Pacing", issue 17): at 4 kHz (HIGHRES_IMU every sample,
+# MCAP on, elastic model) nothing skipped and the end on time on a loaded host, the loop
+# at 46 % of a core and the MCAP writer at 27 % of the other; the loop's own work is
+# 75-80 us a sample, so a core saturates near 10 kHz. Above the ceiling: refused. (The
+# loop before issue 17 saturated a core at 2 kHz.)
+PACED_CEILING_HZ = 4000.0
 
 
 def check_paced_rate(rate_hz: float, speed: float | None) -> None:
@@ -51,8 +53,8 @@ def check_paced_rate(rate_hz: float, speed: float | None) -> None:
     if per_wall_s > PACED_CEILING_HZ:
         raise ValueError(
             f"{rate_hz:g} Hz at speed {speed:g} is {per_wall_s:g} samples per wall second; "
-            f"the real-time loop holds at most {PACED_CEILING_HZ:g} (docs/benchmarks.md: p99 "
-            "lateness under 1 ms at 1 kHz, 3 ms at 1.5 kHz, the core saturated at 2 kHz); "
+            f"the real-time loop holds at most {PACED_CEILING_HZ:g} (docs/benchmarks.md, "
+            "Pacing: measured to keep up at 4 kHz with MCAP on); "
             "lower the rate or the speed, or use --speed max")
 
 

@@ -62,7 +62,8 @@ def test_run_help_lists_presets_and_streams_with_rates(capsys):
     assert "--streamrate -1" in text and "late" in text
 
 
-@pytest.mark.parametrize("argv", [["--rate", "1e9"], ["--rate", "1000", "--speed", "3"]])
+@pytest.mark.parametrize("argv", [
+    ["--rate", "1e9"], ["--rate", "1000", "--speed", f"{PACED_CEILING_HZ / 1000 + 1:g}"]])
 def test_a_rate_the_loop_cannot_hold_is_refused_in_one_line(capsys, argv):
     assert main(["run", "--no-mcap", "--no-mavlink", *argv]) == 2
     err = capsys.readouterr().err.strip()
