@@ -139,10 +139,14 @@ def main() -> None:
     memory: list[tuple[float, int]] = []
     done = threading.Event()
 
+    queued: list[int] = []  # the recorder's queue (samples waiting for the writer)
+
     def sample_memory() -> None:
         t0 = time.monotonic()
         while not done.wait(5.0):
             memory.append((time.monotonic() - t0, rss_bytes()))
+            if runner.recorder is not None:
+                queued.append(len(runner.recorder._deque))
 
     mem_thread = threading.Thread(target=sample_memory, daemon=True)
     mem_thread.start()
@@ -189,7 +193,8 @@ def main() -> None:
         adj = [(t, r - min(len(lat), int(t * args.rate)) * 8) for t, r in memory]
         after_first = [r for t, r in adj if t >= 60.0] or [adj[-1][1]]
         growth = (max(after_first) - after_first[0]) / 1e6
-        print(f"memory growth after the first minute: {growth:.1f} MB (target < 10 MB)")
+        print(f"memory growth after the first minute: {growth:.1f} MB (target < 10 MB); "
+              f"the recorder's queue at most {max(queued, default=0)} samples (5 s readings)")
     first = lat[:per_min] * 1e3
     last = lat[-per_min:] * 1e3
     print(f"p99 lateness first minute {np.percentile(first, 99):.3f} ms, last minute "

@@ -10,10 +10,14 @@ busy wait. The margin is measured, not guessed: `time.sleep` wakes late by the k
 timer slack (50 us by default for a thread; the pacer sets its own thread's to 1 ns on
 Linux, `prctl(PR_SET_TIMERSLACK)`) plus the scheduler's wake-up latency (a few us on a
 quiet machine, up to milliseconds on a loaded one). The pacer starts from a short
-calibration (a few trial sleeps) and then tracks the 95th percentile of the overshoot
+calibration (a few trial sleeps) and then tracks the 75th percentile of the overshoot
 of its own sleeps (a stochastic-approximation quantile estimate, one comparison per
-sample), so the spin costs what this machine's wake-ups need right now: the old fixed
-0.3 ms of spinning was a third of a core at 1 kHz (docs/benchmarks.md, "Pacing").
+sample), so the spin costs what this machine's typical wake-up needs right now: the old
+fixed 0.3 ms of spinning was a third of a core at 1 kHz (docs/benchmarks.md, "Pacing").
+Why the 75th and not a higher one: the tail of the overshoot is the load's (on the shared
+2-core host: median 26-31 us, 95th percentile 0.16-2 ms); covering it costs a spin at
+every sample and still misses the stalls that make the p99, while a wake-up past a
+75th-percentile margin is late by only the tail's excess.
 
 `speed=None` is "as fast as possible" (`--speed max`): no sleeping at all, lateness 0.
 """
@@ -28,8 +32,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 PR_SET_TIMERSLACK, PR_GET_TIMERSLACK = 29, 30  # linux/prctl.h
-MARGIN_QUANTILE = 0.95  # of the sleep overshoot the margin tracks
-MARGIN_STEP_S = 4e-6  # up by this on an overshoot past the margin, down by 1/19 of it else
+MARGIN_QUANTILE = 0.75  # of the sleep overshoot the margin tracks
+MARGIN_STEP_S = 4e-6  # up by this on an overshoot past the margin, down by 1/3 of it else
 MARGIN_FLOOR_S = 5e-6
 MARGIN_CAP_S = 1.5e-4  # and at most half a period: a stall must not turn into spinning
 CALIBRATION_SLEEPS = 16

@@ -139,18 +139,19 @@ class LateSleeper(FakeClock):
 
 
 def test_the_margin_tracks_the_overshoot_quantile_and_spins_only_that():
-    # Wake-ups late by 20 us, one in ten by 60 us: the 95th percentile of the overshoot
-    # is 60 us, where the margin settles (within one 4 us step), so the releases are on
-    # time and the spin costs about margin - 20 us per sample, not a fixed 0.3 ms.
+    # Wake-ups late by 20 us, one in ten by 60 us: the 75th percentile of the overshoot
+    # is 20 us, where the margin settles (within a 4 us step), so nine samples in ten are
+    # released on time, the tenth 40 us late at most, and the spin costs a few us per
+    # sample, not a fixed 0.3 ms.
     fc = LateSleeper([20e-6] * 9 + [60e-6])
     p = Pacer(1000.0, 1.0, clock=fc.clock, sleep=fc.sleep)
     p.start()
     lateness = [p.wait(k) for k in range(4000)]
-    assert 55e-6 < p.margin_s < 70e-6
-    late_tail = sorted(lateness[2000:])
-    assert late_tail[int(0.85 * len(late_tail))] < 1e-6  # most samples released on time
-    assert max(lateness[2000:]) < 60e-6  # never later than the worst wake-up
-    assert p.spun_s / 4000 < 70e-6  # spinning: the margin's excess, well under 0.3 ms
+    assert 15e-6 < p.margin_s < 26e-6
+    tail = sorted(lateness[2000:])
+    assert tail[int(0.85 * len(tail))] < 1e-6  # most samples released on time
+    assert max(tail) < 46e-6  # the slow wake-ups: late by their excess over the margin
+    assert p.spun_s / 4000 < 10e-6  # spinning: the margin's excess, well under 0.3 ms
 
 
 def test_the_margin_stays_bounded_when_wakeups_are_very_late():
