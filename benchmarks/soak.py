@@ -139,16 +139,38 @@ def main() -> None:
     memory: list[tuple[float, int]] = []
     done = threading.Event()
 
+    queued: list[int] = []  # the recorder's queue (samples waiting for the writer)
+
     def sample_memory() -> None:
         t0 = time.monotonic()
         while not done.wait(5.0):
             memory.append((time.monotonic() - t0, rss_bytes()))
+            if runner.recorder is not None:
+                queued.append(len(runner.recorder._deque))
 
     mem_thread = threading.Thread(target=sample_memory, daemon=True)
     mem_thread.start()
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_pacing import proc_cpu_s
+
+    writer = runner.recorder._proc.pid if runner.recorder is not None else None
+    writer_cpu0 = proc_cpu_s(writer) if writer is not None else 0.0
+    load0 = os.getloadavg()
+    t0 = os.times()
     t_start = time.monotonic()
     summary = runner.run()
     wall = time.monotonic() - t_start
+    t1 = os.times()
+    load1 = os.getloadavg()
+    own = t1.user - t0.user + t1.system - t0.system
+    child = (t1.children_user - t0.children_user + t1.children_system
+             - t0.children_system - writer_cpu0)
+    print(f"CPU: emitter {100 * own / wall:.1f} % of a core, MCAP writer "
+          f"{100 * child / wall:.1f} % (the ground-station double not counted); pacer "
+          f"spin {100 * runner.pacer.spun_s / wall:.1f} %, final margin "
+          f"{runner.pacer.margin_s * 1e6:.0f} us; load average at the start "
+          f"{load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}, at the end "
+          f"{load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
     done.set()
     stop.set()
     gcs.join(10)
@@ -171,7 +193,8 @@ def main() -> None:
         adj = [(t, r - min(len(lat), int(t * args.rate)) * 8) for t, r in memory]
         after_first = [r for t, r in adj if t >= 60.0] or [adj[-1][1]]
         growth = (max(after_first) - after_first[0]) / 1e6
-        print(f"memory growth after the first minute: {growth:.1f} MB (target < 10 MB)")
+        print(f"memory growth after the first minute: {growth:.1f} MB (target < 10 MB); "
+              f"the recorder's queue at most {max(queued, default=0)} samples (5 s readings)")
     first = lat[:per_min] * 1e3
     last = lat[-per_min:] * 1e3
     print(f"p99 lateness first minute {np.percentile(first, 99):.3f} ms, last minute "

@@ -45,14 +45,18 @@ from telemetry.run_config import (
     RunSummary,
     software_versions,
 )
+from telemetry.run_status import flight_event_text, link_state, udp_dropout_flags, watch_hint
 
 if TYPE_CHECKING:
     from sim.integrate import Stepper
-    from telemetry.flight_feed import FlightFeed, FlightSample
+    from telemetry.flight_feed import FlightFeed
     from telemetry.mavlink_vehicle import MavlinkVehicle
 
-GCS_TIMEOUT_S = 5.0
-SWITCH_INTERVAL_S = 2e-4
+SWITCH_INTERVAL_S = 5e-5
+# Samples computed at once, by the model (on the prefetch worker) and by the instruments
+# (in the loop, in the slack after a sample is sent): a chunk's fixed costs (coefficient
+# tables, the step maps' set-up, numpy call overheads) over more samples.
+LOOKAHEAD_SAMPLES = 128
 
 
 class Runner:
@@ -181,11 +185,13 @@ class Runner:
             self.model = build_model(self.vehicle_model, sc)
             # Prefetch: the next chunk of samples is computed on a worker thread while the
             # pacer sleeps, so no sample's deadline pays a whole chunk (1-2 ms elastic).
-            self.stepper = Stepper(self.model, 1.0 / sc.rate_hz, prefetch=config.prefetch)
+            self.stepper = Stepper(self.model, 1.0 / sc.rate_hz, prefetch=config.prefetch,
+                                   lookahead=LOOKAHEAD_SAMPLES)
         # The one instrument pipeline (sim.instruments): the scenario's sensor faults,
         # then the flag's, so that its `stuck` wins over the scenario's.
         self.instruments = InstrumentedStepper(self.stepper, build_instruments(
-            self.vehicle_model, sc, config.sensors, extra_faults=self._extra_sensor_faults))
+            self.vehicle_model, sc, config.sensors, extra_faults=self._extra_sensor_faults),
+            lookahead=LOOKAHEAD_SAMPLES)
 
     def _fault_specs(self, urls: list[str]):
         c = self.config
@@ -342,23 +348,14 @@ class Runner:
 
     # ----- status -----------------------------------------------------------------
 
-    def _link_state(self) -> str:
-        parts = []
-        now = time.monotonic()
-        for lk, seen in zip(self.links, self.vehicle.gcs_seen_on, strict=True):
-            gcs = ("GCS heartbeat" if seen is not None and now - seen < GCS_TIMEOUT_S
-                   else "GCS lost" if seen is not None else "no GCS yet")
-            refused = getattr(lk, "inner", lk).refused_frames
-            parts.append(f"{lk.state} ({gcs}, {refused} refused by the OS)")
-        return "; ".join(parts) or "no MAVLink"
-
     def _status(self, k: int, final: bool = False) -> None:
         if self.config.status == "off":
             return
         st = self.pacer.stats()
         line = (f"t={self.stepper.t_s:7.3f} s  samples={st.samples}  "
                 f"late={st.late} (>{self.pacer.late_threshold_s * 1e3:.2f} ms after due)  "
-                f"max late={st.max_lateness_s * 1e3:.2f} ms  links: {self._link_state()}")
+                f"max late={st.max_lateness_s * 1e3:.2f} ms  "
+                f"links: {link_state(self.links, self.vehicle.gcs_seen_on)}")
         if self._tty:
             end = "\n" if final else ""
             print(f"\r\x1b[K{line}", end=end, file=self.status_stream, flush=True)
@@ -412,8 +409,9 @@ class Runner:
         gc.freeze()
         switch = sys.getswitchinterval()
         if self.config.speed is not None:
-            # The recorder thread may hold the GIL for a whole switch interval (5 ms by
-            # default) when the loop wakes up: a short interval bounds that wait.
+            # The prefetch worker or the recorder's thread may hold the GIL for a whole
+            # switch interval (5 ms by default) when the loop wakes up: a short interval
+            # bounds that wait (a switch is forced only while another thread waits).
             sys.setswitchinterval(SWITCH_INTERVAL_S)
         # A signal during start-up (before the loop): no flight, straight to finalising.
         interrupted = stop.is_set()
@@ -427,12 +425,14 @@ class Runner:
                 self.pacer.start()
                 self._start_clock()
             live = self.live
+            pacer = self.pacer
+            fds = self._wake_fds()
             for k in range(0 if interrupted else n + 1):
                 if k:
                     obs, rd = self.instruments.advance()
                 att = attitude_of(obs)
                 self._t_link_s = float(obs.t_s)
-                late = self.pacer.wait(k)
+                late = pacer.wait(k, fds)
                 if lateness is not None:
                     lateness.append(late)
                 t = float(obs.t_s)
@@ -460,7 +460,12 @@ class Runner:
                     self.recorder.sample(k, obs, rd, att, packed)
                 if live is not None:
                     live.sample(k, obs, rd, att, packed)
-                v.service()
+                # The links are read only when something arrived (the pacer watched their
+                # sockets while it slept), frames are held, or parameters wait to go out.
+                if fds is None or pacer.input_ready or v.table.pending or self._held():
+                    pacer.input_ready = False
+                    v.service()
+                    fds = self._wake_fds()
                 if stop.is_set():
                     interrupted = True
                     break
@@ -473,6 +478,7 @@ class Runner:
         finally:
             sys.setswitchinterval(switch)
             gc.unfreeze()
+            self.pacer.stop()
         samples = self.pacer.samples
         try:
             self._event(f"end of run{' (interrupted)' if interrupted else ''}: {samples} "
@@ -483,6 +489,22 @@ class Runner:
             interrupted = True
         self._status(k, final=True)
         return self._finish(samples, interrupted, lateness)
+
+    def _wake_fds(self) -> list[int] | None:
+        """Every link's descriptors to watch for input; None if a link must be polled
+        at every sample (telemetry.links.Link.wake_fds)."""
+        fds: list[int] = []
+        for lk in self.links:
+            own = getattr(lk, "inner", lk).wake_fds()
+            if own is None:
+                return None
+            fds += own
+        return fds
+
+    def _held(self) -> bool:
+        """Whether a faulty link holds frames (delayed, reordered, in the radio) that
+        its poll releases when due."""
+        return any(lk.held_frames for lk in self.links if isinstance(lk, FaultyLink))
 
     def _linger(self, stop: threading.Event) -> None:
         """Keep answering in STANDBY for linger_s (wall time), heartbeats at 1 Hz."""
@@ -550,30 +572,6 @@ class Runner:
         )
 
 
-def watch_hint(url: str) -> str:
-    """How a ground station connects to the link `url`: the MAVProxy command line and
-    the QGroundControl setting (its default UDP link listens on 14550)."""
-    try:
-        ep = parse_endpoint(url)
-    except ValueError:
-        return ""
-    hp = f"{ep.host}:{ep.port}"
-    # --streamrate -1: keep the vehicle's stream rates (MAVProxy's default 4 Hz replaces
-    # them, README "Ground stations").
-    mp = "mavproxy.py --streamrate -1 --master="
-    if ep.kind == "udpout":
-        qgc = ("QGroundControl listens on UDP 14550 by default" if ep.port == 14550
-               else f"QGroundControl: a UDP comm link listening on port {ep.port}")
-        return f"{mp}udpin:{hp} or {qgc}"
-    if ep.kind == "udpin":
-        return f"{mp}udpout:{hp} or QGroundControl: a UDP comm link with server {hp}"
-    if ep.kind == "tcpin":
-        return f"{mp}tcp:{hp} or QGroundControl: a TCP comm link to {hp}"
-    if ep.kind == "tcp":
-        return f"{mp}tcpin:{hp} (a ground station must listen there)"
-    return f"the ground station on the other end of {ep.host} at {ep.port} baud"
-
-
 def _accel_position_m(vehicle_model) -> tuple[float, float, float]:
     from sim.instruments import accel_position_m
 
@@ -584,20 +582,6 @@ def _make_vehicle(*args, **kwargs) -> MavlinkVehicle:
     from telemetry.mavlink_vehicle import MavlinkVehicle
 
     return MavlinkVehicle(*args, **kwargs)
-
-
-def flight_event_text(event, fs: FlightSample) -> str:
-    """The STATUSTEXT of a flight event (liftoff, staging, burnout, apogee...)."""
-    from telemetry.mavlink_flight import event_text
-
-    return event_text(event.name, event.stage, event.t_s, fs.state.alt_msl_m)
-
-
-def udp_dropout_flags(rd) -> int:
-    """Plain-UDP flag bits of the channels a sensor dropout silenced on this sample."""
-    return ((0 if all(rd.gyro_valid) else udp_plain.FLAG_GYRO_DROPOUT)
-            | (0 if all(rd.accel_valid) else udp_plain.FLAG_ACCEL_DROPOUT)
-            | (0 if rd.yaw_gyro_valid else udp_plain.FLAG_YAW_GYRO_DROPOUT))
 
 
 def run(config: RunConfig, stop: threading.Event | None = None,
