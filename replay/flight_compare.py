@@ -197,7 +197,7 @@ def flight_trace(scenario: str, sensors: str | None = None, seed: int | None = N
     cols = {"t_s": run.observation.t_s, **run.columns()}
     meta = {"scenario": json.dumps(dataclasses.asdict(sc), sort_keys=True),
             "source": f"scenario {sc.name} (whole flight)",
-            "generator": "burnout replay --scenario", "vehicle": vehicle.name,
+            "generator": "replay.flight_compare.flight_trace", "vehicle": vehicle.name,
             "vehicle_file": vehicle.source_file, "burnout_s": repr(run.burnout_s)}
     if sensors or sc.sensor_faults.strip():
         cols.update(build_instruments(vehicle, sc, sensors).measure(run.observation).columns())

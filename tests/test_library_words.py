@@ -18,7 +18,7 @@ LIBRARIES = ("sim", "telemetry", "replay", "sweep")
 FLAG = re.compile(r"(?<![\w-])--[a-z][a-z0-9-]*")
 # Flags of other programs, which the library starts or tells the user to start.
 OTHER_PROGRAMS = {
-    "telemetry/runner.py": {"--streamrate", "--master"},  # mavproxy.py, in the start line
+    "telemetry/run_status.py": {"--streamrate", "--master"},  # mavproxy.py, in the start line
     "replay/overlay.py": {"--serve-web", "--bind", "--web-viewer-port", "--port"},  # rerun
 }
 

@@ -69,11 +69,15 @@ def test_default_run_sends_mavlink_records_and_summarises(tmp_path):
 
 @pytest.mark.slow
 def test_speed_max_runs_faster_than_real_time(tmp_path):
-    r = _burnout(["run", "--duration", "3", "--speed", "max", "--no-mavlink",
-                  "--mcap", "max.mcap"], tmp_path)
+    # 30 s of flight at 100 Hz: the same 3001 samples as 3 s at 1 kHz, about 0.5 s of
+    # work unpaced. A paced run cannot beat the wall clock, so finishing in half the
+    # simulated time shows the run was not paced, with a 30-fold margin for a loaded host
+    # (not a speed target: those live in benchmarks/).
+    r = _burnout(["run", "--duration", "30", "--rate", "100", "--speed", "max",
+                  "--no-mavlink", "--mcap", "max.mcap"], tmp_path)
     assert r.returncode == 0, r.stderr.decode()
-    wall = float(re.search(rb"simulated 3\.000 s in ([0-9.]+) s wall", r.stderr).group(1))
-    assert wall < 3.0  # 3 s of simulation without pacing
+    wall = float(re.search(rb"simulated 30\.000 s in ([0-9.]+) s wall", r.stderr).group(1))
+    assert wall < 15.0
     assert b"0 late" in r.stderr
     assert len(read_messages(tmp_path / "max.mcap", ["/truth"])) == 3001
 
