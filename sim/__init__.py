@@ -10,7 +10,7 @@ The public API, in the order a user meets it::
     from sim import load_scenario, load_vehicle, simulate, build_instruments, exo_cone_of
 
     sc = load_scenario("case5")                  # a packaged scenario or a .toml path
-    run = simulate(sc)                           # sim.integrate.Run: .observation, .t_s
+    run = simulate(sc)                           # AttitudeSolution: .observation, .t_s
     readings = build_instruments(load_vehicle(sc.vehicle), sc, "mems-typical").measure(
         run.observation)                         # gyro, accel, validity mask, faults applied
 
@@ -42,7 +42,8 @@ _EXPORTS = {
     "exo_cone_of": "sim.coning",
     "ExoCone": "sim.coning",
     "simulate_flight": "sim.flight",
-    "FlightRun": "sim.flight",
+    "FlightSolution": "sim.flight",
+    "FlightRun": "sim.flight",  # deprecated name of FlightSolution
 }
 
 __all__, __getattr__, __dir__ = lazy_api(__name__, _EXPORTS)

@@ -71,7 +71,7 @@ MAX_PATH_RATE_RAD_S = 1.0  # the gravity turn is far slower (0.03 rad/s off the 
 
 
 @dataclass(frozen=True)
-class FlightRun:
+class FlightSolution:
     """A whole flight: `observation` (attitude and the instruments' inputs) and `track`
     (the trajectory) on the same run times; `burnout_s` is where the attitude model
     starts and `vacuum_s` where the torque-free stage takes over (run times, s; None
@@ -237,7 +237,7 @@ def _closed_form_applies(model: AttitudeModel, tau_v: float, tau_end: float) -> 
 
 def simulate_flight(scenario: Scenario, vehicle: Vehicle,
                     elastic: ElasticCoupling | None = None, *,
-                    closed_form: bool = True) -> FlightRun:
+                    closed_form: bool = True) -> FlightSolution:
     """Fly `scenario` (its launch fields) from the pad for `duration_s` or to impact.
     `closed_form` False integrates the linear model through the vacuum coast even where
     the torque-free closed form applies (the slower path, for comparison)."""
@@ -286,7 +286,7 @@ def simulate_flight(scenario: Scenario, vehicle: Vehicle,
     if not n_post:  # the run ends before burnout: no sample at t_b
         track = pre
     body_axes = np.transpose(np.concatenate(axes), (0, 2, 1))
-    return FlightRun(scenario, traj, obs, track, t_b, body_axes, vacuum_s, closed)
+    return FlightSolution(scenario, traj, obs, track, t_b, body_axes, vacuum_s, closed)
 
 
 def _attitude_after_burnout(model: AttitudeModel, sc: Scenario, track: FlightTrack,
@@ -343,7 +343,7 @@ def _attitude_after_burnout(model: AttitudeModel, sc: Scenario, track: FlightTra
     return obs, np.concatenate([R[: n_a + 1], R_free])
 
 
-def flight_summary(run: FlightRun) -> str:
+def flight_summary(run: FlightSolution) -> str:
     """Three lines for the command line: the events, the flight's extremes, the attitude
     stages."""
     tr, tk = run.trajectory, run.track
@@ -374,3 +374,7 @@ def flight_summary(run: FlightRun) -> str:
         lines.append(f"attitude: torque-free from {run.vacuum_s:.2f} s ({how}), "
                      f"angle of attack up to {np.max(aoa[after]):.0f} deg{reentry}")
     return "\n".join(lines)
+
+
+# The name before issue 16 (sim's public API exported it): the same class.
+FlightRun = FlightSolution

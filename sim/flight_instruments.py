@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.flight import FlightRun
+from sim.flight import FlightSolution
 from sim.sensors.barometer import Barometer, BaroReadings
 from sim.sensors.gps import Gps, GpsReadings
 from sim.sensors.magnetometer import Magnetometer, field_enu
@@ -51,7 +51,7 @@ class FlightReadings:
         return out
 
 
-def measure_flight(run: FlightRun, rng: np.random.Generator, *, barometer: str = "ms5611",
+def measure_flight(run: FlightSolution, rng: np.random.Generator, *, barometer: str = "ms5611",
                    gps: str = "cocom-generic", magnetometer: str = "lis3mdl") -> FlightReadings:
     """The flight instruments' readings over `run` (preset names or .toml paths)."""
     streams = rng.spawn(3)

@@ -21,7 +21,7 @@ faster for the elastic model and equal up to rounding (tests/test_integrate_gold
 The exponent and the exponentials live in `sim.magnus`.
 
 The Monte Carlo sweep builds on the same pieces, with its
-specialisations as parameters rather than copies: a run axis (`integrate_runs`,
+specialisations as parameters rather than copies: a model axis (`integrate_models`,
 `chain`), steps of varying length (`gauss_times`, `magnus_omega` with an array of step
 lengths and reused buffers), the substep fold (`fold_substeps`), the batched static
 modal start (`static_modal_start`), and the exponential either formed (`expm_batch`,
@@ -226,7 +226,7 @@ class Stepper:
 
 
 @dataclass(frozen=True)
-class Run:
+class AttitudeSolution:
     """A batch run: sample times (s), state vectors, and the observed quantities."""
 
     model: AttitudeModel
@@ -243,7 +243,7 @@ def _propagate(
 
     One model (z0 (m,), out (count, m)), or a sequence of R models of one layout (z0
     (R, m), out (R, count, m)): their exponents exponentiated together (one scaling for
-    the batch), then chained with a run axis."""
+    the batch), then chained with a model axis."""
     h = dt_s / substeps
     k = cast(Array, np.arange(first * substeps, (first + count) * substeps))
     if np.ndim(z0) == 1:
@@ -301,7 +301,7 @@ def integrate(
     substeps: int | None = None,
     chunk_steps: int | None = None,
     method: str = "exact",
-) -> Run:
+) -> AttitudeSolution:
     """Integrate from t = 0 to `duration_s`, returning samples at `rate_hz` (both included).
 
     `method`:
@@ -328,7 +328,7 @@ def integrate(
     if method == "structured":
         states = integrate_samples(model, n_samples, sub, dt / sub,
                                    chunk_steps or CHUNK_STEPS)
-        return Run(model, t, states, model.observe(t, states))
+        return AttitudeSolution(model, t, states, model.observe(t, states))
     per_chunk = max(1, (chunk_steps or EXACT_CHUNK_STEPS) // sub)
     z = initial_augmented(model)
     states = np.empty((n_samples + 1, model.layout.dim))
@@ -340,10 +340,10 @@ def integrate(
         states[done + 1 : done + count + 1] = zs[:, :-1]
         z = zs[-1]
         done += count
-    return Run(model, t, states, model.observe(t, states))
+    return AttitudeSolution(model, t, states, model.observe(t, states))
 
 
-def integrate_runs(
+def integrate_models(
     models: Sequence[AttitudeModel],
     duration_s: float,
     rate_hz: float,
@@ -352,7 +352,7 @@ def integrate_runs(
     chunk_steps: int = 20000,
     max_chunk_bytes: int | None = None,
     batched: bool = True,
-) -> list[Run]:
+) -> list[AttitudeSolution]:
     """`integrate` of several models of one state layout, vectorised over the runs.
 
     Per time chunk: the Magnus exponents of every run, one `expm_batch` over all of
@@ -372,7 +372,7 @@ def integrate_runs(
         return []
     layout = models[0].layout
     if any(mod.layout != layout for mod in models):
-        raise ValueError("integrate_runs needs models of one state layout")
+        raise ValueError("integrate_models needs models of one state layout")
     dt = 1.0 / rate_hz
     n_samples = round(duration_s * rate_hz)
     sub = substeps or substeps_for(dt)
@@ -391,4 +391,5 @@ def integrate_runs(
         z = zs[:, -1]
         done += count
     t = cast(Array, np.arange(n_samples + 1) * dt)
-    return [Run(mod, t, states[r], mod.observe(t, states[r])) for r, mod in enumerate(models)]
+    return [AttitudeSolution(mod, t, states[r], mod.observe(t, states[r]))
+            for r, mod in enumerate(models)]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sim.integrate import Run, integrate
+from sim.integrate import AttitudeSolution, integrate
 from sim.model import ElasticCoupling, build_model
 from sim.scenario import Scenario, load_scenario
 from sim.vehicle import Vehicle, load_vehicle
@@ -14,7 +14,7 @@ def simulate(
     vehicle: Vehicle | None = None,
     elastic: ElasticCoupling | None = None,
     method: str = "exact",
-) -> Run:
+) -> AttitudeSolution:
     """Run `scenario` (a Scenario or a packaged name/path) for its duration at its rate.
 
     The vehicle defaults to the one the scenario names; `method` is `sim.integrate.

@@ -355,7 +355,7 @@ def _qmul(a, b) -> tuple[float, float, float, float]:
 
 
 @dataclass(frozen=True)
-class TwoBodyRun:
+class TwoBodySolution:
     """Samples of a two-body run (inertial frame). Angles in deg where the name says so.
 
     main_cone_deg / payload_cone_deg: angle between each body's axis and the total
@@ -405,7 +405,7 @@ def instrument_body(vehicle: Vehicle) -> str:
 
 
 def integrate_two_body(model: TwoBodyModel, y0: TwoBodyState, duration_s: float,
-                       step_s: float, sample_every: int = 1) -> TwoBodyRun:
+                       step_s: float, sample_every: int = 1) -> TwoBodySolution:
     """Classical RK4 at `step_s` (sim.twobody_kernel.rk4), sampled every `sample_every`
     steps (and at the end)."""
     n = max(1, round(duration_s / step_s))
@@ -419,7 +419,7 @@ def integrate_two_body(model: TwoBodyModel, y0: TwoBodyState, duration_s: float,
     return readings(model, np.concatenate([[0.0], steps * h]), states)
 
 
-def readings(model: TwoBodyModel, t_s: Array, states: Array) -> TwoBodyRun:
+def readings(model: TwoBodyModel, t_s: Array, states: Array) -> TwoBodySolution:
     """Cones, bend, spin and invariants of sampled states (n, 14)."""
     st = np.ascontiguousarray(states, dtype=float)
     RA, RB = rotation_matrices(st[:, kernel.QUAT_A]), rotation_matrices(st[:, kernel.QUAT_B])
@@ -431,14 +431,14 @@ def readings(model: TwoBodyModel, t_s: Array, states: Array) -> TwoBodyRun:
     def angle(u: Array, v: Array) -> Array:
         return np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", u, v), -1.0, 1.0)))
 
-    return TwoBodyRun(t_s, st, angle(xa, hn), angle(xb, hn), angle(xa, xb),
+    return TwoBodySolution(t_s, st, angle(xa, hn), angle(xb, hn), angle(xa, xb),
                       np.degrees(np.arccos(np.clip(xa[:, 0], -1.0, 1.0))),
                       np.einsum("ni,ni->n", st[:, kernel.OMEGA_A], xa), H, np.asarray(energy),
                       np.asarray(power), model.params)
 
 
 def simulate_two_body(vehicle: Vehicle, scenario: Scenario, duration_s: float | None = None,
-                      *, vacuum: bool = False, sample_hz: float = 100.0) -> TwoBodyRun:
+                      *, vacuum: bool = False, sample_hz: float = 100.0) -> TwoBodySolution:
     """The scenario's flight with the payload on the joint, from burnout (aerodynamic moments
     on unless `vacuum`), for `duration_s` (default the scenario's). The step resolves the
     fastest of spin, joint and torsion frequencies (0.5 rad a step, at most 2.5 ms: RK4's

@@ -27,7 +27,7 @@ from sim.model import AttitudeModel, Observation, build_model
 from sim.scenario import Scenario
 from sim.twobody import (
     TwoBodyModel,
-    TwoBodyRun,
+    TwoBodySolution,
     aerodynamic_tables,
     initial_state,
     instrument_body,
@@ -96,7 +96,7 @@ def two_body_setup(vehicle: Vehicle, scenario: Scenario, rate_hz: float):
     return model, y0.flat(), h, per
 
 
-def two_body_flight(vehicle: Vehicle, scenario: Scenario) -> tuple[TwoBodyRun, Observation]:
+def two_body_flight(vehicle: Vehicle, scenario: Scenario) -> tuple[TwoBodySolution, Observation]:
     """The scenario's two-body run at its rate over its duration: the readings (cones,
     bend, invariants) and the instrument body's Observation, sample k at k / rate_hz."""
     model, y, h, per = two_body_setup(vehicle, scenario, scenario.rate_hz)

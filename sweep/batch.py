@@ -1,6 +1,6 @@
 """The exact batch path: each run's own model through sim's integrator, several at once.
 
-`integrate_batch` is `sim.integrate.integrate_runs` (the single-run integrator with a
+`integrate_batch` is `sim.integrate.integrate_models` (the single-run integrator with a
 run axis) in groups of `runs_per_batch` runs and `max_batch_bytes` of step maps per time
 chunk; `exact_metrics` measures every run of a chunk that way, batched per state layout.
 The single-run numbers to rounding (1e-12 relative), about as fast as the single-run
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from sim.integrate import Run, integrate_runs
+from sim.integrate import AttitudeSolution, integrate_models
 from sim.model import AttitudeModel, Layout, build_model
 from sim.scenario import Scenario
 from sim.vehicle import Vehicle
@@ -32,10 +32,10 @@ def integrate_batch(
     *,
     max_batch_bytes: int = MAX_BATCH_BYTES,
     runs_per_batch: int = RUNS_PER_BATCH,
-) -> list[Run]:
+) -> list[AttitudeSolution]:
     """`sim.integrate.integrate` for several models of one state layout, vectorised over runs.
 
-    Runs go `runs_per_batch` at a time (`sim.integrate.integrate_runs`: the Magnus
+    Runs go `runs_per_batch` at a time (`sim.integrate.integrate_models`: the Magnus
     exponents of every run of the batch, one `expm_batch` over all those runs' steps, the
     substeps of each sample folded, every run chained at once), with at most
     `max_batch_bytes` of step maps per time chunk. The same numbers as `integrate` up to
@@ -46,7 +46,7 @@ def integrate_batch(
     if any(m.layout != models[0].layout for m in models):
         raise ValueError("integrate_batch needs models of one state layout")
     return [run for k in range(0, len(models), runs_per_batch)
-            for run in integrate_runs(models[k : k + runs_per_batch], duration_s, rate_hz,
+            for run in integrate_models(models[k : k + runs_per_batch], duration_s, rate_hz,
                                       max_chunk_bytes=max_batch_bytes)]
 
 

@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from sim.analysis import oscillation_frequency_hz
 from sim.coning import ExoCone, exo_cone, exo_cone_of, predict_vacuum_s
-from sim.integrate import Run
+from sim.integrate import AttitudeSolution
 from sim.model import AttitudeModel
 
 Array = NDArray[np.float64]
@@ -77,7 +77,7 @@ def vacuum_duration_s(model: AttitudeModel) -> float:
     return math.nan if math.isnan(tv) else float(math.ceil(tv + VACUUM_MARGIN_S))
 
 
-def run_metrics(run: Run, spec_deg: float = SPEC_LIMIT_DEG) -> RunMetrics:
+def run_metrics(run: AttitudeSolution, spec_deg: float = SPEC_LIMIT_DEG) -> RunMetrics:
     """Metrics of one run: peak, exit angle (deg), first time above `spec_deg` (s), yaw Hz,
     and the exo cone (`sim.coning.exo_cone_of` of its observation)."""
     obs = run.observation

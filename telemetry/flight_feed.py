@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from sim.flight import FlightRun
+    from sim.flight import FlightSolution
     from sim.flight_instruments import FlightReadings
     from sim.model import Observation
     from sim.sensors.barometer import BaroSample
@@ -65,7 +65,7 @@ def pitot_differential_pa(pressure_pa: float, mach: float) -> float:
 class FlightFeed:
     """Per-sample lookup into a precomputed flight (`run`) and its instruments."""
 
-    def __init__(self, run: FlightRun, readings: FlightReadings) -> None:
+    def __init__(self, run: FlightSolution, readings: FlightReadings) -> None:
         self.run = run
         self.readings = readings
         self.site = run.trajectory.conditions.site
@@ -129,7 +129,7 @@ class FlightStepper:
         pass
 
 
-def build_flight(scenario, vehicle, seed: int) -> tuple[FlightRun, FlightFeed]:
+def build_flight(scenario, vehicle, seed: int) -> tuple[FlightSolution, FlightFeed]:
     """Fly `scenario` (flight = true) with `vehicle` and measure the flight instruments
     (every draw from a Generator seeded with [seed, 14], as `burnout simulate` does)."""
     from sim.flight import simulate_flight

@@ -18,7 +18,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from sim.coning import exo_cone_of
-from sim.flight import FlightRun, simulate_flight
+from sim.flight import FlightSolution, simulate_flight
 from sim.flight_aero import with_trajectory_aero
 from sim.integrate import integrate
 from sim.model import Observation, build_model
@@ -30,17 +30,17 @@ from telemetry.attitude import attitude_of, euler_to_quaternion
 VEHICLE = load_vehicle("nitehawk9")
 
 
-def _flight(**overrides) -> FlightRun:
+def _flight(**overrides) -> FlightSolution:
     return simulate_flight(load_scenario("flight").with_overrides(overrides), VEHICLE)
 
 
 @pytest.fixture(scope="module")
-def nominal() -> FlightRun:
+def nominal() -> FlightSolution:
     return _flight()
 
 
 @pytest.fixture(scope="module")
-def quiet() -> FlightRun:
+def quiet() -> FlightSolution:
     """No disturbance at burnout: the body follows the flight path in the air."""
     return _flight(pitch_rate_rad_s=0.0, yaw_rad=0.0)
 
@@ -54,7 +54,7 @@ def _quat_matrix(q) -> np.ndarray:
         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
-def _path_frame(run: FlightRun, i: int) -> np.ndarray:
+def _path_frame(run: FlightSolution, i: int) -> np.ndarray:
     """The flight-path frame at sample i as docs/flight.md defines it: x along the
     trajectory's axis, y = up x x, z = x cross y (columns, ENU)."""
     tk = run.track
@@ -64,7 +64,7 @@ def _path_frame(run: FlightRun, i: int) -> np.ndarray:
     return np.column_stack([x, y, np.cross(x, y)])
 
 
-def _wire_body_x(run: FlightRun, i: int) -> np.ndarray:
+def _wire_body_x(run: FlightSolution, i: int) -> np.ndarray:
     """The body x axis (ENU) the wire's quaternion gives at sample i."""
     q = attitude_of(run.observation.take(i)).q
     return _path_frame(run, i) @ _quat_matrix(q)[:, 0]

@@ -23,7 +23,7 @@ from helpers.replay_files import CATS_ABSENT, CATS_LOG
 from test_replay_overlay import _rrd_counts
 
 from burnout.cli import main
-from sim.flight import FlightRun, simulate_flight
+from sim.flight import FlightSolution, simulate_flight
 from sim.scenario import load_scenario
 from sim.trajectory import FlightPhase
 from sim.vehicle import load_vehicle
@@ -32,7 +32,7 @@ CLOCK_AHEAD_S = 14.25
 RATE_HZ = 50.0
 
 
-def _fly(**overrides) -> FlightRun:
+def _fly(**overrides) -> FlightSolution:
     sc = load_scenario("flight").with_overrides(overrides)
     return simulate_flight(sc, load_vehicle(sc.vehicle))
 
@@ -45,7 +45,7 @@ def _state(phase: int) -> str:
     return "coast" if phase < FlightPhase.DESCENT else "drogue"
 
 
-def _write_altus(run: FlightRun, path: Path) -> None:
+def _write_altus(run: FlightSolution, path: Path) -> None:
     """The Altus export's columns from a flight's truth (gyro deg/s, accel m/s^2)."""
     o, tk = run.observation, run.track
     site = run.trajectory.conditions.site.altitude_m
@@ -65,7 +65,7 @@ def _write_altus(run: FlightRun, path: Path) -> None:
                         f"{tk.alt_msl_m[i] - site:.3f}", f"{tk.vel_up_m_s[i]:.3f}", "synthetic"])
 
 
-def _apogee(run: FlightRun) -> tuple[float, float]:
+def _apogee(run: FlightSolution) -> tuple[float, float]:
     """(height above the pad m, run time s) of the trajectory's apogee event."""
     tr = run.trajectory
     t = tr.event_time("apogee")

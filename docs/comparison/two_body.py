@@ -14,7 +14,7 @@ from comparison.common import (
 )
 from sim.scenario import load_scenario
 from sim.twobody import (
-    TwoBodyRun,
+    TwoBodySolution,
     instrument_body,
     simulate_two_body,
     whirl_growth_per_s,
@@ -22,7 +22,7 @@ from sim.twobody import (
 from sim.vehicle import Vehicle, load_vehicle
 
 
-def two_body(name: str, stiffness_lb_in: float, zeta: float, roll_scale: float) -> TwoBodyRun:
+def two_body(name: str, stiffness_lb_in: float, zeta: float, roll_scale: float) -> TwoBodySolution:
     veh = load_vehicle("nitehawk9")
     k0 = veh.structure.joint_stiffness_n_m_rad
     sc = load_scenario(name).with_overrides({
