@@ -393,3 +393,9 @@ def integrate_models(
     t = cast(Array, np.arange(n_samples + 1) * dt)
     return [AttitudeSolution(mod, t, states[r], mod.observe(t, states[r]))
             for r, mod in enumerate(models)]
+
+
+# The names before issue 16 ("run" meant several things): the same objects, for callers
+# and for benchmarks that load older modules beside these.
+Run = AttitudeSolution
+integrate_runs = integrate_models
