@@ -41,4 +41,8 @@ def run_chunk(spec: SweepSpec, vehicle: Vehicle, indices: Sequence[int] | NDArra
         raise ValueError(f"method must be 'fast' or 'exact', got {method!r}")
     params = {v.field: np.array([float(getattr(sc, v.field)) for sc in scenarios])
               for v in spec.varies}
-    return SweepResults.from_runs(idx, params, done)
+    extra = None
+    if spec.two_body:  # each body's cone and the bend; NaN for a run without the joint
+        extra = {name: np.array([float(getattr(mt, name, np.nan)) for mt in done])
+                 for name in spec.extra_metrics}
+    return SweepResults.from_runs(idx, params, done, extra)

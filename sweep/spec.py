@@ -158,16 +158,32 @@ class SweepSpec:
             from sweep.trajectory import TRAJECTORY_METRIC_NAMES
 
             out["trajectory_metrics"] = list(TRAJECTORY_METRIC_NAMES)
+        if self.two_body:  # each body's cone and the bend (sweep.twobody)
+            from sweep.twobody import TWO_BODY_METRIC_NAMES
+
+            out["two_body_metrics"] = list(TWO_BODY_METRIC_NAMES)
         return out
 
     @property
-    def extra_metrics(self) -> tuple[str, ...]:
-        """Metric columns beyond `sweep.metrics.METRIC_NAMES` (the trajectory's)."""
-        if not self.trajectory:
-            return ()
-        from sweep.trajectory import TRAJECTORY_METRIC_NAMES
+    def two_body(self) -> bool:
+        """Whether runs may have the payload on its joint (`two_body` on, or varied)."""
+        return not self.trajectory and (self.base.two_body
+                                        or any(v.field == "two_body" for v in self.varies))
 
-        return TRAJECTORY_METRIC_NAMES
+    @property
+    def extra_metrics(self) -> tuple[str, ...]:
+        """Metric columns beyond `sweep.metrics.METRIC_NAMES` (the trajectory's, the two
+        bodies')."""
+        out: tuple[str, ...] = ()
+        if self.trajectory:
+            from sweep.trajectory import TRAJECTORY_METRIC_NAMES
+
+            out += TRAJECTORY_METRIC_NAMES
+        if self.two_body:
+            from sweep.twobody import TWO_BODY_METRIC_NAMES
+
+            out += TWO_BODY_METRIC_NAMES
+        return out
 
     @property
     def cholesky(self) -> Array | None:

@@ -251,7 +251,8 @@ def read_results(path: str | Path) -> tuple[dict[str, object], SweepResults]:
         definition = None
     if not isinstance(definition, dict):
         raise InputError(f"{p}: not a burnout sweep results file (no sweep definition)")
-    extra = [str(v) for v in definition.get("trajectory_metrics") or []]
+    extra = [str(v) for key in ("trajectory_metrics", "two_body_metrics")
+             for v in definition.get(key) or []]
     store = ResultStore(p, definition, fields, origin="results file", extra_metrics=extra)
     if store.kind == ".csv":
         return definition, store._load_csv()

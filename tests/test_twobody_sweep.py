@@ -17,7 +17,7 @@ import pytest
 from burnout.cli import main
 from sim.scenario import Scenario, load_scenario
 from sweep.storage import read_results
-from sweep.twobody import two_body_metrics
+from sweep.twobody import TWO_BODY_METRIC_NAMES, two_body_metrics
 
 
 def test_vacuum_cone_is_the_torque_free_closed_form(nitehawk):
@@ -72,3 +72,11 @@ def test_burnout_sweep_of_a_two_body_scenario_uses_the_two_body_model(tmp_path, 
                                rtol=1e-9)
     # the modal model's peak for the same draws differs (the payload bends on the joint)
     assert not np.allclose(res.peak_angle_deg, 2.23, atol=0.05)
+    # Each body's cone and the bend are columns of the results file (issue 13: reported in
+    # the sweep), the two-body run's own, read back from the file.
+    assert definition["two_body_metrics"] == list(TWO_BODY_METRIC_NAMES)
+    for name in TWO_BODY_METRIC_NAMES:
+        np.testing.assert_allclose(res.extra[name], [getattr(m, name) for m in expect],
+                                   rtol=1e-9)
+    assert np.all(res.extra["max_bend_deg"] >= res.extra["bend_deg"])  # max over the run
+    assert np.all(res.extra["bend_deg"] > 0)
