@@ -414,8 +414,16 @@ class MavlinkVehicle:
         """Read every link, answer what arrived, and send pending parameter values."""
         n = len(self.links)
         for i, link in enumerate(self.links):
+            datagrams = getattr(link, "inner", link).datagrams
             for source, data in link.poll():
                 parser = self._parser((i, source))
+                if datagrams:
+                    # A frame never spans datagrams: drop what a junk or truncated one left
+                    # half-parsed (pymavlink's own reset of its input state, as in __init__).
+                    parser.buf = bytearray()
+                    parser.buf_index = 0
+                    parser.expected_length = mavlink2.HEADER_LEN_V1 + 2
+                    parser.have_prefix_error = False
                 try:
                     msgs = parser.parse_buffer(data) or []
                 except Exception:  # robust parsing still raises on some corrupt input

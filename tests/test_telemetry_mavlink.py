@@ -369,8 +369,12 @@ def test_junk_on_the_wire(session):
     g.send_bytes(other.param_set_encode(9, 1, b"DAMPING_SCALE", 7.0, 9).pack(other))
     for _ in range(300):  # a flood of list requests
         g.send(g.mav.param_request_list_encode(1, 1))
-    g.collect(0.5)
-    # still alive, still answering, unchanged, and bounded: the flood ends
+    # Bounded: the flood's answers end. Drained by events (until half a second passes
+    # with no PARAM_VALUE), not a fixed wait, so a slow or loaded host only takes longer.
+    give_up = time.monotonic() + 60.0
+    while g.collect(0.5, lambda m: m.get_type() == "PARAM_VALUE"):
+        assert time.monotonic() < give_up, "the answers to the flood never end"
+    # still alive, still answering, unchanged
     g.send(g.mav.param_request_read_encode(1, 1, b"DAMPING_SCALE", -1))
     m = g.wait_for(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "DAMPING_SCALE"
                    and m.param_count > 0)
@@ -379,6 +383,18 @@ def test_junk_on_the_wire(session):
     assert g.collect(0.3, lambda m: m.get_type() == "PARAM_VALUE") == []
     assert g.of("HEARTBEAT", 2.0).system_status == m2.MAV_STATE_ACTIVE
     assert v.runner.vehicle.parse_errors > 0
+
+
+def test_a_junk_datagram_does_not_swallow_the_next_one(session):
+    """A UDP datagram holds whole frames: a header claiming 255 bytes in one datagram must
+    not eat the command in the next (the parser starts afresh at each datagram; a byte
+    stream would keep it, so this is about datagram links only)."""
+    _, g = session("udpin")
+    g.collect(0.2)
+    g.send_bytes(b"\xfd\xff\x00\x00\x07\xff\xbe" + bytes(20))  # a v2 header, then little
+    g.send(g.mav.param_request_read_encode(1, 1, b"DAMPING_SCALE", -1))
+    m = g.wait_for(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "DAMPING_SCALE")
+    assert m.param_value == 1.0
 
 
 def test_mavlink1_selectable(session):

@@ -67,6 +67,11 @@ class Link:
         """Queue one frame; False when it was dropped (link full or no peer yet)."""
         raise NotImplementedError
 
+    # Whether each item poll() returns is one whole datagram (UDP): a MAVLink frame never
+    # spans two, so the vehicle parses each on its own (a junk header claiming 255 bytes
+    # must not swallow the next datagram's command). False: a byte stream (TCP, serial).
+    datagrams = False
+
     def poll(self) -> list[tuple[object, bytes]]:
         """(source, bytes) received since the last call; never blocks."""
         raise NotImplementedError

@@ -17,6 +17,8 @@ def _udp_socket() -> socket.socket:
 
 
 class _UdpLink(Link):
+    datagrams = True
+
     def __init__(self, endpoint: Endpoint) -> None:
         super().__init__()
         self.endpoint = endpoint
