@@ -31,9 +31,9 @@ scaling and squaring) or applied to the state vectors (`expm_action`, no matrix 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from typing import cast
 
 import numpy as np
@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 
 # The exponent and the exponentials live in sim.magnus; re-exported here, where the
 # sweep and the tests have always found them.
+from sim.lookahead import Chunk, LookAheadBuffer
 from sim.magnus import _C1, _C2, expm_batch, magnus_omega
 from sim.magnus import BALANCE_LIMIT as BALANCE_LIMIT
 from sim.magnus import balance_ratio as balance_ratio
@@ -101,14 +102,14 @@ def static_modal_start(X0: Array, x: Array, layout: Layout, scale: float = 1.0) 
     return q * scale
 
 
-class Stepper:
+class Stepper(LookAheadBuffer):
     """Advance a model one output sample at a time (for the real-time loop).
 
     Sample k is at t0 + k dt (computed from k, never accumulated). Samples are
     computed `lookahead` at a time with the batch machinery (a few us each instead of
-    a few hundred one by one) and handed out one by one; `retune` swaps in a model
-    with new parameters and drops the samples computed ahead, so the change takes
-    effect from the next sample, continuing from the current state. `lookahead=1`
+    a few hundred one by one) and handed out one by one (sim.lookahead); `retune` swaps
+    in a model with new parameters and drops the samples computed ahead, so the change
+    takes effect from the next sample, continuing from the current state. `lookahead=1`
     computes each sample only when asked for; the numbers are the same either way.
 
     `prefetch=True` computes the next chunk on a worker thread once half the samples
@@ -130,23 +131,13 @@ class Stepper:
     ) -> None:
         if not dt_s > 0:
             raise ValueError(f"dt_s must be positive, got {dt_s}")
-        if lookahead < 1:
-            raise ValueError(f"lookahead must be >= 1, got {lookahead}")
         self.model = model
         self.dt_s = float(dt_s)
         self.substeps = substeps or substeps_for(dt_s)
-        self.lookahead = lookahead
-        self.index = 0
         x = model.initial_state() if state is None else np.asarray(state, dtype=float)
-        self._z = np.append(x, 1.0)
-        self._ahead: list[tuple[Array, Observation]] = []
-        self._pool = ThreadPoolExecutor(1, thread_name_prefix="stepper") if prefetch else None
-        self._pending: Future[list[tuple[Array, Observation]]] | None = None
-
-    @property
-    def t_s(self) -> float:
-        """Time of the current sample, s."""
-        return self.index * self.dt_s
+        # _z: the augmented state [x, 1] of the current sample (the maps are affine).
+        self._start_buffer(np.append(x, 1.0), lookahead=lookahead, prefetch=prefetch,
+                           thread_name="stepper")
 
     @property
     def state(self) -> Array:
@@ -157,72 +148,23 @@ class Stepper:
         """The current sample."""
         return self.model.observe(np.array([self.t_s]), self._z[None, :-1]).take(0)
 
-    def _chunk(self, model: AttitudeModel, z0: Array, first: int,
-               count: int) -> list[tuple[Array, Observation]]:
+    def _chunk(self, model: AttitudeModel, z0: Array, first: int, count: int) -> Chunk:
         """Samples first+1 .. first+count from augmented state z0, newest first. Pure."""
         zs = _propagate(model, z0, first, count, self.dt_s, self.substeps)
         t = (first + 1 + np.arange(count)) * self.dt_s
         obs = model.observe(t, zs[:, :-1])
         return [(zs[i], obs.take(i)) for i in range(count - 1, -1, -1)]
 
-    def _tail(self) -> tuple[Array, int]:
-        """Augmented state and index of the last sample computed so far."""
-        if self._ahead:
-            return self._ahead[0][0], self.index + len(self._ahead)
-        return self._z, self.index
-
-    def _collect(self) -> None:
-        """Take in the chunk the worker computed (waiting for it if need be)."""
-        if self._pending is not None:
-            chunk = self._pending.result()
-            self._pending = None
-            self._ahead[:0] = chunk  # consumed from the end: newest samples in front
-
-    def _extend(self, count: int) -> None:
-        """Compute `count` more samples past the last one computed ahead."""
-        z0, first = self._tail()
-        self._ahead[:0] = self._chunk(self.model, z0, first, count)
-
-    def peek(self, n: int) -> list[Observation]:
-        """The next `n` samples, in order, without advancing (a retune discards them)."""
-        if len(self._ahead) < n:
-            self._collect()
-        if len(self._ahead) < n:
-            self._extend(max(self.lookahead, n - len(self._ahead)))
-        return [self._ahead[-1 - i][1] for i in range(n)]
-
-    def advance(self) -> Observation:
-        """Integrate to the next sample and return it."""
-        if not self._ahead:
-            self._collect()
-        if not self._ahead:
-            self._extend(self.lookahead)
-        z, sample = self._ahead.pop()
-        self._z = z
-        self.index += 1
-        if (self._pool is not None and self._pending is None
-                and len(self._ahead) <= self.lookahead // 2):
-            z0, first = self._tail()
-            self._pending = self._pool.submit(self._chunk, self.model, z0, first,
-                                              self.lookahead)
-        return sample
+    def _chunk_job(self) -> Callable[[Array, int, int], Chunk]:
+        # Bound to the model of now: a chunk on the worker keeps it through a retune.
+        return partial(self._chunk, self.model)
 
     def retune(self, model: AttitudeModel) -> None:
         """Continue from the current state with another model of the same layout."""
         if model.layout != self.model.layout:
             raise ValueError("retune needs a model with the same state layout")
         self.model = model
-        self._ahead.clear()
-        if self._pending is not None:  # computed with the old model: dropped
-            self._pending.cancel()
-            self._pending = None
-
-    def close(self) -> None:
-        """Stop the prefetch worker (a no-op without prefetch)."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
-            self._pending = None
+        self._drop_ahead()
 
 
 @dataclass(frozen=True)

@@ -16,13 +16,14 @@ two-body motion itself.
 
 from __future__ import annotations
 
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from sim import twobody_kernel as kernel
+from sim.lookahead import Chunk, LookAheadBuffer
 from sim.model import AttitudeModel, Observation, build_model
 from sim.scenario import Scenario
 from sim.twobody import (
@@ -108,14 +109,14 @@ def two_body_flight(vehicle: Vehicle, scenario: Scenario) -> tuple[TwoBodySoluti
     return readings(model, t, states), TwoBodyObserver(vehicle, scenario, model).observe(t, states)
 
 
-class TwoBodyStepper:
+class TwoBodyStepper(LookAheadBuffer):
     """The two-body model handed out one output sample at a time, as sim.integrate.Stepper
-    does (`observe`, `advance`, `peek`, `t_s`, `index`, `close`), for sim.instruments's
-    InstrumentedStepper and the run loop. Samples are integrated `lookahead` at a time
-    (the compiled kernel: a few us a sample) and, with `prefetch`, the next chunk on a
-    worker thread once half the samples ahead are used (the kernel releases the GIL).
-    Sample k is the state after k * steps-per-sample RK4 steps from t = 0, the same
-    arithmetic as `two_body_flight`, so the numbers equal it bit for bit.
+    does (`observe`, `advance`, `peek`, `t_s`, `index`, `close`: sim.lookahead), for
+    sim.instruments's InstrumentedStepper and the run loop. Samples are integrated
+    `lookahead` at a time (the compiled kernel: a few us a sample) and, with `prefetch`,
+    the next chunk on a worker thread once half the samples ahead are used (the kernel
+    releases the GIL). Sample k is the state after k * steps-per-sample RK4 steps from
+    t = 0, the same arithmetic as `two_body_flight`, so the numbers equal it bit for bit.
 
     Live retuning is not offered: `retuned` (through `model`) raises ValueError, which the
     run loop reports as a refused parameter.
@@ -128,29 +129,21 @@ class TwoBodyStepper:
         self.dt_s = float(dt_s)
         self.twobody, y0, self._h, self._per = two_body_setup(vehicle, scenario, 1.0 / dt_s)
         self.observer = TwoBodyObserver(vehicle, scenario, self.twobody)
-        self.lookahead = lookahead
-        self.index = 0
-        self._y = y0
-        self._ahead: list[tuple[Array, Observation]] = []  # newest first
-        self._pool = ThreadPoolExecutor(1, thread_name_prefix="twobody") if prefetch else None
-        self._pending: Future[list[tuple[Array, Observation]]] | None = None
+        # _z: the flat two-body state (sim.twobody_kernel's layout) of the current sample.
+        self._start_buffer(y0, lookahead=lookahead, prefetch=prefetch, thread_name="twobody")
         self.model = self  # what the run loop retunes: see `retuned`
 
     def retuned(self, **_overrides: object) -> AttitudeModel:
         raise ValueError("the two-body joint model cannot be retuned live")
 
     @property
-    def t_s(self) -> float:
-        return self.index * self.dt_s
-
-    @property
     def state(self) -> Array:
-        return self._y.copy()
+        return self._z.copy()
 
     def observe(self) -> Observation:
-        return self.observer.observe(np.array([self.t_s]), self._y[None, :]).take(0)
+        return self.observer.observe(np.array([self.t_s]), self._z[None, :]).take(0)
 
-    def _chunk(self, y0: Array, first: int, count: int) -> list[tuple[Array, Observation]]:
+    def _chunk(self, y0: Array, first: int, count: int) -> Chunk:
         """Samples first+1 .. first+count from state y0, newest first. Pure."""
         y = y0.copy()
         states = np.empty((count, kernel.STATE))
@@ -161,49 +154,8 @@ class TwoBodyStepper:
         obs = self.observer.observe(t, states)
         return [(states[i], obs.take(i)) for i in range(count - 1, -1, -1)]
 
-    def _tail(self) -> tuple[Array, int]:
-        if self._ahead:
-            return self._ahead[0][0], self.index + len(self._ahead)
-        return self._y, self.index
-
-    def _collect(self) -> None:
-        if self._pending is not None:
-            chunk = self._pending.result()
-            self._pending = None
-            self._ahead[:0] = chunk
-
-    def _extend(self, count: int) -> None:
-        y0, first = self._tail()
-        self._ahead[:0] = self._chunk(y0, first, count)
-
-    def peek(self, n: int) -> list[Observation]:
-        """The next `n` samples, in order, without advancing."""
-        if len(self._ahead) < n:
-            self._collect()
-        if len(self._ahead) < n:
-            self._extend(max(self.lookahead, n - len(self._ahead)))
-        return [self._ahead[-1 - i][1] for i in range(n)]
-
-    def advance(self) -> Observation:
-        """The next sample."""
-        if not self._ahead:
-            self._collect()
-        if not self._ahead:
-            self._extend(self.lookahead)
-        y, sample = self._ahead.pop()
-        self._y = y
-        self.index += 1
-        if (self._pool is not None and self._pending is None
-                and len(self._ahead) <= self.lookahead // 2):
-            y0, first = self._tail()
-            self._pending = self._pool.submit(self._chunk, y0, first, self.lookahead)
-        return sample
+    def _chunk_job(self) -> Callable[[Array, int, int], Chunk]:
+        return self._chunk  # nothing changes under it: no retuning
 
     def retune(self, model: object) -> None:
         raise ValueError("the two-body joint model cannot be retuned live")
-
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
-            self._pending = None
