@@ -14,8 +14,9 @@ import inspect
 import math
 import struct
 import time
+from collections import OrderedDict
 from collections.abc import Callable, Iterable, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v10 import common as mavlink1
 from pymavlink.dialects.v20 import common as mavlink2
@@ -27,6 +28,7 @@ if TYPE_CHECKING:
 
 mav = mavlink2  # constants are the same in both dialects
 SIGNING_EPOCH_UNIX_S = 1420070400  # 2015-01-01 UTC
+MAX_PARSERS = 32  # peers whose partial frames are kept (see PeerParsers)
 V2_SIGNED = 0x01  # incompat flag: a 13-byte signature follows the CRC
 
 
@@ -239,6 +241,50 @@ def make_parser(signing_key: bytes | None, clock: Callable[[], float] = time.tim
         # writes are checked by the vehicle with get_signed().
         p.signing.allow_unsigned_callback = lambda _mav, _msgid: True
     return p
+
+
+class PeerParsers:
+    """The parsers of what arrives: one per (link, peer) key, so partial frames from one
+    peer cannot corrupt another's; at most `limit` (a flood from many source ports evicts
+    the least recently heard peer's parser, memory stays bounded)."""
+
+    def __init__(self, signing_key: bytes | None, clock: Callable[[], float] = time.time,
+                 limit: int = MAX_PARSERS) -> None:
+        self.signing_key = signing_key
+        self.clock = clock
+        self.limit = limit
+        self._parsers: OrderedDict[tuple[int, object], Any] = OrderedDict()
+
+    def __len__(self) -> int:
+        return len(self._parsers)
+
+    def parser(self, key: tuple[int, object]):
+        """The parser of peer `key` (made on its first frame)."""
+        p = self._parsers.get(key)
+        if p is None:
+            p = make_parser(self.signing_key, self.clock)
+            self._parsers[key] = p
+            if len(self._parsers) > self.limit:
+                self._parsers.popitem(last=False)
+        else:
+            self._parsers.move_to_end(key)
+        return p
+
+    def parse(self, key: tuple[int, object], data: bytes, *, datagram: bool) -> list | None:
+        """The messages (BAD_DATA included) that `data` from peer `key` completes; None when
+        the parser raised on it. A datagram is parsed on its own: a frame never spans
+        datagrams, so what a junk or truncated one left half-parsed is dropped first."""
+        parser = self.parser(key)
+        if datagram:
+            # pymavlink's own reset of its input state, as in MAVLink.__init__.
+            parser.buf = bytearray()
+            parser.buf_index = 0
+            parser.expected_length = mavlink2.HEADER_LEN_V1 + 2
+            parser.have_prefix_error = False
+        try:
+            return parser.parse_buffer(data) or []
+        except Exception:  # robust parsing still raises on some corrupt input
+            return None
 
 
 def imu_trace_frames(t_s: Sequence[float] | np.ndarray,

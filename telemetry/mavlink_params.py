@@ -91,6 +91,13 @@ class ParamTable:
     def __len__(self) -> int:
         return len(self.params)
 
+    def request_list(self, to: tuple[int, ...]) -> None:
+        """A PARAM_REQUEST_LIST from destinations `to`: the whole list for them, after what
+        is pending for others. A list already pending for them restarts, so a flood of
+        requests cannot grow the queue past one list per link."""
+        rest = [(i, d) for i, d in self.pending if d != to]
+        self.pending = deque(rest + [(i, to) for i in range(len(self.params))])
+
     def value(self, p: ParamDef) -> float:
         """Current value of a parameter as sent (float)."""
         kind, _, key = p.target.partition(":")

@@ -67,6 +67,8 @@ fl_names = frozenset(FLIGHT_STREAMS)
 STREAM_BY_NAME = {s.name: s for s in STREAMS}
 STREAM_BY_ID = {s.msgid: s for s in STREAMS}
 HEARTBEAT_HZ = 1.0
+# The streams that carry no sample: sent (and sent on request) before the first one.
+NO_SAMPLE_STREAMS = ("SYS_STATUS", "EXTENDED_SYS_STATE", "SYSTEM_TIME")
 
 # REQUEST_DATA_STREAM groups (deprecated protocol, still sent by older tools).
 DATA_STREAM_GROUPS: dict[int, tuple[str, ...]] = {

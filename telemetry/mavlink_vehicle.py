@@ -4,8 +4,9 @@ Uses the pymavlink dialect modules directly (never `mavutil`, which switches dia
 and protocol version through environment variables at import time). The concerns live
 beside this module: `mavlink_streams` (what is sent periodically and when),
 `mavlink_params` (the parameter table), `mavlink_requests` (commands and the requests
-of a connecting ground station), `mavlink_ftp` (MAVFTP: the parameter file),
-`mavlink_hil` (HIL messages), `mavlink_frames`
+of a connecting ground station), `mavlink_status` (sensor health, in the air or not),
+`mavlink_ftp` (MAVFTP: the parameter file), `mavlink_hil` (HIL messages),
+`mavlink_flight` (a whole flight's position, GPS and air data), `mavlink_frames`
 (encoders, sequence numbers, parsers, signing). This module routes messages between
 them and the links.
 
@@ -21,7 +22,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections import OrderedDict, deque
+from collections import deque
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -29,15 +30,15 @@ from typing import TYPE_CHECKING
 from pymavlink.dialects.v10 import common as mavlink1
 from pymavlink.dialects.v20 import common as mavlink2
 
-from telemetry import mavlink_requests as req
 from telemetry.links import Link
-from telemetry.mavlink_flight import GROUND_PHASES, home_position
 from telemetry.mavlink_flight import heartbeat_mode as flight_mode
+from telemetry.mavlink_flight import home_position
 from telemetry.mavlink_frames import (
+    MAX_PARSERS,
     BoundedStamps,
+    PeerParsers,
     Sequencer,
     imu_trace_frames,
-    make_parser,
     signing_timestamp,
 )
 from telemetry.mavlink_ftp import FtpServer, pack_param_file
@@ -50,10 +51,13 @@ from telemetry.mavlink_params import (
     ParamTable,
     param_name,
 )
+from telemetry.mavlink_requests import RequestAnswers
+from telemetry.mavlink_status import SensorHealth, extended_sys_state, sys_status
 from telemetry.mavlink_streams import (
     DATA_STREAM_GROUPS,
     HEARTBEAT_HZ,
     HIGHRES_FIELDS,
+    NO_SAMPLE_STREAMS,
     STREAM_BY_ID,
     STREAM_BY_NAME,
     STREAMS,
@@ -80,13 +84,6 @@ __all__ = [
     "imu_trace_frames", "mav", "param_name", "signing_timestamp",
 ]
 
-MAX_PARSERS = 32  # bounded: a flood from many source ports evicts the oldest parsers
-GYRO_BITS = mav.MAV_SYS_STATUS_SENSOR_3D_GYRO
-ACCEL_BITS = mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-UINT16_MAX = 65535
-FLIGHT_SENSOR_BITS = (mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-                      | mav.MAV_SYS_STATUS_SENSOR_GPS)
-
 
 @dataclass(frozen=True)
 class VehicleConfig:
@@ -102,7 +99,7 @@ class VehicleConfig:
     flight: bool = False  # a whole flight: position, GPS and air-data streams on
 
 
-class MavlinkVehicle:
+class MavlinkVehicle(RequestAnswers):
     """Answers ground stations and emits the streams on every link.
 
     on_param(field, value) -> bool applies a scenario parameter live (False = refused).
@@ -155,7 +152,7 @@ class MavlinkVehicle:
         self.t_s = 0.0
         self._hb_index = -1
         self._sample: tuple[Observation, ImuSample, Attitude] | None = None
-        self._parsers: OrderedDict[tuple[int, object], object] = OrderedDict()
+        self._parsers = PeerParsers(config.signing_key, clock, MAX_PARSERS)
         self._reply_to: tuple[int, ...] = self._all
         # Frames sent before a recorder is set (bounded), for set_recorder(); None when
         # on_frame is given here or set_recorder() was called.
@@ -165,8 +162,8 @@ class MavlinkVehicle:
         self.streams = StreamEncoder(self.enc, self._unix_at_boot, self._status_message,
                                      lambda text: self.statustext(text,
                                                                   mav.MAV_SEVERITY_WARNING))
-        self.sensor_faults = tuple(sensor_faults)
-        self._faults_on: frozenset[int] = frozenset()
+        self.health = SensorHealth(sensor_faults)
+        self.sensor_faults = self.health.faults
         self.gcs_last_seen: float | None = None
         self.gcs_seen_on: list[float | None] = [None] * len(links)  # monotonic s, per link
         self.counts: dict[str, int] = {}
@@ -175,7 +172,7 @@ class MavlinkVehicle:
         self.bandwidth_notes: list[str] = []
         self._fit_bandwidth()
 
-    # ----- parameters -------------------------------------------------------------
+    # ----- stream rates and parameters ---------------------------------------------
 
     @property
     def rates(self) -> dict[str, float]:
@@ -293,7 +290,7 @@ class MavlinkVehicle:
 
     def _send_stream(self, name: str, to: Iterable[int] | None = None) -> bool:
         if self._sample is None:
-            if name not in ("SYS_STATUS", "EXTENDED_SYS_STATE", "SYSTEM_TIME"):
+            if name not in NO_SAMPLE_STREAMS:
                 return False
             msg = self.streams.encode(name, self.t_s, None, None)  # type: ignore[arg-type]
         else:
@@ -306,56 +303,18 @@ class MavlinkVehicle:
     # ----- status -----------------------------------------------------------------
 
     def _fault_windows(self, t_s: float) -> None:
-        on = frozenset(i for i, f in enumerate(self.sensor_faults) if f.touches(t_s))
-        if on == self._faults_on:
-            return
-        for i in sorted(on - self._faults_on):
-            self.statustext(f"sensor fault on: {self.sensor_faults[i].describe()}",
-                            mav.MAV_SEVERITY_WARNING)
-        for i in sorted(self._faults_on - on):
-            self.statustext(f"sensor fault off: {self.sensor_faults[i].describe()}",
-                            mav.MAV_SEVERITY_NOTICE)
-        self._faults_on = on
+        for text, severity in self.health.update(t_s):
+            self.statustext(text, severity)
 
     def sensor_health(self) -> int:
-        """SYS_STATUS health bits: a sensor is unhealthy while a fault window on one of
-        its channels is open, or while it reports no valid reading."""
-        health = GYRO_BITS | ACCEL_BITS
-        for i in self._faults_on:
-            ch = self.sensor_faults[i].channel
-            health &= ~(ACCEL_BITS if ch.startswith("accel") else GYRO_BITS)
-        if self._sample is not None:
-            rd = self._sample[1]
-            if not (all(rd.gyro_valid) and rd.yaw_gyro_valid):
-                health &= ~GYRO_BITS
-            if not all(rd.accel_valid):
-                health &= ~ACCEL_BITS
-        return health
+        """SYS_STATUS health bits (telemetry.mavlink_status) at the current sample."""
+        return self.health.bits(None if self._sample is None else self._sample[1])
 
     def _status_message(self, name: str, _t_s: float, _rd: ImuSample | None):
-        e = self.enc
         if name == "SYS_STATUS":
-            present = GYRO_BITS | ACCEL_BITS
-            health = self.sensor_health()
-            fs = self.streams.flight
-            if self.config.flight:  # a whole flight: magnetometer, barometer, GPS too
-                present |= FLIGHT_SENSOR_BITS
-                if fs is not None:  # barometer unhealthy while clipped, GPS without a fix
-                    health |= (mav.MAV_SYS_STATUS_SENSOR_3D_MAG
-                               | (0 if fs.baro.saturated
-                                  else mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE)
-                               | (mav.MAV_SYS_STATUS_SENSOR_GPS
-                                  if fs.gps is not None and fs.gps.valid else 0))
-            # Battery "not provided": voltage UINT16_MAX, current -1, remaining -1.
-            return e.sys_status_encode(present, present, health, 0, UINT16_MAX,
-                                       -1, -1, 0, 0, 0, 0, 0, 0)
-        # A rocket after burnout is in the air (no VTOL state).
-        landed = (mav.MAV_LANDED_STATE_IN_AIR if self.state == mav.MAV_STATE_ACTIVE
-                  else mav.MAV_LANDED_STATE_UNDEFINED)
-        fs = self.streams.flight
-        if fs is not None and int(fs.state.phase) in GROUND_PHASES:  # pad, impact, end
-            landed = mav.MAV_LANDED_STATE_ON_GROUND
-        return e.extended_sys_state_encode(mav.MAV_VTOL_STATE_UNDEFINED, landed)
+            return sys_status(self.enc, self.sensor_health(), self.config.flight,
+                              self.streams.flight)
+        return extended_sys_state(self.enc, self.state, self.streams.flight)
 
     def statustext(self, text: str, severity: int = mav.MAV_SEVERITY_INFO, *,
                    log: bool = True) -> None:
@@ -399,34 +358,14 @@ class MavlinkVehicle:
 
     # ----- input ------------------------------------------------------------------
 
-    def _parser(self, key: tuple[int, object]):
-        p = self._parsers.get(key)
-        if p is None:
-            p = make_parser(self.config.signing_key, self.clock)
-            self._parsers[key] = p
-            if len(self._parsers) > MAX_PARSERS:
-                self._parsers.popitem(last=False)
-        else:
-            self._parsers.move_to_end(key)
-        return p
-
     def service(self) -> None:
         """Read every link, answer what arrived, and send pending parameter values."""
         n = len(self.links)
         for i, link in enumerate(self.links):
             datagrams = getattr(link, "inner", link).datagrams
             for source, data in link.poll():
-                parser = self._parser((i, source))
-                if datagrams:
-                    # A frame never spans datagrams: drop what a junk or truncated one left
-                    # half-parsed (pymavlink's own reset of its input state, as in __init__).
-                    parser.buf = bytearray()
-                    parser.buf_index = 0
-                    parser.expected_length = mavlink2.HEADER_LEN_V1 + 2
-                    parser.have_prefix_error = False
-                try:
-                    msgs = parser.parse_buffer(data) or []
-                except Exception:  # robust parsing still raises on some corrupt input
+                msgs = self._parsers.parse((i, source), data, datagram=datagrams)
+                if msgs is None:
                     self.parse_errors += 1
                     continue
                 self._reply_to = (i, n)
@@ -457,9 +396,6 @@ class MavlinkVehicle:
         tc = getattr(m, "target_component", 0)
         return ts in (0, self.config.sysid) and tc in (0, self.config.compid)
 
-    def _authorised(self, m) -> bool:
-        return self.config.signing_key is None or m.get_signed()
-
     def _handle(self, m, link_index: int) -> None:
         t = m.get_type()
         if m.get_srcSystem() == self.config.sysid and m.get_srcComponent() == self.config.compid:
@@ -475,11 +411,7 @@ class MavlinkVehicle:
         if not self._for_us(m):
             return
         if t == "PARAM_REQUEST_LIST":
-            # Restart the list for this link; a flood of requests cannot grow the queue
-            # past one list per link.
-            to = self._reply_to
-            rest = [(i, d) for i, d in self.table.pending if d != to]
-            self.table.pending = deque(rest + [(i, to) for i in range(len(self.params))])
+            self.table.request_list(self._reply_to)
         elif t == "PARAM_REQUEST_READ":
             i = self.table.find(m)
             if i is not None:
@@ -495,113 +427,5 @@ class MavlinkVehicle:
                 self.refused += 1
                 self.log(f"refused PARAM_SET {self.params[i].name} = {m.param_value}")
             self._send_param(i)  # always answered, with the value in force, to every link
-        elif t in ("COMMAND_LONG", "COMMAND_INT"):
-            self._command(m)
-        elif t == "REQUEST_DATA_STREAM":
-            if not self._authorised(m):
-                self.refused += 1
-                return
-            names = DATA_STREAM_GROUPS.get(m.req_stream_id, ())
-            for n in names:
-                if STREAM_BY_NAME[n].hil_only and not self.config.hil:
-                    continue
-                if STREAM_BY_NAME[n].flight_only and not self.config.flight:
-                    continue
-                self.set_rate(n, float(m.req_message_rate) if m.start_stop else 0.0)
-        elif t == "MISSION_REQUEST_LIST":
-            self._reply(self.enc.mission_count_encode(
-                m.get_srcSystem(), m.get_srcComponent(), 0, getattr(m, "mission_type", 0)))
-        elif t == "MISSION_CLEAR_ALL":
-            self._reply(self.enc.mission_ack_encode(
-                m.get_srcSystem(), m.get_srcComponent(), mav.MAV_MISSION_ACCEPTED,
-                getattr(m, "mission_type", 0)))
-        elif t == "MISSION_COUNT":  # an upload: this vehicle flies no mission
-            self._reply(self.enc.mission_ack_encode(
-                m.get_srcSystem(), m.get_srcComponent(), mav.MAV_MISSION_UNSUPPORTED,
-                getattr(m, "mission_type", 0)))
-        elif t == "TIMESYNC":
-            if m.tc1 == 0:  # a request; tc1 != 0 is an answer to someone's request
-                # Our clock: time since boot (simulated, as in every timestamp we send),
-                # at least 1 ns so that the answer is never taken for a request.
-                self._reply(self.enc.timesync_encode(max(1, round(self.t_s * 1e9)), m.ts1))
-        elif t == "FILE_TRANSFER_PROTOCOL":
-            peer = (link_index, m.get_srcSystem(), m.get_srcComponent())
-            for payload in self.ftp.handle(peer, m.payload):
-                self._reply(self.enc.file_transfer_protocol_encode(
-                    0, m.get_srcSystem(), m.get_srcComponent(), payload))
-
-    def _ack(self, m, result: int) -> None:
-        self._reply(self.enc.command_ack_encode(m.command, result, 0, 0, m.get_srcSystem(),
-                                                m.get_srcComponent()))
-
-    def _command(self, m) -> None:
-        cmd = m.command
-        if not self._authorised(m):
-            self.refused += 1
-            self.log(f"refused unsigned {m.get_type()} {cmd}")
-            self._ack(m, mav.MAV_RESULT_DENIED)
-            return
-        if cmd == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
-            spec = STREAM_BY_ID.get(int(m.param1))
-            if spec is None:
-                self._ack(m, mav.MAV_RESULT_DENIED)
-                return
-            us = m.param2
-            if us == 0:
-                hz = self.defaults[spec.name]
-            elif us < 0:
-                hz = 0.0
-            else:
-                # Within the SR_* parameter's range: an interval of 1e-45 us would give a
-                # rate that no REAL32 PARAM_VALUE can carry (OverflowError when listed).
-                hz = min(1e6 / us, self.table.maximum_of_stream(spec))
-            self.set_rate(spec.name, hz)
-            self._ack(m, mav.MAV_RESULT_ACCEPTED)
-        elif cmd == mav.MAV_CMD_GET_MESSAGE_INTERVAL:
-            spec = STREAM_BY_ID.get(int(m.param1))
-            if spec is None:
-                self._ack(m, mav.MAV_RESULT_DENIED)
-                return
-            self._ack(m, mav.MAV_RESULT_ACCEPTED)
-            hz = self.rates[spec.name]
-            self._reply(self.enc.message_interval_encode(spec.msgid,
-                                                         int(1e6 / hz) if hz else -1))
-        elif cmd == mav.MAV_CMD_REQUEST_MESSAGE:
-            self._request_message(m, int(m.param1))
-        elif cmd == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self._request_message(m, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
-        elif cmd == mav.MAV_CMD_REQUEST_PROTOCOL_VERSION:
-            self._request_message(m, req.PROTOCOL_VERSION_ID)
-        elif cmd == mav.MAV_CMD_GET_HOME_POSITION:  # deprecated, still sent by older tools
-            self._request_message(m, mav.MAVLINK_MSG_ID_HOME_POSITION)
         else:
-            self._ack(m, mav.MAV_RESULT_UNSUPPORTED)
-
-    def _request_message(self, m, msgid: int) -> None:
-        """MAV_CMD_REQUEST_MESSAGE: ACK, then the message, to the asking link."""
-        if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT:
-            self._ack(m, mav.MAV_RESULT_ACCEPTED)
-            self.heartbeat(self._reply_to)
-        elif msgid == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            self._ack(m, mav.MAV_RESULT_ACCEPTED)
-            self._reply(req.autopilot_version(self.enc, self.config.sysid,
-                                              self.config.mavlink_version))
-        elif msgid == req.PROTOCOL_VERSION_ID:
-            if self.config.mavlink_version != 2:
-                # MAVLink 1 cannot carry message 300: the ground station stays on v1.
-                self._ack(m, mav.MAV_RESULT_UNSUPPORTED)
-                return
-            self._ack(m, mav.MAV_RESULT_ACCEPTED)
-            self._reply(req.ProtocolVersionMessage())
-        elif msgid == mav.MAVLINK_MSG_ID_HOME_POSITION and self.streams.home is not None:
-            self._ack(m, mav.MAV_RESULT_ACCEPTED)
-            self.send_home(self._reply_to)
-        elif msgid in STREAM_BY_ID and STREAM_BY_ID[msgid].flight_only and (
-                self.streams.flight is None):
-            self._ack(m, mav.MAV_RESULT_DENIED)  # no whole flight (yet): nothing to send
-        elif msgid in STREAM_BY_ID and (self._sample is not None or STREAM_BY_ID[msgid].name
-                                        in ("SYS_STATUS", "EXTENDED_SYS_STATE", "SYSTEM_TIME")):
-            self._ack(m, mav.MAV_RESULT_ACCEPTED)
-            self._send_stream(STREAM_BY_ID[msgid].name, self._reply_to)
-        else:
-            self._ack(m, mav.MAV_RESULT_DENIED)
+            self._answer_request(t, m, link_index)  # telemetry.mavlink_requests
