@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from sim.sensors.base import InertialSensor, resolve_aliases
+from sim.sensors.base import InertialSensor
 from sim.sensors.spec import DEFAULT_FILTER_ORDER, AccelSpec, Matrix, Vector
 
 
@@ -37,6 +37,7 @@ class Accelerometer(InertialSensor):
     """
 
     kind = "Accelerometer"
+    spec_type = AccelSpec
     spec: AccelSpec
 
     def __init__(
@@ -56,32 +57,13 @@ class Accelerometer(InertialSensor):
         filter_order: int = DEFAULT_FILTER_ORDER,
         rng: np.random.Generator | None = None,
     ) -> None:
-        random_walk, band = resolve_aliases(
-            self.kind, random_walk, bias_instability, band_hz, bandwidth
-        )
-        spec = AccelSpec(
-            measurement_range=measurement_range,
-            resolution=resolution,
-            noise_density=noise_density,
-            random_walk=random_walk,
-            constant_bias=constant_bias,
-            scale_factor_error=scale_factor_error,
-            misalignment=misalignment,
-            band_hz=band,
+        self._init_from_keywords(
+            rate_hz, rng, random_walk=random_walk, bias_instability=bias_instability,
+            band_hz=band_hz, bandwidth=bandwidth, measurement_range=measurement_range,
+            resolution=resolution, noise_density=noise_density, constant_bias=constant_bias,
+            scale_factor_error=scale_factor_error, misalignment=misalignment,
             filter_order=filter_order,
         )
-        super().__init__(spec, rate_hz, rng)
-
-    @classmethod
-    def from_spec(
-        cls, spec: AccelSpec, rate_hz: float, rng: np.random.Generator | None = None
-    ) -> Accelerometer:
-        """Build an accelerometer from an `AccelSpec` (e.g. one read from a preset)."""
-        if not isinstance(spec, AccelSpec):
-            raise TypeError(
-                f"Accelerometer.from_spec needs an AccelSpec, got {type(spec).__name__}"
-            )
-        return cls._from_spec(spec, rate_hz, rng)  # type: ignore[return-value]
 
     def measure(self, t_s: np.ndarray, true_values: np.ndarray) -> np.ndarray:
         """Readings for a uniformly sampled record, continuing the sensor's state.
@@ -93,13 +75,8 @@ class Accelerometer(InertialSensor):
         Returns:
             Accelerometer output, m/s^2, shape (n, 3).
         """
-        x = self._block(true_values, "true_values", self.kind)
-        self._check_times(t_s, x.shape[0])
-        return self._process(x)
+        return self._process(self._record(t_s, true_values))
 
     def step(self, true_value: np.ndarray) -> np.ndarray:
         """One reading: true specific force (3,) in m/s^2 -> output (3,) in m/s^2."""
-        x = np.asarray(true_value, dtype=float)
-        if x.shape != (3,):
-            raise ValueError(f"Accelerometer: true_value must have shape (3,), got {x.shape}")
-        return self._process(x[None, :])[0]
+        return self._process(self._vector(true_value, "true_value")[None, :])[0]

@@ -24,6 +24,8 @@ A sensor is a streaming object: `measure` and `step` both advance the same state
 
 from __future__ import annotations
 
+from typing import ClassVar, Self
+
 import numpy as np
 
 from sim.sensors.filters import BandFilter
@@ -42,6 +44,7 @@ class InertialSensor:
     """
 
     kind = "sensor"
+    spec_type: ClassVar[type[SensorSpec]] = SensorSpec  # what `from_spec` accepts
 
     def __init__(
         self, spec: SensorSpec, rate_hz: float, rng: np.random.Generator | None = None
@@ -96,6 +99,19 @@ class InertialSensor:
             raise ValueError(f"{kind}: {name} must have shape (n, 3), got {x.shape}")
         return x
 
+    def _record(self, t_s: np.ndarray, true_values: np.ndarray) -> np.ndarray:
+        """`measure`'s input checked: true values (n, 3) sampled at t_s (n,), 1/rate_hz apart."""
+        x = self._block(true_values, "true_values", self.kind)
+        self._check_times(t_s, x.shape[0])
+        return x
+
+    def _vector(self, value: np.ndarray, name: str) -> np.ndarray:
+        """`step`'s input checked: one three-axis value, shape (3,)."""
+        x = np.asarray(value, dtype=float)
+        if x.shape != (3,):
+            raise ValueError(f"{self.kind}: {name} must have shape (3,), got {x.shape}")
+        return x
+
     # The chain (module doc) on a block of shape (n, 3) ----------------------------------
 
     def _sensing_element(self, x: np.ndarray, **extra: np.ndarray | None) -> np.ndarray:
@@ -121,10 +137,32 @@ class InertialSensor:
 
     # Construction helpers shared by the subclasses --------------------------------------
 
+    def _init_from_keywords(
+        self, rate_hz: float, rng: np.random.Generator | None, *,
+        random_walk: float | tuple[float, float, float],
+        bias_instability: float | tuple[float, float, float] | None,
+        band_hz: tuple[float | None, float | None] | None, bandwidth: float | None,
+        **fields: object,
+    ) -> None:
+        """A subclass constructor's keywords (the aliases folded by `resolve_aliases`, the
+        other `spec_type` fields as given) made into its spec, and the sensor started."""
+        random_walk, band = resolve_aliases(
+            self.kind, random_walk, bias_instability, band_hz, bandwidth
+        )
+        spec = self.spec_type(random_walk=random_walk, band_hz=band, **fields)  # type: ignore[arg-type]
+        InertialSensor.__init__(self, spec, rate_hz, rng)
+
     @classmethod
-    def _from_spec(
-        cls, spec: SensorSpec, rate_hz: float, rng: np.random.Generator | None
-    ) -> InertialSensor:
+    def from_spec(
+        cls, spec: SensorSpec, rate_hz: float, rng: np.random.Generator | None = None
+    ) -> Self:
+        """Build the sensor from a spec of its `spec_type` (e.g. one read from a preset)."""
+        if not isinstance(spec, cls.spec_type):
+            name = cls.spec_type.__name__
+            article = "an" if name[0] in "AEIOU" else "a"
+            raise TypeError(
+                f"{cls.kind}.from_spec needs {article} {name}, got {type(spec).__name__}"
+            )
         obj = cls.__new__(cls)
         InertialSensor.__init__(obj, spec, rate_hz, rng)
         return obj

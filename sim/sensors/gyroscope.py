@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from sim.sensors.base import InertialSensor, resolve_aliases
+from sim.sensors.base import InertialSensor
 from sim.sensors.spec import DEFAULT_FILTER_ORDER, GyroSpec, Matrix, Vector
 
 
@@ -39,6 +39,7 @@ class Gyroscope(InertialSensor):
     """
 
     kind = "Gyroscope"
+    spec_type = GyroSpec
     spec: GyroSpec
 
     def __init__(
@@ -59,31 +60,13 @@ class Gyroscope(InertialSensor):
         filter_order: int = DEFAULT_FILTER_ORDER,
         rng: np.random.Generator | None = None,
     ) -> None:
-        random_walk, band = resolve_aliases(
-            self.kind, random_walk, bias_instability, band_hz, bandwidth
+        self._init_from_keywords(
+            rate_hz, rng, random_walk=random_walk, bias_instability=bias_instability,
+            band_hz=band_hz, bandwidth=bandwidth, measurement_range=measurement_range,
+            resolution=resolution, noise_density=noise_density, constant_bias=constant_bias,
+            scale_factor_error=scale_factor_error, misalignment=misalignment,
+            filter_order=filter_order, g_sensitivity=g_sensitivity,
         )
-        spec = GyroSpec(
-            measurement_range=measurement_range,
-            resolution=resolution,
-            noise_density=noise_density,
-            random_walk=random_walk,
-            constant_bias=constant_bias,
-            scale_factor_error=scale_factor_error,
-            misalignment=misalignment,
-            band_hz=band,
-            filter_order=filter_order,
-            g_sensitivity=g_sensitivity,
-        )
-        super().__init__(spec, rate_hz, rng)
-
-    @classmethod
-    def from_spec(
-        cls, spec: GyroSpec, rate_hz: float, rng: np.random.Generator | None = None
-    ) -> Gyroscope:
-        """Build a gyroscope from a `GyroSpec` (e.g. one read from a preset file)."""
-        if not isinstance(spec, GyroSpec):
-            raise TypeError(f"Gyroscope.from_spec needs a GyroSpec, got {type(spec).__name__}")
-        return cls._from_spec(spec, rate_hz, rng)  # type: ignore[return-value]
 
     # -----------------------------------------------------------------------------------
 
@@ -127,8 +110,7 @@ class Gyroscope(InertialSensor):
         Returns:
             Gyro output, rad/s, shape (n, 3).
         """
-        x = self._block(true_values, "true_values", self.kind)
-        self._check_times(t_s, x.shape[0])
+        x = self._record(t_s, true_values)
         f = self._check_specific_force(specific_force, x.shape[0])
         return self._process(x, specific_force=f)
 
@@ -141,11 +123,7 @@ class Gyroscope(InertialSensor):
             true_value: true body angular rate, rad/s, shape (3,).
             specific_force: specific force, m/s^2, shape (3,) (if g_sensitivity != 0).
         """
-        x = np.asarray(true_value, dtype=float)
-        if x.shape != (3,):
-            raise ValueError(f"Gyroscope: true_value must have shape (3,), got {x.shape}")
-        f = None if specific_force is None else np.asarray(specific_force, dtype=float)
-        if f is not None and f.shape != (3,):
-            raise ValueError(f"Gyroscope: specific_force must have shape (3,), got {f.shape}")
+        x = self._vector(true_value, "true_value")
+        f = None if specific_force is None else self._vector(specific_force, "specific_force")
         f = self._check_specific_force(None if f is None else f[None, :], 1)
         return self._process(x[None, :], specific_force=f)[0]
