@@ -21,13 +21,13 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import signal
-import socket
 import statistics
 import subprocess
 import sys
 import time
 from datetime import UTC, datetime
+
+from timing import first_message_s  # benchmarks/timing.py (scripts run from their folder)
 
 HEARTBEAT_ID = 0
 
@@ -38,37 +38,8 @@ def _time_exit(cmd: list[str]) -> float:
     return time.perf_counter() - t0
 
 
-def _is_heartbeat(data: bytes) -> bool:
-    if data[:1] == b"\xfd" and len(data) >= 10:
-        return data[7] | data[8] << 8 | data[9] << 16 == HEARTBEAT_ID
-    return data[:1] == b"\xfe" and len(data) >= 6 and data[5] == HEARTBEAT_ID
-
-
 def _time_first_heartbeat(timeout_s: float = 30.0) -> float:
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", 0))
-    sock.settimeout(0.05)
-    port = sock.getsockname()[1]
-    cmd = [sys.executable, "-m", "burnout", "run", "--no-mcap", "--duration", "2",
-           "--mavlink", f"udpout:127.0.0.1:{port}"]
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        while time.perf_counter() - t0 < timeout_s:
-            try:
-                data = sock.recv(65536)
-            except TimeoutError:
-                continue
-            if _is_heartbeat(data):
-                return time.perf_counter() - t0
-        raise RuntimeError("no heartbeat within the time-out")
-    finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        sock.close()
+    return first_message_s(["--no-mcap", "--duration", "2"], HEARTBEAT_ID, timeout_s)
 
 
 def main() -> int:

@@ -31,10 +31,7 @@ import argparse
 import importlib.util
 import os
 import platform
-import signal
-import socket
 import statistics
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -42,6 +39,7 @@ from pathlib import Path
 from typing import TypeVar
 
 import numpy as np
+from timing import first_message_s  # benchmarks/timing.py (scripts run from their folder)
 
 from sim.flight import simulate_flight
 from sim.launch import LaunchConditions
@@ -77,39 +75,10 @@ def _comparison():
     return mod
 
 
-def _is_attitude(data: bytes) -> bool:
-    if data[:1] == b"\xfd" and len(data) >= 10:
-        return data[7] | data[8] << 8 | data[9] << 16 == ATTITUDE_ID
-    return data[:1] == b"\xfe" and len(data) >= 6 and data[5] == ATTITUDE_ID
-
-
 def first_sample_s(scenario: str, timeout_s: float = 60.0) -> float:
     """Wall time from spawning `burnout run SCENARIO` to its first ATTITUDE."""
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", 0))
-    sock.settimeout(0.05)
-    port = sock.getsockname()[1]
-    cmd = [sys.executable, "-m", "burnout", "run", scenario, "--no-mcap", "--duration", "30",
-           "--mavlink", f"udpout:127.0.0.1:{port}"]
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
-    try:
-        while time.perf_counter() - t0 < timeout_s:
-            try:
-                data = sock.recv(65536)
-            except TimeoutError:
-                continue
-            if _is_attitude(data):
-                return time.perf_counter() - t0
-        raise RuntimeError("no ATTITUDE within the time-out")
-    finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        sock.close()
+    return first_message_s([scenario, "--no-mcap", "--duration", "30"], ATTITUDE_ID, timeout_s,
+                           env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
 
 
 def main() -> None:
