@@ -203,14 +203,7 @@ def test_a_ground_station_sees_the_body_stay_put_out_of_the_atmosphere():
     direction: the frame's x axis, y = up x x). With no burnout disturbance the body
     axis so reconstructed stays within 0.5 deg of where it was at 60 s (the hand-over
     is at 48.75 s) up to 220 s, while the path turns by more than 8 deg."""
-    import socket
-    import threading
-    import time
-
-    from pymavlink.dialects.v20 import common as m2
-
-    from telemetry.runner import RunConfig, Runner
-    from tests.test_flight_wire import _collect, _free_tcp_port
+    from tests.helpers.tcp_station import run_to_tcp_station
     from tests.test_mavlink_conformance import TIMEOUT_S
 
     sc = load_scenario("flight").with_overrides(
@@ -219,25 +212,7 @@ def test_a_ground_station_sees_the_body_stay_put_out_of_the_atmosphere():
            "EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "GPS_RAW_INT", "ALTITUDE",
            "SCALED_PRESSURE")
     rates = (*((n, 0.0) for n in off), ("ATTITUDE_QUATERNION", 20.0), ("VFR_HUD", 4.0))
-    port = _free_tcp_port()
-    runner = Runner(RunConfig(sc, mavlink=(f"tcpin:127.0.0.1:{port}",), speed=None,
-                              status="off", stream_rates=rates))
-    sock = socket.create_connection(("127.0.0.1", port), timeout=TIMEOUT_S)
-    gcs = m2.MAVLink(None, srcSystem=255, srcComponent=190)
-    sock.sendall(gcs.heartbeat_encode(m2.MAV_TYPE_GCS, m2.MAV_AUTOPILOT_INVALID, 0, 0,
-                                      0).pack(gcs))
-    end = time.monotonic() + TIMEOUT_S
-    while runner.vehicle.gcs_seen_on[0] is None and time.monotonic() < end:
-        runner.vehicle.service()
-        time.sleep(0.01)  # polling the socket: the heartbeat's arrival decides
-    msgs: list = []
-    done = threading.Event()
-    reader = threading.Thread(target=_collect, args=(sock, msgs, done), daemon=True)
-    reader.start()
-    runner.run()
-    reader.join(4 * TIMEOUT_S)
-    sock.close()
-    assert done.is_set()
+    _summary, msgs = run_to_tcp_station(sc, rates, TIMEOUT_S)
     pairs = []  # (t s, body x in ENU, path direction) at each VFR_HUD
     q = None
     for m in msgs:

@@ -46,6 +46,7 @@ from sim.vehicle import load_vehicle
 from telemetry.mavlink_flight import FIELD_BARO, FIELD_DIFF_PRESS, FIELD_MAG
 from telemetry.mcap_reader import read_messages
 from telemetry.runner import RunConfig, Runner
+from tests.helpers.tcp_station import run_to_tcp_station
 from tests.test_mavlink_conformance import MAVPROXY, TIMEOUT_S, MavProxy, _free_udp_port
 
 G0 = 9.80665
@@ -65,59 +66,13 @@ def truth():
     return simulate_flight(sc, load_vehicle(sc.vehicle))
 
 
-def _collect(sock: socket.socket, out: list, done: threading.Event) -> None:
-    """Parse every frame arriving on the TCP stream `sock` until the end STATUSTEXT."""
-    mav = m2.MAVLink(None)
-    mav.robust_parsing = True
-    sock.settimeout(0.5)
-    end = time.monotonic() + 4 * TIMEOUT_S
-    while time.monotonic() < end:
-        try:
-            data = sock.recv(65536)
-        except TimeoutError:
-            continue
-        if not data:
-            return
-        for m in mav.parse_buffer(data) or []:
-            out.append(m)
-            if m.get_type() == "STATUSTEXT" and m.text.startswith("end of run"):
-                done.set()
-                return
-
-
-def _free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def fc_msgs():
     """The flight, as fast as possible, to a pymavlink station on a TCP link (the
     kernel buffers what the station has not read yet: nothing is lost); every message
     it got. The run starts once the station's heartbeat has arrived."""
-    port = _free_tcp_port()
     rates = (*tuple((n, 0.0) for n in OFF), ("HIGHRES_IMU", RATE_HZ), ("SCALED_PRESSURE", RATE_HZ))
-    cfg = RunConfig(_scenario(), mavlink=(f"tcpin:127.0.0.1:{port}",), speed=None,
-                    status="off", stream_rates=rates)
-    runner = Runner(cfg)
-    sock = socket.create_connection(("127.0.0.1", port), timeout=TIMEOUT_S)
-    gcs = m2.MAVLink(None, srcSystem=255, srcComponent=190)
-    sock.sendall(gcs.heartbeat_encode(m2.MAV_TYPE_GCS, m2.MAV_AUTOPILOT_INVALID, 0, 0,
-                                      0).pack(gcs))
-    end = time.monotonic() + TIMEOUT_S
-    while runner.vehicle.gcs_seen_on[0] is None and time.monotonic() < end:
-        runner.vehicle.service()
-        time.sleep(0.01)  # polling the socket, not synchronising: the heartbeat decides
-    assert runner.vehicle.gcs_seen_on[0] is not None
-    msgs: list = []
-    done = threading.Event()
-    reader = threading.Thread(target=_collect, args=(sock, msgs, done), daemon=True)
-    reader.start()
-    summary = runner.run()
-    reader.join(4 * TIMEOUT_S)
-    sock.close()
-    assert done.is_set(), "the end-of-run STATUSTEXT never arrived"
+    summary, msgs = run_to_tcp_station(_scenario(), rates, TIMEOUT_S)
     seqs = [m.get_seq() for m in msgs if m.get_srcSystem() == 1]
     gaps = sum((b - a - 1) % 256 for a, b in itertools.pairwise(seqs))
     assert gaps == 0, f"{gaps} frames lost on loopback: the detections would be unfair"
