@@ -24,52 +24,24 @@ from sim.scenario import load_scenario
 from telemetry.faults import parse_fault_option
 from telemetry.mcap_reader import read_messages
 from telemetry.runner import RunConfig, Runner
+from tests.helpers.udp_sinks import UdpSinks
 
 LOST = {"loss", "burst", "outage", "bandwidth", "overflow"}
 
 
-def _sink() -> socket.socket:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
-    s.bind(("127.0.0.1", 0))
-    s.settimeout(0.2)
-    return s
-
-
-def _drain(sock: socket.socket, out: list[bytes], stop: threading.Event) -> None:
-    while not stop.is_set():
-        try:
-            out.append(sock.recv(65535))
-        except TimeoutError:
-            continue
-        except OSError:
-            return
-
-
 def _run(tmp_path, faults: list[str], n_sinks: int = 1, duration_s: float = 3.0,
          seed: int = 0, name: str = "run.mcap", rate_hz: float = 500.0):
-    sinks = [_sink() for _ in range(n_sinks)]
-    urls = tuple(f"udpout:127.0.0.1:{s.getsockname()[1]}" for s in sinks)
-    got: list[list[bytes]] = [[] for _ in sinks]
-    stop = threading.Event()
-    threads = [threading.Thread(target=_drain, args=(s, g, stop), daemon=True)
-               for s, g in zip(sinks, got, strict=True)]
-    for t in threads:
-        t.start()
     sc = load_scenario("normal").with_overrides(
         {"duration_s": duration_s, "rate_hz": rate_hz, "rigid": True, "seed": seed})
-    opts = tuple(parse_fault_option(f.replace("URL0", urls[0])) for f in faults)
     path = tmp_path / name
-    # Real time at 4x: the receivers keep up (at 'max' the loopback buffer could overflow,
-    # which would be a loss we did not inject).
-    summary = Runner(RunConfig(sc, speed=4.0, mavlink=urls, mcap=str(path), faults=opts,
-                               status="off")).run()
-    time.sleep(0.3)
-    stop.set()
-    for t in threads:
-        t.join(2)
-    for s in sinks:
-        s.close()
+    with UdpSinks(n_sinks) as sinks:
+        urls = sinks.urls
+        opts = tuple(parse_fault_option(f.replace("URL0", urls[0])) for f in faults)
+        # Real time at 4x: the receivers keep up (at 'max' the loopback buffer could
+        # overflow, which would be a loss we did not inject).
+        summary = Runner(RunConfig(sc, speed=4.0, mavlink=urls, mcap=str(path), faults=opts,
+                                   status="off")).run()
+    got = sinks.got
     return summary, path, urls, got
 
 
@@ -153,8 +125,8 @@ def _scenario_file(tmp_path, name: str, link_faults: str) -> str:
 
 
 def test_fault_spec_in_the_scenario_file_and_its_errors(tmp_path) -> None:
-    sink = _sink()
-    url = f"udpout:127.0.0.1:{sink.getsockname()[1]}"
+    sink = UdpSinks(1)  # a bound port: what arrives is not read
+    url = sink.urls[0]
     good = _scenario_file(tmp_path, "lossy.toml", "loss=1")
     cfg = RunConfig.from_scenario_file(good, speed=None, mavlink=(url,), status="off")
     assert not hasattr(cfg.scenario, "link_faults")  # the wire's, not the simulator's

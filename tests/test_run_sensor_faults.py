@@ -9,9 +9,6 @@ a dropout, SCALED_IMU skipped (int16 cannot say "missing"), UDP dropout flags.
 from __future__ import annotations
 
 import math
-import socket
-import threading
-import time
 
 import numpy as np
 import pytest
@@ -22,48 +19,22 @@ from sim.scenario import load_scenario
 from telemetry import udp_plain
 from telemetry.mcap_reader import read_messages
 from telemetry.runner import RunConfig, Runner
+from tests.helpers.udp_sinks import UdpSinks
 
 SPEC = "gyro.z:stuck=0.1@0.5-1.0; gyro:dropout@1.5-1.7; accel:nan@2-2.1"
 
 
-def _sock() -> socket.socket:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
-    s.bind(("127.0.0.1", 0))
-    s.settimeout(0.2)
-    return s
-
-
-def _collect(s: socket.socket, out: list, stop: threading.Event) -> None:
-    while not stop.is_set():
-        try:
-            out.append(s.recv(65535))
-        except TimeoutError:
-            continue
-
-
 def _run(tmp_path, sensor_faults: str, name: str):
-    mav_sock, udp_sock = _sock(), _sock()
-    mav_got, udp_got = [], []
-    stop = threading.Event()
-    threads = [threading.Thread(target=_collect, args=a, daemon=True)
-               for a in ((mav_sock, mav_got, stop), (udp_sock, udp_got, stop))]
-    for t in threads:
-        t.start()
     sc = load_scenario("normal").with_overrides({"duration_s": 2.5, "rate_hz": 500.0,
                                                  "rigid": True})
     path = tmp_path / name
-    Runner(RunConfig(sc, speed=4.0, mavlink=(f"udpout:127.0.0.1:{mav_sock.getsockname()[1]}",),
-                     udp=f"127.0.0.1:{udp_sock.getsockname()[1]}", mcap=str(path),
-                     sensors="mems-typical", sensor_faults=sensor_faults,
-                     stream_rates=(("HIGHRES_IMU", 500.0), ("SCALED_IMU", 500.0)),
-                     status="off")).run()
-    time.sleep(0.3)
-    stop.set()
-    for t in threads:
-        t.join(2)
-    mav_sock.close()
-    udp_sock.close()
+    with UdpSinks(2) as sinks:
+        Runner(RunConfig(sc, speed=4.0, mavlink=sinks.urls[:1],
+                         udp=f"127.0.0.1:{sinks.ports[1]}", mcap=str(path),
+                         sensors="mems-typical", sensor_faults=sensor_faults,
+                         stream_rates=(("HIGHRES_IMU", 500.0), ("SCALED_IMU", 500.0)),
+                         status="off")).run()
+    mav_got, udp_got = sinks.got
     rx = m2.MAVLink(None)
     msgs = [m for d in mav_got for m in (rx.parse_buffer(d) or [])]
     imu = {m.time_usec: m for m in msgs if m.get_type() == "HIGHRES_IMU"}
