@@ -21,13 +21,14 @@ loop's share of a core (docs/benchmarks.md, "MCAP writer").
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from timing import cpu_timed  # benchmarks/timing.py (scripts run from their folder)
 
 from sim.instruments import InstrumentedStepper, build_instruments
 from sim.integrate import Stepper
@@ -121,17 +122,6 @@ def foxglove_sdk(messages, path: Path) -> int:
     return path.stat().st_size
 
 
-def cpu_median(fn, repeats: int) -> tuple[float, object]:
-    """Median process CPU time (s) of `repeats` calls (after one untimed), last result."""
-    out = fn()
-    times = []
-    for _ in range(repeats):
-        c = time.process_time()
-        out = fn()
-        times.append(time.process_time() - c)
-    return statistics.median(times), out
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=5000)
@@ -152,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
                  ("reference: foxglove-sdk MCAPWriter, same messages",
                   lambda: foxglove_sdk(messages, p)))
         for name, fn in cases:
-            t, size = cpu_median(fn, a.repeats)
+            t, size = cpu_timed(fn, a.repeats)
             rows.append((name, t / a.samples * 1e6, size))
     print(f"{a.samples} samples, {len(messages) / a.samples:.1f} messages per sample; "
           f"median of {a.repeats}, process CPU time\n")

@@ -33,13 +33,10 @@ import os
 import platform
 import statistics
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
-from typing import TypeVar
 
 import numpy as np
-from timing import first_message_s  # benchmarks/timing.py (scripts run from their folder)
+from timing import cpu_timed, first_message_s  # benchmarks/timing.py (run from the folder)
 
 from sim.flight import simulate_flight
 from sim.launch import LaunchConditions
@@ -51,18 +48,6 @@ from telemetry.flight_feed import build_flight
 
 ROOT = Path(__file__).resolve().parents[1]
 ATTITUDE_ID = 30
-T = TypeVar("T")
-
-
-def cpu(fn: Callable[[], T], repeats: int) -> tuple[float, T]:
-    """Median CPU time (s) of `repeats` calls after one untimed warm-up, and a result."""
-    out = fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.process_time()
-        out = fn()
-        times.append(time.process_time() - t0)
-    return statistics.median(times), out
 
 
 def _comparison():
@@ -92,13 +77,13 @@ def main() -> None:
           f"{os.getloadavg()[0]:.1f} at the start")
     lv = load_launch_vehicle("nitehawk9")
     cond = LaunchConditions(pad_hold_s=2.0)
-    t_fly, tr = cpu(lambda: fly(lv, cond), args.repeats)
+    t_fly, tr = cpu_timed(lambda: fly(lv, cond), args.repeats)
     grid = np.arange(0.0, tr.end_s, 0.01)
-    t_sample, _ = cpu(lambda: tr.sample(grid), args.repeats)
+    t_sample, _ = cpu_timed(lambda: tr.sample(grid), args.repeats)
     sc, veh = load_scenario("flight"), load_vehicle("nitehawk9")
-    t_sim, run = cpu(lambda: simulate_flight(sc, veh), args.repeats)
-    t_pre, _ = cpu(lambda: build_flight(sc, veh, 0), args.repeats)
-    t_int, _ = cpu(lambda: simulate_flight(sc, veh, closed_form=False), args.repeats)
+    t_sim, run = cpu_timed(lambda: simulate_flight(sc, veh), args.repeats)
+    t_pre, _ = cpu_timed(lambda: build_flight(sc, veh, 0), args.repeats)
+    t_int, _ = cpu_timed(lambda: simulate_flight(sc, veh, closed_form=False), args.repeats)
     print(f"trajectory pad to impact ({tr.end_s:.0f} s, {tr.integration_steps} steps): "
           f"{t_fly * 1e3:.0f} ms CPU (target < 500 ms); sampled at 100 Hz ({grid.size}): "
           f"{t_sample * 1e3:.0f} ms")
@@ -122,8 +107,9 @@ def main() -> None:
         return
     tc = _comparison()
     single = load_launch_vehicle(tc.VEHICLE)
-    t_ours, _ = cpu(lambda: fly(single, tc.CONDITIONS), args.repeats)
-    t_rp, _ = cpu(lambda: tc.rocketpy_flight(single, tc.CONDITIONS), max(1, args.repeats // 2))
+    t_ours, _ = cpu_timed(lambda: fly(single, tc.CONDITIONS), args.repeats)
+    t_rp, _ = cpu_timed(lambda: tc.rocketpy_flight(single, tc.CONDITIONS),
+                        max(1, args.repeats // 2))
     print(f"single-stage check vehicle: burnout {t_ours * 1e3:.1f} ms CPU (to impact), "
           f"RocketPy {t_rp * 1e3:.0f} ms (to apogee); ratio {t_rp / t_ours:.0f}x; load "
           f"average {os.getloadavg()[0]:.1f}")

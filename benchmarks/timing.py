@@ -26,6 +26,19 @@ def timed(fn: Callable[[], T], repeats: int) -> tuple[float, T]:
     return statistics.median(times), out
 
 
+def cpu_timed(fn: Callable[[], T], repeats: int) -> tuple[float, T]:
+    """Median process CPU time (s) of `repeats` calls of `fn` after one untimed warm-up,
+    and the last call's result. CPU time: a loaded shared machine slows the wall clock far
+    more than it does this process's own work."""
+    out = fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.process_time()
+        out = fn()
+        times.append(time.process_time() - t0)
+    return statistics.median(times), out
+
+
 def is_message(data: bytes, msgid: int) -> bool:
     """Whether a UDP datagram is a MAVLink 1 or 2 frame of message id `msgid` (header only)."""
     if data[:1] == b"\xfd" and len(data) >= 10:
