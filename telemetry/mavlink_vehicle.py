@@ -163,7 +163,6 @@ class MavlinkVehicle(RequestAnswers):
                                      lambda text: self.statustext(text,
                                                                   mav.MAV_SEVERITY_WARNING))
         self.health = SensorHealth(sensor_faults)
-        self.sensor_faults = self.health.faults
         self.gcs_last_seen: float | None = None
         self.gcs_seen_on: list[float | None] = [None] * len(links)  # monotonic s, per link
         self.counts: dict[str, int] = {}
@@ -301,6 +300,16 @@ class MavlinkVehicle(RequestAnswers):
         return True
 
     # ----- status -----------------------------------------------------------------
+
+    @property
+    def sensor_faults(self) -> tuple[SensorFault, ...]:
+        """The run's sensor faults (telemetry.mavlink_status.SensorHealth's)."""
+        return self.health.faults
+
+    @sensor_faults.setter
+    def sensor_faults(self, faults: Sequence[SensorFault]) -> None:
+        # The run loop sets them once its instruments are built, before the first sample.
+        self.health = SensorHealth(faults)
 
     def _fault_windows(self, t_s: float) -> None:
         for text, severity in self.health.update(t_s):

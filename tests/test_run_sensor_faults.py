@@ -41,7 +41,7 @@ def _run(tmp_path, sensor_faults: str, name: str):
     scaled = {m.time_boot_ms: m for m in msgs if m.get_type() == "SCALED_IMU"}
     udp = {round(s.t_s * 500): s for s in map(udp_plain.decode, udp_got)}
     gyro = {round(m["t_s"] * 500): m for _, _, m in read_messages(path, ["/imu/gyro"])}
-    return imu, scaled, udp, gyro, path
+    return imu, scaled, udp, gyro, path, msgs
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +85,7 @@ def test_highres_imu_and_scaled_imu(runs) -> None:
 
 @pytest.mark.slow
 def test_plain_udp_flags_and_values(runs) -> None:
-    (_, _, udp, _, _), (_, _, udp0, _, _) = runs
+    (_, _, udp, *_), (_, _, udp0, *_) = runs
     assert len(udp) == len(udp0) == 1251
     for k, s in udp.items():
         w = _window(k / 500)
@@ -98,7 +98,7 @@ def test_plain_udp_flags_and_values(runs) -> None:
 
 
 def test_mcap_records_the_faulted_readings_and_the_spec(runs) -> None:
-    (_, _, _, gyro, path), (_, _, _, gyro0, _) = runs
+    (_, _, _, gyro, path, _), (_, _, _, gyro0, *_) = runs
     for k, g in gyro.items():
         w = _window(k / 500)
         if w is None:
@@ -111,6 +111,27 @@ def test_mcap_records_the_faulted_readings_and_the_spec(runs) -> None:
 
     meta = read_summary(path)["metadata"]["sensors"]
     assert meta["faults"] == SPEC
+
+
+def test_statustext_announces_each_window_as_it_opens_and_closes(runs) -> None:
+    """The windows of SPEC, in order: a STATUSTEXT "sensor fault on" just before the
+    first sample inside each window, "off" just before the first sample after it (the
+    reference is the spec's own times, at 500 Hz); none in the run without faults."""
+    (*_, msgs), (*_, msgs0) = runs
+
+    def announcements(ms: list) -> list[tuple[str, int]]:
+        out, pending = [], []
+        for m in ms:
+            if m.get_type() == "STATUSTEXT" and m.text.startswith("sensor fault"):
+                pending.append(m.text.split(":")[0].removeprefix("sensor fault "))
+            elif m.get_type() == "HIGHRES_IMU":
+                out += [(kind, round(m.time_usec / 1e3)) for kind in pending]
+                pending = []
+        return out
+
+    assert announcements(msgs) == [("on", 500), ("off", 1000), ("on", 1500), ("off", 1700),
+                                   ("on", 2000), ("off", 2100)]
+    assert announcements(msgs0) == []
 
 
 @pytest.mark.slow
