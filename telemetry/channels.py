@@ -7,9 +7,12 @@ same channels. All messages are JSON with a JSON Schema (encoding "jsonschema"):
     /truth           every Observation field (units in the names)
     /imu/gyro        gyro x, y, z (rad/s, body frame), the yaw-gyro trace (rad), `valid`
     /imu/accel       specific force x, y, z (m/s^2, body frame), `valid`
-    /attitude        roll, pitch, yaw (rad, relative to the flight path) and quaternion
+    /attitude        roll, pitch, yaw (rad) and quaternion, as MAVLink's ATTITUDE: relative
+                     to the burnout flight path in the paper's window, to the launch site's
+                     local NED in a whole flight (telemetry.attitude)
     /tf              foxglove.FrameTransform: the body frame "rocket" in the flight-path
-                     frame "flight_path" (the attitude quaternion), for Foxglove's 3D panel
+                     frame "flight_path" (a whole flight: in "ned"), the attitude
+                     quaternion, for Foxglove's 3D panel
     /mavlink/frames  every MAVLink frame exactly as sent (base64), with its header
     /log             foxglove.Log: event lines (parameter changes, warnings)
     /link/faults     every injected link fault (`telemetry.faults.FaultEvent`)
@@ -60,6 +63,7 @@ BARO_FIELDS = ("pressure_pa", "temperature_c", "altitude_m")
 GPS_FIELDS = ("lat_deg", "lon_deg", "alt_msl_m", "vel_north_m_s", "vel_east_m_s",
               "vel_down_m_s", "eph_m", "epv_m")
 PARENT_FRAME = "flight_path"
+FLIGHT_PARENT_FRAME = "ned"  # a whole flight: the launch site's local NED frame
 CHILD_FRAME = "rocket"
 LOG_NAME = "burnout"
 # foxglove.Log levels (the SDK's LogLevel values)
@@ -250,6 +254,15 @@ def pack_sample(index: int | None, names: tuple[str, ...], obs, rd, att,
             (*rd.gyro_valid, rd.yaw_gyro_valid, *rd.accel_valid), frames, logs, flight)
 
 
+def _tf_template(parent: str) -> bytes:
+    """A foxglove.FrameTransform's JSON of the body frame in `parent` (%-template: time
+    s and ns, the rotation's x, y, z, w, t_s)."""
+    return (b'{"timestamp":{"sec":%d,"nsec":%d},"parent_frame_id":"' + parent.encode()
+            + b'","child_frame_id":"' + CHILD_FRAME.encode()
+            + b'","translation":{"x":0.0,"y":0.0,"z":0.0},'
+            b'"rotation":{"x":%s,"y":%s,"z":%s,"w":%s},"t_s":%s}')
+
+
 class Encoder:
     """JSON bytes of every message of one packed sample, for the recorder and the live
     server alike. The sample channels go through fixed text templates (json.dumps of a
@@ -267,10 +280,8 @@ class Encoder:
                        b'"valid":{"x":%s,"y":%s,"z":%s}}')
         self._att = (b'{"t_s":%s,"roll_rad":%s,"pitch_rad":%s,"yaw_rad":%s,'
                      b'"q":{"w":%s,"x":%s,"y":%s,"z":%s}}')
-        self._tf = (b'{"timestamp":{"sec":%d,"nsec":%d},"parent_frame_id":"'
-                    + PARENT_FRAME.encode() + b'","child_frame_id":"' + CHILD_FRAME.encode()
-                    + b'","translation":{"x":0.0,"y":0.0,"z":0.0},'
-                    b'"rotation":{"x":%s,"y":%s,"z":%s,"w":%s},"t_s":%s}')
+        self._tf = _tf_template(PARENT_FRAME)
+        self._tf_flight = _tf_template(FLIGHT_PARENT_FRAME)
         # The fast path (every value finite, every channel valid: nearly every sample):
         # the same text with %r (a float's repr, which is what json.dumps and `_num`
         # write) straight into one template per message, no per-value calls.
@@ -281,6 +292,7 @@ class Encoder:
                          b'"valid":{"x":true,"y":true,"z":true}}')
         self._att_r = self._att.replace(b"%s", b"%r")
         self._tf_r = self._tf.replace(b"%s", b"%r")
+        self._tf_flight_r = self._tf_flight.replace(b"%s", b"%r")
 
     def encode(self, item: tuple, clock: WallClock
                ) -> Iterator[tuple[str, float, int | None, bytes]]:
@@ -310,8 +322,9 @@ class Encoder:
             yield "/imu/accel", t, index, self._accel_r % (t, *a)
             yield "/attitude", t, index, self._att_r % (t, *euler, *q)
             ns = clock.ns(t)
-            yield "/tf", t, index, self._tf_r % (ns // 1_000_000_000, ns % 1_000_000_000,
-                                                 q[1], q[2], q[3], q[0], t)
+            tf = self._tf_r if flight is None else self._tf_flight_r
+            yield "/tf", t, index, tf % (ns // 1_000_000_000, ns % 1_000_000_000,
+                                         q[1], q[2], q[3], q[0], t)
             if flight is not None:
                 yield from self._flight(index, t, flight, clock)
             return
@@ -326,8 +339,9 @@ class Encoder:
         yield "/attitude", t, index, self._att % (ts, *(_num(v).encode() for v in euler), *qs)
         if b"null" not in qs:  # FrameTransform has no null: no transform this sample
             ns = clock.ns(t)
-            yield "/tf", t, index, self._tf % (ns // 1_000_000_000, ns % 1_000_000_000,
-                                               qs[1], qs[2], qs[3], qs[0], ts)
+            tf = self._tf if flight is None else self._tf_flight
+            yield "/tf", t, index, tf % (ns // 1_000_000_000, ns % 1_000_000_000,
+                                         qs[1], qs[2], qs[3], qs[0], ts)
         if flight is not None:
             yield from self._flight(index, t, flight, clock)
 

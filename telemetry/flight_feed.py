@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from telemetry.attitude import ned_attitudes
+
 if TYPE_CHECKING:
     from sim.flight import FlightSolution
     from sim.flight_instruments import FlightReadings
@@ -74,6 +76,9 @@ class FlightFeed:
         g = readings.gps
         self._gps_index = np.searchsorted(g.t_s, t, side="right") - 1
         self._events = sorted(run.trajectory.events, key=lambda e: e.t_s)
+        # The wire's attitude of a whole flight is the body's in local NED (MAVLink's
+        # ATTITUDE frame), computed once for the run: telemetry.attitude.
+        self.attitudes = ned_attitudes(run.body_axes_enu)
 
     def __len__(self) -> int:
         return int(self.t_s.size)

@@ -7,7 +7,8 @@ per series per batch, never one `rr.log` per sample), on two timelines: `sim_tim
 (the simulated time, s) and `wall_time` (the emission time, as the MCAP log times).
 
 Entities: /imu/gyro/{x,y,z} (rad/s), /attitude/{roll,pitch,yaw} (rad), and /rocket, a
-Transform3D with the attitude quaternion, child of the flight-path frame at /, with an
+Transform3D with the attitude quaternion, child of the frame at / (the flight path; a
+whole flight's local NED: telemetry.attitude), with an
 arrow along the body x axis, so a 3D view shows the vehicle turning. A dropout (NaN) is
 a gap, not a point.
 """

@@ -430,7 +430,7 @@ class Runner:
             for k in range(0 if interrupted else n + 1):
                 if k:
                     obs, rd = self.instruments.advance()
-                att = attitude_of(obs)
+                att = attitude_of(obs) if flight is None else flight.attitudes.at(k)
                 self._t_link_s = float(obs.t_s)
                 late = pacer.wait(k, fds)
                 if lateness is not None:

@@ -199,10 +199,10 @@ def test_a_moment_that_persists_in_vacuum_keeps_the_linear_model_in_a_fixed_fram
 @pytest.mark.slow
 def test_a_ground_station_sees_the_body_stay_put_out_of_the_atmosphere():
     """End to end, as a pymavlink station gets it: ATTITUDE_QUATERNION (the body in the
-    flight-path frame) with VFR_HUD's course, ground speed and climb (the path's
-    direction: the frame's x axis, y = up x x). With no burnout disturbance the body
-    axis so reconstructed stays within 0.5 deg of where it was at 60 s (the hand-over
-    is at 48.75 s) up to 220 s, while the path turns by more than 8 deg."""
+    launch site's local NED, MAVLink's frame) gives the body axis; VFR_HUD's course,
+    ground speed and climb give the path's direction. With no burnout disturbance the
+    body axis stays within 0.5 deg of where it was at 60 s (the hand-over is at
+    48.75 s) up to 220 s, while the path turns by more than 8 deg."""
     import socket
     import threading
     import time
@@ -247,10 +247,8 @@ def test_a_ground_station_sees_the_body_stay_put_out_of_the_atmosphere():
             h = math.radians(m.heading)
             x = np.array([m.groundspeed * math.sin(h), m.groundspeed * math.cos(h), m.climb])
             x /= np.linalg.norm(x)
-            y = np.cross([0.0, 0.0, 1.0], x)
-            y /= np.linalg.norm(y)
-            F = np.column_stack([x, y, np.cross(x, y)])
-            pairs.append((q[0], F @ _quat_matrix(q[1])[:, 0], x))
+            n, e, d = _quat_matrix(q[1])[:, 0]  # the body x axis in NED
+            pairs.append((q[0], np.array([e, n, -d]), x))
     later = [(t, b, x) for t, b, x in pairs if t >= 60.0]
     assert len(later) > 300
     b0, x0 = later[0][1], later[0][2]
