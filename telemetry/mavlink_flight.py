@@ -17,6 +17,8 @@ barometer and GPS models' readings). What each message carries:
   burns, else 0), altitude MSL, climb rate.
 - SCALED_PRESSURE: the barometer model's reading (hPa, cdegC of the die); press_diff an
   ideal pitot's differential on the body axis (`flight_feed.pitot_differential_pa`).
+- HIL_STATE_QUATERNION: besides the attitude (local NED) and the IMU, the truth's
+  position (MSL), NED velocity, indicated (equivalent) and true airspeed.
 - HOME_POSITION: the launch site.
 - HEARTBEAT: custom_mode = the FlightPhase code (0-9, docs/flight.md) with
   MAV_MODE_FLAG_CUSTOM_MODE_ENABLED; system_status STANDBY on the pad and after
@@ -103,6 +105,23 @@ def global_position_int(e, ms: int, fs: FlightSample, home_alt_m: float):
         clip_i16(s.vel_east_m_s * 100), clip_i16(-s.vel_up_m_s * 100),
         cdeg(math.atan2(s.vel_east_m_s, s.vel_north_m_s))
         if math.hypot(s.vel_east_m_s, s.vel_north_m_s) > 0.1 else UINT16_MAX)
+
+
+RHO_SEA_LEVEL_KG_M3 = 1.225  # ISA sea-level density (ISO 2533): indicated = equivalent airspeed
+
+
+def hil_state_position(fs: FlightSample | None) -> tuple[int, ...]:
+    """HIL_STATE_QUATERNION's lat, lon (degE7), alt (mm MSL), vx, vy, vz (cm/s NED),
+    ind_airspeed, true_airspeed (cm/s) of the flight's truth; zeros without a flight (the
+    paper's burnout window has no trajectory). Indicated airspeed is the equivalent
+    airspeed, true airspeed times sqrt(rho / rho_0)."""
+    if fs is None:
+        return (0,) * 8
+    s = fs.state
+    eas = s.airspeed_m_s * math.sqrt(max(s.density_kg_m3, 0.0) / RHO_SEA_LEVEL_KG_M3)
+    return (deg_e7(s.lat_deg), deg_e7(s.lon_deg), round(s.alt_msl_m * 1e3),
+            clip_i16(s.vel_north_m_s * 100), clip_i16(s.vel_east_m_s * 100),
+            clip_i16(-s.vel_up_m_s * 100), clip_u16(eas * 100), clip_u16(s.airspeed_m_s * 100))
 
 
 def _fix_fields(fix: GpsFix | None):

@@ -22,9 +22,12 @@ def hil_sensor(enc, us: int, gyro_rad_s, accel_m_s2, fields: int, first: bool,
     return enc.hil_sensor_encode(us, *accel_m_s2, *gyro_rad_s, *mag_baro, bits)
 
 
-def hil_state_quaternion(enc, us: int, q, gyro_rad_s, accel_m_s2):
-    """HIL_STATE_QUATERNION: attitude quaternion, body rates (rad/s), accelerations in mg
-    (int16, clipped; a NaN acceleration is sent as 0). No position or velocity."""
+def hil_state_quaternion(enc, us: int, q, gyro_rad_s, accel_m_s2,
+                         position: tuple[int, ...] = (0,) * 8):
+    """HIL_STATE_QUATERNION: attitude quaternion, body rates (rad/s), `position` (lat,
+    lon degE7, alt mm, vx, vy, vz cm/s NED, indicated and true airspeed cm/s: a whole
+    flight's truth, `mavlink_flight.hil_state_position`; zeros without a flight),
+    accelerations in mg (int16, clipped; a NaN acceleration is sent as 0)."""
     mg = [max(-INT16_MAX, min(INT16_MAX, round(a / G0_M_S2 * 1e3))) if math.isfinite(a) else 0
           for a in accel_m_s2]
-    return enc.hil_state_quaternion_encode(us, list(q), *gyro_rad_s, 0, 0, 0, 0, 0, 0, 0, 0, *mg)
+    return enc.hil_state_quaternion_encode(us, list(q), *gyro_rad_s, *position, *mg)

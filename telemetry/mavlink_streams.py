@@ -271,7 +271,8 @@ class StreamEncoder:
             self.baro_pending = self.mag_pending = False
             return hil_sensor(e, us, gyro, accel, fields | bits, first, extra)
         if name == "HIL_STATE_QUATERNION":
-            return hil_state_quaternion(e, us, att.q, gyro, accel)
+            return hil_state_quaternion(e, us, att.q, gyro, accel,
+                                        fl.hil_state_position(self.flight))
         raise KeyError(name)  # pragma: no cover - STREAMS and this table are kept together
 
 

@@ -111,7 +111,9 @@ def test_matrix_to_quaternion_through_gimbal_lock():
 def test_a_ground_station_sees_the_rail_angle_and_the_recording_says_ned(tmp_path):
     """End to end: a pymavlink station on TCP gets ATTITUDE with the rail's pitch and
     heading on the pad, ATTITUDE_QUATERNION the same rotation (pymavlink's own Euler
-    angles of it), and the MCAP recording's /tf puts the body in the "ned" frame."""
+    angles of it), HIL_STATE_QUATERNION the same quaternion with the launch site's
+    position on the pad (the scenario's site) and the trajectory's velocity, and the
+    MCAP recording's /tf puts the body in the "ned" frame."""
     import socket
     import threading
     import time
@@ -123,8 +125,9 @@ def test_a_ground_station_sees_the_rail_angle_and_the_recording_says_ned(tmp_pat
     from tests.test_flight_wire import _collect, _free_tcp_port
     from tests.test_mavlink_conformance import TIMEOUT_S
 
-    sc = load_scenario("flight").with_overrides({"duration_s": 2.0, "rate_hz": 50.0})
-    rates = (("ATTITUDE", 50.0), ("ATTITUDE_QUATERNION", 50.0))
+    sc = load_scenario("flight").with_overrides({"duration_s": 3.0, "rate_hz": 50.0})
+    rates = (("ATTITUDE", 50.0), ("ATTITUDE_QUATERNION", 50.0),
+             ("HIL_STATE_QUATERNION", 50.0))
     port = _free_tcp_port()
     runner = Runner(RunConfig(sc, mavlink=(f"tcpin:127.0.0.1:{port}",), speed=None,
                               status="off", stream_rates=rates,
@@ -157,6 +160,21 @@ def test_a_ground_station_sees_the_rail_angle_and_the_recording_says_ned(tmp_pat
         _r, p, y = Quaternion([m.q1, m.q2, m.q3, m.q4]).euler
         assert abs(p - a.pitch) < 1e-5  # float32 on the wire
         assert abs(math.remainder(y - a.yaw, 2 * math.pi)) < 1e-4
+    hil = [m for m in msgs if m.get_type() == "HIL_STATE_QUATERNION"]
+    truth = simulate_flight(sc, VEHICLE)
+    s0 = truth.trajectory.conditions.site
+    assert abs(hil[0].lat - round(s0.latitude_deg * 1e7)) <= 1
+    assert abs(hil[0].lon - round(s0.longitude_deg * 1e7)) <= 1
+    assert abs(hil[0].alt - round(s0.altitude_m * 1e3)) <= 1
+    q_by_ms = {m.time_usec // 1000: m for m in hil}
+    for m, _a in pairs:
+        h = q_by_ms.get(m.time_boot_ms)
+        if h is not None:
+            assert np.allclose(h.attitude_quaternion, [m.q1, m.q2, m.q3, m.q4], atol=1e-7)
+    last = hil[-1]
+    k = int(np.argmin(np.abs(truth.track.t_s - last.time_usec / 1e6)))
+    assert abs(last.vz + round(truth.track.vel_up_m_s[k] * 100)) <= 1  # NED: down
+    assert last.vz < -1000  # liftoff at 2.0 s: climbing at over 10 m/s at 3 s
     tf = [d for topic, _, d in read_messages(tmp_path / "f.mcap", ["/tf"])
           if topic == "/tf"]
     assert tf and {m["parent_frame_id"] for m in tf} == {"ned"}
