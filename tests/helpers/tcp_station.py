@@ -47,12 +47,13 @@ def collect(sock: socket.socket, out: list, done: threading.Event, timeout_s: fl
 
 
 def run_to_tcp_station(scenario: Scenario, stream_rates: tuple[tuple[str, float], ...],
-                       timeout_s: float):
+                       timeout_s: float, **config):
     """`scenario` run as fast as possible (`speed=None`) with `stream_rates` to a station
-    on a tcpin link: (the run's summary, every message the station got, in order)."""
+    on a tcpin link (`config`: more RunConfig fields, e.g. mcap): (the run's summary,
+    every message the station got, in order)."""
     port = free_tcp_port()
     runner = Runner(RunConfig(scenario, mavlink=(f"tcpin:127.0.0.1:{port}",), speed=None,
-                              status="off", stream_rates=stream_rates))
+                              status="off", stream_rates=stream_rates, **config))
     sock = socket.create_connection(("127.0.0.1", port), timeout=timeout_s)
     try:
         gcs = m2.MAVLink(None, srcSystem=255, srcComponent=190)
