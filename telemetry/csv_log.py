@@ -14,15 +14,26 @@ import numpy as np
 from telemetry.trace import Trace
 
 
+ROWS_PER_WRITE = 4096  # rows formatted per write: bounded memory, few calls
+
+
 def write_csv(trace: Trace, path: str | Path) -> None:
-    """Write `trace` to `path` with full float precision (repr round-trips exactly)."""
+    """Write `trace` to `path` with full float precision (repr round-trips exactly).
+
+    The bytes are what `csv.writer` writes for rows of `repr(x)` ("\\r\\n" line ends, no
+    quoting: a number's repr has no delimiter or quote), formatted a block of rows at a
+    time: the repr of a list of rows is the values' reprs joined by ", " within "[...]",
+    which only needs its separators replaced. That leaves the reprs themselves as the
+    cost (a third of the per-row writer's; tests/test_csv_log.py holds the bytes to it).
+    """
     names = list(trace.channels)
     data = np.column_stack([trace.t_s, *(trace.channels[n] for n in names)])
     with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(["t_s", *names])
-        for row in data.tolist():
-            w.writerow([repr(x) for x in row])
+        csv.writer(fh).writerow(["t_s", *names])
+        for i in range(0, len(data), ROWS_PER_WRITE):
+            text = repr(data[i:i + ROWS_PER_WRITE].tolist())  # "[[a, b], [c, d]]"
+            fh.write(text[2:-2].replace("], [", "\r\n").replace(", ", ","))
+            fh.write("\r\n")
 
 
 def read_csv(path: str | Path) -> Trace:

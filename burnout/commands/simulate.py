@@ -6,11 +6,15 @@ import argparse
 import dataclasses
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from burnout.commands.common import assignment, positive_float
 from sim.errors import InputError
 from sim.scenario import Scenario, load_scenario
 from telemetry.fault_spec import SCENARIO_KEYS
+
+if TYPE_CHECKING:
+    from telemetry.trace import Trace
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -55,6 +59,21 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
+OUTPUT_SUFFIXES = (".csv", ".npz")
+
+
+def write_output(trace: Trace, path: str) -> None:
+    """Write `trace` in the format its file name's suffix names (OUTPUT_SUFFIXES)."""
+    if Path(path).suffix.lower() == ".csv":
+        from telemetry.csv_log import write_csv
+
+        write_csv(trace, path)
+    else:
+        from telemetry.npz_log import write_npz
+
+        write_npz(trace, path)
+
+
 def resolve_scenario(args: argparse.Namespace, base: Scenario | None = None) -> Scenario:
     """The scenario the arguments describe, overrides applied and validated: `base`, or
     the file `args.scenario` names (its keys for other layers, such as the wire's
@@ -73,21 +92,17 @@ def resolve_scenario(args: argparse.Namespace, base: Scenario | None = None) -> 
 
 
 def run(args: argparse.Namespace) -> int:
-    # Imported here: the command line starts without scipy (burnout --help, scenarios).
+    # Imported here, and each only on the path that needs it: the command line starts
+    # without scipy (burnout --help, scenarios), and a run imports no more than its
+    # output needs (numba only for two bodies, scipy.signal only with instruments, the
+    # trajectory's solvers only for a whole flight): docs/benchmarks.md, "simulate".
     import numpy as np
 
     from sim.analysis import oscillation_frequency_hz
-    from sim.coning import exo_cone_of, predict_vacuum_s
-    from sim.flight import flight_summary
-    from sim.instruments import accel_position_m, build_instruments
-    from sim.simulation import simulate
     from sim.vehicle import load_vehicle
-    from telemetry.csv_log import write_csv
-    from telemetry.npz_log import write_npz
     from telemetry.trace import Trace
 
-    writers = {".csv": write_csv, ".npz": write_npz}
-    checks = (("--out", args.out, tuple(writers)), ("--plot", args.plot, (".png",)))
+    checks = (("--out", args.out, OUTPUT_SUFFIXES), ("--plot", args.plot, (".png",)))
     for flag, value, suffixes in checks:
         if value is not None and Path(value).suffix.lower() not in suffixes:
             raise InputError(
@@ -106,8 +121,12 @@ def run(args: argparse.Namespace) -> int:
         from sim.twobody_stepper import two_body_flight
 
         two_body_run, obs = two_body_flight(vehicle, sc)
-        model = build_model(vehicle, sc)
+        # For the vacuum time only: the coefficients (f1, f2 and the scales) do not depend
+        # on the elastic part, so the rigid model gives them without the beam's modes.
+        model = build_model(vehicle, dataclasses.replace(sc, rigid=True))
     else:
+        from sim.simulation import simulate
+
         result = simulate(sc, vehicle=vehicle, method=args.integrator)
         obs, model = result.observation, result.model
     metadata = {
@@ -120,6 +139,8 @@ def run(args: argparse.Namespace) -> int:
     if flight is not None:  # what `burnout replay --sim --align event` aligns on
         metadata["burnout_s"] = repr(flight.burnout_s)
     if args.sensors or sc.sensor_faults.strip():
+        from sim.instruments import accel_position_m, build_instruments
+
         # The one instrument pipeline, as `burnout run` and `burnout replay --scenario`
         # use it: the preset (or ideal sensors) at the vehicle's stations, seeded with the
         # scenario's seed, with the scenario's sensor faults.
@@ -144,11 +165,15 @@ def run(args: argparse.Namespace) -> int:
         f"final {obs.total_angle_deg[-1]:.3f} deg"
     )
     if flight is not None:
+        from sim.flight import flight_summary
+
         print(flight_summary(flight))
     elif sc.duration_s >= 2.5:
         f = oscillation_frequency_hz(obs.t_s, obs.yaw_rad, 2.0)
         print(f"yaw oscillation frequency at 2.0 s: {f:.3f} Hz")
     if flight is None:  # the exo cone of the burnout window (a flight starts at the pad)
+        from sim.coning import exo_cone_of, predict_vacuum_s
+
         t_vac = predict_vacuum_s(lambda t: model.coefficients(t).stiffness_n_m_rad,
                                  lambda t: model.coefficients(t).damping_n_m_s_rad)
         print(exo_cone_of(obs, vehicle.ixx_kg_m2, vehicle.iyy_kg_m2, t_vac).summary())
@@ -158,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
         print(two_body_run.summary(instrument_body(vehicle), t_vac))
     if args.out:
         try:
-            writers[Path(args.out).suffix.lower()](trace, args.out)
+            write_output(trace, args.out)
         except OSError as exc:
             raise InputError(f"--out: cannot write {args.out}: {exc.strerror}") from None
         print(f"wrote {args.out}")
