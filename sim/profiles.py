@@ -2,7 +2,8 @@
 
 Inside the table, values are interpolated by a monotone cubic (PCHIP): it keeps the
 shape of the tabulated data (no overshoot) and is continuously differentiable, so a
-fourth-order integrator keeps close to its order across breakpoints. Positive decaying
+fourth-order integrator keeps close to its order across breakpoints (sim.pchip: scipy's
+PchipInterpolator arithmetic without importing scipy.interpolate). Positive decaying
 quantities are interpolated in log space and, past the last point, extrapolated
 exponentially: air density, which drives them, falls exponentially with altitude.
 """
@@ -14,7 +15,8 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import PchipInterpolator
+
+from sim.pchip import Pchip
 
 Extrapolation = Literal["hold", "zero", "exponential"]
 
@@ -32,9 +34,9 @@ class Profile:
     time_s: tuple[float, ...]
     values: tuple[float, ...]
     extrapolate: Extrapolation = "hold"
-    _interp: PchipInterpolator | None = field(default=None, repr=False, compare=False)
+    _interp: Pchip | None = field(default=None, repr=False, compare=False)
     _log_sign: float = field(default=0.0, repr=False, compare=False)
-    _anti: PchipInterpolator | None = field(default=None, repr=False, compare=False)
+    _anti: Pchip | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         t = np.asarray(self.time_s, dtype=float)
@@ -48,9 +50,9 @@ class Profile:
                 raise ValueError("exponential extrapolation needs >= 2 values of one sign")
             sign = float(np.sign(v[0]))
             object.__setattr__(self, "_log_sign", sign)
-            interp = PchipInterpolator(t, np.log(sign * v), extrapolate=True)
+            interp = Pchip(t, np.log(sign * v))
         elif t.size > 1:
-            interp = PchipInterpolator(t, v, extrapolate=True)
+            interp = Pchip(t, v)
         else:
             interp = None
         object.__setattr__(self, "_interp", interp)

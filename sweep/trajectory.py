@@ -47,7 +47,6 @@ from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import PchipInterpolator
 
 from sim.coning import vacuum_time_s
 from sim.errors import InputError
@@ -64,6 +63,7 @@ from sim.integrate import balance_ratio, gauss_times
 from sim.launch import LaunchConditions, conditions_from
 from sim.launch_vehicle import LaunchVehicle
 from sim.model import AttitudeModel, Layout, build_model
+from sim.pchip import Pchip
 from sim.scenario import Scenario
 from sim.trajectory_batch import BatchFlight, air_data, fly_batch, geodetic, ground_range_m
 from sim.vehicle import Vehicle
@@ -171,7 +171,7 @@ class RunTables:
     def _exponential(self, v: Array, t: Array) -> Array:
         tau = self.tau_s
         log_v = np.log(v)
-        inside = PchipInterpolator(tau, log_v.T, axis=0, extrapolate=True)(
+        inside = Pchip(tau, log_v.T)(
             np.clip(t, tau[0], tau[-1])).T
         slope = (log_v[:, -1] - log_v[:, -2]) / (tau[-1] - tau[-2])
         past = np.maximum(t - tau[-1], 0.0)
@@ -184,7 +184,7 @@ class RunTables:
         tau = self.tau_s
         k = self._exponential(self.stiffness, t)
         aero = self._exponential(self.aero_damping, t)
-        jet = PchipInterpolator(tau, self.jet_damping.T, axis=0, extrapolate=True)(
+        jet = Pchip(tau, self.jet_damping.T)(
             np.clip(t, tau[0], tau[-1])).T
         jet = np.where(t[None, :] > tau[-1], 0.0, jet)
         ds = self.damping_scale[:, None]
