@@ -193,19 +193,28 @@ class TwoBodyModel:
         """Total angular momentum about the system mass center, inertial frame (kg m^2/s),
         of a state (14,) -> (3,) or of states (n, 14) -> (n, 3)."""
         s = np.asarray(y, dtype=float)
-        RA, RB, wa, wb, d, dd = _bodies(self.params, np.atleast_2d(s))
-        p = self.params
-        h = (_inertia_times(RA, p.main_polar_kg_m2, p.main_transverse_kg_m2, wa)
-             + _inertia_times(RB, p.payload_polar_kg_m2, p.payload_transverse_kg_m2, wb)
-             + p.reduced_mass_kg * np.cross(d, dd))
+        h = self._momentum(*_bodies(self.params, np.atleast_2d(s)))
         return h[0] if s.ndim == 1 else h
+
+    def _momentum(self, RA: Array, RB: Array, wa: Array, wb: Array, d: Array,
+                  dd: Array) -> Array:
+        p = self.params
+        return (_inertia_times(RA, p.main_polar_kg_m2, p.main_transverse_kg_m2, wa)
+                + _inertia_times(RB, p.payload_polar_kg_m2, p.payload_transverse_kg_m2, wb)
+                + p.reduced_mass_kg * np.cross(d, dd))
 
     def energy(self, y: ArrayLike) -> tuple[Array, Array]:
         """(mechanical energy (J): rotation, orbital and joint springs; damper power (W)),
         floats for a state (14,), arrays (n,) for states (n, 14)."""
         s = np.asarray(y, dtype=float)
         st = np.ascontiguousarray(np.atleast_2d(s))
-        RA, RB, wa, wb, _, dd = _bodies(self.params, st)
+        e, power = self._energy(st, *_bodies(self.params, st))
+        if s.ndim == 1:
+            return float(e[0]), float(power[0])  # type: ignore[return-value]
+        return e, power
+
+    def _energy(self, st: Array, RA: Array, RB: Array, wa: Array, wb: Array, _d: Array,
+                dd: Array) -> tuple[Array, Array]:
         p = self.params
         spring, power = kernel.joint_readings(st, self.packed)
         kin = 0.5 * (np.einsum("ni,ni->n", wa, _inertia_times(
@@ -213,10 +222,7 @@ class TwoBodyModel:
             + np.einsum("ni,ni->n", wb, _inertia_times(
                 RB, p.payload_polar_kg_m2, p.payload_transverse_kg_m2, wb))
             + p.reduced_mass_kg * np.einsum("ni,ni->n", dd, dd))
-        e = kin + spring
-        if s.ndim == 1:
-            return float(e[0]), float(power[0])  # type: ignore[return-value]
-        return e, power
+        return kin + spring, power
 
 
 def rotation_matrices(quats: Array) -> Array:
@@ -224,11 +230,17 @@ def rotation_matrices(quats: Array) -> Array:
     normalised."""
     q = quats / np.linalg.norm(quats, axis=1, keepdims=True)
     w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], 1)
+    R = np.empty((q.shape[0], 3, 3))
+    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    R[:, 0, 1] = 2 * (x * y - w * z)
+    R[:, 0, 2] = 2 * (x * z + w * y)
+    R[:, 1, 0] = 2 * (x * y + w * z)
+    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    R[:, 1, 2] = 2 * (y * z - w * x)
+    R[:, 2, 0] = 2 * (x * z - w * y)
+    R[:, 2, 1] = 2 * (y * z + w * x)
+    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
 
 
 def _inertia_times(R: Array, ix: float, it: float, w: Array) -> Array:
@@ -422,11 +434,13 @@ def integrate_two_body(model: TwoBodyModel, y0: TwoBodyState, duration_s: float,
 def readings(model: TwoBodyModel, t_s: Array, states: Array) -> TwoBodySolution:
     """Cones, bend, spin and invariants of sampled states (n, 14)."""
     st = np.ascontiguousarray(states, dtype=float)
-    RA, RB = rotation_matrices(st[:, kernel.QUAT_A]), rotation_matrices(st[:, kernel.QUAT_B])
+    # Each body's rotation matrices once, for the cones, the momentum and the energy.
+    bodies = _bodies(model.params, st)
+    RA, RB = bodies[0], bodies[1]
     xa, xb = RA[:, :, 0], RB[:, :, 0]
-    H = model.angular_momentum(st)
+    H = model._momentum(*bodies)
     hn = H / np.linalg.norm(H, axis=1, keepdims=True)
-    energy, power = model.energy(st)
+    energy, power = model._energy(st, *bodies)
 
     def angle(u: Array, v: Array) -> Array:
         return np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", u, v), -1.0, 1.0)))
