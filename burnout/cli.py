@@ -55,17 +55,23 @@ class _Version(argparse.Action):
         raise AssertionError("unreachable")  # parser.exit raises SystemExit
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full command-line parser."""
-    from burnout.commands import modes, play, replay, run, scenarios, simulate, sweep
+# The subcommands, in the order `burnout --help` lists them: burnout.commands.<name>.
+COMMANDS = ("scenarios", "simulate", "run", "modes", "sweep", "replay", "play")
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The full command-line parser or, given `command` (one of COMMANDS), a parser with
+    that subcommand alone: a command line naming its subcommand first builds, and imports
+    for, no other (`run`'s help lists the MAVLink stream table, which loads pymavlink)."""
+    import importlib
 
     parser = OneLineParser(prog="burnout", description=__doc__.splitlines()[0] if __doc__ else "")
     parser.add_argument("--version", action=_Version, nargs=0,
                         help="show the program's version number and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
-    for cmd in (scenarios, simulate, run, modes, sweep, replay, play):
-        cmd.add_parser(sub)
+    for name in COMMANDS if command is None else (command,):
+        importlib.import_module(f"burnout.commands.{name}").add_parser(sub)
     return parser
 
 
@@ -94,7 +100,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         from sim.errors import InputError
 
-        args = build_parser().parse_args(argv)
+        argv = list(sys.argv[1:] if argv is None else argv)
+        args = build_parser(argv[0] if argv and argv[0] in COMMANDS else None).parse_args(argv)
         args.stop = stop.cooperative() if args.command in COOPERATIVE else None
         if args.stop is None:
             stop.raising()

@@ -12,7 +12,7 @@ multiplication), so its values, derivative and antiderivative equal scipy's bit 
 
 Breakpoints `x` strictly ascending (at least 2); values `y` of shape (n,) or (n, m)
 along axis 0. Outside [x[0], x[-1]] the first or last cubic is extrapolated (scipy's
-`extrapolate=True`); NaN gives NaN.
+`extrapolate=True`); a NaN time gives NaN.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ class Pchip:
             raise ValueError("PCHIP breakpoints must be finite and strictly ascending")
         self.x = xa
         if coefficients is not None:
-            self.c = coefficients
+            self.c = np.ascontiguousarray(coefficients, dtype=float)
             return
         ya = np.asarray(y, dtype=float)
         if ya.shape[:1] != xa.shape:
@@ -50,27 +50,33 @@ class Pchip:
         dx = np.diff(xa).reshape((xa.size - 1,) + (1,) * (ya.ndim - 1))
         slope = np.diff(ya, axis=0) / dx
         t = (dk[:-1] + dk[1:] - 2 * slope) / dx
-        self.c = np.stack((t / dx, (slope - dk[:-1]) / dx - t, dk[:-1], ya[:-1]))
+        self.c = np.ascontiguousarray(
+            np.stack((t / dx, (slope - dk[:-1]) / dx - t, dk[:-1], ya[:-1])))
 
     def __call__(self, t_s: ArrayLike) -> Array:
         """Values at `t_s`: shape t_s.shape + the values' trailing shape."""
         t = np.asarray(t_s, dtype=float)
         flat = t.ravel()
         x, c = self.x, self.c
-        i = np.clip(np.searchsorted(x, flat, side="right") - 1, 0, x.size - 2)
-        s = flat - x[i]
-        cs = c[:, i]  # (K, r, ...)
-        if cs.ndim > 2:
-            s = s.reshape(s.shape + (1,) * (cs.ndim - 2))
-        # scipy's evaluate_poly1: res = 0; res += c_k z; z *= s, from the constant term up
-        res = 0.0 + cs[-1]
-        z = s
-        for k in range(cs.shape[0] - 2, -1, -1):
-            res = res + cs[k] * z
+        # The piece of each time: x[i] <= t < x[i+1], the first and last pieces extended.
+        i = np.searchsorted(x, flat, side="right")
+        i -= 1
+        np.clip(i, 0, x.size - 2, out=i)
+        s = flat - x.take(i)
+        if c.ndim > 2:
+            s = s.reshape(s.shape + (1,) * (c.ndim - 2))
+        # scipy's evaluate_poly1: res = 0; res += c_k z; z *= s, from the constant term up.
+        # In place, one coefficient row gathered at a time (the cost is the gathers).
+        res = c[-1].take(i, axis=0)
+        res += 0.0  # 0 + c: a -0.0 constant becomes +0.0, as there
+        z = s.copy() if c.shape[0] > 2 else s
+        term = np.empty_like(res)
+        for k in range(c.shape[0] - 2, -1, -1):
+            np.multiply(c[k].take(i, axis=0), z, out=term)
+            res += term
             if k:
-                z = z * s
-        res = np.where(np.isnan(s), np.nan, res)
-        return np.asarray(res.reshape(t.shape + c.shape[2:]), dtype=float)
+                z *= s
+        return res.reshape(t.shape + c.shape[2:])
 
     def derivative(self) -> Pchip:
         """The first derivative, itself a piecewise polynomial (PPoly.derivative)."""

@@ -13,7 +13,6 @@ import numpy as np
 
 from telemetry.trace import Trace
 
-
 ROWS_PER_WRITE = 4096  # rows formatted per write: bounded memory, few calls
 
 
