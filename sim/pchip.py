@@ -58,10 +58,7 @@ class Pchip:
         t = np.asarray(t_s, dtype=float)
         flat = t.ravel()
         x, c = self.x, self.c
-        # The piece of each time: x[i] <= t < x[i+1], the first and last pieces extended.
-        i = np.searchsorted(x, flat, side="right")
-        i -= 1
-        np.clip(i, 0, x.size - 2, out=i)
+        i = _pieces(x, flat)
         s = flat - x.take(i)
         if c.ndim > 2:
             s = s.reshape(s.shape + (1,) * (c.ndim - 2))
@@ -106,6 +103,20 @@ class Pchip:
                     z = z * s
             c2[-1, ip] = res
         return Pchip(x, coefficients=c2)
+
+
+def _pieces(x: Array, t: Array) -> NDArray[np.intp]:
+    """The piece of each time: i with x[i] <= t < x[i+1], the first and last pieces
+    extended past the ends (scipy's find_interval), i.e. the number of interior
+    breakpoints at or below t. Ascending times (an integrator's nodes, a sample grid) are
+    counted in two passes over them instead of a binary search per time."""
+    if t.size > 64 and bool(np.all(t[1:] >= t[:-1])):  # False with a NaN
+        first = np.searchsorted(t, x[1:-1], side="left")  # first time at or past each
+        return np.cumsum(np.bincount(first, minlength=t.size + 1)[:t.size])
+    i = np.searchsorted(x, t, side="right")
+    i -= 1
+    np.clip(i, 0, x.size - 2, out=i)
+    return i
 
 
 def _derivatives(x: Array, y: Array) -> Array:

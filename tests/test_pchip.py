@@ -26,7 +26,8 @@ def _check(x: np.ndarray, y: np.ndarray, t: np.ndarray) -> None:
     got = Pchip(x, y)
     for name, r, g in (("value", ref, got), ("derivative", ref.derivative(), got.derivative()),
                        ("antiderivative", ref.antiderivative(), got.antiderivative())):
-        assert _same(np.asarray(r(t)), g(t)), name
+        for times in (t, np.sort(t), t[:5]):  # any order; ascending (counted); a few
+            assert _same(np.asarray(r(times)), g(times)), name
 
 
 def _probe_times(x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
