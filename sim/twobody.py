@@ -193,36 +193,32 @@ class TwoBodyModel:
         """Total angular momentum about the system mass center, inertial frame (kg m^2/s),
         of a state (14,) -> (3,) or of states (n, 14) -> (n, 3)."""
         s = np.asarray(y, dtype=float)
-        h = self._momentum(*_bodies(self.params, np.atleast_2d(s)))
+        st = np.ascontiguousarray(np.atleast_2d(s))
+        h = self.invariants(st, _bodies(self.params, st))[0]
         return h[0] if s.ndim == 1 else h
-
-    def _momentum(self, RA: Array, RB: Array, wa: Array, wb: Array, d: Array,
-                  dd: Array) -> Array:
-        p = self.params
-        return (_inertia_times(RA, p.main_polar_kg_m2, p.main_transverse_kg_m2, wa)
-                + _inertia_times(RB, p.payload_polar_kg_m2, p.payload_transverse_kg_m2, wb)
-                + p.reduced_mass_kg * np.cross(d, dd))
 
     def energy(self, y: ArrayLike) -> tuple[Array, Array]:
         """(mechanical energy (J): rotation, orbital and joint springs; damper power (W)),
         floats for a state (14,), arrays (n,) for states (n, 14)."""
         s = np.asarray(y, dtype=float)
         st = np.ascontiguousarray(np.atleast_2d(s))
-        e, power = self._energy(st, *_bodies(self.params, st))
+        _, e, power = self.invariants(st, _bodies(self.params, st))
         if s.ndim == 1:
             return float(e[0]), float(power[0])  # type: ignore[return-value]
         return e, power
 
-    def _energy(self, st: Array, RA: Array, RB: Array, wa: Array, wb: Array, _d: Array,
-                dd: Array) -> tuple[Array, Array]:
+    def invariants(self, states: Array, bodies: tuple[Array, ...]) -> tuple[Array, Array, Array]:
+        """(angular momentum (n, 3), energy (n,), damper power (n,)) of C-contiguous states
+        (n, 14) and their `_bodies`: each body's I w computed once for both."""
         p = self.params
-        spring, power = kernel.joint_readings(st, self.packed)
-        kin = 0.5 * (np.einsum("ni,ni->n", wa, _inertia_times(
-            RA, p.main_polar_kg_m2, p.main_transverse_kg_m2, wa))
-            + np.einsum("ni,ni->n", wb, _inertia_times(
-                RB, p.payload_polar_kg_m2, p.payload_transverse_kg_m2, wb))
-            + p.reduced_mass_kg * np.einsum("ni,ni->n", dd, dd))
-        return kin + spring, power
+        RA, RB, wa, wb, d, dd = bodies
+        iwa = _inertia_times(RA, p.main_polar_kg_m2, p.main_transverse_kg_m2, wa)
+        iwb = _inertia_times(RB, p.payload_polar_kg_m2, p.payload_transverse_kg_m2, wb)
+        h = iwa + iwb + p.reduced_mass_kg * np.cross(d, dd)
+        spring, power = kernel.joint_readings(states, self.packed)
+        kin = 0.5 * (np.einsum("ni,ni->n", wa, iwa) + np.einsum("ni,ni->n", wb, iwb)
+                     + p.reduced_mass_kg * np.einsum("ni,ni->n", dd, dd))
+        return h, kin + spring, power
 
 
 def rotation_matrices(quats: Array) -> Array:
@@ -438,9 +434,8 @@ def readings(model: TwoBodyModel, t_s: Array, states: Array) -> TwoBodySolution:
     bodies = _bodies(model.params, st)
     RA, RB = bodies[0], bodies[1]
     xa, xb = RA[:, :, 0], RB[:, :, 0]
-    H = model._momentum(*bodies)
+    H, energy, power = model.invariants(st, bodies)
     hn = H / np.linalg.norm(H, axis=1, keepdims=True)
-    energy, power = model._energy(st, *bodies)
 
     def angle(u: Array, v: Array) -> Array:
         return np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", u, v), -1.0, 1.0)))
