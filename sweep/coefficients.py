@@ -96,8 +96,13 @@ class AffineCoefficients:
                 return B_all[:, : t_s.size]
         X = np.stack([m.augmented_matrices(t_s) for m in self.models])
         X[1:] = (X[1:] - X[0]) / self.steps[:, None, None, None]
-        self._cache[:] = [*self._cache[-3:], (t_s, X)]  # plan and coarse nodes, t = 0
+        self.remember(t_s, X)
         return X
+
+    def remember(self, t_s: Array, tables: Array) -> None:
+        """Keep `tables` (what `tables(t_s)` gives) for later requests of `t_s` or a
+        prefix of it: the fine, check, first, coarse and flow nodes of one sweep."""
+        self._cache[:] = [*self._cache[-5:], (t_s, tables)]
 
     def restricted(self, fields_kept: NDArray[np.int64]) -> AffineCoefficients:
         """The same model with only the fields `fields_kept` (the others' tables are zero)."""

@@ -333,23 +333,39 @@ def _affine_setup(spec: SweepSpec, vehicle: Vehicle, nodes_s: Array,
         return None
     if any(m.layout != models[0].layout for m in models):
         return None
+    # Each probe's matrices on every node, once. Of them the setup needs: which fields
+    # enter A, b (the initial angles and rates do not: zero tables), the rigid rows for
+    # the plan, and every entry only on the fine steps' nodes (a prefix of these). The
+    # whole (1 + F, nodes, d+1, d+1) table of every entry is never formed.
+    X = [m.augmented_matrices(nodes_s) for m in models]
+    kept = np.array([f for f in range(len(names)) if _enters(X[1 + f], X[0], steps[f])],
+                    dtype=np.int64)
     full = AffineCoefficients(tuple(models), steps, np.zeros((0, len(names))))
-    B = full.tables(nodes_s)
-    # Fields that do not enter A, b (the initial angles and rates) have zero tables.
-    kept = np.nonzero(np.any(B[1:] != 0, axis=(1, 2, 3)))[0]
     coeffs = full.restricted(kept)
     layout = models[0].layout
-    # The plan from the probe scenarios' own matrices (B0 + step B_f): real magnitudes.
-    B = coeffs.tables(nodes_s)
+    rigid = _rigid_set(layout)
+    r0 = X[0][:, rigid, :]
+    terms = [(X[1 + f][:, rigid, :] - r0) / steps[f] for f in kept]
     t_out = np.arange(round(base.duration_s * base.rate_hz) + 1) / base.rate_hz
     p = np.concatenate([_roll_rates(m, t_out) for m in models])
     windows = metric_windows_s(base.duration_s, p)
+    # The plan from the probe scenarios' own matrices (B0 + step B_f): real magnitudes.
     plan = make_fast_plan(layout, base.duration_s, base.rate_hz,
-                          [B[0], *(B[0] + B[1 + k] * steps[f] for k, f in enumerate(kept))],
+                          [r0, *(r0 + b * steps[f] for b, f in zip(terms, kept, strict=True))],
                           windows, _flow_from(windows, models, t_out))
+    fine = 2 * plan.split  # the fine steps' nodes, when one step spans an output interval
+    coeffs.remember(nodes_s[:fine], np.stack(
+        [X[0][:fine], *((X[1 + f][:fine] - X[0][:fine]) / steps[f] for f in kept)]))
     setup = _AffineSetup(key, vehicle, coeffs, kept, plan)
     cache.put(setup)
     return setup
+
+
+def _enters(x_field: Array, x_base: Array, step: float) -> bool:
+    """Whether a field's table (x_field - x_base) / step has a non-zero entry: computed
+    only where the two matrices differ (elsewhere it is exactly zero)."""
+    differ = x_field != x_base
+    return bool(np.any(differ)) and bool(np.any((x_field[differ] - x_base[differ]) / step != 0))
 
 
 def _affine_batch(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenario],
@@ -366,17 +382,17 @@ def _affine_batch(spec: SweepSpec, vehicle: Vehicle, scenarios: Sequence[Scenari
     base = setup.coeffs
     coeffs = AffineCoefficients(base.models, base.steps, theta[:, setup.fields_kept],
                                 _cache=base._cache)
-    B = coeffs.tables(nodes_s)
+    check = slice(None, None, 8)  # every 8th node: a nonaffine field shows on all of them
+    B = coeffs.tables(nodes_s[check])
     x0 = _initial_states(coeffs.models, scenarios, coeffs)
     R = len(scenarios)
-    check = slice(None, None, 8)  # every 8th node: a nonaffine field shows on all of them
     for k in sorted({0, R // 2, R - 1}):
         ref = build_model(vehicle, scenarios[k])
         if ref.layout != coeffs.models[0].layout:
             return None
         X = ref.augmented_matrices(nodes_s[check])
         w = np.concatenate([[1.0], coeffs.theta[k]])
-        pred = np.tensordot(w, B[:, check], axes=1)
+        pred = np.tensordot(w, B, axes=1)
         size = np.max(np.abs(X), axis=0)
         x_ref = ref.initial_state()
         if (np.any(np.abs(pred - X) > AFFINE_RTOL * size)

@@ -154,7 +154,8 @@ def make_fast_plan(layout: Layout, duration_s: float, rate_hz: float,
     """The plan for runs whose matrices are combinations of `tables`.
 
     Each table is (2 n, d+1, d+1) on the Gauss nodes of the output intervals (`n` of them,
-    one step each): a run's X, or a term of the affine model. The split is the first
+    one step each): a run's X, or a term of the affine model; or only its rigid rows
+    (`_rigid_set`), (2 n, 5, d+1), all the plan reads. The split is the first
     output sample after which no table lets the rigid rows read a modal state; the coarse
     step is COARSE_STEP_RAD over the fastest rate after it: the balanced norm of the rigid
     block (its natural frequency) or the fastest relative change of a coefficient.
@@ -177,12 +178,13 @@ def make_fast_plan(layout: Layout, duration_s: float, rate_hz: float,
     pattern: NDArray[np.bool_] | None = None
     blocks = []
     for X in tables:
-        nz = (X != 0).reshape(n, 2, *X.shape[-2:]).any(axis=1)
+        rows = X[:, rigid, :] if X.shape[-2] == X.shape[-1] else X  # the rigid rows
+        nz = (rows != 0).reshape(n, 2, *rows.shape[-2:]).any(axis=1)
         pattern = nz if pattern is None else (pattern | nz)
-        blocks.append(X[:, rigid[:, None], rigid[None, :]])
+        blocks.append(rows[:, :, rigid])
     assert pattern is not None, "no tables"
     others = np.setdiff1d(np.arange(layout.dim + 1), rigid)
-    reads = np.any(pattern[:, rigid[:, None], others[None, :]], axis=(1, 2))  # (n,)
+    reads = np.any(pattern[:, :, others], axis=(1, 2))  # (n,)
     later = np.nonzero(reads)[0]
     split = int(later[-1]) + 1 if later.size else 0
     if split >= n:
