@@ -11,6 +11,7 @@ first line (`burnout.signals`).
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 from collections.abc import Sequence
@@ -19,6 +20,9 @@ from typing import NoReturn
 from burnout.signals import StopRequest
 
 COOPERATIVE = ("run",)  # commands that poll args.stop and finalise by themselves
+# Commands whose every output is written and closed when they return: run as the program,
+# they end without the interpreter's last full garbage collection (see `main`).
+QUICK_EXIT = ("simulate",)
 
 # The library names the argument a bad value came in (InputError.origin), never a flag:
 # these are the flags that feed those arguments, the same in every subcommand.
@@ -100,13 +104,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         from sim.errors import InputError
 
+        as_program = argv is None
         argv = list(sys.argv[1:] if argv is None else argv)
         args = build_parser(argv[0] if argv and argv[0] in COMMANDS else None).parse_args(argv)
         args.stop = stop.cooperative() if args.command in COOPERATIVE else None
         if args.stop is None:
             stop.raising()
         try:
-            return int(args.run(args))
+            status = int(args.run(args))
+            if as_program and args.command in QUICK_EXIT:
+                # Exempts the objects alive now (numba's, scipy's: about 1e6) from the
+                # collection at interpreter exit, 0.1 s of a 60 s two-body run's 0.9 s.
+                gc.freeze()
+            return status
         except InputError as exc:
             print(f"burnout: error: {exc.renamed(FLAG_OF_ARGUMENT)}", file=sys.stderr)
             return 2

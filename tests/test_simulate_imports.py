@@ -47,3 +47,21 @@ def test_the_watch_sees_an_import_when_there_is_one(tmp_path):
     argv = ["simulate", "case5", "--duration", "1", "--set", "two_body=true",
             "--sensors", "mems-typical"]
     assert _modules_after(argv, ("numba", "scipy.signal"), tmp_path) == ["numba", "scipy.signal"]
+
+
+def test_the_quick_exit_is_only_for_the_program(monkeypatch, capsys):
+    # burnout.cli.main freezes the heap (no full collection at exit) only when it runs as
+    # the program, never for a caller of main(argv) whose process goes on.
+    import gc
+
+    from burnout.cli import main
+
+    frozen: list[bool] = []
+    monkeypatch.setattr(gc, "freeze", lambda: frozen.append(True))
+    argv = ["simulate", "rigid-normal", "--duration", "0.2"]
+    assert main(argv) == 0
+    assert frozen == []
+    monkeypatch.setattr("sys.argv", ["burnout", *argv])
+    assert main() == 0
+    assert frozen == [True]
+    capsys.readouterr()
