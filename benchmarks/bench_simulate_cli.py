@@ -11,7 +11,10 @@ to exit, interleaved round by round so that a loaded machine slows all of them a
   exo-cone run: 60 001 samples at 1 kHz, the exo-cone and two-body summaries);
 - rigid: `burnout simulate case5 --duration 60 --rigid`;
 - with `--out`, the same two writing `--out FILE.csv` (60 001 rows of full-precision
-  reprs) and `--out FILE.npz`.
+  reprs) and `--out FILE.npz`;
+- with `--baseline REV`, the two simulate commands of git revision REV (its tree from
+  `git archive`, first on PYTHONPATH: the same interpreter and dependencies), in the
+  same rounds, and each command's CPU ratio REV / now.
 
 Reported per command: the median wall time and the median CPU time (user + system of
 the child, `resource.getrusage(RUSAGE_CHILDREN)`), and the CPU median as a ratio to the
@@ -32,6 +35,7 @@ import argparse
 import os
 import platform
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -40,6 +44,7 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parent.parent
 SIM = [sys.executable, "-m", "burnout", "simulate", "case5", "--duration", "60"]
 TWO_BODY = [*SIM, "--set", "two_body=true"]
 RIGID = [*SIM, "--rigid"]
@@ -68,6 +73,7 @@ def main() -> int:
     ap.add_argument("--out", action="store_true", help="also time --out .csv and .npz")
     ap.add_argument("--fresh-cache", action="store_true",
                     help="also time one two-body run with an empty numba cache")
+    ap.add_argument("--baseline", metavar="REV", help="also time the commands of git REV")
     args = ap.parse_args()
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     env.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -84,13 +90,25 @@ def main() -> int:
         for ext in ("csv", "npz"):
             cases[f"two-body ... --out run.{ext}"] = [*TWO_BODY, "--out", f"tb.{ext}"]
             cases[f"rigid ... --out run.{ext}"] = [*RIGID, "--out", f"rigid.{ext}"]
+    envs = {name: env for name in cases}
+    old_src = None
+    if args.baseline:
+        old_src = tempfile.mkdtemp(prefix="bench-simulate-src-")
+        tar = subprocess.run(["git", "-C", str(ROOT), "archive", args.baseline],
+                             check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", old_src], input=tar, check=True)
+        for label, cmd in (("two_body=true", TWO_BODY), ("--rigid", RIGID)):
+            name = f"{args.baseline}: simulate case5 --duration 60 {label}"
+            cases[name] = cmd
+            envs[name] = dict(env, PYTHONPATH=old_src)
     load_before = _load()
-    warm = {name: _run(cmd, env, work) for name, cmd in cases.items()}  # caches written
+    # Untimed: writes the bytecode caches and numba's (a baseline tree compiles its kernel).
+    warm = {name: _run(cmd, envs[name], work) for name, cmd in cases.items()}
     wall: dict[str, list[float]] = {n: [] for n in cases}
     cpu: dict[str, list[float]] = {n: [] for n in cases}
     for _ in range(args.repeat):
         for name, cmd in cases.items():
-            w, c = _run(cmd, env, work)
+            w, c = _run(cmd, envs[name], work)
             wall[name].append(w)
             cpu[name].append(c)
     fresh = None
@@ -111,13 +129,21 @@ def main() -> int:
         print(f"| `{name}` | {statistics.median(w):.3f} [{min(w):.2f}-{max(w):.2f}] | "
               f"{statistics.median(c):.3f} [{min(c):.2f}-{max(c):.2f}] | "
               f"{statistics.median(c) / base:.2f} | {warm[name][0]:.2f} |")
+    if args.baseline:
+        print()
+        for label, now in (("two_body=true", "simulate case5 --duration 60 --set two_body=true"),
+                           ("--rigid", "simulate case5 --duration 60 --rigid")):
+            old = f"{args.baseline}: simulate case5 --duration 60 {label}"
+            ratio = statistics.median(o / n for o, n in zip(cpu[old], cpu[now], strict=True))
+            print(f"{label}: CPU {args.baseline} / now, median of the rounds' ratios: "
+                  f"{ratio:.2f}")
+    if old_src is not None:
+        shutil.rmtree(old_src, ignore_errors=True)
     if fresh is not None:
         print()
         print(f"two-body with an empty numba cache (compiles sim.twobody_kernel): "
               f"wall {fresh[0]:.2f} s, CPU {fresh[1]:.2f} s")
-    for f in Path(work).iterdir():
-        f.unlink()
-    os.rmdir(work)
+    shutil.rmtree(work, ignore_errors=True)
     return 0
 
 
