@@ -97,7 +97,7 @@ def main() -> int:
         tar = subprocess.run(["git", "-C", str(ROOT), "archive", args.baseline],
                              check=True, capture_output=True).stdout
         subprocess.run(["tar", "-x", "-C", old_src], input=tar, check=True)
-        for label, cmd in (("two_body=true", TWO_BODY), ("--rigid", RIGID)):
+        for label, cmd in (("--set two_body=true", TWO_BODY), ("--rigid", RIGID)):
             name = f"{args.baseline}: simulate case5 --duration 60 {label}"
             cases[name] = cmd
             envs[name] = dict(env, PYTHONPATH=old_src)
@@ -131,9 +131,9 @@ def main() -> int:
               f"{statistics.median(c) / base:.2f} | {warm[name][0]:.2f} |")
     if args.baseline:
         print()
-        for label, now in (("two_body=true", "simulate case5 --duration 60 --set two_body=true"),
-                           ("--rigid", "simulate case5 --duration 60 --rigid")):
-            old = f"{args.baseline}: simulate case5 --duration 60 {label}"
+        for label in ("--set two_body=true", "--rigid"):
+            now = f"simulate case5 --duration 60 {label}"
+            old = f"{args.baseline}: {now}"
             ratio = statistics.median(o / n for o, n in zip(cpu[old], cpu[now], strict=True))
             print(f"{label}: CPU {args.baseline} / now, median of the rounds' ratios: "
                   f"{ratio:.2f}")
