@@ -23,7 +23,8 @@ def write_csv(trace: Trace, path: str | Path) -> None:
     quoting: a number's repr has no delimiter or quote), formatted a block of rows at a
     time: the repr of a list of rows is the values' reprs joined by ", " within "[...]",
     which only needs its separators replaced. That leaves the reprs themselves as the
-    cost (a third of the per-row writer's; tests/test_csv_log.py holds the bytes to it).
+    cost: 1.5x faster than a `csv.writer` row per sample (docs/benchmarks.md), the same
+    bytes (tests/test_csv_log.py).
     """
     names = list(trace.channels)
     data = np.column_stack([trace.t_s, *(trace.channels[n] for n in names)])
