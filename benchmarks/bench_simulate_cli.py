@@ -125,10 +125,10 @@ def main() -> int:
     print("| command | wall s | CPU s | CPU / `import numpy, scipy` | warm-up wall s |")
     print("|---|---|---|---|---|")
     for name in cases:
-        w, c = wall[name], cpu[name]
-        print(f"| `{name}` | {statistics.median(w):.3f} [{min(w):.2f}-{max(w):.2f}] | "
-              f"{statistics.median(c):.3f} [{min(c):.2f}-{max(c):.2f}] | "
-              f"{statistics.median(c) / base:.2f} | {warm[name][0]:.2f} |")
+        ws, cs = wall[name], cpu[name]
+        print(f"| `{name}` | {statistics.median(ws):.3f} [{min(ws):.2f}-{max(ws):.2f}] | "
+              f"{statistics.median(cs):.3f} [{min(cs):.2f}-{max(cs):.2f}] | "
+              f"{statistics.median(cs) / base:.2f} | {warm[name][0]:.2f} |")
     if args.baseline:
         print()
         for label in ("--set two_body=true", "--rigid"):
