@@ -26,8 +26,16 @@ import numpy as np
 
 from sim import twobody_kernel as kernel
 from sim.scenario import Scenario
-from sim.twobody import readings
-from sim.twobody_stepper import TwoBodyObserver, two_body_setup
+from sim.twobody import (
+    AeroTables,
+    TwoBodyModel,
+    aerodynamic_tables,
+    initial_state,
+    readings,
+    step_for,
+    two_body_params,
+)
+from sim.twobody_stepper import TwoBodyObserver
 from sim.vehicle import Vehicle
 from sweep.metrics import SPEC_LIMIT_DEG, ConeInputs, RunMetrics, metrics_from_angles
 
@@ -54,8 +62,9 @@ def two_body_metrics(vehicle: Vehicle, scenarios: Sequence[Scenario], duration_s
     n = round(duration_s * rate)
     t = np.asarray(np.arange(n + 1) * (1.0 / rate), dtype=np.float64)
     out = []
+    tables: dict[tuple[object, ...], AeroTables] = {}  # runs that share their aerodynamics
     for sc in scenarios:
-        model, y, h, per = two_body_setup(vehicle, sc, rate)
+        model, y, h, per = _setup(vehicle, sc, rate, tables)
         states = np.empty((n + 1, kernel.STATE))
         states[0] = y
         kernel.rk4(y, h, 0, n * per, per, model.packed, model.tables, states[1:])
@@ -71,3 +80,16 @@ def two_body_metrics(vehicle: Vehicle, scenarios: Sequence[Scenario], duration_s
                                   bend_deg=bend, max_bend_deg=float(run.bend_deg.max())))
     return out
 
+
+def _setup(vehicle: Vehicle, sc: Scenario, rate_hz: float,
+           tables: dict[tuple[object, ...], AeroTables]):
+    """sim.twobody_stepper.two_body_setup with the aerodynamic tables (600 s at 100 Hz, a
+    tenth of a flight's cost) shared by the runs whose fields they read are equal."""
+    key = (sc.restoring_scale, sc.damping_scale, sc.arbitrary_moment, sc.arbitrary_moment_law)
+    aero = tables.get(key)
+    if aero is None:
+        aero = tables[key] = aerodynamic_tables(vehicle, sc)
+    params = two_body_params(vehicle, sc)
+    y0 = initial_state(vehicle, sc)
+    h, per = step_for(params, y0, rate_hz)
+    return TwoBodyModel(params, aero), y0.flat(), h, per
