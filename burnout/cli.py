@@ -114,7 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             status = int(args.run(args))
             if as_program and args.command in QUICK_EXIT:
                 # Exempts the objects alive now (numba's, scipy's: about 1e6) from the
-                # collection at interpreter exit, 0.1 s of a 60 s two-body run's 0.9 s.
+                # collection at interpreter exit: 0.05-0.1 s of a 60 s two-body run (0.9 s).
                 gc.freeze()
             return status
         except InputError as exc:
