@@ -11,6 +11,7 @@ first line (`burnout.signals`).
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 from collections.abc import Sequence
@@ -19,6 +20,9 @@ from typing import NoReturn
 from burnout.signals import StopRequest
 
 COOPERATIVE = ("run",)  # commands that poll args.stop and finalise by themselves
+# Commands whose every output is written and closed when they return: run as the program,
+# they end without the interpreter's last full garbage collection (see `main`).
+QUICK_EXIT = ("simulate",)
 
 # The library names the argument a bad value came in (InputError.origin), never a flag:
 # these are the flags that feed those arguments, the same in every subcommand.
@@ -55,17 +59,23 @@ class _Version(argparse.Action):
         raise AssertionError("unreachable")  # parser.exit raises SystemExit
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full command-line parser."""
-    from burnout.commands import modes, play, replay, run, scenarios, simulate, sweep
+# The subcommands, in the order `burnout --help` lists them: burnout.commands.<name>.
+COMMANDS = ("scenarios", "simulate", "run", "modes", "sweep", "replay", "play")
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The full command-line parser or, given `command` (one of COMMANDS), a parser with
+    that subcommand alone: a command line naming its subcommand first builds, and imports
+    for, no other (`run`'s help lists the MAVLink stream table, which loads pymavlink)."""
+    import importlib
 
     parser = OneLineParser(prog="burnout", description=__doc__.splitlines()[0] if __doc__ else "")
     parser.add_argument("--version", action=_Version, nargs=0,
                         help="show the program's version number and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
-    for cmd in (scenarios, simulate, run, modes, sweep, replay, play):
-        cmd.add_parser(sub)
+    for name in COMMANDS if command is None else (command,):
+        importlib.import_module(f"burnout.commands.{name}").add_parser(sub)
     return parser
 
 
@@ -94,12 +104,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         from sim.errors import InputError
 
-        args = build_parser().parse_args(argv)
+        as_program = argv is None
+        argv = list(sys.argv[1:] if argv is None else argv)
+        args = build_parser(argv[0] if argv and argv[0] in COMMANDS else None).parse_args(argv)
         args.stop = stop.cooperative() if args.command in COOPERATIVE else None
         if args.stop is None:
             stop.raising()
         try:
-            return int(args.run(args))
+            status = int(args.run(args))
+            if as_program and args.command in QUICK_EXIT:
+                # Exempts the objects alive now (numba's, scipy's: about 1e6) from the
+                # collection at interpreter exit: 0.05-0.1 s of a 60 s two-body run (0.9 s).
+                gc.freeze()
+            return status
         except InputError as exc:
             print(f"burnout: error: {exc.renamed(FLAG_OF_ARGUMENT)}", file=sys.stderr)
             return 2
