@@ -285,16 +285,24 @@ def test_fuzz_100k_frames_in_process():
 
     n_units = {"unsigned": 70_000, "signed": 30_000}
     warm = 5_000
+    # The fuzz units are drawn before tracing starts (the same draws, in the same order, as
+    # when they were drawn while feeding): under tracemalloc every allocation of the
+    # generator costs several times more, and what is measured is the vehicle's memory.
+    # Held in lists allocated untraced, they add nothing to the traced figures.
+    sources = MAX_PARSERS + 8
+    warm_units = (list(datagrams(rng, corpus, warm, sources)),
+                  list(datagrams(rng, signed_corpus, warm, sources)))
+    main_units = (list(datagrams(rng, corpus, n_units["unsigned"] - warm, sources)),
+                  list(datagrams(rng, signed_corpus, n_units["signed"] - warm, sources)))
     tracemalloc.start()
     try:
         t0 = time.monotonic()
         # Warm-up: every parser slot filled, every dict at its working size.
-        feed(v, link, datagrams(rng, corpus, warm, MAX_PARSERS + 8))
-        feed(sv, slink, datagrams(rng, signed_corpus, warm, MAX_PARSERS + 8))
+        feed(v, link, iter(warm_units[0]))
+        feed(sv, slink, iter(warm_units[1]))
         base, _ = tracemalloc.get_traced_memory()
-        feed(v, link, datagrams(rng, corpus, n_units["unsigned"] - warm, MAX_PARSERS + 8))
-        feed(sv, slink, datagrams(rng, signed_corpus, n_units["signed"] - warm,
-                                  MAX_PARSERS + 8))
+        feed(v, link, iter(main_units[0]))
+        feed(sv, slink, iter(main_units[1]))
         grown = tracemalloc.get_traced_memory()[0] - base
         elapsed = time.monotonic() - t0
     finally:

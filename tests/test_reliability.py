@@ -2,8 +2,11 @@
 
 References: the run's own plain-UDP samples (what was emitted, by sequence number)
 against its MCAP recording (what was recorded); the pacer's statistics for "keeps its
-schedule" (every sample released, none skipped, wall time within a few per cent of
-simulated time, as `telemetry.pacing` promises at speed 1).
+schedule" (every sample released, none skipped, never ahead of its deadline, as
+`telemetry.pacing` promises at speed 1). A run whose peer goes and comes back is
+stopped, as Ctrl-C stops it, as soon as the test has seen the peer served again: event
+driven, it never waits for a fixed scenario length (nor fails when a loaded machine
+is slower than one).
 """
 
 from __future__ import annotations
@@ -32,10 +35,18 @@ from telemetry.runner import RunConfig, Runner
 ROOT = Path(__file__).resolve().parents[1]
 
 
+# The scenario length of a run the test stops itself (Background.finish) once it has seen
+# what it checks: long enough that no loaded machine reaches the end first; only a hang
+# guard, since the test's own waits are bounded.
+UNTIL_STOPPED_S = 120.0
+
+
 class Background:
     """A Runner in a thread."""
 
-    def __init__(self, duration_s: float, rate_hz: float = 200.0, **kw) -> None:
+    def __init__(self, duration_s: float = UNTIL_STOPPED_S, rate_hz: float = 200.0,
+                 **kw) -> None:
+        self.rate_hz = rate_hz
         sc = load_scenario("normal").with_overrides(
             {"duration_s": duration_s, "rigid": True, "rate_hz": rate_hz})
         self.runner = Runner(RunConfig(sc, status="off", **kw))
@@ -52,20 +63,45 @@ class Background:
         assert not self.thread.is_alive(), "run did not end"
         return self.summary
 
+    def finish(self):
+        """Stop the run as Ctrl-C does, once the test has seen what it checks, and check
+        that it was still running then (it outlived the peer's going and coming back,
+        which no exception ended) and that it kept its schedule up to the stop: every
+        sample from 0 to the last one released (none skipped) and the last one not
+        before its deadline (a lower bound that holds on any machine; how late a loaded
+        machine runs is the pacing benchmark's business, not a test's)."""
+        assert self.thread.is_alive(), "the run ended before the test stopped it"
+        self.stop.set()
+        summary = self.join()
+        assert summary.interrupted  # by the stop: the run had not reached its end
+        t_last_s = self.runner.vehicle.t_s  # the simulated time of the last sample
+        assert summary.samples == round(t_last_s * self.rate_hz) + 1  # none skipped
+        assert summary.samples > 1
+        assert summary.pacer.elapsed_s >= t_last_s - 1.0 / self.rate_hz
+        return summary
+
+
+@pytest.fixture()
+def background():
+    """Background runs for the test (`background(**RunConfig fields)`), each stopped at
+    the end even when the test fails before its `finish`."""
+    runs: list[Background] = []
+
+    def start(**kw) -> Background:
+        runs.append(Background(**kw))
+        return runs[-1]
+
+    yield start
+    for run in runs:
+        run.stop.set()
+    for run in runs:
+        run.thread.join(30)
+
 
 def _free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def _kept_schedule(summary, duration_s: float, rate_hz: float) -> None:
-    assert summary.samples == round(duration_s * rate_hz) + 1  # none skipped
-    assert not summary.interrupted
-    # Paced, never ahead of the schedule: the last sample is not released before its
-    # deadline (a lower bound that holds on any machine; how late a loaded machine runs
-    # is the pacing benchmark's business, not a test's).
-    assert summary.pacer.elapsed_s >= duration_s - 1.0 / rate_hz
 
 
 def _until(pred, timeout_s: float = 15.0) -> None:
@@ -77,15 +113,10 @@ def _until(pred, timeout_s: float = 15.0) -> None:
         time.sleep(0.02)
 
 
-def _frames_in(sock: socket.socket, seconds: float) -> list:
-    g = Gcs(sock, None, False)
-    return g.collect(seconds)
-
-
 @pytest.mark.slow
-def test_udp_ground_station_away_then_back() -> None:
+def test_udp_ground_station_away_then_back(background) -> None:
     port = _free_port()
-    run = Background(4.0, mavlink=(f"udpout:127.0.0.1:{port}",))
+    run = background(mavlink=(f"udpout:127.0.0.1:{port}",))
     link = run.runner.links[0]
     # Nobody listening: ICMP port unreachable, frames counted as dropped.
     _until(lambda: link.dropped_frames > 10)
@@ -93,17 +124,16 @@ def test_udp_ground_station_away_then_back() -> None:
     assert dropped_while_away > 0
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", port))  # the ground station comes back
-    got = _frames_in(rx, 1.0)
+    g = Gcs(rx, None, False)
+    g.of("HEARTBEAT")  # the first of each after it is back, however late the machine runs
+    g.of("HIGHRES_IMU")
     rx.close()
-    assert any(m.get_type() == "HEARTBEAT" for m in got)
-    assert any(m.get_type() == "HIGHRES_IMU" for m in got)
-    summary = run.join()
-    _kept_schedule(summary, 4.0, 200.0)
+    run.finish()
 
 
 @pytest.mark.slow
-def test_tcp_client_disconnects_and_reconnects() -> None:
-    run = Background(5.0, mavlink=("tcpin:127.0.0.1:0",))
+def test_tcp_client_disconnects_and_reconnects(background) -> None:
+    run = background(mavlink=("tcpin:127.0.0.1:0",))
     addr = run.runner.links[0].address
     c1 = socket.create_connection(addr, timeout=5)
     g1 = Gcs(c1, None, True)
@@ -115,19 +145,18 @@ def test_tcp_client_disconnects_and_reconnects() -> None:
     assert g2.of("HIGHRES_IMU")
     assert g2.set_param("DAMPING_SCALE", 1.5).param_value == 1.5  # it answers too
     c2.close()
-    summary = run.join()
-    _kept_schedule(summary, 5.0, 200.0)
+    run.finish()
 
 
 @pytest.mark.slow
-def test_tcp_server_goes_away_and_the_vehicle_reconnects() -> None:
+def test_tcp_server_goes_away_and_the_vehicle_reconnects(background) -> None:
     srv = socket.socket()
     srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     srv.bind(("127.0.0.1", 0))
     port = srv.getsockname()[1]
     srv.listen(1)
     srv.settimeout(5)
-    run = Background(6.0, mavlink=(f"tcp:127.0.0.1:{port}",))
+    run = background(mavlink=(f"tcp:127.0.0.1:{port}",))
     conn, _ = srv.accept()
     assert Gcs(conn, None, True).of("HEARTBEAT")
     conn.close()
@@ -142,18 +171,17 @@ def test_tcp_server_goes_away_and_the_vehicle_reconnects() -> None:
     assert Gcs(conn2, None, True).of("HIGHRES_IMU")
     conn2.close()
     srv2.close()
-    summary = run.join()
+    run.finish()
     assert run.runner.links[0].dropped_frames > 0  # counted while away
-    _kept_schedule(summary, 6.0, 200.0)
 
 
 @pytest.mark.slow
-def test_serial_pty_closed_and_reopened(tmp_path) -> None:
+def test_serial_pty_closed_and_reopened(tmp_path, background) -> None:
     """A ground station on a pseudo-terminal goes away; a new one appears at the same path."""
     link_path = tmp_path / "ttyGCS"
     m1, s1 = os.openpty()
     link_path.symlink_to(os.ttyname(s1))
-    run = Background(6.0, mavlink=(f"serial:{link_path}:115200",))
+    run = background(mavlink=(f"serial:{link_path}:115200",))
     g1 = Gcs(PtySock(m1), None, True)
     assert g1.of("HEARTBEAT")
     os.close(s1)
@@ -167,11 +195,10 @@ def test_serial_pty_closed_and_reopened(tmp_path) -> None:
     g2 = Gcs(PtySock(m2_), None, True)
     assert g2.of("HIGHRES_IMU", timeout=5)
     assert serial_link.reopened == 1
-    summary = run.join()
+    run.finish()
     os.close(s2)
     os.close(m2_)
     assert serial_link.dropped_frames > 0
-    _kept_schedule(summary, 6.0, 200.0)
 
 
 # ----- signals: everything emitted is recorded ---------------------------------------
@@ -363,13 +390,13 @@ def test_fault_free_run_loses_no_mavlink_frames_to_the_wrapper(tmp_path) -> None
 
 
 @pytest.mark.slow
-def test_udpin_ground_station_restarted_on_a_new_port(monkeypatch) -> None:
+def test_udpin_ground_station_restarted_on_a_new_port(monkeypatch, background) -> None:
     """The first peer keeps the link while it talks; silent for the timeout, a new one
     (the same ground station restarted, on another port) takes over."""
     from telemetry.links import UdpInLink
 
     monkeypatch.setattr(UdpInLink, "PEER_TIMEOUT_S", 1.5)
-    run = Background(6.0, mavlink=("udpin:127.0.0.1:0",))
+    run = background(mavlink=("udpin:127.0.0.1:0",))
     addr = run.runner.links[0].address
     hb = m2.MAVLink(None, srcSystem=255, srcComponent=190)
     beat = hb.heartbeat_encode(m2.MAV_TYPE_GCS, m2.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(hb)
@@ -389,6 +416,5 @@ def test_udpin_ground_station_restarted_on_a_new_port(monkeypatch) -> None:
     b.sendto(beat, addr)  # ... and after its timeout the new one is answered
     assert Gcs(b, addr, False).of("HIGHRES_IMU")
     b.close()
-    summary = run.join()
+    run.finish()
     assert run.runner.links[0].peer_changes == 1
-    _kept_schedule(summary, 6.0, 200.0)
