@@ -108,11 +108,13 @@ class MavProxy:
                              + " | ".join(self.seen[-30:]))
 
     def close(self) -> None:
-        self.proc.terminate()
-        try:
-            self.proc.wait(5)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
+        # Killed, not terminated: MAVProxy catches SIGTERM and then waits in its input
+        # loop, so a terminate always cost the whole 5 s wait before the kill (a ground
+        # station run with --no-state has nothing to save).
+        self.proc.kill()
+        self.proc.wait(TIMEOUT_S)
+        if self.proc.stdin is not None:
+            self.proc.stdin.close()
 
 
 def _run_in_thread(config: RunConfig) -> tuple[Runner, threading.Event, threading.Thread]:

@@ -29,6 +29,7 @@ FLAGS = ["--headless=new", "--no-sandbox", "--use-angle=swiftshader",
          "--no-first-run", "--disable-background-networking", "--disable-component-update",
          "--disable-sync", "--window-size=1400,900"]
 LOAD_TIMEOUT_S = 150.0
+SHOT_INTERVAL_S = 1.0  # how often the page is looked at while the viewer loads
 
 
 def _free_port() -> int:
@@ -42,52 +43,77 @@ def _loaded(img: np.ndarray) -> bool:
     colours, few pixels); the viewer's UI covers the page with panels, grids and labels.
     Loaded: over 2 % of the pixels differ from the commonest colour."""
     rgb = img[..., :3].reshape(-1, 3).astype(int)
-    values, counts = np.unique(rgb, axis=0, return_counts=True)
-    background = values[np.argmax(counts)]
+    # The commonest colour, each colour as one integer (0xRRGGBB sorts as the rows do, so
+    # a tie picks the same colour as np.unique over rows did, at a fraction of its time).
+    codes = (rgb[:, 0] << 16) | (rgb[:, 1] << 8) | rgb[:, 2]
+    values, counts = np.unique(codes, return_counts=True)
+    code = int(values[np.argmax(counts)])
+    background = np.array([code >> 16, (code >> 8) & 0xFF, code & 0xFF])
     return bool(np.any(np.abs(rgb - background) > 10, axis=1).mean() > 0.02)
 
 
-def _screenshots(url: str, tmp_path: Path):
-    """Open `url` in headless Chromium and yield a screenshot (RGBA uint8) every 2 s of
-    real time, for up to LOAD_TIMEOUT_S; DevTools protocol over tornado's websocket."""
-    import asyncio
-    import base64
-    import io
-    import json
+class Browser:
+    """One headless Chromium for the module's tests, driven over the DevTools protocol
+    (tornado's websocket): its start is paid once; each test opens its page in a tab
+    of its own (`screenshots`), closed when the test is done."""
 
-    import matplotlib.image as mpimg
-    from tornado.websocket import websocket_connect
+    def __init__(self, tmp_path: Path) -> None:
+        import asyncio
 
-    port = _free_port()
-    profile = tempfile.mkdtemp(dir=tmp_path)
-    browser = subprocess.Popen([CHROMIUM, *FLAGS, f"--user-data-dir={profile}",
-                                f"--remote-debugging-port={port}", "about:blank"],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    # tornado finds its loop through asyncio's current loop, which an earlier
-    # asyncio.run() (the live-viewer tests) leaves unset: set ours for the screenshots.
-    loop = asyncio.new_event_loop()
-    asyncio.set_event_loop(loop)
-    try:
+        self.port = _free_port()
+        profile = tempfile.mkdtemp(dir=tmp_path)
+        self.proc = subprocess.Popen([CHROMIUM, *FLAGS, f"--user-data-dir={profile}",
+                                      f"--remote-debugging-port={self.port}", "about:blank"],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # tornado finds its loop through asyncio's current loop, which an earlier
+        # asyncio.run() (the live-viewer tests) leaves unset: set ours for the module.
+        self.loop = asyncio.new_event_loop()
+        asyncio.set_event_loop(self.loop)
         deadline = time.monotonic() + 60
-        page = None
-        while page is None and time.monotonic() < deadline:
+        while time.monotonic() < deadline:
             try:
-                with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list",
-                                            timeout=2) as r:
-                    pages = [t for t in json.loads(r.read()) if t.get("type") == "page"]
-                page = pages[0]["webSocketDebuggerUrl"] if pages else None
+                self._json("version")
+                return
             except OSError:
-                pass
-            if page is None:
                 time.sleep(0.3)
-        assert page is not None, "headless Chromium did not open its DevTools port"
+        self.close()
+        raise AssertionError("headless Chromium did not open its DevTools port")
+
+    def _json(self, path: str, method: str = "GET"):
+        import json
+
+        req = urllib.request.Request(f"http://127.0.0.1:{self.port}/json/{path}",
+                                     method=method)
+        with urllib.request.urlopen(req, timeout=10) as r:
+            body = r.read()
+        try:
+            return json.loads(body)
+        except ValueError:  # /json/close answers in plain text
+            return body
+
+    def screenshots(self, url: str, tmp_path: Path):
+        """Open `url` in a new tab and yield a screenshot (RGBA uint8) every
+        SHOT_INTERVAL_S of real time, for up to LOAD_TIMEOUT_S."""
+        import asyncio
+        import base64
+        import io
+        import json
+
+        import matplotlib.image as mpimg
+        from tornado.websocket import websocket_connect
+
+        tab = self._json("new?about:blank", method="PUT")  # PUT: Chromium >= 111
+        loop = self.loop
+
         async def connect():
-            return await websocket_connect(page, max_message_size=1 << 28)
+            return await websocket_connect(tab["webSocketDebuggerUrl"],
+                                           max_message_size=1 << 28)
+
+        ws = loop.run_until_complete(connect())
 
         async def read():
             return await asyncio.wait_for(ws.read_message(), 60)
 
-        ws = loop.run_until_complete(connect())
         ids = iter(range(1, 1 << 30))
 
         def call(method: str, **params) -> dict:
@@ -100,23 +126,47 @@ def _screenshots(url: str, tmp_path: Path):
                 if msg.get("id") == i:
                     return msg.get("result", {})
 
-        call("Page.enable")
-        call("Page.navigate", url=url)
-        end = time.monotonic() + LOAD_TIMEOUT_S
-        while time.monotonic() < end:
-            time.sleep(2.0)
-            png = base64.b64decode(call("Page.captureScreenshot", format="png")["data"])
-            (tmp_path / "overlay.png").write_bytes(png)
-            yield (mpimg.imread(io.BytesIO(png), format="png") * 255).astype(np.uint8)
-        ws.close()
-    finally:
-        browser.terminate()
         try:
-            browser.wait(timeout=20)
+            call("Page.enable")
+            call("Page.navigate", url=url)
+            end = time.monotonic() + LOAD_TIMEOUT_S
+            while time.monotonic() < end:
+                time.sleep(SHOT_INTERVAL_S)
+                png = base64.b64decode(call("Page.captureScreenshot", format="png")["data"])
+                (tmp_path / "overlay.png").write_bytes(png)
+                yield (mpimg.imread(io.BytesIO(png), format="png") * 255).astype(np.uint8)
+        finally:
+            ws.close()
+            self._json(f"close/{tab['id']}")
+
+    def close(self) -> None:
+        import asyncio
+
+        self.proc.terminate()
+        try:
+            self.proc.wait(timeout=20)
         except subprocess.TimeoutExpired:
-            browser.kill()
+            self.proc.kill()
         asyncio.set_event_loop(None)
-        loop.close()
+        self.loop.close()
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory):
+    b = Browser(tmp_path_factory.mktemp("chromium"))
+    yield b
+    b.close()
+
+
+@pytest.fixture(scope="module")
+def rerun_config(tmp_path_factory) -> Path:
+    """An XDG config folder with Rerun's analytics off (`rerun analytics disable`, run
+    once for the module's servers)."""
+    cfg = tmp_path_factory.mktemp("cfg")
+    env = dict(os.environ, XDG_CONFIG_HOME=str(cfg))
+    subprocess.run([sys.executable, "-m", "rerun", "analytics", "disable"], env=env,
+                   capture_output=True, timeout=60, check=False)
+    return cfg
 
 
 def _color_pixels(img: np.ndarray, rgb: tuple[int, int, int], tol: int = 40) -> int:
@@ -135,7 +185,8 @@ SEVERAL = ([str(FIXTURES / "synthetic_case5_altus.csv"), str(FIXTURES / "synthet
 @pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (.ci/run installs it)")
 @pytest.mark.parametrize("files, colours", [ONE, SEVERAL], ids=["one", "several+band"])
-def test_served_overlay_draws_traces_in_a_browser(tmp_path, files, colours):
+def test_served_overlay_draws_traces_in_a_browser(tmp_path, browser, rerun_config, files,
+                                                  colours):
     """`burnout replay --serve` on the synthetic fixtures against case5, opened in
     headless Chromium: the screenshot holds many pixels of each expected trace colour
     (recorded blue, simulated orange; with two recordings and a band, the second
@@ -145,9 +196,7 @@ def test_served_overlay_draws_traces_in_a_browser(tmp_path, files, colours):
 
     palette = {**COLORS, "second": _PALETTE[0]}
     web, grpc = _free_port(), _free_port()
-    env = dict(os.environ, XDG_CONFIG_HOME=str(tmp_path / "cfg"))
-    subprocess.run([sys.executable, "-m", "rerun", "analytics", "disable"], env=env,
-                   capture_output=True, timeout=60, check=False)
+    env = dict(os.environ, XDG_CONFIG_HOME=str(rerun_config))
     server = subprocess.Popen(
         [sys.executable, "-m", "burnout", "replay", *files,
          "--scenario", "case5", "--serve", "--web-port", str(web),
@@ -163,25 +212,29 @@ def test_served_overlay_draws_traces_in_a_browser(tmp_path, files, colours):
         else:
             pytest.fail("the web viewer did not come up within 150 s")
         # The viewer compiles its WebAssembly and then streams the recording: screenshot
-        # every 2 s until the traces are drawn (or the time is up); the check is on the
-        # last screenshot.
-        shots = _screenshots(web_viewer_url(web, grpc), tmp_path)
-        counts, loaded = tuple(0 for _ in colours), False
+        # every SHOT_INTERVAL_S until the traces are drawn (or the time is up); the check
+        # is on the last screenshot.
+        shots = browser.screenshots(web_viewer_url(web, grpc), tmp_path)
+        counts, img = tuple(0 for _ in colours), None
         try:
             for img in shots:
-                loaded = _loaded(img)
                 plot = img[40:-60, : int(img.shape[1] * 0.6)]  # the time-series panels
                 counts = tuple(_color_pixels(plot, palette[c]) for c in colours)
                 if min(counts) > 500:
                     break
         finally:
-            shots.close()  # stops the browser
-        assert loaded, f"the viewer never left its loading page in {LOAD_TIMEOUT_S:g} s"
+            shots.close()  # closes the tab
+        assert img is not None and _loaded(img), (
+            f"the viewer never left its loading page in {LOAD_TIMEOUT_S:g} s")
         assert min(counts) > 500, dict(zip(colours, counts, strict=True))
     finally:
         server.terminate()
         server.wait(timeout=30)
     # Stopping `burnout replay --serve` stops the viewer server too (it is a child of a
-    # child): the web port is free again.
+    # child): the web port is free again. SO_REUSEADDR lets the probe past the server's
+    # side of the browser's connections left in TIME_WAIT (the shared browser keeps its
+    # connections until the module ends), never past a socket still listening there.
     with socket.socket() as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         probe.bind(("127.0.0.1", web))
+        probe.listen()
