@@ -18,6 +18,7 @@ import ast
 import dataclasses
 import socket
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -183,10 +184,24 @@ class Station:
                 1, 1, m2.MAV_DATA_STREAM_ALL, 2, 1))),
         ]
 
-    def receive(self, vehicle: MavlinkVehicle, seconds: float) -> list:
-        out = []
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
+    def receive(self, vehicle: MavlinkVehicle, done: Callable[[list], bool],
+                timeout_s: float = 10.0) -> list:
+        """Service the vehicle and read its answers until `done(answers so far)` (an
+        event: the frame was handled); `timeout_s` only bounds a vehicle that never
+        handles it, and the caller's assertion then fails."""
+        # What is still queued answers earlier frames (the vehicle runs only in the
+        # service() calls below): dropped, so that only this frame's answers count.
+        self.sock.setblocking(False)
+        try:
+            while self.sock.recv(65536):
+                pass
+        except BlockingIOError:
+            pass
+        finally:
+            self.sock.settimeout(0.02)
+        out: list = []
+        end = time.monotonic() + timeout_s
+        while not done(out) and time.monotonic() < end:
             vehicle.service()
             try:
                 data = self.sock.recv(65536)
@@ -226,6 +241,10 @@ def state_of(v: MavlinkVehicle) -> str:
     return repr((sorted(v.scenario_values.items()), sorted(v.rates.items())))
 
 
+# The answer a write gets, accepted or refused: the value in force, or the ack.
+_ANSWER = {"PARAM_SET": "PARAM_VALUE", "COMMAND_LONG": "COMMAND_ACK"}
+
+
 def _refused(v: MavlinkVehicle, station: Station, frames: list[tuple[str, bytes]]) -> None:
     """Every frame is answered (PARAM_VALUE with the value in force, or a DENIED ack)
     and the vehicle is exactly as before."""
@@ -233,7 +252,11 @@ def _refused(v: MavlinkVehicle, station: Station, frames: list[tuple[str, bytes]
     for name, frame in frames:
         refused = v.refused
         station.send(frame)
-        msgs = station.receive(v, 0.2)
+        # Handled once the vehicle counted the refusal and sent the answer the frame asks
+        # for; anything else it does with the frame comes in the same service() call.
+        msgs = station.receive(v, lambda got, name=name, refused=refused: (
+            v.refused > refused and (name not in _ANSWER or any(
+                m.get_type() == _ANSWER[name] for m in got))))
         assert state_of(v) == before, f"{name} changed the vehicle"
         assert v.refused == refused + 1, f"{name} was not refused (refused={v.refused})"
         if name == "PARAM_SET":
@@ -247,7 +270,7 @@ def _accepted(v: MavlinkVehicle, station: Station, frames: list[tuple[str, bytes
     for name, frame in frames:
         before = state_of(v)
         station.send(frame)
-        station.receive(v, 0.2)
+        station.receive(v, lambda _got, before=before: state_of(v) != before)
         assert state_of(v) != before, f"signed {name} did not apply"
         v.scenario_values.update(SCENARIO)
         v.rates = dict(v.defaults)
@@ -264,8 +287,11 @@ def test_signing_refuses_unsigned_wrong_key_and_mavlink1(signed):
     # Reads stay open unsigned: a ground station may look without being able to touch.
     reader = signed.station()
     reader.send(reader.frame(reader.mav.param_request_read_encode(1, 1, b"DAMPING_SCALE", -1)))
-    msgs = reader.receive(v, 0.2)
-    assert any(m.get_type() == "PARAM_VALUE" and m.param_id == "DAMPING_SCALE" for m in msgs)
+    def damping_value(msgs: list) -> bool:
+        return any(m.get_type() == "PARAM_VALUE" and m.param_id == "DAMPING_SCALE"
+                   for m in msgs)
+
+    assert damping_value(reader.receive(v, damping_value))
     # The control: the same writes, correctly signed, do change the vehicle.
     good = signed.station(key=KEY)
     _accepted(v, good, good.writes())
