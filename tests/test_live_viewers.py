@@ -55,9 +55,12 @@ async def _client(port: int, want: dict[str, int]) -> tuple[dict, dict[str, list
     # foxglove-sdk's server speaks the protocol under its current name, foxglove.sdk.v1
     # (the same messages as foxglove.websocket.v1): clients offer both, as Foxglove and
     # Lichtblick do
+    # close_timeout: the server does not answer the client's close frame while the run
+    # goes on (the client then waited websockets' default 10 s at the end of every
+    # test); what is checked is all received before the close.
     async with websockets.connect(f"ws://127.0.0.1:{port}",
                                   subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
-                                  max_size=None) as ws:
+                                  max_size=None, close_timeout=0.5) as ws:
         assert ws.subprotocol == "foxglove.sdk.v1"
         channels: dict[int, dict] = {}
         subs: dict[int, str] = {}
