@@ -10,6 +10,7 @@ import math
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 import textwrap
@@ -297,11 +298,11 @@ def test_parent_killed_right_after_start_leaves_a_valid_file(tmp_path):
     assert _wait_valid(tmp_path / "r.mcap") >= 0
 
 
-def _run(tmp_path: Path) -> subprocess.Popen:
+def _run(tmp_path: Path, *extra: str) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     return subprocess.Popen(
         [sys.executable, "-m", "burnout", "run", "--speed", "max", "--duration", "30",
-         "--no-mavlink", "--mcap", str(tmp_path / "x.mcap")],
+         "--no-mavlink", "--mcap", str(tmp_path / "x.mcap"), *extra],
         cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
         start_new_session=True)
 
@@ -319,15 +320,17 @@ def test_sigterm_right_after_start_never_leaves_an_invalid_file(tmp_path):
 
 @pytest.mark.slow
 def test_sigterm_after_the_first_output_leaves_a_valid_file(tmp_path):
-    proc = _run(tmp_path)
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(30)  # bounds a run that never starts; the count below decides
+    proc = _run(tmp_path, "--udp", f"127.0.0.1:{rx.getsockname()[1]}")
     try:
-        # The run is under way at its first status line ("t= ... samples=N"), after the
-        # start line (printed before the first sample since the start-up became lazy).
-        line = b""
-        for line in iter(proc.stderr.readline, b""):
-            if line.startswith(b"burnout: t="):
-                break
-        assert line.startswith(b"burnout: t="), "no status line"
+        # The run is under way, its samples going out (one plain-UDP datagram each): the
+        # signal after the 2000th received. (Its first status line, the signal before,
+        # comes only after 5 s when stderr is not a terminal.)
+        for _ in range(2000):
+            rx.recv(2048)
         proc.send_signal(signal.SIGTERM)
         rest: list[bytes] = []
         t = threading.Thread(target=lambda: rest.append(proc.stderr.read()))
@@ -336,6 +339,7 @@ def test_sigterm_after_the_first_output_leaves_a_valid_file(tmp_path):
         t.join()
     finally:
         proc.kill()
+        rx.close()
     assert rc == 0, rest
     # Nothing recorded is lost: the file holds every message the summary counted.
     said = re.search(rb"MCAP: \S+ \((\d+) messages\)", rest[0])
