@@ -122,10 +122,14 @@ class Gcs:
         got: dict[int, tuple[str, float]] = {}
         count = None
         end = time.monotonic() + TIMEOUT
+        pending, self.backlog = self.backlog, []
+        # Until every index of the count is in (an event), not in windows of fixed length.
         while time.monotonic() < end and (count is None or len(got) < count):
-            for m in self.collect(0.1, lambda m: m.get_type() == "PARAM_VALUE"):
-                count = m.param_count
-                got[m.param_index] = (m.param_id, m.param_value)
+            msgs, pending = pending or self._read(), []
+            for m in msgs:
+                if m.get_type() == "PARAM_VALUE":
+                    count = m.param_count
+                    got[m.param_index] = (m.param_id, m.param_value)
         assert count is not None and len(got) == count, "parameter download incomplete"
         return {name: value for name, value in got.values()}
 
@@ -235,7 +239,10 @@ def test_ground_station_session(session, kind):
     assert hb.type == m2.MAV_TYPE_ROCKET
     assert hb.autopilot == m2.MAV_AUTOPILOT_GENERIC
     assert hb.system_status in (m2.MAV_STATE_BOOT, m2.MAV_STATE_ACTIVE)
-    hb = g.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.system_status != m2.MAV_STATE_BOOT)
+    if hb.system_status == m2.MAV_STATE_BOOT:  # else the first seen is already the one
+        # (heartbeats come at 1 Hz: waiting for a second one cost a second per session)
+        hb = g.wait_for(lambda m: m.get_type() == "HEARTBEAT"
+                        and m.system_status != m2.MAV_STATE_BOOT)
     assert hb.system_status == m2.MAV_STATE_ACTIVE
     assert b"".join(g.raw)[:1] == b"\xfd"  # MAVLink 2 by default
 
