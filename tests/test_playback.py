@@ -46,7 +46,7 @@ def _receiver() -> tuple[socket.socket, list[tuple[float, bytes]], threading.Eve
 
 
 @pytest.mark.slow
-def test_mcap_frames_played_back_byte_for_byte_at_their_spacing(tmp_path):
+def test_mcap_frames_played_back_byte_for_byte_at_their_spacing(tmp_path, capsys):
     """A 1 s run recorded to MCAP (its /mavlink/frames channel holds each frame as sent),
     played to a UDP socket at real speed: the datagrams are those frames, in order, byte
     for byte (the recorder's copy is independent of the player), and their arrival times
@@ -55,9 +55,10 @@ def test_mcap_frames_played_back_byte_for_byte_at_their_spacing(tmp_path):
     4.7 ms late in median; a player that ignored the spacing would be off by the whole
     span, and the span check holds it to 50 ms)."""
     mcap = tmp_path / "run.mcap"
-    rec = subprocess.run([sys.executable, "-m", "burnout", "run", "--duration", "1",
-                          "--speed", "max", "--mavlink", "udpout:127.0.0.1:9", "--mcap",
-                          str(mcap)], capture_output=True, text=True, timeout=120)
+    # The recording in this process (not what is checked); the player in its own, so
+    # that its pacing shares no interpreter with the receiver below.
+    rec = burnout(capsys, "run", "--duration", "1", "--speed", "max", "--mavlink",
+                  "udpout:127.0.0.1:9", "--mcap", str(mcap))
     assert rec.returncode == 0, rec.stderr
     recorded = [(t / 1e9, base64.b64decode(m["data"]))
                 for _topic, t, m in read_messages(mcap, topics=["/mavlink/frames"])]
