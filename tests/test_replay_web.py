@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import socket
@@ -137,7 +138,8 @@ class Browser:
                 yield (mpimg.imread(io.BytesIO(png), format="png") * 255).astype(np.uint8)
         finally:
             ws.close()
-            self._json(f"close/{tab['id']}")
+            with contextlib.suppress(OSError):  # a browser gone already fails the test
+                self._json(f"close/{tab['id']}")
 
     def close(self) -> None:
         import asyncio

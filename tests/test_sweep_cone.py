@@ -31,22 +31,33 @@ CONE_TOL_DEG = 1e-4
 GROWTH_TOL_PER_S = 1e-5
 
 
+def _dispersed_case5():
+    return sweep_of("case5", ["restoring_scale=normal(1,0.1)", "damping_scale=normal(1,0.1)",
+                              "roll_rate_scale=normal(1,0.05)"], 4, duration=30.0, seed=5)
+
+
+@pytest.fixture(scope="module")
+def single_run_cones(nitehawk) -> list:
+    """exo_cone_of(simulate(scenario)) of each run of the sweep below: the reference of
+    both methods, computed once (it depends on neither)."""
+    spec = _dispersed_case5()
+    return [exo_cone_of(simulate(run_scenario(spec, k), vehicle=nitehawk).observation,
+                        nitehawk.ixx_kg_m2, nitehawk.iyy_kg_m2) for k in range(spec.n)]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("method", ["fast", "exact"])
-def test_sweep_exo_cone_equals_the_single_run_path(nitehawk, method):
+def test_sweep_exo_cone_equals_the_single_run_path(nitehawk, single_run_cones, method):
     """Four case5 runs to 30 s (vacuum at about 24.5 s) with the restoring, damping and
     roll-rate scales dispersed: every run reaches vacuum and each exo-cone column equals
     exo_cone_of(simulate(scenario)) within the tolerances above. The cones differ from
     run to run by far more than the tolerance, so a wrong run order or a shared
     coefficient would show."""
-    spec = sweep_of("case5", ["restoring_scale=normal(1,0.1)", "damping_scale=normal(1,0.1)",
-                              "roll_rate_scale=normal(1,0.05)"], 4, duration=30.0, seed=5)
+    spec = _dispersed_case5()
     res = run_chunk(spec, nitehawk, range(spec.n), method=method)
     cones = []
-    for k in range(spec.n):
-        sc = run_scenario(spec, k)
-        ref = exo_cone_of(simulate(sc, vehicle=nitehawk).observation,
-                          nitehawk.ixx_kg_m2, nitehawk.iyy_kg_m2)
+    assert len(single_run_cones) == spec.n
+    for k, ref in enumerate(single_run_cones):
         assert ref.reached and res.vacuum_reached[k] == 1.0
         assert abs(res.exo_cone_deg[k] - ref.cone_deg) <= CONE_TOL_DEG
         assert abs(res.paper_extrapolation_deg[k] - ref.paper_extrapolation_deg) <= CONE_TOL_DEG
