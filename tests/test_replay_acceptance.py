@@ -19,6 +19,7 @@ csv module or numpy on the text), and the offset the unmutated run finds.
 
 from __future__ import annotations
 
+import functools
 import json
 import struct
 import subprocess
@@ -86,10 +87,15 @@ def sim_npz(tmp_path_factory) -> Path:
     return p
 
 
+@functools.cache
+def _cats_lines() -> tuple[str, ...]:
+    return tuple(CATS_LOG.read_text().splitlines())  # read once for the module's tests
+
+
 def _cats_text() -> tuple[str, list[str]]:
-    text = CATS_LOG.read_text()
-    lines = text.splitlines()
-    return lines[0], lines[1:]
+    """The real log's header and rows (a fresh list each call: tests damage rows)."""
+    lines = _cats_lines()
+    return lines[0], list(lines[1:])
 
 
 def _write(path: Path, header: str, rows: list[str], newline_at_end: bool = True) -> Path:
@@ -110,8 +116,12 @@ def _offset(out: dict) -> float:
 # ----- corrupt timestamps -----------------------------------------------------------------
 
 
+@functools.cache
 def _cats_arrays() -> tuple[np.ndarray, np.ndarray]:
+    """The real log's time and six IMU columns, parsed once by numpy for the module's
+    tests (read-only: a test that changed them in place would change the others')."""
     data = np.loadtxt(CATS_LOG, delimiter=",", skiprows=1, usecols=(0, 2, 3, 4, 5, 6, 7))
+    data.setflags(write=False)
     return data[:, 0], data[:, 1:]
 
 
