@@ -158,6 +158,52 @@ class ModalCoupling:
             b[:, ry] += (force * np.sin(a))[:, None] * self.payload.shape
             b[:, rz] += (-force * np.cos(a))[:, None] * self.payload.shape
 
+    def affine_parts(self, c: Coefficients,
+                     layout: Layout) -> tuple[Array, list[tuple[Array, Array]]]:
+        """What `contribute` adds, as a constant (d+1, d+1) matrix and (values (n,),
+        matrix (d+1, d+1)) pairs: the scalar functions of time (thrust, normal force per
+        rad, the payload's centrifugal force) times constant matrices. The same entries
+        as `contribute` up to rounding (`sim.model.AffineMatrices`)."""
+        m, d = self.per_plane, layout.dim
+        y0, r0 = layout.modal.start, layout.modal_rate.start
+        qy, qz = slice(y0, y0 + m), slice(y0 + m, y0 + 2 * m)
+        ry, rz = slice(r0, r0 + m), slice(r0 + m, r0 + 2 * m)
+        w2, w3 = layout.pitch_rate, layout.yaw_rate
+        w = self.omega_rad_s
+        constant = np.zeros((d + 1, d + 1))
+        for q, r in ((y0, r0), (y0 + m, r0 + m)):
+            for k in range(m):
+                constant[q + k, r + k] = 1.0
+                constant[r + k, q + k] = -(w[k] ** 2)
+                constant[r + k, r + k] = -2.0 * self.damping_ratio * w[k]
+        aero_kj = sum(f * np.outer(s.shape, s.slope)
+                      for f, s in zip(self.load_fractions, self.loads, strict=True))
+        aero_k = sum(f * s.shape for f, s in zip(self.load_fractions, self.loads, strict=True))
+        aero_j = sum(f * s.xi_m * s.slope
+                     for f, s in zip(self.load_fractions, self.loads, strict=True))
+        thrust_j = self.tail.shape + self.nozzle_arm_m * self.tail.slope
+        by_thrust = np.zeros((d + 1, d + 1))
+        by_thrust[ry, qy] = by_thrust[rz, qz] = np.outer(self.tail.shape, self.tail.slope)
+        by_thrust[w2, qz] = thrust_j / self.iyy_kg_m2
+        by_thrust[w3, qy] = -thrust_j / self.izz_kg_m2
+        by_normal = np.zeros((d + 1, d + 1))
+        by_normal[ry, layout.yaw] = aero_k
+        by_normal[rz, layout.pitch] = -aero_k
+        if self.aero_feedback:
+            by_normal[ry, qy] = by_normal[rz, qz] = aero_kj
+            by_normal[w2, qz] = -aero_j / self.iyy_kg_m2
+            by_normal[w3, qy] = aero_j / self.izz_kg_m2
+        functions = [(c.thrust_n, by_thrust), (c.stiffness_n_m_rad / self.static_margin_m,
+                                               by_normal)]
+        if self.mass_offset_kg_m:
+            force = self.mass_offset_kg_m * c.roll_rate_rad_s**2
+            a = c.roll_angle_rad + self.mass_offset_angle_rad
+            for sign, trig, rows in ((1.0, np.sin, ry), (-1.0, np.cos, rz)):
+                basis = np.zeros((d + 1, d + 1))
+                basis[rows, d] = sign * self.payload.shape
+                functions.append((force * trig(a), basis))
+        return constant, functions
+
     def station_motion(self, x: Array, xdot: Array, layout: Layout) -> dict[str, Array]:
         """Elastic additions at the instrument stations: pitch and yaw rate at the gyro
         (rad/s, aeroballistic frame) and lateral acceleration at the accelerometer (m/s^2)."""

@@ -48,7 +48,7 @@ from sim.magnus import balancing_scale as balancing_scale
 from sim.magnus import expm_action as expm_action
 from sim.magnus import gauss_times as gauss_times
 from sim.model import AttitudeModel, Layout, Observation
-from sim.structured import CHUNK_STEPS, integrate_samples
+from sim.structured import CHUNK_STEPS, structured_solution
 
 EXACT_CHUNK_STEPS = 20000  # the exact route's chunk (its maps: 8 (m+1)^2 bytes a step)
 
@@ -326,9 +326,9 @@ def integrate(
     sub = substeps or substeps_for(dt)
     t = cast(Array, np.arange(n_samples + 1) * dt)
     if method == "structured":
-        states = integrate_samples(model, n_samples, sub, dt / sub,
-                                   chunk_steps or CHUNK_STEPS)
-        return AttitudeSolution(model, t, states, model.observe(t, states))
+        states, observation = structured_solution(model, n_samples, sub, dt / sub,
+                                                  chunk_steps or CHUNK_STEPS)
+        return AttitudeSolution(model, t, states, observation)
     per_chunk = max(1, (chunk_steps or EXACT_CHUNK_STEPS) // sub)
     z = initial_augmented(model)
     states = np.empty((n_samples + 1, model.layout.dim))

@@ -193,7 +193,7 @@ def expm_lean(X: Array) -> Array:
 _THETA_ACTION = {m: (math.factorial(m + 1) * 2.0**-53) ** (1.0 / (m + 1)) for m in range(4, 41)}
 
 
-def _taylor_plan(norm: float) -> tuple[int, int]:
+def taylor_plan(norm: float) -> tuple[int, int]:
     """(degree m, pieces s) for exp(Y) v as s Taylor polynomials of Y/s: the first
     neglected term (norm/s)^(m+1)/(m+1)! below 2^-53, with the fewest products s m."""
     best = (math.inf, 4, 1)
@@ -214,7 +214,7 @@ def expm_action(omega: Array, z: Array, norm: float, bufs: tuple[Array, ...] = (
     faster for these 5x5 and 13x13 matrices than a stacked matmul (measured). The terms
     and the sum go to reused buffers (`bufs`: three arrays like z, none of them z; the
     result is the third): see `magnus_omega` on why."""
-    degree, pieces = _taylor_plan(norm)
+    degree, pieces = taylor_plan(norm)
     Y = omega * (1.0 / pieces) if pieces > 1 else omega
     t0, t1, acc = bufs or (np.empty_like(z), np.empty_like(z), np.empty_like(z))
     for _ in range(pieces):

@@ -118,6 +118,25 @@ _OBSERVATION_NAMES = tuple(f.name for f in fields(Observation))
 
 
 @dataclass(frozen=True)
+class AffineMatrices:
+    """Augmented matrices X(t) = constant + sum_k values[k] basis[k] on n times.
+
+    constant (d+1, d+1) and basis (K, d+1, d+1) are fixed matrices (SI units of the
+    entries they scale), values (K, n) the scalar functions of time (tables
+    interpolated) that scale them: the model's few time-varying coefficients, where
+    most of the dense matrices are constant or zero.
+    """
+
+    constant: Array
+    basis: Array
+    values: Array
+
+    def dense(self) -> Array:
+        """The matrices (n, d+1, d+1) (for checks; the batch path never forms them)."""
+        return self.constant + np.einsum("kn,kij->nij", self.values, self.basis)
+
+
+@dataclass(frozen=True)
 class AttitudeModel:
     """The assembled model of one vehicle in one scenario.
 
@@ -158,13 +177,10 @@ class AttitudeModel:
         """[[A, b], [0, 0]] (n, d+1, d+1): the system on the augmented state (x, 1)."""
         return self._assemble(self.coefficients(t_s))
 
-    def _assemble(self, c: Coefficients) -> Array:
-        lay, v = self.layout, self.vehicle
-        n, d = c.t_s.size, lay.dim
-        X = np.zeros((n, d + 1, d + 1))
-        A = X[:, :d, :d]  # views: filling them fills X
-        b = X[:, :d, d]
-        i2, i3, w2, w3 = lay.pitch, lay.yaw, lay.pitch_rate, lay.yaw_rate
+    def _rigid_scalars(self, c: Coefficients) -> tuple[Array, Array, Array, Array, Array]:
+        """Pitch and yaw stiffness (N m/rad), moments M2, M3 (N m) and the gyroscopic
+        Ixx p (kg m^2/s) on the times of `c`: what the rigid rows are made of."""
+        n = c.t_s.size
         k2 = -c.stiffness_n_m_rad
         k3 = -c.stiffness_n_m_rad
         m2 = np.zeros(n)
@@ -177,7 +193,16 @@ class AttitudeModel:
             mm2, mm3 = term.moment(c)
             m2 = m2 + mm2
             m3 = m3 + mm3
-        gyro = v.ixx_kg_m2 * c.roll_rate_rad_s
+        return k2, k3, m2, m3, self.vehicle.ixx_kg_m2 * c.roll_rate_rad_s
+
+    def _assemble(self, c: Coefficients) -> Array:
+        lay, v = self.layout, self.vehicle
+        n, d = c.t_s.size, lay.dim
+        X = np.zeros((n, d + 1, d + 1))
+        A = X[:, :d, :d]  # views: filling them fills X
+        b = X[:, :d, d]
+        i2, i3, w2, w3 = lay.pitch, lay.yaw, lay.pitch_rate, lay.yaw_rate
+        k2, k3, m2, m3, gyro = self._rigid_scalars(c)
         A[:, i2, w2] = 1.0
         A[:, i3, w3] = 1.0
         A[:, w2, i2] = k2 / v.iyy_kg_m2
@@ -191,6 +216,42 @@ class AttitudeModel:
         if self.elastic is not None:
             self.elastic.contribute(c, A, b, lay)
         return X
+
+    def affine_matrices(self, c: Coefficients) -> AffineMatrices | None:
+        """The augmented matrices on the times of `c` as a constant matrix plus a few
+        scalar functions of time times constant matrices (`AffineMatrices`): the same
+        entries as `augmented_matrices` up to rounding, without forming n dense ones.
+        None when the elastic coupling has no such form (no `affine_parts`)."""
+        lay, v = self.layout, self.vehicle
+        d = lay.dim
+        constant = np.zeros((d + 1, d + 1))
+        functions: list[tuple[Array, Array]] = []
+        i2, i3, w2, w3 = lay.pitch, lay.yaw, lay.pitch_rate, lay.yaw_rate
+        k2, k3, m2, m3, gyro = self._rigid_scalars(c)
+        constant[i2, w2] = 1.0
+        constant[i3, w3] = 1.0
+        # One entry each, with the values _assemble writes there (so the same numbers).
+        for (row, col), value in (
+                ((w2, i2), k2 / v.iyy_kg_m2), ((w2, w2), -c.damping_n_m_s_rad / v.iyy_kg_m2),
+                ((w2, w3), -gyro / v.iyy_kg_m2), ((w3, i3), k3 / v.izz_kg_m2),
+                ((w3, w3), -c.damping_n_m_s_rad / v.izz_kg_m2), ((w3, w2), gyro / v.izz_kg_m2),
+                ((w2, d), m2 / v.iyy_kg_m2), ((w3, d), m3 / v.izz_kg_m2)):
+            unit = np.zeros((d + 1, d + 1))
+            unit[row, col] = 1.0
+            functions.append((np.broadcast_to(value, c.t_s.shape), unit))
+        if self.elastic is not None:
+            parts = getattr(self.elastic, "affine_parts", None)
+            if parts is None:
+                return None
+            elastic_constant, elastic_functions = parts(c, lay)
+            constant += elastic_constant
+            functions.extend(elastic_functions)
+        kept = [(f, B) for f, B in functions if np.any(f != 0)]  # terms absent here
+        if not kept:
+            return AffineMatrices(constant, np.zeros((0, d + 1, d + 1)),
+                                  np.zeros((0, c.t_s.size)))
+        return AffineMatrices(constant, np.stack([B for _, B in kept]),
+                              np.stack([np.asarray(f, dtype=float) for f, _ in kept]))
 
     def derivative(self, t_s: float, x: ArrayLike) -> Array:
         """x' at one time: the right-hand side for general-purpose ODE solvers."""
@@ -220,14 +281,23 @@ class AttitudeModel:
                 el, "initial_scale", 1.0)
         return x
 
-    def observe(self, t_s: ArrayLike, states: ArrayLike) -> Observation:
-        """Named quantities from states (shape (n, d)) at times `t_s` (shape (n,))."""
+    def observe(self, t_s: ArrayLike, states: ArrayLike, *,
+                coefficients: Coefficients | None = None,
+                derivatives: Array | None = None) -> Observation:
+        """Named quantities from states (shape (n, d)) at times `t_s` (shape (n,)).
+
+        `coefficients` (this model's on `t_s`) and `derivatives` (x' of the states,
+        (n, d)) may be handed in by a caller that has them (the structured batch path),
+        instead of computed here from the dense matrices."""
         t = np.atleast_1d(np.asarray(t_s, dtype=float))
         x = np.atleast_2d(np.asarray(states, dtype=float))
-        c = self.coefficients(t)
-        X = self._assemble(c)
-        d = self.layout.dim
-        xdot = np.einsum("nij,nj->ni", X[:, :d, :d], x) + X[:, :d, d]
+        c = self.coefficients(t) if coefficients is None else coefficients
+        if derivatives is None:
+            X = self._assemble(c)
+            d = self.layout.dim
+            xdot = np.einsum("nij,nj->ni", X[:, :d, :d], x) + X[:, :d, d]
+        else:
+            xdot = np.atleast_2d(np.asarray(derivatives, dtype=float))
         lay, v = self.layout, self.vehicle
         r2, r3 = x[:, lay.pitch], x[:, lay.yaw]
         w2, w3 = x[:, lay.pitch_rate], x[:, lay.yaw_rate]

@@ -41,8 +41,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.layout import Layout
-from sim.magnus import _C1, _C2, _COMM, balance_ratio, expm_lean, magnus_omega, taylor_degree
-from sim.model import AttitudeModel
+from sim.magnus import (
+    _C1,
+    _C2,
+    _COMM,
+    balance_ratio,
+    expm_lean,
+    magnus_omega,
+    taylor_degree,
+    taylor_plan,
+)
+from sim.model import AttitudeModel, Observation
 
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]
@@ -225,6 +234,137 @@ def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
             u = np.einsum("ijn,jn->in", o_rr, u)
     out[:, modal] = chain_constant(E_K, w.T, z0[modal])
     return out
+
+
+Sparse = tuple[Index, Index, Index, Array]  # CSR-like lists of `sim.structured_kernel`
+
+
+def _sparse_blocks(basis: Array, rows: Index, cols: Index) -> Sparse:
+    """The basis matrices restricted to rows x cols as one list of nonzeros: pointers
+    (K+1,) into block-row, block-column and value arrays."""
+    block = basis[:, rows[:, None], cols[None, :]]
+    k, a, b = np.nonzero(block)
+    ptr = np.searchsorted(k, np.arange(basis.shape[0] + 1)).astype(np.int64)
+    return ptr, a.astype(np.int64), b.astype(np.int64), block[k, a, b]
+
+
+def _csr(pattern: Array) -> tuple[Index, Index]:
+    """Row pointers and column indices of a boolean (n, n) pattern."""
+    rows, cols = np.nonzero(pattern)
+    return (np.searchsorted(rows, np.arange(pattern.shape[0] + 1)).astype(np.int64),
+            cols.astype(np.int64))
+
+
+def _balanced_norm(M: Array) -> float:
+    """The 1-norm of the balanced M, the largest |entries| of a batch of matrices: it
+    bounds each one's balanced norm."""
+    return float(np.max(np.sum(M * balance_ratio(M), axis=0)))
+
+
+class _ModalPlan:
+    """e^K and the phi-functions of the modal exponent K on one sparse pattern, for the
+    kernel (one K per run: the structure's), cached by K and the number of terms."""
+
+    def __init__(self) -> None:
+        self._phis = _PhiCache()
+        self._key: tuple[bytes, int] | None = None
+        self._value: tuple[Index, Index, Array, Array] | None = None
+
+    def get(self, K: Array, count: int) -> tuple[Index, Index, Array, Array]:
+        key = (K.tobytes(), count)
+        if self._key != key or self._value is None:
+            E, phi = self._phis.get(K, count)
+            ptr, idx = _csr((E != 0) | np.any(phi != 0, axis=0))
+            rows = np.repeat(np.arange(E.shape[0]), np.diff(ptr))
+            self._key = key
+            self._value = (ptr, idx, E[rows, idx].copy(), np.ascontiguousarray(phi[:, rows, idx]))
+        return self._value
+
+
+def _kernel_samples(model: AttitudeModel, n_samples: int, substeps: int, h_s: float,
+                    chunk_steps: int) -> Array | None:
+    """`integrate_samples` by the compiled kernel from the model's affine form, or None
+    when the model has no affine form (its elastic coupling gives none)."""
+    from sim import structured_kernel as kernel
+
+    rigid, modal = state_blocks(model.layout)
+    m, nm = model.layout.dim + 1, modal.size
+    every = np.arange(m, dtype=np.int64)
+    z = np.append(model.initial_state(), 1.0)
+    out = np.empty((n_samples + 1, m - 1))
+    out[0] = z[:-1]
+    plan = _ModalPlan()
+    n_steps = n_samples * substeps
+    for a in range(0, n_steps, chunk_steps):
+        c = min(chunk_steps, n_steps - a)
+        t0 = np.arange(a, a + c) * h_s
+        aff = model.affine_matrices(model.coefficients(
+            np.concatenate([t0 + _C1 * h_s, t0 + _C2 * h_s])))
+        if aff is None:
+            return None
+        B, C = aff.basis, aff.constant
+        F1, F2 = np.ascontiguousarray(aff.values[:, :c]), np.ascontiguousarray(aff.values[:, c:])
+        # The functions that write the rigid rows' modal columns or the modal block: where
+        # they vanish at both nodes, the step is block lower triangular (exactly).
+        coupling = (B[:, rigid[:, None], modal[None, :]].any(axis=(1, 2))
+                    | B[:, modal[:, None], modal[None, :]].any(axis=(1, 2)))
+        triangular = ~(np.any(F1[coupling] != 0, axis=0) | np.any(F2[coupling] != 0, axis=0))
+        if C[np.ix_(rigid, modal)].any():
+            triangular[:] = False
+        full_at = (np.cumsum(~triangular) - 1).astype(np.int64)
+        om_rr = np.empty((c, kernel.NR, kernel.NR))
+        om_mr = np.empty((c, nm, kernel.NR))
+        om_full = np.empty((int(full_at[-1]) + 1, m, m))
+        Amm = np.ascontiguousarray(C[np.ix_(modal, modal)])
+        max_rr, max_full = np.zeros((kernel.NR, kernel.NR)), np.zeros((m, m))
+        kernel.omegas(triangular, h_s, C[np.ix_(rigid, rigid)], *_sparse_blocks(B, rigid, rigid),
+                      C[np.ix_(modal, rigid)], *_sparse_blocks(B, modal, rigid), Amm,
+                      C, *_sparse_blocks(B, every, every), F1, F2, om_rr, om_mr, om_full,
+                      full_at, max_rr, max_full)
+        rigid_degree = rigid_pieces = phi_terms = full_degree = full_pieces = 1
+        e_ptr, e_idx = np.zeros(nm + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        e_val, phi_val = np.zeros(0), np.zeros((1, 0))
+        if triangular.any():
+            norm = _balanced_norm(max_rr)
+            rigid_degree, rigid_pieces = taylor_plan(norm)
+            # The first term left out, phi_(p+2) Omega_mr Omega_rr^(p+1) z_r, is below
+            # norm^(p+1)/(p+1)! of the kept ones' scale (||phi_j|| <= e^||K|| / j!).
+            phi_terms = taylor_degree(norm) + 1
+            if nm:
+                K = (Amm + Amm) * (0.5 * h_s)  # as magnus_omega forms the modal block
+                e_ptr, e_idx, e_val, phi_val = plan.get(K, phi_terms)
+        if om_full.shape[0]:
+            full_degree, full_pieces = taylor_plan(_balanced_norm(max_full))
+        kernel.chain(triangular, full_at, z, rigid, modal, om_rr, om_mr, om_full,
+                     rigid_degree, rigid_pieces, phi_terms, e_ptr, e_idx, e_val, phi_val,
+                     full_degree, full_pieces, substeps, a, out)
+    return out
+
+
+def structured_solution(model: AttitudeModel, n_samples: int, substeps: int, h_s: float,
+                        chunk_steps: int = CHUNK_STEPS) -> tuple[Array, Observation]:
+    """States (n_samples+1, d) at every `substeps`-th Magnus step of length `h_s` (s)
+    from the model's initial state, and their observation: by the compiled kernel from
+    the model's affine form where numba and the form are there, else by
+    `integrate_samples`. The observation's accelerations come from the same affine
+    form at the sample times (no dense matrices)."""
+    from sim import structured_kernel
+
+    t = np.arange(n_samples + 1) * (h_s * substeps)
+    states = None
+    if structured_kernel.COMPILED:
+        states = _kernel_samples(model, n_samples, substeps, h_s, chunk_steps)
+    if states is None:
+        states = integrate_samples(model, n_samples, substeps, h_s, chunk_steps)
+        return states, model.observe(t, states)
+    c = model.coefficients(t)
+    aff = model.affine_matrices(c)
+    assert aff is not None  # the kernel ran on it
+    d = model.layout.dim
+    xdot = np.empty_like(states)
+    structured_kernel.derivatives(states, aff.constant, *_sparse_blocks(
+        aff.basis, np.arange(d), np.arange(d + 1)), aff.values, xdot)
+    return states, model.observe(t, states, coefficients=c, derivatives=xdot)
 
 
 def integrate_samples(model: AttitudeModel, n_samples: int, substeps: int, h_s: float,
