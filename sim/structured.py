@@ -313,7 +313,7 @@ def _kernel_samples(model: AttitudeModel, n_samples: int, substeps: int, h_s: fl
             triangular[:] = False
         full_at = (np.cumsum(~triangular) - 1).astype(np.int64)
         om_rr = np.empty((c, kernel.NR, kernel.NR))
-        om_mr = np.empty((c, nm, kernel.NR))
+        om_mr = np.empty((nm, kernel.NR, c))  # steps last
         om_full = np.empty((int(full_at[-1]) + 1, m, m))
         Amm = np.ascontiguousarray(C[np.ix_(modal, modal)])
         max_rr, max_full = np.zeros((kernel.NR, kernel.NR)), np.zeros((m, m))

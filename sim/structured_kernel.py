@@ -49,12 +49,22 @@ _COMM = math.sqrt(3.0) / 12.0
 @njit(cache=True)
 def _fill(out, C, ptr, idx_a, idx_b, val, F, s):
     """out = C + sum_k F[k, s] B_k, the B_k restricted to out's block (sparse lists)."""
-    out[:, :] = C
+    # Element loops: numba's slice assignment costs about 150 ns here, most of a step.
+    for i in range(C.shape[0]):
+        for j in range(C.shape[1]):
+            out[i, j] = C[i, j]
     for k in range(ptr.size - 1):
         f = F[k, s]
         if f != 0.0:
             for p in range(ptr[k], ptr[k + 1]):
                 out[idx_a[p], idx_b[p]] += f * val[p]
+
+
+@njit(cache=True)
+def _zero(out):
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            out[i, j] = 0.0
 
 
 @njit(cache=True)
@@ -72,11 +82,26 @@ def _matmul_acc(A, B, out, sign):
 
 
 @njit(cache=True)
+def _matmul_acc_nr(A, B, out, sign):
+    """`_matmul_acc` for B with the rigid block's NR columns: a fixed-length inner loop
+    (unrolled by the compiler), which is most of the triangular steps' work."""
+    n, k = A.shape
+    for i in range(n):
+        for j in range(k):
+            a = A[i, j]
+            if a != 0.0:
+                a *= sign
+                for c in range(NR):
+                    out[i, c] += a * B[j, c]
+
+
+@njit(cache=True)
 def omegas(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, Cmr, mr_ptr, mr_a, mr_b, mr_v,
            Amm, Cff, ff_ptr, ff_a, ff_b, ff_v, F1, F2, om_rr, om_mr, om_full, full_at,
            max_rr, max_full):
-    """Each step's exponent: om_rr (n, 5, 5) and om_mr (n, nm, 5) of the triangular
-    steps, om_full (n_full, m, m) of the others (full_at[s]: its row). F1, F2 (K, n):
+    """Each step's exponent: om_rr (n, 5, 5) and om_mr (nm, 5, n) of the triangular
+    steps, om_full (n_full, m, m) of the others (full_at[s]: its row); om_rr and om_full
+    transposed (the chain's products run along their rows). F1, F2 (K, n):
     the affine functions at the steps' Gauss nodes; the C* and *_ptr/_a/_b/_v: the
     constant matrix and the basis restricted to the rigid block, the coupling block and
     the whole matrix. max_rr (5, 5) and max_full (m, m), zero on entry: the largest
@@ -88,6 +113,9 @@ def omegas(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, Cmr, mr_ptr, mr_a, mr_b
     M1 = np.empty((nm, NR))
     M2 = np.empty((nm, NR))
     D = np.empty((nm, NR))
+    Wmr = np.empty((nm, NR))
+    Prr = np.empty((NR, NR))
+    Pff = np.empty((m, m))
     X1 = np.empty((m, m))
     X2 = np.empty((m, m))
     half = 0.5 * h
@@ -96,44 +124,49 @@ def omegas(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, Cmr, mr_ptr, mr_a, mr_b
         if triangular[s]:
             _fill(R1, Crr, rr_ptr, rr_a, rr_b, rr_v, F1, s)
             _fill(R2, Crr, rr_ptr, rr_a, rr_b, rr_v, F2, s)
-            o = om_rr[s]
-            o[:, :] = 0.0
-            _matmul_acc(R2, R1, o, 1.0)
-            _matmul_acc(R1, R2, o, -1.0)
+            o = Prr
+            _zero(o)
+            _matmul_acc_nr(R2, R1, o, 1.0)
+            _matmul_acc_nr(R1, R2, o, -1.0)
             for i in range(NR):
                 for j in range(NR):
-                    o[i, j] = o[i, j] * comm + (R1[i, j] + R2[i, j]) * half
-                    max_rr[i, j] = max(max_rr[i, j], abs(o[i, j]))
+                    e = o[i, j] * comm + (R1[i, j] + R2[i, j]) * half
+                    om_rr[s, j, i] = e
+                    max_rr[i, j] = max(max_rr[i, j], abs(e))
             if nm:
                 _fill(M1, Cmr, mr_ptr, mr_a, mr_b, mr_v, F1, s)
                 _fill(M2, Cmr, mr_ptr, mr_a, mr_b, mr_v, F2, s)
-                w = om_mr[s]
-                w[:, :] = 0.0
-                _matmul_acc(M2, R1, w, 1.0)
-                _matmul_acc(M1, R2, w, -1.0)
+                w = Wmr
+                _zero(w)
+                _matmul_acc_nr(M2, R1, w, 1.0)
+                _matmul_acc_nr(M1, R2, w, -1.0)
                 for i in range(nm):
                     for j in range(NR):
                         D[i, j] = M1[i, j] - M2[i, j]
-                _matmul_acc(Amm, D, w, 1.0)
+                _matmul_acc_nr(Amm, D, w, 1.0)
                 for i in range(nm):
                     for j in range(NR):
-                        w[i, j] = w[i, j] * comm + (M1[i, j] + M2[i, j]) * half
+                        om_mr[i, j, s] = w[i, j] * comm + (M1[i, j] + M2[i, j]) * half
         else:
             _fill(X1, Cff, ff_ptr, ff_a, ff_b, ff_v, F1, s)
             _fill(X2, Cff, ff_ptr, ff_a, ff_b, ff_v, F2, s)
-            o = om_full[full_at[s]]
-            o[:, :] = 0.0
+            o = Pff
+            _zero(o)
             _matmul_acc(X2, X1, o, 1.0)
             _matmul_acc(X1, X2, o, -1.0)
+            t = om_full[full_at[s]]
             for i in range(m):
                 for j in range(m):
-                    o[i, j] = o[i, j] * comm + (X1[i, j] + X2[i, j]) * half
-                    max_full[i, j] = max(max_full[i, j], abs(o[i, j]))
+                    e = o[i, j] * comm + (X1[i, j] + X2[i, j]) * half
+                    t[j, i] = e
+                    max_full[i, j] = max(max_full[i, j], abs(e))
 
 
 @njit(cache=True)
-def _taylor_action(Y, z, degree, pieces, term, nxt):
-    """z <- exp(Y) z in place: `pieces` Taylor polynomials of Y / pieces, of `degree`."""
+def _taylor_action(YT, z, degree, pieces, term, nxt):
+    """z <- exp(Y) z in place: `pieces` Taylor polynomials of Y / pieces, of `degree`.
+    YT is Y transposed: each product is a sum of Y's columns (the inner loop runs along
+    a row of YT, contiguous, and the compiler vectorises it)."""
     n = z.size
     for _ in range(pieces):
         for i in range(n):
@@ -141,13 +174,83 @@ def _taylor_action(Y, z, degree, pieces, term, nxt):
         for k in range(1, degree + 1):
             scale = 1.0 / (pieces * k)
             for i in range(n):
-                acc = 0.0
-                for j in range(n):
-                    acc += Y[i, j] * term[j]
-                nxt[i] = acc * scale
+                nxt[i] = 0.0
+            for j in range(n):
+                t = term[j] * scale
+                row = YT[j]
+                for i in range(n):
+                    nxt[i] += row[i] * t
             for i in range(n):
                 term[i] = nxt[i]
                 z[i] += nxt[i]
+
+
+@njit(cache=True)
+def _rigid_run(z, rig, om_rr, start, stop, rigid_degree, rigid_pieces, U, ZR, term, nxt):
+    """The rigid states over the triangular steps start..stop-1: ZR[s] after step s, and
+    U[n, :, s] = om_rr[s]^n z_r at its start (n < U.shape[0])."""
+    n_u = U.shape[0]
+    zr = np.empty(NR)
+    u = np.empty((n_u, NR))  # the recursion in cache; U is written once per step
+    for i in range(NR):
+        zr[i] = z[rig[i]]
+    # Indices from 0 (start sliced off): numba then knows them non-negative and drops
+    # its negative-index wraparound from the stores.
+    Us, Zs, Os = U[:, :, start:stop], ZR[start:stop], om_rr[start:stop]
+    for s in range(stop - start):
+        o = Os[s]
+        for i in range(NR):
+            u[0, i] = zr[i]
+        for n in range(1, n_u):  # o is om_rr transposed: u_n = sum_j column j u_(n-1)_j
+            for i in range(NR):
+                u[n, i] = 0.0
+            for j in range(NR):
+                t = u[n - 1, j]
+                for i in range(NR):
+                    u[n, i] += o[j, i] * t
+        for n in range(n_u):
+            for i in range(NR):
+                Us[n, i, s] = u[n, i]
+        if rigid_pieces == 1:
+            fact = 1.0
+            for n in range(1, rigid_degree + 1):
+                fact /= n
+                for i in range(NR):
+                    zr[i] += u[n, i] * fact
+        else:
+            _taylor_action(o, zr, rigid_degree, rigid_pieces, term, nxt)
+        for i in range(NR):
+            Zs[s, i] = zr[i]
+
+
+@njit(cache=True)
+def _modal_forcing(om_mr, U, start, stop, phi_terms, e_ptr, e_idx, phi_val, V, W):
+    """W[:, s] = sum_(n < phi_terms) phi_(n+1)(K) om_mr[:, :, s] U[n, :, s] over the steps
+    start..stop-1, the steps innermost (steps-last arrays: the compiler vectorises the
+    loops over 0..len, whose indices it knows are not negative)."""
+    nm = W.shape[0]
+    k = stop - start
+    for i in range(nm):
+        w = W[i, start:stop]
+        for s in range(k):
+            w[s] = 0.0
+    for n in range(phi_terms):
+        for i in range(nm):
+            v = V[i, start:stop]
+            for s in range(k):
+                v[s] = 0.0
+            for j in range(NR):
+                o = om_mr[i, j, start:stop]
+                u = U[n, j, start:stop]
+                for s in range(k):
+                    v[s] += o[s] * u[s]
+        for i in range(nm):
+            w = W[i, start:stop]
+            for p in range(e_ptr[i], e_ptr[i + 1]):
+                c = phi_val[n, p]
+                v = V[e_idx[p], start:stop]
+                for s in range(k):
+                    w[s] += c * v[s]
 
 
 @njit(cache=True)
@@ -158,73 +261,58 @@ def chain(triangular, full_at, z, rig, mod, om_rr, om_mr, om_full, rigid_degree,
     `substeps`-th step (counted from the run's start, `first_step` the chunk's first)
     the state goes to out[sample] (out: (samples+1, m-1)).
 
-    Triangular steps: rigid exp(om_rr) by its Taylor series (rigid_degree, rigid_pieces),
-    modal q' = e^K q + sum_(n < phi_terms) phi_(n+1)(K) om_mr u_n with e^K and the
-    phi-functions sparse on one pattern (e_ptr, e_idx; values e_val (nnz,), phi_val
-    (phi_terms, nnz)). Other steps: exp(om_full) z (full_degree, full_pieces)."""
+    Triangular steps, a run of them at a time: the rigid chain exp(om_rr) by its Taylor
+    series (rigid_degree, rigid_pieces), keeping u_n = om_rr^n z_r; then the modal
+    forcing w = sum_(n < phi_terms) phi_(n+1)(K) om_mr u_n of every step of the run
+    (om_mr (nm, 5, n) steps-last); then q' = e^K q + w. e^K and the phi-functions are
+    sparse on one pattern (e_ptr, e_idx; values e_val (nnz,), phi_val (phi_terms, nnz)).
+    Other steps: exp(om_full) z (full_degree, full_pieces)."""
     m = z.size
     nm = mod.size
+    n = triangular.size
     n_u = max(phi_terms, rigid_degree + 1)
-    u = np.zeros((n_u, NR))
-    v = np.empty(nm)
+    U = np.empty((n_u, NR, n))
+    ZR = np.empty((n, NR))
+    V = np.empty((nm, n))
+    W = np.empty((nm, n))
     q = np.empty(nm)
-    zr = np.empty(NR)
     term = np.empty(m)
     nxt = np.empty(m)
-    for s in range(triangular.size):
-        if triangular[s]:
-            o = om_rr[s]
-            for i in range(NR):
-                u[0, i] = z[rig[i]]
-            for n in range(1, n_u):
-                for i in range(NR):
-                    acc = 0.0
-                    for j in range(NR):
-                        acc += o[i, j] * u[n - 1, j]
-                    u[n, i] = acc
-            if nm:
-                w = om_mr[s]
-                for i in range(nm):
-                    q[i] = 0.0
-                for n in range(phi_terms):
-                    for i in range(nm):
-                        acc = 0.0
-                        for j in range(NR):
-                            acc += w[i, j] * u[n, j]
-                        v[i] = acc
-                    for i in range(nm):
-                        acc = 0.0
-                        for p in range(e_ptr[i], e_ptr[i + 1]):
-                            acc += phi_val[n, p] * v[e_idx[p]]
-                        q[i] += acc
-                for i in range(nm):
-                    acc = 0.0
-                    for p in range(e_ptr[i], e_ptr[i + 1]):
-                        acc += e_val[p] * z[mod[e_idx[p]]]
-                    q[i] += acc
-            if rigid_pieces == 1:
-                fact = 1.0
-                for i in range(NR):
-                    zr[i] = u[0, i]
-                for n in range(1, rigid_degree + 1):
-                    fact /= n
-                    for i in range(NR):
-                        zr[i] += u[n, i] * fact
-            else:
-                for i in range(NR):
-                    zr[i] = u[0, i]
-                _taylor_action(o, zr, rigid_degree, rigid_pieces, term[:NR], nxt[:NR])
-            for i in range(NR):
-                z[rig[i]] = zr[i]
+    start = 0
+    while start < n:
+        if not triangular[start]:
+            _taylor_action(om_full[full_at[start]], z, full_degree, full_pieces, term, nxt)
+            _emit(z, first_step + start + 1, substeps, out)
+            start += 1
+            continue
+        stop = start + 1
+        while stop < n and triangular[stop]:
+            stop += 1
+        _rigid_run(z, rig, om_rr, start, stop, rigid_degree, rigid_pieces, U, ZR,
+                   term[:NR], nxt[:NR])
+        if nm:
+            _modal_forcing(om_mr, U, start, stop, phi_terms, e_ptr, e_idx, phi_val, V, W)
+        for s in range(start, stop):
+            for i in range(nm):
+                acc = W[i, s]
+                for p in range(e_ptr[i], e_ptr[i + 1]):
+                    acc += e_val[p] * z[mod[e_idx[p]]]
+                q[i] = acc
             for i in range(nm):
                 z[mod[i]] = q[i]
-        else:
-            _taylor_action(om_full[full_at[s]], z, full_degree, full_pieces, term, nxt)
-        k = first_step + s + 1
-        if k % substeps == 0:
-            row = k // substeps
-            for i in range(m - 1):
-                out[row, i] = z[i]
+            for i in range(NR):
+                z[rig[i]] = ZR[s, i]
+            _emit(z, first_step + s + 1, substeps, out)
+        start = stop
+
+
+@njit(cache=True)
+def _emit(z, step, substeps, out):
+    """After the run's `step`-th step: the state to its sample's row, if it ends one."""
+    if step % substeps == 0:
+        row = step // substeps
+        for i in range(z.size - 1):
+            out[row, i] = z[i]
 
 
 @njit(cache=True)
