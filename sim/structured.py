@@ -248,6 +248,12 @@ def _sparse_blocks(basis: Array, rows: Index, cols: Index) -> Sparse:
     return ptr, a.astype(np.int64), b.astype(np.int64), block[k, a, b]
 
 
+def _pattern(C: Array, basis: Array, rows: Index, cols: Index) -> NDArray[np.bool_]:
+    """Where the block rows x cols of constant + sum_k f_k basis_k can be nonzero."""
+    block = np.ix_(rows, cols)
+    return (C[block] != 0) | np.any(basis[:, rows[:, None], cols[None, :]] != 0, axis=0)
+
+
 def _csr(pattern: Array) -> tuple[Index, Index]:
     """Row pointers and column indices of a boolean (n, n) pattern."""
     rows, cols = np.nonzero(pattern)
@@ -317,10 +323,15 @@ def _kernel_samples(model: AttitudeModel, n_samples: int, substeps: int, h_s: fl
         om_full = np.empty((int(full_at[-1]) + 1, m, m))
         Amm = np.ascontiguousarray(C[np.ix_(modal, modal)])
         max_rr, max_full = np.zeros((kernel.NR, kernel.NR)), np.zeros((m, m))
-        kernel.omegas(triangular, h_s, C[np.ix_(rigid, rigid)], *_sparse_blocks(B, rigid, rigid),
-                      C[np.ix_(modal, rigid)], *_sparse_blocks(B, modal, rigid), Amm,
-                      C, *_sparse_blocks(B, every, every), F1, F2, om_rr, om_mr, om_full,
-                      full_at, max_rr, max_full)
+        if triangular.any():
+            kernel.omegas_triangular(
+                triangular, h_s, C[np.ix_(rigid, rigid)], *_sparse_blocks(B, rigid, rigid),
+                _pattern(C, B, rigid, rigid), C[np.ix_(modal, rigid)],
+                *_sparse_blocks(B, modal, rigid), _pattern(C, B, modal, rigid), Amm, F1, F2,
+                om_rr, om_mr, max_rr)
+        if om_full.shape[0]:
+            kernel.omegas_full(triangular, h_s, C, *_sparse_blocks(B, every, every), F1, F2,
+                               om_full, full_at, max_full)
         rigid_degree = rigid_pieces = phi_terms = full_degree = full_pieces = 1
         e_ptr, e_idx = np.zeros(nm + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
         e_val, phi_val = np.zeros(0), np.zeros((1, 0))

@@ -96,70 +96,144 @@ def _matmul_acc_nr(A, B, out, sign):
 
 
 @njit(cache=True)
-def omegas(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, Cmr, mr_ptr, mr_a, mr_b, mr_v,
-           Amm, Cff, ff_ptr, ff_a, ff_b, ff_v, F1, F2, om_rr, om_mr, om_full, full_at,
-           max_rr, max_full):
-    """Each step's exponent: om_rr (n, 5, 5) and om_mr (nm, 5, n) of the triangular
-    steps, om_full (n_full, m, m) of the others (full_at[s]: its row); om_rr and om_full
-    transposed (the chain's products run along their rows). F1, F2 (K, n):
-    the affine functions at the steps' Gauss nodes; the C* and *_ptr/_a/_b/_v: the
-    constant matrix and the basis restricted to the rigid block, the coupling block and
-    the whole matrix. max_rr (5, 5) and max_full (m, m), zero on entry: the largest
-    |om_rr| and |om_full| entries (what the series' degrees follow from)."""
-    nm = Amm.shape[0]
+def omegas_full(triangular, h, Cff, ff_ptr, ff_a, ff_b, ff_v, F1, F2, om_full, full_at,
+                max_full):
+    """The whole exponent of every step that is not triangular (om_full (n_full, m, m),
+    full_at[s]: step s's row), transposed (the chain's products run along its rows).
+    F1, F2 (K, n): the affine functions at the steps' Gauss nodes; Cff and ff_*: the
+    constant matrix and the basis as sparse lists. max_full (m, m), zero on entry: the
+    largest |entries| (what the series' degree follows from)."""
     m = Cff.shape[0]
-    R1 = np.empty((NR, NR))
-    R2 = np.empty((NR, NR))
-    M1 = np.empty((nm, NR))
-    M2 = np.empty((nm, NR))
-    D = np.empty((nm, NR))
-    Wmr = np.empty((nm, NR))
-    Prr = np.empty((NR, NR))
-    Pff = np.empty((m, m))
     X1 = np.empty((m, m))
     X2 = np.empty((m, m))
+    P = np.empty((m, m))
     half = 0.5 * h
     comm = _COMM * h * h
     for s in range(triangular.size):
         if triangular[s]:
-            _fill(R1, Crr, rr_ptr, rr_a, rr_b, rr_v, F1, s)
-            _fill(R2, Crr, rr_ptr, rr_a, rr_b, rr_v, F2, s)
-            o = Prr
-            _zero(o)
-            _matmul_acc_nr(R2, R1, o, 1.0)
-            _matmul_acc_nr(R1, R2, o, -1.0)
+            continue
+        _fill(X1, Cff, ff_ptr, ff_a, ff_b, ff_v, F1, s)
+        _fill(X2, Cff, ff_ptr, ff_a, ff_b, ff_v, F2, s)
+        _zero(P)
+        _matmul_acc(X2, X1, P, 1.0)
+        _matmul_acc(X1, X2, P, -1.0)
+        t = om_full[full_at[s]]
+        for i in range(m):
+            for j in range(m):
+                e = P[i, j] * comm + (X1[i, j] + X2[i, j]) * half
+                t[j, i] = e
+                max_full[i, j] = max(max_full[i, j], abs(e))
+
+
+TILE = 128  # steps computed together by omegas_triangular (its arrays stay in cache)
+
+
+@njit(cache=True)
+def _fill_tile(out, C, ptr, idx_a, idx_b, val, F, t0, k):
+    """out[:, :, s] = C + sum_k F[k, t0 + s] B_k for s < k (B_k as sparse lists)."""
+    for i in range(C.shape[0]):
+        for j in range(C.shape[1]):
+            o = out[i, j]
+            c = C[i, j]
+            for s in range(k):
+                o[s] = c
+    for kk in range(ptr.size - 1):
+        f = F[kk, t0:t0 + k]
+        for p in range(ptr[kk], ptr[kk + 1]):
+            o = out[idx_a[p], idx_b[p]]
+            v = val[p]
+            for s in range(k):
+                o[s] += f[s] * v
+
+
+@njit(cache=True)
+def _matmul_tile(A, B, pat_a, pat_b, out, sign, k):
+    """out[:, :, s] += sign A[:, :, s] @ B[:, :, s] for s < k, over the structural
+    nonzeros only (pat_a, pat_b: where A and B can be nonzero at all)."""
+    for i in range(pat_a.shape[0]):
+        for j in range(pat_a.shape[1]):
+            if not pat_a[i, j]:
+                continue
+            a = A[i, j]
+            for c in range(pat_b.shape[1]):
+                if pat_b[j, c]:
+                    b = B[j, c]
+                    o = out[i, c]
+                    for s in range(k):
+                        o[s] += sign * a[s] * b[s]
+
+
+@njit(cache=True)
+def omegas_triangular(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, Cmr, mr_ptr,
+                      mr_a, mr_b, mr_v, pat_mr, Amm, F1, F2, om_rr, om_mr, max_rr):
+    """The exponent's blocks for every step, as if triangular (the others' are not used):
+    om_rr (n, 5, 5), transposed, and om_mr (nm, 5, n), steps last. The blocks' constant
+    matrices, bases (sparse lists) and structural patterns: rigid (Crr, rr_*, pat_rr)
+    and coupling (Cmr, mr_*, pat_mr); Amm the constant modal block. Computed TILE steps
+    at a time with the steps innermost (vectorised). max_rr (5, 5), zero on entry: the
+    largest |om_rr| over the triangular steps."""
+    nm = Amm.shape[0]
+    n = F1.shape[1]
+    R1 = np.empty((NR, NR, TILE))
+    R2 = np.empty((NR, NR, TILE))
+    P = np.empty((NR, NR, TILE))
+    M1 = np.empty((nm, NR, TILE))
+    M2 = np.empty((nm, NR, TILE))
+    D = np.empty((nm, NR, TILE))
+    Q = np.empty((nm, NR, TILE))
+    pat_m = Amm != 0.0
+    half = 0.5 * h
+    comm = _COMM * h * h
+    for t0 in range(0, n, TILE):
+        k = min(TILE, n - t0)
+        _fill_tile(R1, Crr, rr_ptr, rr_a, rr_b, rr_v, F1, t0, k)
+        _fill_tile(R2, Crr, rr_ptr, rr_a, rr_b, rr_v, F2, t0, k)
+        P[:, :, :k] = 0.0
+        _matmul_tile(R2, R1, pat_rr, pat_rr, P, 1.0, k)
+        _matmul_tile(R1, R2, pat_rr, pat_rr, P, -1.0, k)
+        tri = triangular[t0:t0 + k]
+        for i in range(NR):
+            for j in range(NR):
+                p, r1, r2 = P[i, j], R1[i, j], R2[i, j]
+                biggest = max_rr[i, j]
+                for s in range(k):
+                    e = p[s] * comm + (r1[s] + r2[s]) * half
+                    p[s] = e
+                    if tri[s]:
+                        biggest = max(biggest, abs(e))
+                max_rr[i, j] = biggest
+        for s in range(k):
+            o = om_rr[t0 + s]
             for i in range(NR):
                 for j in range(NR):
-                    e = o[i, j] * comm + (R1[i, j] + R2[i, j]) * half
-                    om_rr[s, j, i] = e
-                    max_rr[i, j] = max(max_rr[i, j], abs(e))
-            if nm:
-                _fill(M1, Cmr, mr_ptr, mr_a, mr_b, mr_v, F1, s)
-                _fill(M2, Cmr, mr_ptr, mr_a, mr_b, mr_v, F2, s)
-                w = Wmr
-                _zero(w)
-                _matmul_acc_nr(M2, R1, w, 1.0)
-                _matmul_acc_nr(M1, R2, w, -1.0)
-                for i in range(nm):
-                    for j in range(NR):
-                        D[i, j] = M1[i, j] - M2[i, j]
-                _matmul_acc_nr(Amm, D, w, 1.0)
-                for i in range(nm):
-                    for j in range(NR):
-                        om_mr[i, j, s] = w[i, j] * comm + (M1[i, j] + M2[i, j]) * half
-        else:
-            _fill(X1, Cff, ff_ptr, ff_a, ff_b, ff_v, F1, s)
-            _fill(X2, Cff, ff_ptr, ff_a, ff_b, ff_v, F2, s)
-            o = Pff
-            _zero(o)
-            _matmul_acc(X2, X1, o, 1.0)
-            _matmul_acc(X1, X2, o, -1.0)
-            t = om_full[full_at[s]]
-            for i in range(m):
-                for j in range(m):
-                    e = o[i, j] * comm + (X1[i, j] + X2[i, j]) * half
-                    t[j, i] = e
-                    max_full[i, j] = max(max_full[i, j], abs(e))
+                    o[j, i] = P[i, j, s]
+        if nm == 0:
+            continue
+        _fill_tile(M1, Cmr, mr_ptr, mr_a, mr_b, mr_v, F1, t0, k)
+        _fill_tile(M2, Cmr, mr_ptr, mr_a, mr_b, mr_v, F2, t0, k)
+        Q[:, :, :k] = 0.0
+        _matmul_tile(M2, R1, pat_mr, pat_rr, Q, 1.0, k)
+        _matmul_tile(M1, R2, pat_mr, pat_rr, Q, -1.0, k)
+        for i in range(nm):
+            for j in range(NR):
+                d, m1, m2 = D[i, j], M1[i, j], M2[i, j]
+                for s in range(k):
+                    d[s] = m1[s] - m2[s]
+        for i in range(nm):  # + Amm (M1 - M2), Amm constant
+            for l in range(nm):
+                if pat_m[i, l]:
+                    a = Amm[i, l]
+                    for c in range(NR):
+                        if pat_mr[l, c]:
+                            q, d = Q[i, c], D[l, c]
+                            for s in range(k):
+                                q[s] += a * d[s]
+        for i in range(nm):
+            for j in range(NR):
+                q, m1, m2 = Q[i, j], M1[i, j], M2[i, j]
+                o = om_mr[i, j, t0:t0 + k]
+                for s in range(k):
+                    o[s] = q[s] * comm + (m1[s] + m2[s]) * half
 
 
 @njit(cache=True)
