@@ -156,15 +156,16 @@ class AttitudeModel:
         t = np.atleast_1d(np.asarray(t_s, dtype=float))
         v, s = self.vehicle, self.scenario
         jet = s.damping_scale * v.jet_damping_n_m_s_rad(t)
+        restoring = v.restoring_n_m_rad(t)  # once: the stiffness and q(t) / q(0)
         return Coefficients(
             t_s=t,
-            stiffness_n_m_rad=s.restoring_scale * v.restoring_n_m_rad(t),
+            stiffness_n_m_rad=s.restoring_scale * restoring,
             damping_n_m_s_rad=s.damping_scale * v.aero_damping_n_m_s_rad(t) + jet,
             jet_damping_n_m_s_rad=jet,
             roll_rate_rad_s=self.roll_rate(t),
             roll_angle_rad=s.roll_angle_rad + self.roll_rate.integral(t),
             thrust_n=v.thrust_n(t),
-            dynamic_pressure_ratio=dynamic_pressure_ratio(v, t),
+            dynamic_pressure_ratio=dynamic_pressure_ratio(v, t, restoring),
         )
 
     def matrices(self, t_s: ArrayLike) -> tuple[Array, Array]:
@@ -246,7 +247,7 @@ class AttitudeModel:
             elastic_constant, elastic_functions = parts(c, lay)
             constant += elastic_constant
             functions.extend(elastic_functions)
-        kept = [(f, B) for f, B in functions if np.any(f != 0)]  # terms absent here
+        kept = [(f, B) for f, B in functions if f.any()]  # terms absent here
         if not kept:
             return AffineMatrices(constant, np.zeros((0, d + 1, d + 1)),
                                   np.zeros((0, c.t_s.size)))
@@ -361,14 +362,17 @@ def resonant_roll_profile(vehicle: Vehicle, scenario: Scenario) -> Profile:
     return Profile(tuple(t), tuple(p), "hold")
 
 
-def dynamic_pressure_ratio(vehicle: Vehicle, t_s: ArrayLike) -> Array:
+def dynamic_pressure_ratio(vehicle: Vehicle, t_s: ArrayLike,
+                           restoring_n_m_rad: Array | None = None) -> Array:
     """q(t) / q(0) from the shape of the vehicle's unscaled restoring curve (the f1 proxy:
-    at the nearly constant coast Mach number the restoring moment scales with q)."""
+    at the nearly constant coast Mach number the restoring moment scales with q).
+    `restoring_n_m_rad`: that curve on `t_s`, when the caller has it already."""
     k = vehicle.restoring_n_m_rad
     k0 = float(k(np.zeros(1))[0])
     if k0 == 0:  # no air at burnout: nothing aerodynamic at any time
         return np.zeros_like(np.asarray(t_s, dtype=float))
-    return np.asarray(k(t_s) / k0, dtype=float)
+    kt = k(t_s) if restoring_n_m_rad is None else restoring_n_m_rad
+    return np.asarray(kt / k0, dtype=float)
 
 
 def roll_equation_profile(vehicle: Vehicle, scenario: Scenario) -> Profile:

@@ -56,10 +56,13 @@ from sim.model import AttitudeModel, Observation
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]
 
-# Steps whose matrices are assembled and exponentiated together: large enough that the
-# Python work per chunk is small beside the arithmetic, small enough for the cache
-# (measured with bench_simulate.py: 2048 and 4096 about equal, 1024 and 8192 slower).
-CHUNK_STEPS = 2048
+# Steps whose exponents the kernel holds at once: the Python work per chunk (coefficient
+# tables, balancing, setup) is then small beside the arithmetic; memory stays bounded
+# (at most 8 (m^2 + 8 m) bytes a step). The numpy path's chunk (its dense matrices)
+# is smaller, for the cache (measured with bench_simulate.py: 2048 and 4096 about
+# equal, 1024 and 8192 slower).
+CHUNK_STEPS = 4096
+NUMPY_CHUNK_STEPS = 2048
 _RIGID = ("pitch", "yaw", "pitch_rate", "yaw_rate")
 
 
@@ -181,17 +184,26 @@ def _structured_from(X1: Array, X2: Array, rigid: Index, modal: Index) -> int:
 
 
 class _PhiCache:
-    """phi_functions of the last modal exponent seen (one per run: the structure's)."""
+    """phi_functions of the modal exponent (one per run: the structure's), for each
+    number of terms asked for (the series' degree may change between chunks)."""
 
     def __init__(self) -> None:
-        self._key: tuple[bytes, int] | None = None
-        self._value: tuple[Array, Array] | None = None
+        self._K: bytes | None = None
+        self._values: dict[int, tuple[Array, Array]] = {}
 
     def get(self, K: Array, count: int) -> tuple[Array, Array]:
-        key = (K.tobytes(), count)
-        if self._key != key or self._value is None:
-            self._key, self._value = key, phi_functions(K, count)
-        return self._value
+        key = K.tobytes()
+        if self._K != key:
+            self._K, self._values = key, {}
+        # The degree changes between chunks by a term or two: one exponential with a
+        # few terms to spare serves them all (phi_j is the same function of K whatever
+        # the count; only the rounding of the block exponential differs).
+        have = [c for c in self._values if c >= count]
+        if not have:
+            self._values[count + 2] = phi_functions(K, count + 2)
+            have = [count + 2]
+        E, phi = self._values[min(have)]
+        return E, phi[:count]
 
 
 def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
@@ -273,18 +285,17 @@ class _ModalPlan:
 
     def __init__(self) -> None:
         self._phis = _PhiCache()
-        self._key: tuple[bytes, int] | None = None
-        self._value: tuple[Index, Index, Array, Array] | None = None
+        self._values: dict[tuple[bytes, int], tuple[Index, Index, Array, Array]] = {}
 
     def get(self, K: Array, count: int) -> tuple[Index, Index, Array, Array]:
         key = (K.tobytes(), count)
-        if self._key != key or self._value is None:
+        if key not in self._values:
             E, phi = self._phis.get(K, count)
             ptr, idx = _csr((E != 0) | np.any(phi != 0, axis=0))
             rows = np.repeat(np.arange(E.shape[0]), np.diff(ptr))
-            self._key = key
-            self._value = (ptr, idx, E[rows, idx].copy(), np.ascontiguousarray(phi[:, rows, idx]))
-        return self._value
+            self._values[key] = (ptr, idx, E[rows, idx].copy(),
+                                 np.ascontiguousarray(phi[:, rows, idx]))
+        return self._values[key]
 
 
 def _kernel_samples(model: AttitudeModel, n_samples: int, substeps: int, h_s: float,
@@ -309,17 +320,20 @@ def _kernel_samples(model: AttitudeModel, n_samples: int, substeps: int, h_s: fl
         if aff is None:
             return None
         B, C = aff.basis, aff.constant
-        F1, F2 = np.ascontiguousarray(aff.values[:, :c]), np.ascontiguousarray(aff.values[:, c:])
+        # Steps-last rows padded apart (`kernel.padded`): the functions at the two nodes.
+        F1, F2 = np.empty((2, B.shape[0], kernel.padded(c)))
+        F1[:, :c], F2[:, :c] = aff.values[:, :c], aff.values[:, c:]
         # The functions that write the rigid rows' modal columns or the modal block: where
         # they vanish at both nodes, the step is block lower triangular (exactly).
         coupling = (B[:, rigid[:, None], modal[None, :]].any(axis=(1, 2))
                     | B[:, modal[:, None], modal[None, :]].any(axis=(1, 2)))
-        triangular = ~(np.any(F1[coupling] != 0, axis=0) | np.any(F2[coupling] != 0, axis=0))
+        by_coupling = aff.values[coupling] != 0
+        triangular = ~(np.any(by_coupling[:, :c], axis=0) | np.any(by_coupling[:, c:], axis=0))
         if C[np.ix_(rigid, modal)].any():
             triangular[:] = False
         full_at = (np.cumsum(~triangular) - 1).astype(np.int64)
         om_rr = np.empty((c, kernel.NR, kernel.NR))
-        om_mr = np.empty((nm, kernel.NR, c))  # steps last
+        om_mr = np.empty((nm, kernel.NR, kernel.padded(c)))  # steps last
         om_full = np.empty((int(full_at[-1]) + 1, m, m))
         Amm = np.ascontiguousarray(C[np.ix_(modal, modal)])
         max_rr, max_full = np.zeros((kernel.NR, kernel.NR)), np.zeros((m, m))
@@ -373,8 +387,10 @@ def structured_solution(model: AttitudeModel, n_samples: int, substeps: int, h_s
     assert aff is not None  # the kernel ran on it
     d = model.layout.dim
     xdot = np.empty_like(states)
-    structured_kernel.derivatives(states, aff.constant, *_sparse_blocks(
-        aff.basis, np.arange(d), np.arange(d + 1)), aff.values, xdot)
+    c_ptr, c_cols = _csr(aff.constant[:d] != 0)
+    structured_kernel.derivatives(
+        states, c_ptr, c_cols, aff.constant[:d][aff.constant[:d] != 0],
+        *_sparse_blocks(aff.basis, np.arange(d), np.arange(d + 1)), aff.values, xdot)
     return states, model.observe(t, states, coefficients=c, derivatives=xdot)
 
 
@@ -382,7 +398,9 @@ def integrate_samples(model: AttitudeModel, n_samples: int, substeps: int, h_s: 
                       chunk_steps: int = CHUNK_STEPS) -> Array:
     """The states (n_samples+1, d) at every `substeps`-th Magnus step of length `h_s` (s)
     from the model's initial state at t = 0 (step k from t = k h_s). Only the output
-    samples are kept: the steps between them live for one chunk."""
+    samples are kept: the steps between them live for one chunk (at most
+    NUMPY_CHUNK_STEPS)."""
+    chunk_steps = min(chunk_steps, NUMPY_CHUNK_STEPS)
     rigid, modal = state_blocks(model.layout)
     z = np.append(model.initial_state(), 1.0)
     out = np.empty((n_samples + 1, z.size - 1))

@@ -47,6 +47,14 @@ _COMM = math.sqrt(3.0) / 12.0
 
 
 @njit(cache=True)
+def padded(n):
+    """A row length >= n for steps-last arrays whose rows are an odd number of cache
+    lines apart: rows a power of two apart (chunks of 4096 steps) share the same cache
+    sets and evict each other, which doubled the chain's time (measured)."""
+    return n + (8 - n) % 16
+
+
+@njit(cache=True)
 def _fill(out, C, ptr, idx_a, idx_b, val, F, s):
     """out = C + sum_k F[k, s] B_k, the B_k restricted to out's block (sparse lists)."""
     # Element loops: numba's slice assignment costs about 150 ns here, most of a step.
@@ -126,6 +134,7 @@ def omegas_full(triangular, h, Cff, ff_ptr, ff_a, ff_b, ff_v, F1, F2, om_full, f
 
 
 TILE = 128  # steps computed together by omegas_triangular (its arrays stay in cache)
+CHAIN_TILE = 256  # triangular steps chained together (measured: 4096 at once is slower)
 
 
 @njit(cache=True)
@@ -167,13 +176,13 @@ def _matmul_tile(A, B, pat_a, pat_b, out, sign, k):
 def omegas_triangular(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, Cmr, mr_ptr,
                       mr_a, mr_b, mr_v, pat_mr, Amm, F1, F2, om_rr, om_mr, max_rr):
     """The exponent's blocks for every step, as if triangular (the others' are not used):
-    om_rr (n, 5, 5), transposed, and om_mr (nm, 5, n), steps last. The blocks' constant
+    om_rr (n, 5, 5), transposed, and om_mr (nm, 5, >= n), steps last. The blocks' constant
     matrices, bases (sparse lists) and structural patterns: rigid (Crr, rr_*, pat_rr)
     and coupling (Cmr, mr_*, pat_mr); Amm the constant modal block. Computed TILE steps
     at a time with the steps innermost (vectorised). max_rr (5, 5), zero on entry: the
     largest |om_rr| over the triangular steps."""
     nm = Amm.shape[0]
-    n = F1.shape[1]
+    n = triangular.size
     R1 = np.empty((NR, NR, TILE))
     R2 = np.empty((NR, NR, TILE))
     P = np.empty((NR, NR, TILE))
@@ -345,10 +354,11 @@ def chain(triangular, full_at, z, rig, mod, om_rr, om_mr, om_full, rigid_degree,
     nm = mod.size
     n = triangular.size
     n_u = max(phi_terms, rigid_degree + 1)
-    U = np.empty((n_u, NR, n))
+    ns = padded(n)
+    U = np.empty((n_u, NR, ns))
     ZR = np.empty((n, NR))
-    V = np.empty((nm, n))
-    W = np.empty((nm, n))
+    V = np.empty((nm, ns))
+    W = np.empty((nm, ns))
     q = np.empty(nm)
     term = np.empty(m)
     nxt = np.empty(m)
@@ -359,8 +369,8 @@ def chain(triangular, full_at, z, rig, mod, om_rr, om_mr, om_full, rigid_degree,
             _emit(z, first_step + start + 1, substeps, out)
             start += 1
             continue
-        stop = start + 1
-        while stop < n and triangular[stop]:
+        stop = start + 1  # a run of triangular steps, at most CHAIN_TILE (in cache)
+        while stop < n and triangular[stop] and stop - start < CHAIN_TILE:
             stop += 1
         _rigid_run(z, rig, om_rr, start, stop, rigid_degree, rigid_pieces, U, ZR,
                    term[:NR], nxt[:NR])
@@ -390,20 +400,22 @@ def _emit(z, step, substeps, out):
 
 
 @njit(cache=True)
-def derivatives(x, C, ptr, rows, cols, val, F, out):
-    """out = x' = A x + b of states x (n, d) from the affine form at their times:
-    C (d+1, d+1) the constant matrix, F (K, n) the functions, the basis as sparse lists
-    (rows < d, cols <= d; col d is b's)."""
+def derivatives(x, c_ptr, c_cols, c_val, ptr, rows, cols, val, F, out):
+    """out = x' = A x + b of states x (n, d) from the affine form at their times: the
+    constant matrix's rows i < d as CSR (c_ptr, c_cols, c_val; column d is b's), F (K, n)
+    the functions and the basis as sparse lists (rows < d, cols <= d)."""
     n, d = x.shape
     for s in range(n):
+        xs = x[s]
         for i in range(d):
-            acc = C[i, d]
-            for j in range(d):
-                acc += C[i, j] * x[s, j]
+            acc = 0.0
+            for p in range(c_ptr[i], c_ptr[i + 1]):
+                j = c_cols[p]
+                acc += c_val[p] * (xs[j] if j < d else 1.0)
             out[s, i] = acc
         for k in range(ptr.size - 1):
             f = F[k, s]
             if f != 0.0:
                 for p in range(ptr[k], ptr[k + 1]):
                     j = cols[p]
-                    out[s, rows[p]] += f * val[p] * (x[s, j] if j < d else 1.0)
+                    out[s, rows[p]] += f * val[p] * (xs[j] if j < d else 1.0)
