@@ -141,15 +141,61 @@ def chain_constant(E: Array, w: Array, q0: Array) -> Array:
 def phi_functions(K: Array, count: int) -> tuple[Array, Array]:
     """exp(K) and phi_1(K) .. phi_count(K), phi_j(K) = int_0^1 e^((1-s)K) s^(j-1)/(j-1)! ds,
     as blocks of the exponential of [[K, I, 0, ..], [0, 0, I, ..], .., [0, .., 0]]
-    (Al-Mohy and Higham 2011, Thm. 2.1): (k, k) and (count, k, k)."""
-    k = K.shape[0]
-    Z = np.zeros(((count + 1) * k, (count + 1) * k))
-    Z[:k, :k] = K
+    (Al-Mohy and Higham 2011, Thm. 2.1): (k, k) and (count, k, k).
+
+    A K that is block diagonal up to a permutation (the modes: one 2x2 block each) is
+    done block by block: functions of K are block diagonal alike, and the block
+    matrices' exponentials are (count+1)^3 times smaller than one of the whole K's."""
+    from scipy.sparse.csgraph import connected_components
+
+    taylor = _phi_taylor(K, count)
+    if taylor is not None:
+        return taylor
+    n_blocks, label = connected_components(K != 0, directed=True, connection="weak")
+    blocks = [np.flatnonzero(label == b) for b in range(n_blocks)]
+    E, phi = np.zeros_like(K), np.zeros((count, *K.shape))
+    for size in sorted({idx.size for idx in blocks}):  # one batch per block size
+        same = [idx for idx in blocks if idx.size == size]
+        Eb, phib = _phi_blocks(np.stack([K[np.ix_(idx, idx)] for idx in same]), count)
+        for i, idx in enumerate(same):
+            E[np.ix_(idx, idx)] = Eb[i]
+            phi[:, idx[:, None], idx[None, :]] = phib[i]
+    return E, phi
+
+
+def _phi_taylor(K: Array, count: int) -> tuple[Array, Array] | None:
+    """`phi_functions` of a K with balanced 1-norm at most 1 by their Taylor series,
+    phi_j(K) = sum_i K^i / (i + j)! (the modal exponent of 1 ms steps: about 0.6), or
+    None for a larger K. The series stops where norm^(i+1)/(i+1)! e is below 2^-53 (the
+    j = 0 series bounds the others'); balancing is by powers of two, so the sums in
+    the unbalanced basis round as they would in the balanced one."""
+    M = np.abs(K)
+    norm = float(np.max(np.sum(M * balance_ratio(M), axis=0))) if K.size else 0.0
+    if norm > 1.0:
+        return None
+    terms = taylor_degree(max(norm, 1e-300)) + 2  # + 1 for the factor e <= 2^(1.45)
+    powers = np.empty((terms + 1, *K.shape))
+    powers[0] = np.eye(K.shape[0])
+    for i in range(1, terms + 1):
+        np.matmul(powers[i - 1], K, out=powers[i])
+    coeff = np.array([[1.0 / math.factorial(i + j) for i in range(terms + 1)]
+                      for j in range(count + 1)])
+    sums = np.tensordot(coeff, powers, axes=1)  # (count + 1, k, k): E, phi_1, ...
+    return sums[0].copy(), sums[1:].copy()
+
+
+def _phi_blocks(K: Array, count: int) -> tuple[Array, Array]:
+    """`phi_functions` of a batch of K (b, k, k), each by one exponential of its block
+    matrix: (b, k, k) and (b, count, k, k)."""
+    b, k = K.shape[0], K.shape[-1]
+    Z = np.zeros((b, (count + 1) * k, (count + 1) * k))
+    Z[:, :k, :k] = K
     eye = np.eye(k)
     for j in range(count):
-        Z[j * k : (j + 1) * k, (j + 1) * k : (j + 2) * k] = eye
-    E = expm_lean(Z[None])[0]
-    return E[:k, :k].copy(), np.stack([E[:k, (j + 1) * k : (j + 2) * k] for j in range(count)])
+        Z[:, j * k : (j + 1) * k, (j + 1) * k : (j + 2) * k] = eye
+    E = expm_lean(Z)
+    return (E[:, :k, :k].copy(),
+            np.stack([E[:, :k, (j + 1) * k : (j + 2) * k] for j in range(count)], axis=1))
 
 
 def _span(idx: Index) -> slice | Index:
