@@ -45,6 +45,7 @@ from sim.magnus import (
     _C1,
     _C2,
     _COMM,
+    BALANCE_LIMIT,
     balance_ratio,
     expm_lean,
     magnus_omega,
@@ -239,7 +240,7 @@ class _PhiCache:
 
     def get(self, K: Array, count: int) -> tuple[Array, Array]:
         key = K.tobytes()
-        if self._K != key:
+        if key != self._K:
             self._K, self._values = key, {}
         # The degree changes between chunks by a term or two: one exponential with a
         # few terms to spare serves them all (phi_j is the same function of K whatever
@@ -322,7 +323,9 @@ def _csr(pattern: Array) -> tuple[Index, Index]:
 def _balanced_norm(M: Array) -> float:
     """The 1-norm of the balanced M, the largest |entries| of a batch of matrices: it
     bounds each one's balanced norm."""
-    return float(np.max(np.sum(M * balance_ratio(M), axis=0)))
+    from sim.structured_kernel import balanced_norm
+
+    return float(balanced_norm(M, BALANCE_LIMIT))
 
 
 class _ModalPlan:
@@ -344,6 +347,25 @@ class _ModalPlan:
         return self._values[key]
 
 
+class _KernelForm:
+    """An affine form's constant matrix and basis as the kernel takes them: sparse lists
+    and structural patterns of the rigid block, the coupling block and the whole matrix,
+    and which functions couple the modes into the rigid rows or the modal block (where
+    they vanish at both nodes, the step is block lower triangular, exactly)."""
+
+    def __init__(self, C: Array, B: Array, rigid: Index, modal: Index) -> None:
+        every = np.arange(C.shape[0])
+        self.rigid = (C[np.ix_(rigid, rigid)], *_sparse_blocks(B, rigid, rigid),
+                      _pattern(C, B, rigid, rigid))
+        self.coupling_block = (C[np.ix_(modal, rigid)], *_sparse_blocks(B, modal, rigid),
+                               _pattern(C, B, modal, rigid))
+        self.whole = _sparse_blocks(B, every, every)
+        self.Amm = np.ascontiguousarray(C[np.ix_(modal, modal)])
+        self.coupling = (B[:, rigid[:, None], modal[None, :]].any(axis=(1, 2))
+                         | B[:, modal[:, None], modal[None, :]].any(axis=(1, 2)))
+        self.never_triangular = bool(C[np.ix_(rigid, modal)].any())
+
+
 def _kernel_samples(model: AttitudeModel, n_samples: int, substeps: int, h_s: float,
                     chunk_steps: int) -> Array | None:
     """`integrate_samples` by the compiled kernel from the model's affine form, or None
@@ -352,11 +374,11 @@ def _kernel_samples(model: AttitudeModel, n_samples: int, substeps: int, h_s: fl
 
     rigid, modal = state_blocks(model.layout)
     m, nm = model.layout.dim + 1, modal.size
-    every = np.arange(m, dtype=np.int64)
     z = np.append(model.initial_state(), 1.0)
     out = np.empty((n_samples + 1, m - 1))
     out[0] = z[:-1]
     plan = _ModalPlan()
+    forms: dict[tuple[bytes, bytes], _KernelForm] = {}
     n_steps = n_samples * substeps
     for a in range(0, n_steps, chunk_steps):
         c = min(chunk_steps, n_steps - a)
@@ -366,32 +388,30 @@ def _kernel_samples(model: AttitudeModel, n_samples: int, substeps: int, h_s: fl
         if aff is None:
             return None
         B, C = aff.basis, aff.constant
+        key = (C.tobytes(), B.tobytes())  # the same in every chunk after the burn
+        if key not in forms:
+            forms[key] = _KernelForm(C, B, rigid, modal)
+        form = forms[key]
         # Steps-last rows padded apart (`kernel.padded`): the functions at the two nodes.
         F1, F2 = np.empty((2, B.shape[0], kernel.padded(c)))
         F1[:, :c], F2[:, :c] = aff.values[:, :c], aff.values[:, c:]
-        # The functions that write the rigid rows' modal columns or the modal block: where
-        # they vanish at both nodes, the step is block lower triangular (exactly).
-        coupling = (B[:, rigid[:, None], modal[None, :]].any(axis=(1, 2))
-                    | B[:, modal[:, None], modal[None, :]].any(axis=(1, 2)))
-        by_coupling = aff.values[coupling] != 0
+        # Where the coupling functions vanish at both nodes the step is triangular.
+        by_coupling = aff.values[form.coupling] != 0
         triangular = ~(np.any(by_coupling[:, :c], axis=0) | np.any(by_coupling[:, c:], axis=0))
-        if C[np.ix_(rigid, modal)].any():
+        if form.never_triangular:
             triangular[:] = False
         full_at = (np.cumsum(~triangular) - 1).astype(np.int64)
         om_rr = np.empty((c, kernel.NR, kernel.NR))
         om_mr = np.empty((nm, kernel.NR, kernel.padded(c)))  # steps last
         om_full = np.empty((int(full_at[-1]) + 1, m, m))
-        Amm = np.ascontiguousarray(C[np.ix_(modal, modal)])
         max_rr, max_full = np.zeros((kernel.NR, kernel.NR)), np.zeros((m, m))
         if triangular.any():
-            kernel.omegas_triangular(
-                triangular, h_s, C[np.ix_(rigid, rigid)], *_sparse_blocks(B, rigid, rigid),
-                _pattern(C, B, rigid, rigid), C[np.ix_(modal, rigid)],
-                *_sparse_blocks(B, modal, rigid), _pattern(C, B, modal, rigid), Amm, F1, F2,
-                om_rr, om_mr, max_rr)
+            kernel.omegas_triangular(triangular, h_s, *form.rigid, *form.coupling_block,
+                                     form.Amm, F1, F2, om_rr, om_mr, max_rr)
         if om_full.shape[0]:
-            kernel.omegas_full(triangular, h_s, C, *_sparse_blocks(B, every, every), F1, F2,
-                               om_full, full_at, max_full)
+            kernel.omegas_full(triangular, h_s, C, *form.whole, F1, F2, om_full, full_at,
+                               max_full)
+        Amm = form.Amm
         rigid_degree = rigid_pieces = phi_terms = full_degree = full_pieces = 1
         e_ptr, e_idx = np.zeros(nm + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
         e_val, phi_val = np.zeros(0), np.zeros((1, 0))

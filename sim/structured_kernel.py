@@ -229,12 +229,12 @@ def omegas_triangular(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, Cmr,
                 for s in range(k):
                     d[s] = m1[s] - m2[s]
         for i in range(nm):  # + Amm (M1 - M2), Amm constant
-            for l in range(nm):
-                if pat_m[i, l]:
-                    a = Amm[i, l]
+            for r in range(nm):
+                if pat_m[i, r]:
+                    a = Amm[i, r]
                     for c in range(NR):
-                        if pat_mr[l, c]:
-                            q, d = Q[i, c], D[l, c]
+                        if pat_mr[r, c]:
+                            q, d = Q[i, c], D[r, c]
                             for s in range(k):
                                 q[s] += a * d[s]
         for i in range(nm):
@@ -419,3 +419,51 @@ def derivatives(x, c_ptr, c_cols, c_val, ptr, rows, cols, val, F, out):
                 for p in range(ptr[k], ptr[k + 1]):
                     j = cols[p]
                     out[s, rows[p]] += f * val[p] * (xs[j] if j < d else 1.0)
+
+
+@njit(cache=True)
+def balanced_norm(M, limit):
+    """The 1-norm of D^-1 M D for a nonnegative M (k, k), D from Parlett and Reinsch's
+    balancing by powers of two (Numer. Math. 13 (1969) 293; as LAPACK's gebal without
+    permutations), its factors kept within [1/limit, limit] (`sim.magnus.balancing_scale`
+    on why). Any D gives a valid bound on the norms of the matrices M bounds; this one
+    makes it small. In machine code: scipy's call costs more than the rest of a chunk's
+    planning."""
+    k = M.shape[0]
+    B = M.copy()
+    scale = np.ones(k)
+    converged = False
+    while not converged:
+        converged = True
+        for i in range(k):
+            c = 0.0
+            r = 0.0
+            for j in range(k):
+                if j != i:
+                    c += B[j, i]
+                    r += B[i, j]
+            if c == 0.0 or r == 0.0:
+                continue
+            g = r / 2.0
+            f = 1.0
+            s = c + r
+            while c < g and f < limit:
+                f *= 2.0
+                c *= 4.0
+            g = r * 2.0
+            while c >= g and f > 1.0 / limit:
+                f /= 2.0
+                c /= 4.0
+            if (c + r) / f < 0.95 * s and 1.0 / limit <= scale[i] * f <= limit:
+                converged = False
+                scale[i] *= f
+                for j in range(k):
+                    B[i, j] /= f
+                    B[j, i] *= f
+    norm = 0.0
+    for j in range(k):
+        col = 0.0
+        for i in range(k):
+            col += B[i, j]
+        norm = max(norm, col)
+    return norm
