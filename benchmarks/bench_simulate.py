@@ -14,6 +14,9 @@ figure comes with a ratio against a baseline timed in the same run, interleaved 
   from git under other module names, the rest of sim shared), and the largest
   difference between the two relative to each state's scale.
 - the real-time Stepper (lookahead 32, no prefetch), us per sample.
+- numba's start-up for the structured route's kernel (sim/structured_kernel.py): a
+  fresh process importing numba, its first structured run with an empty kernel cache
+  (compiling) and with the cache filled (loading), and its second run.
 Ends with a markdown table for docs/benchmarks.md. `--profile`: instead, where the
 time of one elastic `normal` run goes, old and new (cProfile, own time per function).
 """
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 import os
 import platform
 import statistics
@@ -93,8 +97,12 @@ def profile(rev: str, old_integrate: ModuleType, old_elastic: ModuleType,
     import cProfile
     import pstats
 
+    def structured(m: AttitudeModel, duration_s: float, rate_hz: float) -> object:
+        return integrate(m, duration_s, rate_hz, method="structured")
+
     for label, fn, m in (
-            ("new", integrate, model_of("normal")),
+            ("structured", structured, model_of("normal")),
+            ("exact (default)", integrate, model_of("normal")),
             (rev, old_integrate.integrate, model_of("normal", old_elastic))):
         fn(m, DURATION_S, RATE_HZ)
         pr = cProfile.Profile()
@@ -109,6 +117,45 @@ def profile(rev: str, old_integrate: ModuleType, old_elastic: ModuleType,
         for (file, line, func), v in top:
             where = f"{Path(file).name}:{func}" if line else func
             print(f"  {v[2] / runs * 1e3:6.2f} ms {100 * v[2] / runs / total:4.0f} %  {where}")
+
+
+_STARTUP = """
+import json, sys, time
+sys.path.insert(0, {bench!r})
+t0 = time.process_time()
+import numba  # noqa: F401
+t1 = time.process_time()
+from bench_simulate import model_of
+from sim.integrate import integrate
+m = model_of("normal")
+t2 = time.process_time()
+integrate(m, 10.0, 1000.0, method="structured")
+t3 = time.process_time()
+integrate(m, 10.0, 1000.0, method="structured")
+t4 = time.process_time()
+print(json.dumps({{"import": t1 - t0, "first": t3 - t2, "second": t4 - t3}}))
+"""
+
+
+def startup() -> list[tuple[str, str]]:
+    """What numba costs a fresh process (the structured route's kernel): importing it,
+    and the first structured run with an empty kernel cache (compiling) and with a
+    filled one (loading), beside the second run; CPU seconds inside the child."""
+    rows = []
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for label in ("empty cache (compiles)", "filled cache (loads)"):
+            code = _STARTUP.format(bench=str(ROOT / "benchmarks"))
+            out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                                 text=True, check=True).stdout
+            f = json.loads(out.strip().splitlines()[-1])
+            print(f"numba start-up, {label}: import numba {f['import'] * 1e3:.0f} ms, first "
+                  f"structured `normal` run {f['first'] * 1e3:.0f} ms, second "
+                  f"{f['second'] * 1e3:.1f} ms (CPU time in a fresh process); {load()}")
+            rows.append((f"fresh process, kernel {label}",
+                         f"import numba {f['import'] * 1e3:.0f} ms; first structured run "
+                         f"{f['first'] * 1e3:.0f} ms, second {f['second'] * 1e3:.1f} ms"))
+    return rows
 
 
 def load() -> str:
@@ -206,6 +253,8 @@ def main() -> None:
               f"{per * RATE_HZ * 100:.1f} % of one core at {RATE_HZ:g} Hz; {load()}")
         rows.append((f"Stepper (real time) `{name}`, per sample",
                      f"{per * 1e6:.1f} us ({per * RATE_HZ * 100:.1f} % of a core at 1 kHz)"))
+
+    rows.extend(startup())
 
     print(f"\n| figure ({load()}) | measured |\n|---|---|")
     for k, v in rows:

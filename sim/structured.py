@@ -452,11 +452,12 @@ def structured_solution(model: AttitudeModel, n_samples: int, substeps: int, h_s
     aff = model.affine_matrices(c)
     assert aff is not None  # the kernel ran on it
     d = model.layout.dim
-    xdot = np.empty_like(states)
+    xdot = np.empty((d, states.shape[0]))  # steps last, then transposed
     c_ptr, c_cols = _csr(aff.constant[:d] != 0)
     structured_kernel.derivatives(
-        states, c_ptr, c_cols, aff.constant[:d][aff.constant[:d] != 0],
+        np.ascontiguousarray(states.T), c_ptr, c_cols, aff.constant[:d][aff.constant[:d] != 0],
         *_sparse_blocks(aff.basis, np.arange(d), np.arange(d + 1)), aff.values, xdot)
+    xdot = xdot.T
     return states, model.observe(t, states, coefficients=c, derivatives=xdot)
 
 

@@ -400,25 +400,37 @@ def _emit(z, step, substeps, out):
 
 
 @njit(cache=True)
-def derivatives(x, c_ptr, c_cols, c_val, ptr, rows, cols, val, F, out):
-    """out = x' = A x + b of states x (n, d) from the affine form at their times: the
-    constant matrix's rows i < d as CSR (c_ptr, c_cols, c_val; column d is b's), F (K, n)
-    the functions and the basis as sparse lists (rows < d, cols <= d)."""
-    n, d = x.shape
-    for s in range(n):
-        xs = x[s]
-        for i in range(d):
-            acc = 0.0
-            for p in range(c_ptr[i], c_ptr[i + 1]):
-                j = c_cols[p]
-                acc += c_val[p] * (xs[j] if j < d else 1.0)
-            out[s, i] = acc
-        for k in range(ptr.size - 1):
-            f = F[k, s]
-            if f != 0.0:
-                for p in range(ptr[k], ptr[k + 1]):
-                    j = cols[p]
-                    out[s, rows[p]] += f * val[p] * (xs[j] if j < d else 1.0)
+def derivatives(xT, c_ptr, c_cols, c_val, ptr, rows, cols, val, F, outT):
+    """outT = x' = A x + b, steps last: states xT (d, n), outT (d, n), from the affine
+    form at their times: the constant matrix's rows i < d as CSR (c_ptr, c_cols, c_val;
+    column d is b's), F (K, n) the functions and the basis as sparse lists (rows < d,
+    cols <= d). The loops run over the samples (vectorised)."""
+    d, n = xT.shape
+    for i in range(d):
+        o = outT[i]
+        for s in range(n):
+            o[s] = 0.0
+        for p in range(c_ptr[i], c_ptr[i + 1]):
+            j, v = c_cols[p], c_val[p]
+            if j < d:
+                x = xT[j]
+                for s in range(n):
+                    o[s] += v * x[s]
+            else:
+                for s in range(n):
+                    o[s] += v
+    for k in range(ptr.size - 1):
+        f = F[k]
+        for p in range(ptr[k], ptr[k + 1]):
+            j, v = cols[p], val[p]
+            o = outT[rows[p]]
+            if j < d:
+                x = xT[j]
+                for s in range(n):
+                    o[s] += f[s] * v * x[s]
+            else:
+                for s in range(n):
+                    o[s] += f[s] * v
 
 
 @njit(cache=True)
