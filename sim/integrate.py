@@ -326,7 +326,7 @@ def integrate(
     sub = substeps or substeps_for(dt)
     t = cast(Array, np.arange(n_samples + 1) * dt)
     if method == "structured":
-        states, observation = structured_solution(model, n_samples, sub, dt / sub,
+        states, observation = structured_solution(model, t, sub, dt / sub,
                                                   chunk_steps or CHUNK_STEPS)
         return AttitudeSolution(model, t, states, observation)
     per_chunk = max(1, (chunk_steps or EXACT_CHUNK_STEPS) // sub)

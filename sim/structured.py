@@ -36,6 +36,8 @@ full exponential. The same steps as the old path, so the same numbers up to roun
 from __future__ import annotations
 
 import math
+from dataclasses import fields
+from types import ModuleType
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,6 +55,7 @@ from sim.magnus import (
     taylor_plan,
 )
 from sim.model import AttitudeModel, Observation
+from sim.moments import Coefficients
 
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]
@@ -64,6 +67,7 @@ Index = NDArray[np.int64]
 # equal, 1024 and 8192 slower).
 CHUNK_STEPS = 4096
 NUMPY_CHUNK_STEPS = 2048
+SPAN_CHUNKS = 4  # chunks whose coefficient tables are evaluated in one call
 _RIGID = ("pitch", "yaw", "pitch_rate", "yaw_rate")
 
 
@@ -359,106 +363,138 @@ class _KernelForm:
                       _pattern(C, B, rigid, rigid))
         self.coupling_block = (C[np.ix_(modal, rigid)], *_sparse_blocks(B, modal, rigid),
                                _pattern(C, B, modal, rigid))
+        self.constant = C
         self.whole = _sparse_blocks(B, every, every)
+        d = C.shape[0] - 1  # x' = A x + b: the constant rows i < d as CSR, the basis' lists
+        c_ptr, c_cols = _csr(C[:d] != 0)
+        self.derivatives = (c_ptr, c_cols, C[:d][C[:d] != 0],
+                            *_sparse_blocks(B, every[:d], every))
         self.Amm = np.ascontiguousarray(C[np.ix_(modal, modal)])
         self.coupling = (B[:, rigid[:, None], modal[None, :]].any(axis=(1, 2))
                          | B[:, modal[:, None], modal[None, :]].any(axis=(1, 2)))
         self.never_triangular = bool(C[np.ix_(rigid, modal)].any())
 
 
-def _kernel_samples(model: AttitudeModel, n_samples: int, substeps: int, h_s: float,
-                    chunk_steps: int) -> Array | None:
-    """`integrate_samples` by the compiled kernel from the model's affine form, or None
-    when the model has no affine form (its elastic coupling gives none)."""
+def _coefficients_part(c: Coefficients, part: slice) -> Coefficients:
+    """The coefficients on a slice of their times."""
+    return Coefficients(**{f.name: getattr(c, f.name)[part] for f in fields(c)})
+
+
+def _kernel_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float,
+                     chunk_steps: int) -> tuple[Array, Observation] | None:
+    """`structured_solution` by the compiled kernel from the model's affine form, or None
+    when the model has no affine form (its elastic coupling gives none).
+
+    The coefficient tables are evaluated once for a span of SPAN_CHUNKS chunks, at the
+    steps' Gauss nodes and the span's sample times together (each evaluation has a
+    fixed cost beside its per-point one); the kernel then takes the span a chunk at a
+    time, and the samples' accelerations come from the same affine form."""
     from sim import structured_kernel as kernel
 
     rigid, modal = state_blocks(model.layout)
-    m, nm = model.layout.dim + 1, modal.size
+    m, d = model.layout.dim + 1, model.layout.dim
     z = np.append(model.initial_state(), 1.0)
+    n_samples = t_s.size - 1
     out = np.empty((n_samples + 1, m - 1))
     out[0] = z[:-1]
     plan = _ModalPlan()
     forms: dict[tuple[bytes, bytes], _KernelForm] = {}
     n_steps = n_samples * substeps
-    for a in range(0, n_steps, chunk_steps):
-        c = min(chunk_steps, n_steps - a)
-        t0 = np.arange(a, a + c) * h_s
-        aff = model.affine_matrices(model.coefficients(
-            np.concatenate([t0 + _C1 * h_s, t0 + _C2 * h_s])))
+    span = max(1, chunk_steps * SPAN_CHUNKS // substeps) * substeps  # whole samples
+    coefficient_parts, xdot_parts = [], []
+    for first in range(0, n_steps, span):
+        steps = min(span, n_steps - first)
+        lo, hi = first // substeps + (1 if first else 0), (first + steps) // substeps
+        t0 = np.arange(first, first + steps) * h_s
+        c_all = model.coefficients(np.concatenate(
+            [t0 + _C1 * h_s, t0 + _C2 * h_s, t_s[lo : hi + 1]]))
+        aff = model.affine_matrices(c_all)
         if aff is None:
             return None
         B, C = aff.basis, aff.constant
-        key = (C.tobytes(), B.tobytes())  # the same in every chunk after the burn
+        key = (C.tobytes(), B.tobytes())  # the same in every span after the burn
         if key not in forms:
             forms[key] = _KernelForm(C, B, rigid, modal)
         form = forms[key]
-        # Steps-last rows padded apart (`kernel.padded`): the functions at the two nodes.
-        F1, F2 = np.empty((2, B.shape[0], kernel.padded(c)))
-        F1[:, :c], F2[:, :c] = aff.values[:, :c], aff.values[:, c:]
-        # Where the coupling functions vanish at both nodes the step is triangular.
-        by_coupling = aff.values[form.coupling] != 0
-        triangular = ~(np.any(by_coupling[:, :c], axis=0) | np.any(by_coupling[:, c:], axis=0))
-        if form.never_triangular:
-            triangular[:] = False
-        full_at = (np.cumsum(~triangular) - 1).astype(np.int64)
-        om_rr = np.empty((c, kernel.NR, kernel.NR))
-        om_mr = np.empty((nm, kernel.NR, kernel.padded(c)))  # steps last
-        om_full = np.empty((int(full_at[-1]) + 1, m, m))
-        max_rr, max_full = np.zeros((kernel.NR, kernel.NR)), np.zeros((m, m))
-        if triangular.any():
-            kernel.omegas_triangular(triangular, h_s, *form.rigid, *form.coupling_block,
-                                     form.Amm, F1, F2, om_rr, om_mr, max_rr)
-        if om_full.shape[0]:
-            kernel.omegas_full(triangular, h_s, C, *form.whole, F1, F2, om_full, full_at,
-                               max_full)
-        Amm = form.Amm
-        rigid_degree = rigid_pieces = phi_terms = full_degree = full_pieces = 1
-        e_ptr, e_idx = np.zeros(nm + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
-        e_val, phi_val = np.zeros(0), np.zeros((1, 0))
-        if triangular.any():
-            norm = _balanced_norm(max_rr)
-            rigid_degree, rigid_pieces = taylor_plan(norm)
-            # The first term left out, phi_(p+2) Omega_mr Omega_rr^(p+1) z_r, is below
-            # norm^(p+1)/(p+1)! of the kept ones' scale (||phi_j|| <= e^||K|| / j!).
-            phi_terms = taylor_degree(norm) + 1
-            if nm:
-                K = (Amm + Amm) * (0.5 * h_s)  # as magnus_omega forms the modal block
-                e_ptr, e_idx, e_val, phi_val = plan.get(K, phi_terms)
-        if om_full.shape[0]:
-            full_degree, full_pieces = taylor_plan(_balanced_norm(max_full))
-        kernel.chain(triangular, full_at, z, rigid, modal, om_rr, om_mr, om_full,
-                     rigid_degree, rigid_pieces, phi_terms, e_ptr, e_idx, e_val, phi_val,
-                     full_degree, full_pieces, substeps, a, out)
-    return out
+        for a in range(0, steps, chunk_steps):
+            c = min(chunk_steps, steps - a)
+            _kernel_chunk(kernel, form, plan, aff.values[:, a : a + c],
+                          aff.values[:, steps + a : steps + a + c], h_s, z, rigid, modal,
+                          substeps, first + a, out)
+        samples = slice(2 * steps, None)
+        coefficient_parts.append(_coefficients_part(c_all, samples))
+        xdot = np.empty((d, hi + 1 - lo))  # steps last, then transposed
+        kernel.derivatives(np.ascontiguousarray(out[lo : hi + 1].T), *form.derivatives,
+                           np.ascontiguousarray(aff.values[:, samples]), xdot)
+        xdot_parts.append(xdot.T)
+    if len(coefficient_parts) == 1:
+        c_s, xdot_all = coefficient_parts[0], xdot_parts[0]
+    else:
+        c_s = Coefficients(**{f.name: np.concatenate([getattr(p, f.name)
+                                                      for p in coefficient_parts])
+                              for f in fields(Coefficients)})
+        xdot_all = np.concatenate(xdot_parts)
+    return out, model.observe(t_s, out, coefficients=c_s, derivatives=xdot_all)
 
 
-def structured_solution(model: AttitudeModel, n_samples: int, substeps: int, h_s: float,
+def _kernel_chunk(kernel: ModuleType, form: _KernelForm, plan: _ModalPlan, F1v: Array,
+                  F2v: Array, h_s: float, z: Array, rigid: Index, modal: Index,
+                  substeps: int, first_step: int, out: Array) -> None:
+    """Advance z over one chunk of steps (the affine functions at their nodes, (K, c)
+    each), writing the samples it ends to `out`."""
+    K, c = F1v.shape
+    m, nm = z.size, modal.size
+    # Steps-last rows padded apart (`kernel.padded`): the functions at the two nodes.
+    F1, F2 = np.empty((2, K, kernel.padded(c)))
+    F1[:, :c], F2[:, :c] = F1v, F2v
+    # Where the coupling functions vanish at both nodes the step is triangular.
+    triangular = ~(np.any(F1v[form.coupling] != 0, axis=0)
+                   | np.any(F2v[form.coupling] != 0, axis=0))
+    if form.never_triangular:
+        triangular[:] = False
+    full_at = (np.cumsum(~triangular) - 1).astype(np.int64)
+    om_rr = np.empty((c, kernel.NR, kernel.NR))
+    om_mr = np.empty((nm, kernel.NR, kernel.padded(c)))  # steps last
+    om_full = np.empty((int(full_at[-1]) + 1, m, m))
+    max_rr, max_full = np.zeros((kernel.NR, kernel.NR)), np.zeros((m, m))
+    rigid_degree = rigid_pieces = phi_terms = full_degree = full_pieces = 1
+    e_ptr, e_idx = np.zeros(nm + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    e_val, phi_val = np.zeros(0), np.zeros((1, 0))
+    if triangular.any():
+        kernel.omegas_triangular(triangular, h_s, *form.rigid, *form.coupling_block,
+                                 form.Amm, F1, F2, om_rr, om_mr, max_rr)
+        norm = _balanced_norm(max_rr)
+        rigid_degree, rigid_pieces = taylor_plan(norm)
+        # The first term left out, phi_(p+2) Omega_mr Omega_rr^(p+1) z_r, is below
+        # norm^(p+1)/(p+1)! of the kept ones' scale (||phi_j|| <= e^||K|| / j!).
+        phi_terms = taylor_degree(norm) + 1
+        if nm:
+            Kmm = (form.Amm + form.Amm) * (0.5 * h_s)  # as magnus_omega forms the block
+            e_ptr, e_idx, e_val, phi_val = plan.get(Kmm, phi_terms)
+    if om_full.shape[0]:
+        kernel.omegas_full(triangular, h_s, form.constant, *form.whole, F1, F2, om_full,
+                           full_at, max_full)
+        full_degree, full_pieces = taylor_plan(_balanced_norm(max_full))
+    kernel.chain(triangular, full_at, z, rigid, modal, om_rr, om_mr, om_full, rigid_degree,
+                 rigid_pieces, phi_terms, e_ptr, e_idx, e_val, phi_val, full_degree,
+                 full_pieces, substeps, first_step, out)
+
+
+def structured_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float,
                         chunk_steps: int = CHUNK_STEPS) -> tuple[Array, Observation]:
-    """States (n_samples+1, d) at every `substeps`-th Magnus step of length `h_s` (s)
-    from the model's initial state, and their observation: by the compiled kernel from
-    the model's affine form where numba and the form are there, else by
-    `integrate_samples`. The observation's accelerations come from the same affine
-    form at the sample times (no dense matrices)."""
+    """States (n+1, d) at the sample times `t_s` (n+1,), every `substeps`-th Magnus step
+    of length `h_s` (s) from the model's initial state, and their observation: by the
+    compiled kernel from the model's affine form where numba and the form are there
+    (the accelerations from the same form, no dense matrices), else by
+    `integrate_samples`."""
     from sim import structured_kernel
 
-    t = np.arange(n_samples + 1) * (h_s * substeps)
-    states = None
     if structured_kernel.COMPILED:
-        states = _kernel_samples(model, n_samples, substeps, h_s, chunk_steps)
-    if states is None:
-        states = integrate_samples(model, n_samples, substeps, h_s, chunk_steps)
-        return states, model.observe(t, states)
-    c = model.coefficients(t)
-    aff = model.affine_matrices(c)
-    assert aff is not None  # the kernel ran on it
-    d = model.layout.dim
-    xdot = np.empty((d, states.shape[0]))  # steps last, then transposed
-    c_ptr, c_cols = _csr(aff.constant[:d] != 0)
-    structured_kernel.derivatives(
-        np.ascontiguousarray(states.T), c_ptr, c_cols, aff.constant[:d][aff.constant[:d] != 0],
-        *_sparse_blocks(aff.basis, np.arange(d), np.arange(d + 1)), aff.values, xdot)
-    xdot = xdot.T
-    return states, model.observe(t, states, coefficients=c, derivatives=xdot)
+        solved = _kernel_solution(model, t_s, substeps, h_s, chunk_steps)
+        if solved is not None:
+            return solved
+    states = integrate_samples(model, t_s.size - 1, substeps, h_s, chunk_steps)
+    return states, model.observe(t_s, states)
 
 
 def integrate_samples(model: AttitudeModel, n_samples: int, substeps: int, h_s: float,

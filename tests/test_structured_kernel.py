@@ -102,10 +102,11 @@ def test_a_coupling_without_the_affine_form_takes_the_numpy_path():
     assert isinstance(model.elastic, ModalCoupling)
     dense_only = build_model(vehicle, sc, _DenseOnlyCoupling(model.elastic))
     assert dense_only.affine_matrices(dense_only.coefficients(np.zeros(1))) is None
-    fallback, _ = structured_solution(dense_only, 2000, 1, 1e-3)
+    t = np.arange(2001) * 1e-3
+    fallback, _ = structured_solution(dense_only, t, 1, 1e-3)
     numpy_path = integrate_samples(model, 2000, 1, 1e-3)
     assert np.array_equal(fallback, numpy_path)
-    kernel, _ = structured_solution(model, 2000, 1, 1e-3)
+    kernel, _ = structured_solution(model, t, 1, 1e-3)
     scale = np.max(np.abs(numpy_path), axis=0)
     assert np.all(np.abs(kernel - numpy_path).max(axis=0) <= ROUTE_RTOL * scale)
 
