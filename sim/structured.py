@@ -365,6 +365,7 @@ class _KernelForm:
                                _pattern(C, B, modal, rigid))
         self.constant = C
         self.whole = _sparse_blocks(B, every, every)
+        self.pattern = _pattern(C, B, every, every)
         d = C.shape[0] - 1  # x' = A x + b: the constant rows i < d as CSR, the basis' lists
         c_ptr, c_cols = _csr(C[:d] != 0)
         self.derivatives = (c_ptr, c_cols, C[:d][C[:d] != 0],
@@ -472,8 +473,8 @@ def _kernel_chunk(kernel: ModuleType, form: _KernelForm, plan: _ModalPlan, F1v: 
             Kmm = (form.Amm + form.Amm) * (0.5 * h_s)  # as magnus_omega forms the block
             e_ptr, e_idx, e_val, phi_val = plan.get(Kmm, phi_terms)
     if om_full.shape[0]:
-        kernel.omegas_full(triangular, h_s, form.constant, *form.whole, F1, F2, om_full,
-                           full_at, max_full)
+        kernel.omegas_full(triangular, h_s, form.constant, *form.whole, form.pattern, F1, F2,
+                           om_full, full_at, max_full)
         full_degree, full_pieces = taylor_plan(_balanced_norm(max_full))
     kernel.chain(triangular, full_at, z, rigid, modal, om_rr, om_mr, om_full, rigid_degree,
                  rigid_pieces, phi_terms, e_ptr, e_idx, e_val, phi_val, full_degree,

@@ -104,36 +104,44 @@ def _matmul_acc_nr(A, B, out, sign):
 
 
 @njit(cache=True)
-def omegas_full(triangular, h, Cff, ff_ptr, ff_a, ff_b, ff_v, F1, F2, om_full, full_at,
+def omegas_full(triangular, h, Cff, ff_ptr, ff_a, ff_b, ff_v, pat, F1, F2, om_full, full_at,
                 max_full):
     """The whole exponent of every step that is not triangular (om_full (n_full, m, m),
     full_at[s]: step s's row), transposed (the chain's products run along its rows).
-    F1, F2 (K, n): the affine functions at the steps' Gauss nodes; Cff and ff_*: the
-    constant matrix and the basis as sparse lists. max_full (m, m), zero on entry: the
-    largest |entries| (what the series' degree follows from)."""
+    F1, F2 (K, n): the affine functions at the steps' Gauss nodes; Cff, ff_* and pat:
+    the constant matrix, the basis as sparse lists and where the matrices can be nonzero.
+    FULL_TILE steps at a time, the steps innermost, as omegas_triangular. max_full
+    (m, m), zero on entry: the largest |entries| (what the series' degree follows from)."""
     m = Cff.shape[0]
-    X1 = np.empty((m, m))
-    X2 = np.empty((m, m))
-    P = np.empty((m, m))
+    X1 = np.empty((m, m, FULL_TILE))
+    X2 = np.empty((m, m, FULL_TILE))
+    P = np.empty((m, m, FULL_TILE))
     half = 0.5 * h
     comm = _COMM * h * h
-    for s in range(triangular.size):
-        if triangular[s]:
+    n = triangular.size
+    for t0 in range(0, n, FULL_TILE):
+        k = min(FULL_TILE, n - t0)
+        tri = triangular[t0:t0 + k]
+        if tri.all():
             continue
-        _fill(X1, Cff, ff_ptr, ff_a, ff_b, ff_v, F1, s)
-        _fill(X2, Cff, ff_ptr, ff_a, ff_b, ff_v, F2, s)
-        _zero(P)
-        _matmul_acc(X2, X1, P, 1.0)
-        _matmul_acc(X1, X2, P, -1.0)
-        t = om_full[full_at[s]]
-        for i in range(m):
-            for j in range(m):
-                e = P[i, j] * comm + (X1[i, j] + X2[i, j]) * half
-                t[j, i] = e
-                max_full[i, j] = max(max_full[i, j], abs(e))
+        _fill_tile(X1, Cff, ff_ptr, ff_a, ff_b, ff_v, F1, t0, k)
+        _fill_tile(X2, Cff, ff_ptr, ff_a, ff_b, ff_v, F2, t0, k)
+        P[:, :, :k] = 0.0
+        _matmul_tile(X2, X1, pat, pat, P, 1.0, k)
+        _matmul_tile(X1, X2, pat, pat, P, -1.0, k)
+        for s in range(k):
+            if tri[s]:
+                continue
+            t = om_full[full_at[t0 + s]]
+            for i in range(m):
+                for j in range(m):
+                    e = P[i, j, s] * comm + (X1[i, j, s] + X2[i, j, s]) * half
+                    t[j, i] = e
+                    max_full[i, j] = max(max_full[i, j], abs(e))
 
 
 TILE = 128  # steps computed together by omegas_triangular (its arrays stay in cache)
+FULL_TILE = 32  # the same for omegas_full (13x13 and more a step)
 CHAIN_TILE = 256  # triangular steps chained together (measured: 4096 at once is slower)
 
 
