@@ -67,7 +67,7 @@ Index = NDArray[np.int64]
 # equal, 1024 and 8192 slower).
 CHUNK_STEPS = 4096
 NUMPY_CHUNK_STEPS = 2048
-SPAN_CHUNKS = 4  # chunks whose coefficient tables are evaluated in one call
+SPAN_STEPS = 16384  # steps whose coefficient tables are evaluated in one call
 _RIGID = ("pitch", "yaw", "pitch_rate", "yaw_rate")
 
 
@@ -386,7 +386,7 @@ def _kernel_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float
     """`structured_solution` by the compiled kernel from the model's affine form, or None
     when the model has no affine form (its elastic coupling gives none).
 
-    The coefficient tables are evaluated once for a span of SPAN_CHUNKS chunks, at the
+    The coefficient tables are evaluated once for a span of SPAN_STEPS steps, at the
     steps' Gauss nodes and the span's sample times together (each evaluation has a
     fixed cost beside its per-point one); the kernel then takes the span a chunk at a
     time, and the samples' accelerations come from the same affine form."""
@@ -401,7 +401,7 @@ def _kernel_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float
     plan = _ModalPlan()
     forms: dict[tuple[bytes, bytes], _KernelForm] = {}
     n_steps = n_samples * substeps
-    span = max(1, chunk_steps * SPAN_CHUNKS // substeps) * substeps  # whole samples
+    span = max(1, max(SPAN_STEPS, chunk_steps) // substeps) * substeps  # whole samples
     coefficient_parts, xdot_parts = [], []
     for first in range(0, n_steps, span):
         steps = min(span, n_steps - first)

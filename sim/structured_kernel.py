@@ -292,12 +292,16 @@ def _rigid_run(z, rig, om_rr, start, stop, rigid_degree, rigid_pieces, U, ZR, te
         o = Os[s]
         for i in range(NR):
             u[0, i] = zr[i]
-        for n in range(1, n_u):  # o is om_rr transposed: u_n = sum_j column j u_(n-1)_j
-            for i in range(NR):
+        # o is om_rr transposed: u_n = sum_j column j u_(n-1)_j. The augmented row of
+        # om_rr is zero, so u_n's last entry is too from n = 1 on: the products run over
+        # the four rigid states (and the constant's column once, at n = 1).
+        for n in range(1, n_u):
+            for i in range(NR - 1):
                 u[n, i] = 0.0
-            for j in range(NR):
+            u[n, NR - 1] = 0.0
+            for j in range(NR if n == 1 else NR - 1):
                 t = u[n - 1, j]
-                for i in range(NR):
+                for i in range(NR - 1):
                     u[n, i] += o[j, i] * t
         for n in range(n_u):
             for i in range(NR):
@@ -368,6 +372,7 @@ def chain(triangular, full_at, z, rig, mod, om_rr, om_mr, om_full, rigid_degree,
     V = np.empty((nm, ns))
     W = np.empty((nm, ns))
     q = np.empty(nm)
+    q2 = np.empty(nm)
     term = np.empty(m)
     nxt = np.empty(m)
     start = 0
@@ -384,17 +389,27 @@ def chain(triangular, full_at, z, rig, mod, om_rr, om_mr, om_full, rigid_degree,
                    term[:NR], nxt[:NR])
         if nm:
             _modal_forcing(om_mr, U, start, stop, phi_terms, e_ptr, e_idx, phi_val, V, W)
+        for i in range(nm):
+            q[i] = z[mod[i]]
         for s in range(start, stop):
             for i in range(nm):
                 acc = W[i, s]
                 for p in range(e_ptr[i], e_ptr[i + 1]):
-                    acc += e_val[p] * z[mod[e_idx[p]]]
-                q[i] = acc
+                    acc += e_val[p] * q[e_idx[p]]
+                q2[i] = acc
             for i in range(nm):
-                z[mod[i]] = q[i]
-            for i in range(NR):
-                z[rig[i]] = ZR[s, i]
-            _emit(z, first_step + s + 1, substeps, out)
+                q[i] = q2[i]
+            step = first_step + s + 1
+            if step % substeps == 0:
+                row = out[step // substeps]
+                for i in range(nm):
+                    row[mod[i]] = q[i]
+                for i in range(NR - 1):  # the augmented constant (last) is not output
+                    row[rig[i]] = ZR[s, i]
+        for i in range(nm):
+            z[mod[i]] = q[i]
+        for i in range(NR):
+            z[rig[i]] = ZR[stop - 1, i]
         start = stop
 
 
