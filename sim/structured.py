@@ -371,6 +371,12 @@ class _KernelForm:
         self.derivatives = (c_ptr, c_cols, C[:d][C[:d] != 0],
                             *_sparse_blocks(B, every[:d], every))
         self.Amm = np.ascontiguousarray(C[np.ix_(modal, modal)])
+        # Where Omega_mr = h/2 (M1 + M2) + c h^2 (M2 R1 - M1 R2 + Amm (M1 - M2)) can be
+        # nonzero, from the blocks' patterns (each plane's modes see that plane's states).
+        pat_rr, pat_mr = self.rigid[-1], self.coupling_block[-1]
+        pat_m = self.Amm != 0
+        self.pattern_mr = (pat_mr | ((pat_mr.astype(int) @ pat_rr.astype(int)) > 0)
+                           | ((pat_m.astype(int) @ pat_mr.astype(int)) > 0))
         self.coupling = (B[:, rigid[:, None], modal[None, :]].any(axis=(1, 2))
                          | B[:, modal[:, None], modal[None, :]].any(axis=(1, 2)))
         self.never_triangular = bool(C[np.ix_(rigid, modal)].any())
@@ -476,9 +482,9 @@ def _kernel_chunk(kernel: ModuleType, form: _KernelForm, plan: _ModalPlan, F1v: 
         kernel.omegas_full(triangular, h_s, form.constant, *form.whole, form.pattern, F1, F2,
                            om_full, full_at, max_full)
         full_degree, full_pieces = taylor_plan(_balanced_norm(max_full))
-    kernel.chain(triangular, full_at, z, rigid, modal, om_rr, om_mr, om_full, rigid_degree,
-                 rigid_pieces, phi_terms, e_ptr, e_idx, e_val, phi_val, full_degree,
-                 full_pieces, substeps, first_step, out)
+    kernel.chain(triangular, full_at, z, rigid, modal, om_rr, om_mr, form.pattern_mr, om_full,
+                 rigid_degree, rigid_pieces, phi_terms, e_ptr, e_idx, e_val, phi_val,
+                 full_degree, full_pieces, substeps, first_step, out)
 
 
 def structured_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float,

@@ -319,7 +319,8 @@ def _rigid_run(z, rig, om_rr, start, stop, rigid_degree, rigid_pieces, U, ZR, te
 
 
 @njit(cache=True)
-def _modal_forcing(om_mr, U, start, stop, phi_terms, e_ptr, e_idx, phi_val, V, W):
+def _modal_forcing(om_mr, pat_om_mr, U, start, stop, phi_terms, e_ptr, e_idx, phi_val, V,
+                   W):
     """W[:, s] = sum_(n < phi_terms) phi_(n+1)(K) om_mr[:, :, s] U[n, :, s] over the steps
     start..stop-1, the steps innermost (steps-last arrays: the compiler vectorises the
     loops over 0..len, whose indices it knows are not negative)."""
@@ -335,6 +336,8 @@ def _modal_forcing(om_mr, U, start, stop, phi_terms, e_ptr, e_idx, phi_val, V, W
             for s in range(k):
                 v[s] = 0.0
             for j in range(NR):
+                if not pat_om_mr[i, j]:  # structurally zero (the other plane's states)
+                    continue
                 o = om_mr[i, j, start:stop]
                 u = U[n, j, start:stop]
                 for s in range(k):
@@ -349,7 +352,7 @@ def _modal_forcing(om_mr, U, start, stop, phi_terms, e_ptr, e_idx, phi_val, V, W
 
 
 @njit(cache=True)
-def chain(triangular, full_at, z, rig, mod, om_rr, om_mr, om_full, rigid_degree,
+def chain(triangular, full_at, z, rig, mod, om_rr, om_mr, pat_om_mr, om_full, rigid_degree,
           rigid_pieces, phi_terms, e_ptr, e_idx, e_val, phi_val, full_degree,
           full_pieces, substeps, first_step, out):
     """Advance the augmented state z (m,) in place over the chunk's steps; after every
@@ -359,7 +362,8 @@ def chain(triangular, full_at, z, rig, mod, om_rr, om_mr, om_full, rigid_degree,
     Triangular steps, a run of them at a time: the rigid chain exp(om_rr) by its Taylor
     series (rigid_degree, rigid_pieces), keeping u_n = om_rr^n z_r; then the modal
     forcing w = sum_(n < phi_terms) phi_(n+1)(K) om_mr u_n of every step of the run
-    (om_mr (nm, 5, n) steps-last); then q' = e^K q + w. e^K and the phi-functions are
+    (om_mr (nm, 5, n) steps-last, pat_om_mr (nm, 5) where it can be nonzero); then
+    q' = e^K q + w. e^K and the phi-functions are
     sparse on one pattern (e_ptr, e_idx; values e_val (nnz,), phi_val (phi_terms, nnz)).
     Other steps: exp(om_full) z (full_degree, full_pieces)."""
     m = z.size
@@ -388,7 +392,8 @@ def chain(triangular, full_at, z, rig, mod, om_rr, om_mr, om_full, rigid_degree,
         _rigid_run(z, rig, om_rr, start, stop, rigid_degree, rigid_pieces, U, ZR,
                    term[:NR], nxt[:NR])
         if nm:
-            _modal_forcing(om_mr, U, start, stop, phi_terms, e_ptr, e_idx, phi_val, V, W)
+            _modal_forcing(om_mr, pat_om_mr, U, start, stop, phi_terms, e_ptr, e_idx,
+                           phi_val, V, W)
         for i in range(nm):
             q[i] = z[mod[i]]
         for s in range(start, stop):
