@@ -30,7 +30,13 @@ on the matrices of every step, not assumed:
   start (`chain_blocked`; `chain_constant` for the constant modal map).
 Steps where either fact fails (the burn, or the full aeroelastic coupling) take the
 full exponential. The same steps as the old path, so the same numbers up to rounding
-(tests/test_integrate_golden.py: 1e-12 of each state's scale against the d94082e code).
+(tests/test_integrate_golden.py: 1e-11 of each state's scale against the d94082e code).
+
+Two implementations of these steps: `structured_solution` takes the compiled one
+(`sim.structured_kernel`, from the model's affine form `AttitudeModel.affine_matrices`:
+no dense matrices, the exponentials' action on the state instead of the exponentials,
+about 4 times faster than the numpy one) where numba and the form are there, and
+otherwise `integrate_samples`, the numpy one above (dense matrices, the blocked chains).
 """
 
 from __future__ import annotations
