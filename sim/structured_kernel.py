@@ -2,20 +2,23 @@
 
 The same Magnus steps as `sim.structured`'s numpy path, from the model's affine form
 (`sim.model.AffineMatrices`: a constant matrix plus a few scalar functions of time times
-constant matrices) instead of dense matrices, one step at a time in machine code:
+constant matrices) instead of dense matrices, in machine code:
 
-- `omegas`: each step's Magnus exponent from the affine form at its two Gauss nodes.
-  A step whose coupling functions (those that write the rigid rows' modal columns or the
-  modal block) are zero at both nodes is block lower triangular (`sim.structured`'s
-  module docstring): only its rigid 5x5 exponent Omega_rr and the coupling block
-  Omega_mr are formed. Any other step (the burn, the full aeroelastic coupling) forms
-  the whole exponent.
-- `chain`: the states. A triangular step applies exp(Omega_rr) to the rigid state as
-  its Taylor series (u_n = Omega_rr^n z_r), and the modal map as the constant recurrence
-  q' = e^K q + sum_n phi_(n+1)(K) Omega_mr u_n; any other step applies exp(Omega) to the
-  whole state as a Taylor series in pieces (`sim.magnus.expm_action`'s plan). The
-  exponentials are never formed: their action is the same to rounding (the series stop
-  where the balanced norm's next term is below 2^-53, as the numpy path's do).
+- `omegas_triangular`, `omegas_full`: each step's Magnus exponent from the affine form
+  at its two Gauss nodes, a tile of steps at a time with the steps innermost (the
+  compiler vectorises those loops). A step whose coupling functions (those that write
+  the rigid rows' modal columns or the modal block) are zero at both nodes is block
+  lower triangular (`sim.structured`'s module docstring): only its rigid 5x5 exponent
+  Omega_rr and the coupling block Omega_mr are formed. Any other step (the burn, the
+  full aeroelastic coupling) forms the whole exponent.
+- `chain`: the states, step after step. A triangular step applies exp(Omega_rr) to the
+  rigid state as its Taylor series (u_n = Omega_rr^n z_r), and the modal map as the
+  constant recurrence q' = e^K q + sum_n phi_(n+1)(K) Omega_mr u_n; any other step
+  applies exp(Omega) to the whole state as a Taylor series in pieces
+  (`sim.magnus.expm_action`'s plan). The exponentials are never formed: their action is
+  the same to rounding (the series stop where the balanced norm's next term is below
+  2^-53, as the numpy path's do; `balanced_norm` gives that norm).
+- `derivatives`: x' = A x + b at the output samples, for the observation.
 
 Flat layouts (only here and in `sim.structured`): the rigid block is the four rigid
 states and the augmented constant, in state order (`sim.structured.state_blocks`); the
@@ -52,55 +55,6 @@ def padded(n):
     lines apart: rows a power of two apart (chunks of 4096 steps) share the same cache
     sets and evict each other, which doubled the chain's time (measured)."""
     return n + (8 - n) % 16
-
-
-@njit(cache=True)
-def _fill(out, C, ptr, idx_a, idx_b, val, F, s):
-    """out = C + sum_k F[k, s] B_k, the B_k restricted to out's block (sparse lists)."""
-    # Element loops: numba's slice assignment costs about 150 ns here, most of a step.
-    for i in range(C.shape[0]):
-        for j in range(C.shape[1]):
-            out[i, j] = C[i, j]
-    for k in range(ptr.size - 1):
-        f = F[k, s]
-        if f != 0.0:
-            for p in range(ptr[k], ptr[k + 1]):
-                out[idx_a[p], idx_b[p]] += f * val[p]
-
-
-@njit(cache=True)
-def _zero(out):
-    for i in range(out.shape[0]):
-        for j in range(out.shape[1]):
-            out[i, j] = 0.0
-
-
-@njit(cache=True)
-def _matmul_acc(A, B, out, sign):
-    """out += sign * A @ B, skipping A's zeros (the model's matrices are sparse)."""
-    n, k = A.shape
-    m = B.shape[1]
-    for i in range(n):
-        for j in range(k):
-            a = A[i, j]
-            if a != 0.0:
-                a *= sign
-                for c in range(m):
-                    out[i, c] += a * B[j, c]
-
-
-@njit(cache=True)
-def _matmul_acc_nr(A, B, out, sign):
-    """`_matmul_acc` for B with the rigid block's NR columns: a fixed-length inner loop
-    (unrolled by the compiler), which is most of the triangular steps' work."""
-    n, k = A.shape
-    for i in range(n):
-        for j in range(k):
-            a = A[i, j]
-            if a != 0.0:
-                a *= sign
-                for c in range(NR):
-                    out[i, c] += a * B[j, c]
 
 
 @njit(cache=True)
