@@ -475,7 +475,7 @@ def _kernel_chunk(kernel: ModuleType, form: _KernelForm, plan: _ModalPlan, F1v: 
     e_val, phi_val = np.zeros(0), np.zeros((1, 0))
     if triangular.any():
         kernel.omegas_triangular(triangular, h_s, *form.rigid, *form.coupling_block,
-                                 form.Amm, F1, F2, om_rr, om_mr, max_rr)
+                                 form.Amm, form.pattern_mr, F1, F2, om_rr, om_mr, max_rr)
         norm = _balanced_norm(max_rr)
         rigid_degree, rigid_pieces = taylor_plan(norm)
         # The first term left out, phi_(p+2) Omega_mr Omega_rr^(p+1) z_r, is below

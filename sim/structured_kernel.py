@@ -78,8 +78,8 @@ def omegas_full(triangular, h, Cff, ff_ptr, ff_a, ff_b, ff_v, pat, F1, F2, om_fu
         tri = triangular[t0:t0 + k]
         if tri.all():
             continue
-        _fill_tile(X1, Cff, ff_ptr, ff_a, ff_b, ff_v, F1, t0, k)
-        _fill_tile(X2, Cff, ff_ptr, ff_a, ff_b, ff_v, F2, t0, k)
+        _fill_tile(X1, Cff, ff_ptr, ff_a, ff_b, ff_v, pat, F1, t0, k)
+        _fill_tile(X2, Cff, ff_ptr, ff_a, ff_b, ff_v, pat, F2, t0, k)
         P[:, :, :k] = 0.0
         _matmul_tile(X2, X1, pat, pat, P, 1.0, k)
         _matmul_tile(X1, X2, pat, pat, P, -1.0, k)
@@ -89,7 +89,9 @@ def omegas_full(triangular, h, Cff, ff_ptr, ff_a, ff_b, ff_v, pat, F1, F2, om_fu
             t = om_full[full_at[t0 + s]]
             for i in range(m):
                 for j in range(m):
-                    e = P[i, j, s] * comm + (X1[i, j, s] + X2[i, j, s]) * half
+                    e = P[i, j, s] * comm
+                    if pat[i, j]:
+                        e += (X1[i, j, s] + X2[i, j, s]) * half
                     t[j, i] = e
                     max_full[i, j] = max(max_full[i, j], abs(e))
 
@@ -100,10 +102,13 @@ CHAIN_TILE = 256  # triangular steps chained together (measured: 4096 at once is
 
 
 @njit(cache=True)
-def _fill_tile(out, C, ptr, idx_a, idx_b, val, F, t0, k):
-    """out[:, :, s] = C + sum_k F[k, t0 + s] B_k for s < k (B_k as sparse lists)."""
+def _fill_tile(out, C, ptr, idx_a, idx_b, val, pat, F, t0, k):
+    """out[:, :, s] = C + sum_k F[k, t0 + s] B_k for s < k (B_k as sparse lists) where the
+    pattern `pat` says the entry can be nonzero (the others are left: never read)."""
     for i in range(C.shape[0]):
         for j in range(C.shape[1]):
+            if not pat[i, j]:
+                continue
             o = out[i, j]
             c = C[i, j]
             for s in range(k):
@@ -136,11 +141,12 @@ def _matmul_tile(A, B, pat_a, pat_b, out, sign, k):
 
 @njit(cache=True)
 def omegas_triangular(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, Cmr, mr_ptr,
-                      mr_a, mr_b, mr_v, pat_mr, Amm, F1, F2, om_rr, om_mr, max_rr):
+                      mr_a, mr_b, mr_v, pat_mr, Amm, pat_om_mr, F1, F2, om_rr, om_mr, max_rr):
     """The exponent's blocks for every step, as if triangular (the others' are not used):
     om_rr (n, 5, 5), transposed, and om_mr (nm, 5, >= n), steps last. The blocks' constant
     matrices, bases (sparse lists) and structural patterns: rigid (Crr, rr_*, pat_rr)
-    and coupling (Cmr, mr_*, pat_mr); Amm the constant modal block. Computed TILE steps
+    and coupling (Cmr, mr_*, pat_mr); Amm the constant modal block; om_mr is written
+    where pat_om_mr says it can be nonzero (what the chain reads). Computed TILE steps
     at a time with the steps innermost (vectorised). max_rr (5, 5), zero on entry: the
     largest |om_rr| over the triangular steps."""
     nm = Amm.shape[0]
@@ -157,8 +163,8 @@ def omegas_triangular(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, Cmr,
     comm = _COMM * h * h
     for t0 in range(0, n, TILE):
         k = min(TILE, n - t0)
-        _fill_tile(R1, Crr, rr_ptr, rr_a, rr_b, rr_v, F1, t0, k)
-        _fill_tile(R2, Crr, rr_ptr, rr_a, rr_b, rr_v, F2, t0, k)
+        _fill_tile(R1, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, F1, t0, k)
+        _fill_tile(R2, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, F2, t0, k)
         P[:, :, :k] = 0.0
         _matmul_tile(R2, R1, pat_rr, pat_rr, P, 1.0, k)
         _matmul_tile(R1, R2, pat_rr, pat_rr, P, -1.0, k)
@@ -167,11 +173,18 @@ def omegas_triangular(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, Cmr,
             for j in range(NR):
                 p, r1, r2 = P[i, j], R1[i, j], R2[i, j]
                 biggest = max_rr[i, j]
-                for s in range(k):
-                    e = p[s] * comm + (r1[s] + r2[s]) * half
-                    p[s] = e
-                    if tri[s]:
-                        biggest = max(biggest, abs(e))
+                if pat_rr[i, j]:
+                    for s in range(k):
+                        e = p[s] * comm + (r1[s] + r2[s]) * half
+                        p[s] = e
+                        if tri[s]:
+                            biggest = max(biggest, abs(e))
+                else:  # R1 = R2 = 0 here: the commutator alone
+                    for s in range(k):
+                        e = p[s] * comm
+                        p[s] = e
+                        if tri[s]:
+                            biggest = max(biggest, abs(e))
                 max_rr[i, j] = biggest
         for s in range(k):
             o = om_rr[t0 + s]
@@ -180,13 +193,15 @@ def omegas_triangular(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, Cmr,
                     o[j, i] = P[i, j, s]
         if nm == 0:
             continue
-        _fill_tile(M1, Cmr, mr_ptr, mr_a, mr_b, mr_v, F1, t0, k)
-        _fill_tile(M2, Cmr, mr_ptr, mr_a, mr_b, mr_v, F2, t0, k)
+        _fill_tile(M1, Cmr, mr_ptr, mr_a, mr_b, mr_v, pat_mr, F1, t0, k)
+        _fill_tile(M2, Cmr, mr_ptr, mr_a, mr_b, mr_v, pat_mr, F2, t0, k)
         Q[:, :, :k] = 0.0
         _matmul_tile(M2, R1, pat_mr, pat_rr, Q, 1.0, k)
         _matmul_tile(M1, R2, pat_mr, pat_rr, Q, -1.0, k)
         for i in range(nm):
             for j in range(NR):
+                if not pat_mr[i, j]:
+                    continue
                 d, m1, m2 = D[i, j], M1[i, j], M2[i, j]
                 for s in range(k):
                     d[s] = m1[s] - m2[s]
@@ -199,20 +214,29 @@ def omegas_triangular(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, Cmr,
                             q, d = Q[i, c], D[r, c]
                             for s in range(k):
                                 q[s] += a * d[s]
-        for i in range(nm):
+        for i in range(nm):  # only where Omega_mr can be nonzero (the chain reads no more)
             for j in range(NR):
+                if not pat_om_mr[i, j]:
+                    continue
                 q, m1, m2 = Q[i, j], M1[i, j], M2[i, j]
                 o = om_mr[i, j, t0:t0 + k]
-                for s in range(k):
-                    o[s] = q[s] * comm + (m1[s] + m2[s]) * half
+                if pat_mr[i, j]:
+                    for s in range(k):
+                        o[s] = q[s] * comm + (m1[s] + m2[s]) * half
+                else:
+                    for s in range(k):
+                        o[s] = q[s] * comm
 
 
 @njit(cache=True)
 def _taylor_action(YT, z, degree, pieces, term, nxt):
-    """z <- exp(Y) z in place: `pieces` Taylor polynomials of Y / pieces, of `degree`.
+    """z <- exp(Y) z in place for an augmented exponent Y (last row zero): `pieces` Taylor
+    polynomials of Y / pieces, of `degree`.
     YT is Y transposed: each product is a sum of Y's columns (the inner loop runs along
     a row of YT, contiguous, and the compiler vectorises it)."""
     n = z.size
+    # Y is an augmented exponent: its last row is zero, so every term but the first has
+    # a zero last entry and Y's last column acts in the first product only.
     for _ in range(pieces):
         for i in range(n):
             term[i] = z[i]
@@ -220,10 +244,10 @@ def _taylor_action(YT, z, degree, pieces, term, nxt):
             scale = 1.0 / (pieces * k)
             for i in range(n):
                 nxt[i] = 0.0
-            for j in range(n):
+            for j in range(n if k == 1 else n - 1):
                 t = term[j] * scale
                 row = YT[j]
-                for i in range(n):
+                for i in range(n - 1):
                     nxt[i] += row[i] * t
             for i in range(n):
                 term[i] = nxt[i]
