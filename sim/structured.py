@@ -66,11 +66,11 @@ from sim.moments import Coefficients
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]
 
-# Steps whose exponents the kernel holds at once: the Python work per chunk (coefficient
-# tables, balancing, setup) is then small beside the arithmetic; memory stays bounded
-# (at most 8 (m^2 + 8 m) bytes a step). The numpy path's chunk (its dense matrices)
-# is smaller, for the cache (measured with bench_simulate.py: 2048 and 4096 about
-# equal, 1024 and 8192 slower).
+# Steps whose exponents the kernel holds at once: the numpy work per chunk is then small
+# beside the arithmetic, and the exponents (at most m^2 + 10 m doubles a step) stay
+# near the cache (measured: 1024 to 6000 about equal, 8192 and more slower). The numpy
+# path's chunk (its dense matrices) is smaller (measured with bench_simulate.py: 2048
+# and 4096 about equal, 1024 and 8192 slower).
 CHUNK_STEPS = 4096
 NUMPY_CHUNK_STEPS = 2048
 SPAN_STEPS = 16384  # steps whose coefficient tables are evaluated in one call
