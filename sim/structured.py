@@ -30,27 +30,50 @@ on the matrices of every step, not assumed:
   start (`chain_blocked`; `chain_constant` for the constant modal map).
 Steps where either fact fails (the burn, or the full aeroelastic coupling) take the
 full exponential. The same steps as the old path, so the same numbers up to rounding
-(tests/test_integrate_golden.py: 1e-12 of each state's scale against the d94082e code).
+(tests/test_integrate_golden.py: 1e-11 of each state's scale against the d94082e code).
+
+Two implementations of these steps: `structured_solution` takes the compiled one
+(`sim.structured_kernel`, from the model's affine form `AttitudeModel.affine_matrices`:
+no dense matrices, the exponentials' action on the state instead of the exponentials,
+about 4 times faster than the numpy one) where numba and the form are there, and
+otherwise `integrate_samples`, the numpy one above (dense matrices, the blocked chains).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import fields
+from types import ModuleType
 
 import numpy as np
 from numpy.typing import NDArray
 
 from sim.layout import Layout
-from sim.magnus import _C1, _C2, _COMM, balance_ratio, expm_lean, magnus_omega, taylor_degree
-from sim.model import AttitudeModel
+from sim.magnus import (
+    _C1,
+    _C2,
+    _COMM,
+    BALANCE_LIMIT,
+    balance_ratio,
+    expm_lean,
+    magnus_omega,
+    taylor_degree,
+    taylor_plan,
+)
+from sim.model import AttitudeModel, Observation
+from sim.moments import Coefficients
 
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]
 
-# Steps whose matrices are assembled and exponentiated together: large enough that the
-# Python work per chunk is small beside the arithmetic, small enough for the cache
-# (measured with bench_simulate.py: 2048 and 4096 about equal, 1024 and 8192 slower).
-CHUNK_STEPS = 2048
+# Steps whose exponents the kernel holds at once: the numpy work per chunk is then small
+# beside the arithmetic, and the exponents (at most m^2 + 10 m doubles a step) stay
+# near the cache (measured: 1024 to 6000 about equal, 8192 and more slower). The numpy
+# path's chunk (its dense matrices) is smaller (measured with bench_simulate.py: 2048
+# and 4096 about equal, 1024 and 8192 slower).
+CHUNK_STEPS = 4096
+NUMPY_CHUNK_STEPS = 2048
+SPAN_STEPS = 16384  # steps whose coefficient tables are evaluated in one call
 _RIGID = ("pitch", "yaw", "pitch_rate", "yaw_rate")
 
 
@@ -129,15 +152,61 @@ def chain_constant(E: Array, w: Array, q0: Array) -> Array:
 def phi_functions(K: Array, count: int) -> tuple[Array, Array]:
     """exp(K) and phi_1(K) .. phi_count(K), phi_j(K) = int_0^1 e^((1-s)K) s^(j-1)/(j-1)! ds,
     as blocks of the exponential of [[K, I, 0, ..], [0, 0, I, ..], .., [0, .., 0]]
-    (Al-Mohy and Higham 2011, Thm. 2.1): (k, k) and (count, k, k)."""
-    k = K.shape[0]
-    Z = np.zeros(((count + 1) * k, (count + 1) * k))
-    Z[:k, :k] = K
+    (Al-Mohy and Higham 2011, Thm. 2.1): (k, k) and (count, k, k).
+
+    A K that is block diagonal up to a permutation (the modes: one 2x2 block each) is
+    done block by block: functions of K are block diagonal alike, and the block
+    matrices' exponentials are (count+1)^3 times smaller than one of the whole K's."""
+    from scipy.sparse.csgraph import connected_components
+
+    taylor = _phi_taylor(K, count)
+    if taylor is not None:
+        return taylor
+    n_blocks, label = connected_components(K != 0, directed=True, connection="weak")
+    blocks = [np.flatnonzero(label == b) for b in range(n_blocks)]
+    E, phi = np.zeros_like(K), np.zeros((count, *K.shape))
+    for size in sorted({idx.size for idx in blocks}):  # one batch per block size
+        same = [idx for idx in blocks if idx.size == size]
+        Eb, phib = _phi_blocks(np.stack([K[np.ix_(idx, idx)] for idx in same]), count)
+        for i, idx in enumerate(same):
+            E[np.ix_(idx, idx)] = Eb[i]
+            phi[:, idx[:, None], idx[None, :]] = phib[i]
+    return E, phi
+
+
+def _phi_taylor(K: Array, count: int) -> tuple[Array, Array] | None:
+    """`phi_functions` of a K with balanced 1-norm at most 1 by their Taylor series,
+    phi_j(K) = sum_i K^i / (i + j)! (the modal exponent of 1 ms steps: about 0.6), or
+    None for a larger K. The series stops where norm^(i+1)/(i+1)! e is below 2^-53 (the
+    j = 0 series bounds the others'); balancing is by powers of two, so the sums in
+    the unbalanced basis round as they would in the balanced one."""
+    M = np.abs(K)
+    norm = float(np.max(np.sum(M * balance_ratio(M), axis=0))) if K.size else 0.0
+    if norm > 1.0:
+        return None
+    terms = taylor_degree(max(norm, 1e-300)) + 2  # + 1 for the factor e <= 2^(1.45)
+    powers = np.empty((terms + 1, *K.shape))
+    powers[0] = np.eye(K.shape[0])
+    for i in range(1, terms + 1):
+        np.matmul(powers[i - 1], K, out=powers[i])
+    coeff = np.array([[1.0 / math.factorial(i + j) for i in range(terms + 1)]
+                      for j in range(count + 1)])
+    sums = np.tensordot(coeff, powers, axes=1)  # (count + 1, k, k): E, phi_1, ...
+    return sums[0].copy(), sums[1:].copy()
+
+
+def _phi_blocks(K: Array, count: int) -> tuple[Array, Array]:
+    """`phi_functions` of a batch of K (b, k, k), each by one exponential of its block
+    matrix: (b, k, k) and (b, count, k, k)."""
+    b, k = K.shape[0], K.shape[-1]
+    Z = np.zeros((b, (count + 1) * k, (count + 1) * k))
+    Z[:, :k, :k] = K
     eye = np.eye(k)
     for j in range(count):
-        Z[j * k : (j + 1) * k, (j + 1) * k : (j + 2) * k] = eye
-    E = expm_lean(Z[None])[0]
-    return E[:k, :k].copy(), np.stack([E[:k, (j + 1) * k : (j + 2) * k] for j in range(count)])
+        Z[:, j * k : (j + 1) * k, (j + 1) * k : (j + 2) * k] = eye
+    E = expm_lean(Z)
+    return (E[:, :k, :k].copy(),
+            np.stack([E[:, :k, (j + 1) * k : (j + 2) * k] for j in range(count)], axis=1))
 
 
 def _span(idx: Index) -> slice | Index:
@@ -172,17 +241,26 @@ def _structured_from(X1: Array, X2: Array, rigid: Index, modal: Index) -> int:
 
 
 class _PhiCache:
-    """phi_functions of the last modal exponent seen (one per run: the structure's)."""
+    """phi_functions of the modal exponent (one per run: the structure's), for each
+    number of terms asked for (the series' degree may change between chunks)."""
 
     def __init__(self) -> None:
-        self._key: tuple[bytes, int] | None = None
-        self._value: tuple[Array, Array] | None = None
+        self._K: bytes | None = None
+        self._values: dict[int, tuple[Array, Array]] = {}
 
     def get(self, K: Array, count: int) -> tuple[Array, Array]:
-        key = (K.tobytes(), count)
-        if self._key != key or self._value is None:
-            self._key, self._value = key, phi_functions(K, count)
-        return self._value
+        key = K.tobytes()
+        if key != self._K:
+            self._K, self._values = key, {}
+        # The degree changes between chunks by a term or two: one exponential with a
+        # few terms to spare serves them all (phi_j is the same function of K whatever
+        # the count; only the rounding of the block exponential differs).
+        have = [c for c in self._values if c >= count]
+        if not have:
+            self._values[count + 2] = phi_functions(K, count + 2)
+            have = [count + 2]
+        E, phi = self._values[min(have)]
+        return E, phi[:count]
 
 
 def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
@@ -227,11 +305,218 @@ def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
     return out
 
 
+Sparse = tuple[Index, Index, Index, Array]  # CSR-like lists of `sim.structured_kernel`
+
+
+def _sparse_blocks(basis: Array, rows: Index, cols: Index) -> Sparse:
+    """The basis matrices restricted to rows x cols as one list of nonzeros: pointers
+    (K+1,) into block-row, block-column and value arrays."""
+    block = basis[:, rows[:, None], cols[None, :]]
+    k, a, b = np.nonzero(block)
+    ptr = np.searchsorted(k, np.arange(basis.shape[0] + 1)).astype(np.int64)
+    return ptr, a.astype(np.int64), b.astype(np.int64), block[k, a, b]
+
+
+def _pattern(C: Array, basis: Array, rows: Index, cols: Index) -> NDArray[np.bool_]:
+    """Where the block rows x cols of constant + sum_k f_k basis_k can be nonzero."""
+    block = np.ix_(rows, cols)
+    return (C[block] != 0) | np.any(basis[:, rows[:, None], cols[None, :]] != 0, axis=0)
+
+
+def _csr(pattern: Array) -> tuple[Index, Index]:
+    """Row pointers and column indices of a boolean (n, n) pattern."""
+    rows, cols = np.nonzero(pattern)
+    return (np.searchsorted(rows, np.arange(pattern.shape[0] + 1)).astype(np.int64),
+            cols.astype(np.int64))
+
+
+def _balanced_norm(M: Array) -> float:
+    """The 1-norm of the balanced M, the largest |entries| of a batch of matrices: it
+    bounds each one's balanced norm."""
+    from sim.structured_kernel import balanced_norm
+
+    return float(balanced_norm(M, BALANCE_LIMIT))
+
+
+class _ModalPlan:
+    """e^K and the phi-functions of the modal exponent K on one sparse pattern, for the
+    kernel (one K per run: the structure's), cached by K and the number of terms."""
+
+    def __init__(self) -> None:
+        self._phis = _PhiCache()
+        self._values: dict[tuple[bytes, int], tuple[Index, Index, Array, Array]] = {}
+
+    def get(self, K: Array, count: int) -> tuple[Index, Index, Array, Array]:
+        key = (K.tobytes(), count)
+        if key not in self._values:
+            E, phi = self._phis.get(K, count)
+            ptr, idx = _csr((E != 0) | np.any(phi != 0, axis=0))
+            rows = np.repeat(np.arange(E.shape[0]), np.diff(ptr))
+            self._values[key] = (ptr, idx, E[rows, idx].copy(),
+                                 np.ascontiguousarray(phi[:, rows, idx]))
+        return self._values[key]
+
+
+class _KernelForm:
+    """An affine form's constant matrix and basis as the kernel takes them: sparse lists
+    and structural patterns of the rigid block, the coupling block and the whole matrix,
+    and which functions couple the modes into the rigid rows or the modal block (where
+    they vanish at both nodes, the step is block lower triangular, exactly)."""
+
+    def __init__(self, C: Array, B: Array, rigid: Index, modal: Index) -> None:
+        every = np.arange(C.shape[0])
+        self.rigid = (C[np.ix_(rigid, rigid)], *_sparse_blocks(B, rigid, rigid),
+                      _pattern(C, B, rigid, rigid))
+        self.coupling_block = (C[np.ix_(modal, rigid)], *_sparse_blocks(B, modal, rigid),
+                               _pattern(C, B, modal, rigid))
+        self.constant = C
+        self.whole = _sparse_blocks(B, every, every)
+        self.pattern = _pattern(C, B, every, every)
+        d = C.shape[0] - 1  # x' = A x + b: the constant rows i < d as CSR, the basis' lists
+        c_ptr, c_cols = _csr(C[:d] != 0)
+        self.derivatives = (c_ptr, c_cols, C[:d][C[:d] != 0],
+                            *_sparse_blocks(B, every[:d], every))
+        self.Amm = np.ascontiguousarray(C[np.ix_(modal, modal)])
+        # Where Omega_mr = h/2 (M1 + M2) + c h^2 (M2 R1 - M1 R2 + Amm (M1 - M2)) can be
+        # nonzero, from the blocks' patterns (each plane's modes see that plane's states).
+        pat_rr, pat_mr = self.rigid[-1], self.coupling_block[-1]
+        pat_m = self.Amm != 0
+        self.pattern_mr = (pat_mr | ((pat_mr.astype(int) @ pat_rr.astype(int)) > 0)
+                           | ((pat_m.astype(int) @ pat_mr.astype(int)) > 0))
+        self.coupling = (B[:, rigid[:, None], modal[None, :]].any(axis=(1, 2))
+                         | B[:, modal[:, None], modal[None, :]].any(axis=(1, 2)))
+        self.never_triangular = bool(C[np.ix_(rigid, modal)].any())
+
+
+def _coefficients_part(c: Coefficients, part: slice) -> Coefficients:
+    """The coefficients on a slice of their times."""
+    return Coefficients(**{f.name: getattr(c, f.name)[part] for f in fields(c)})
+
+
+def _kernel_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float,
+                     chunk_steps: int) -> tuple[Array, Observation] | None:
+    """`structured_solution` by the compiled kernel from the model's affine form, or None
+    when the model has no affine form (its elastic coupling gives none).
+
+    The coefficient tables are evaluated once for a span of SPAN_STEPS steps, at the
+    steps' Gauss nodes and the span's sample times together (each evaluation has a
+    fixed cost beside its per-point one); the kernel then takes the span a chunk at a
+    time, and the samples' accelerations come from the same affine form."""
+    from sim import structured_kernel as kernel
+
+    rigid, modal = state_blocks(model.layout)
+    m, d = model.layout.dim + 1, model.layout.dim
+    z = np.append(model.initial_state(), 1.0)
+    n_samples = t_s.size - 1
+    out = np.empty((n_samples + 1, m - 1))
+    out[0] = z[:-1]
+    plan = _ModalPlan()
+    forms: dict[tuple[bytes, bytes], _KernelForm] = {}
+    n_steps = n_samples * substeps
+    span = max(1, max(SPAN_STEPS, chunk_steps) // substeps) * substeps  # whole samples
+    coefficient_parts, xdot_parts = [], []
+    for first in range(0, n_steps, span):
+        steps = min(span, n_steps - first)
+        lo, hi = first // substeps + (1 if first else 0), (first + steps) // substeps
+        t0 = np.arange(first, first + steps) * h_s
+        c_all = model.coefficients(np.concatenate(
+            [t0 + _C1 * h_s, t0 + _C2 * h_s, t_s[lo : hi + 1]]))
+        aff = model.affine_matrices(c_all)
+        if aff is None:
+            return None
+        B, C = aff.basis, aff.constant
+        key = (C.tobytes(), B.tobytes())  # the same in every span after the burn
+        if key not in forms:
+            forms[key] = _KernelForm(C, B, rigid, modal)
+        form = forms[key]
+        for a in range(0, steps, chunk_steps):
+            c = min(chunk_steps, steps - a)
+            _kernel_chunk(kernel, form, plan, aff.values[:, a : a + c],
+                          aff.values[:, steps + a : steps + a + c], h_s, z, rigid, modal,
+                          substeps, first + a, out)
+        samples = slice(2 * steps, None)
+        coefficient_parts.append(_coefficients_part(c_all, samples))
+        xdot = np.empty((d, hi + 1 - lo))  # steps last, then transposed
+        kernel.derivatives(np.ascontiguousarray(out[lo : hi + 1].T), *form.derivatives,
+                           np.ascontiguousarray(aff.values[:, samples]), xdot)
+        xdot_parts.append(xdot.T)
+    if len(coefficient_parts) == 1:
+        c_s, xdot_all = coefficient_parts[0], xdot_parts[0]
+    else:
+        c_s = Coefficients(**{f.name: np.concatenate([getattr(p, f.name)
+                                                      for p in coefficient_parts])
+                              for f in fields(Coefficients)})
+        xdot_all = np.concatenate(xdot_parts)
+    return out, model.observe(t_s, out, coefficients=c_s, derivatives=xdot_all)
+
+
+def _kernel_chunk(kernel: ModuleType, form: _KernelForm, plan: _ModalPlan, F1v: Array,
+                  F2v: Array, h_s: float, z: Array, rigid: Index, modal: Index,
+                  substeps: int, first_step: int, out: Array) -> None:
+    """Advance z over one chunk of steps (the affine functions at their nodes, (K, c)
+    each), writing the samples it ends to `out`."""
+    K, c = F1v.shape
+    m, nm = z.size, modal.size
+    # Steps-last rows padded apart (`kernel.padded`): the functions at the two nodes.
+    F1, F2 = np.empty((2, K, kernel.padded(c)))
+    F1[:, :c], F2[:, :c] = F1v, F2v
+    # Where the coupling functions vanish at both nodes the step is triangular.
+    triangular = ~(np.any(F1v[form.coupling] != 0, axis=0)
+                   | np.any(F2v[form.coupling] != 0, axis=0))
+    if form.never_triangular:
+        triangular[:] = False
+    full_at = (np.cumsum(~triangular) - 1).astype(np.int64)
+    om_rr = np.empty((c, kernel.NR, kernel.NR))
+    om_mr = np.empty((nm, kernel.NR, kernel.padded(c)))  # steps last
+    om_full = np.empty((int(full_at[-1]) + 1, m, m))
+    max_rr, max_full = np.zeros((kernel.NR, kernel.NR)), np.zeros((m, m))
+    rigid_degree = rigid_pieces = phi_terms = full_degree = full_pieces = 1
+    e_ptr, e_idx = np.zeros(nm + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    e_val, phi_val = np.zeros(0), np.zeros((1, 0))
+    if triangular.any():
+        kernel.omegas_triangular(triangular, h_s, *form.rigid, *form.coupling_block,
+                                 form.Amm, form.pattern_mr, F1, F2, om_rr, om_mr, max_rr)
+        norm = _balanced_norm(max_rr)
+        rigid_degree, rigid_pieces = taylor_plan(norm)
+        # The first term left out, phi_(p+2) Omega_mr Omega_rr^(p+1) z_r, is below
+        # norm^(p+1)/(p+1)! of the kept ones' scale (||phi_j|| <= e^||K|| / j!).
+        phi_terms = taylor_degree(norm) + 1
+        if nm:
+            Kmm = (form.Amm + form.Amm) * (0.5 * h_s)  # as magnus_omega forms the block
+            e_ptr, e_idx, e_val, phi_val = plan.get(Kmm, phi_terms)
+    if om_full.shape[0]:
+        kernel.omegas_full(triangular, h_s, form.constant, *form.whole, form.pattern, F1, F2,
+                           om_full, full_at, max_full)
+        full_degree, full_pieces = taylor_plan(_balanced_norm(max_full))
+    kernel.chain(triangular, full_at, z, rigid, modal, om_rr, om_mr, form.pattern_mr, om_full,
+                 rigid_degree, rigid_pieces, phi_terms, e_ptr, e_idx, e_val, phi_val,
+                 full_degree, full_pieces, substeps, first_step, out)
+
+
+def structured_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float,
+                        chunk_steps: int = CHUNK_STEPS) -> tuple[Array, Observation]:
+    """States (n+1, d) at the sample times `t_s` (n+1,), every `substeps`-th Magnus step
+    of length `h_s` (s) from the model's initial state, and their observation: by the
+    compiled kernel from the model's affine form where numba and the form are there
+    (the accelerations from the same form, no dense matrices), else by
+    `integrate_samples`."""
+    from sim import structured_kernel
+
+    if structured_kernel.COMPILED:
+        solved = _kernel_solution(model, t_s, substeps, h_s, chunk_steps)
+        if solved is not None:
+            return solved
+    states = integrate_samples(model, t_s.size - 1, substeps, h_s, chunk_steps)
+    return states, model.observe(t_s, states)
+
+
 def integrate_samples(model: AttitudeModel, n_samples: int, substeps: int, h_s: float,
                       chunk_steps: int = CHUNK_STEPS) -> Array:
     """The states (n_samples+1, d) at every `substeps`-th Magnus step of length `h_s` (s)
     from the model's initial state at t = 0 (step k from t = k h_s). Only the output
-    samples are kept: the steps between them live for one chunk."""
+    samples are kept: the steps between them live for one chunk (at most
+    NUMPY_CHUNK_STEPS)."""
+    chunk_steps = min(chunk_steps, NUMPY_CHUNK_STEPS)
     rigid, modal = state_blocks(model.layout)
     z = np.append(model.initial_state(), 1.0)
     out = np.empty((n_samples + 1, z.size - 1))
