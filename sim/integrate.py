@@ -16,8 +16,9 @@ full exponentials, chained per chunk of samples), and `integrate` computes a chu
 steps' maps at once, by default with the Stepper's arithmetic (bit for bit its
 numbers), or with `method="structured"` in the structure the maps have
 (`sim.structured`: after the burn the modes no longer act on the rigid rows, so most
-steps need only the rigid 5x5 exponential and a constant modal map), about 3 times
-faster for the elastic model and equal up to rounding (tests/test_integrate_golden.py).
+steps need only the rigid 5x5 exponential and a constant modal map; a compiled step
+loop, `sim.structured_kernel`), about 10 times faster for the elastic model and equal
+up to rounding (tests/test_integrate_golden.py).
 The exponent and the exponentials live in `sim.magnus`.
 
 The Monte Carlo sweep builds on the same pieces, with its
@@ -252,8 +253,9 @@ def integrate(
       every run of the same seed gives the same numbers as before issue 17.
     - ``"structured"``: the same Magnus steps in the structure of their maps
       (`sim.structured`: after the burn the modes no longer act on the rigid rows, so
-      most steps need only the rigid 5x5 exponential and a constant modal map), about
-      3 times faster for the elastic model; the same numbers up to rounding (within
+      most steps need only the rigid 5x5 exponential and a constant modal map; compiled
+      by numba), about 10 times faster for the elastic model once its kernels are
+      compiled and cached; the same numbers up to rounding (within
       1e-11 of each state's scale, tests/test_integrate_golden.py), not bit for bit.
 
     Steps are taken `chunk_steps` at a time (memory stays bounded on long runs beyond

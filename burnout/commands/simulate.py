@@ -37,8 +37,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--integrator", choices=("exact", "structured"), default="exact",
                    help="exact (default): the real-time path's arithmetic, the same numbers "
                         "as `burnout run` bit for bit; structured: the same Magnus steps in "
-                        "the block structure of their maps, about 3x faster for the elastic "
-                        "model, equal to rounding (1e-11 of each state's scale)")
+                        "the block structure of their maps, compiled (numba), about 10x faster "
+                        "for the elastic model once compiled, equal to rounding (1e-11 of "
+                        "each state's scale)")
     p.add_argument(
         "--set",
         type=assignment,
