@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import os
 import struct
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -161,6 +162,55 @@ def read_dataflash(path: str | Path, source: str | None = None, instance: int = 
         return _read_dataflash(p, DFReader, sink, source, instance)
 
 
+@contextlib.contextmanager
+def _descriptor_2_silenced():
+    """File descriptor 2 to the null device: pymavlink's compiled indexer (dfindexer)
+    writes one "bad header" line per bad byte straight to it, past sys.stderr (a damaged
+    log would flood the terminal). What it would have said is recomputed from its index
+    (`_index_gaps`). A pipe cannot take it: the indexer holds the GIL while it writes,
+    so a thread draining the pipe would never run once the pipe was full."""
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no descriptor 2 (an embedded interpreter)
+        yield
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 2)
+    os.close(null)
+    try:
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def _index_gaps(log) -> tuple[int, int | None]:
+    """(bytes outside every indexed record, offset of the first): the bytes the indexer
+    skipped as bad headers. From DFReader's own index (`offsets` and `formats`), so no
+    more memory than the reader already holds."""
+    offsets, formats = getattr(log, "offsets", None), getattr(log, "formats", {})
+    if offsets is None:
+        return 0, None
+    starts, lengths = [], []
+    for mtype, where in enumerate(offsets):
+        if len(where) and mtype in formats:
+            starts.append(np.asarray(where, dtype=np.int64))
+            lengths.append(np.full(len(where), int(formats[mtype].len), dtype=np.int64))
+    if not starts:
+        return 0, None
+    start = np.concatenate(starts)
+    order = np.argsort(start, kind="stable")
+    start = start[order]
+    end = np.concatenate(lengths)[order] + start
+    prev_end = np.concatenate([[0], np.maximum.accumulate(end)[:-1]])
+    gap = np.maximum(start - prev_end, 0)
+    bad = np.flatnonzero(gap)
+    if not bad.size:
+        return 0, None
+    return int(gap.sum()), int(prev_end[bad[0]])
+
+
 class _BadHeaderSink:
     """Counts the bad bytes DFReader reports on stderr: "bad header 0x.. 0x.. at N" while
     indexing, "Skipped N bad bytes in log at offset M" while reading (first offset kept)."""
@@ -174,9 +224,10 @@ class _BadHeaderSink:
         if text.startswith("bad header") and words:
             self.count += 1
             self.first = self.first or words[-1]
-        elif text.startswith("Skipped") and len(words) > 7:
+        elif text.startswith("Skipped") and len(words) > 8:
+            # "Skipped N bad bytes in log at offset M, type=..."
             self.count += int(words[1]) if words[1].isdigit() else 1
-            self.first = self.first or words[7].rstrip(",")
+            self.first = self.first or words[8].rstrip(",")
         return len(text)
 
     def flush(self) -> None:
@@ -186,7 +237,8 @@ class _BadHeaderSink:
 def _read_dataflash(p: Path, DFReader, sink: _BadHeaderSink, source: str | None,
                     instance: int) -> Trace:
     try:
-        log = DFReader.DFReader_binary(str(p), zero_time_base=True)
+        with _descriptor_2_silenced():
+            log = DFReader.DFReader_binary(str(p), zero_time_base=True)
     except OSError as exc:
         raise InputError(f"{p}: cannot open: {exc.strerror}") from None
     except Exception as exc:  # pymavlink raises bare exceptions on bad headers
@@ -222,6 +274,11 @@ def _read_dataflash(p: Path, DFReader, sink: _BadHeaderSink, source: str | None,
         except (AttributeError, IndexError, TypeError, ValueError) as exc:
             raise InputError(f"{p}: {name} record at byte {log.offset}: unreadable field "
                              f"({type(exc).__name__}: {str(exc)[:60]})") from None
+    # The index's gaps are the bad bytes the indexer reported; a read that scans them
+    # again prints "Skipped" lines for the same bytes: the larger of the two, not the sum.
+    gaps, first_gap = _index_gaps(log)
+    if gaps > sink.count:
+        sink.count, sink.first = gaps, str(first_gap)
     err = rows.pop("__error__", None)
     chosen = next((s for s in types if s in rows), None)
     bad = (f"; {sink.count} bad record headers, first at byte {sink.first}" if sink.count

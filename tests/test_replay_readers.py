@@ -301,6 +301,31 @@ def test_dataflash_byte_built(tmp_path):
         read_dataflash(tmp_path / "junk.bin")
 
 
+def test_dataflash_damage_is_one_warning_not_a_line_per_byte(tmp_path, capfd):
+    """pymavlink's compiled indexer writes a "bad header" line per bad byte to file
+    descriptor 2 (past sys.stderr): nothing of it reaches the terminal, and the one
+    warning counts what was broken. Reference: the damage itself. Breaking the sync
+    byte of 130 of the 36-byte IMU records makes each unreadable whole: 130 x 36 bad
+    bytes, the first at the first broken record's offset."""
+    t, g = _signal(500, 0.01)
+    p = tmp_path / "a.bin"
+    write_dataflash(p, t, g)
+    data = bytearray(p.read_bytes())
+    rec0 = 2 * 89  # first IMU record: after the two FMT records
+    broken = range(10, 400, 3)
+    for k in broken:
+        data[rec0 + k * 36] = 0x00
+    (tmp_path / "bad.bin").write_bytes(bytes(data))
+    capfd.readouterr()
+    tr = read_dataflash(tmp_path / "bad.bin")
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    # Records alternate IMU instances 0 and 1: instance 0 loses the even-numbered ones.
+    assert len(tr) == 500 - sum(1 for k in broken if k % 2 == 0)
+    assert f"{36 * len(broken)} bytes of bad record headers skipped (first at byte " \
+        f"{rec0 + 10 * 36})" in warnings_of(tr)
+
+
 def test_ulog_prefers_the_raw_highest_rate_gyro_and_says_so(tmp_path):
     """The issue's log: vehicle_angular_velocity at 50 Hz and sensor_combined at 250 Hz;
     the raw 250 Hz one is used, and the choice and the candidates are in the metadata."""
