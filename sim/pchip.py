@@ -63,16 +63,15 @@ class Pchip:
         if c.ndim > 2:
             s = s.reshape(s.shape + (1,) * (c.ndim - 2))
         # scipy's evaluate_poly1: res = 0; res += c_k z; z *= s, from the constant term up.
-        # In place, one coefficient row gathered at a time (the cost is the gathers).
-        res = c[-1].take(i, axis=0)
-        res += 0.0  # 0 + c: a -0.0 constant becomes +0.0, as there
-        z = s.copy() if c.shape[0] > 2 else s
-        term = np.empty_like(res)
+        # Every coefficient row gathered in one indexing (few numpy calls: the real-time
+        # Stepper calls this on a few dozen nodes at a time, where calls are the cost).
+        cc = c[:, i]
+        res = cc[-1] + 0.0  # 0 + c: a -0.0 constant becomes +0.0, as there
+        z = s
         for k in range(c.shape[0] - 2, -1, -1):
-            np.multiply(c[k].take(i, axis=0), z, out=term)
-            res += term
+            res += cc[k] * z
             if k:
-                z *= s
+                z = z * s
         return res.reshape(t.shape + c.shape[2:])
 
     def derivative(self) -> Pchip:
@@ -113,10 +112,9 @@ def _pieces(x: Array, t: Array) -> NDArray[np.intp]:
     if t.size > 64 and bool(np.all(t[1:] >= t[:-1])):  # False with a NaN
         first = np.searchsorted(t, x[1:-1], side="left")  # first time at or past each
         return np.cumsum(np.bincount(first, minlength=t.size + 1)[:t.size])
-    i = np.searchsorted(x, t, side="right")
-    i -= 1
-    np.clip(i, 0, x.size - 2, out=i)
-    return i
+    # The count itself: one search over the interior breakpoints (a NaN sorts last,
+    # into the last piece, where its value is NaN), no clipping of the piece index.
+    return np.searchsorted(x[1:-1], t, side="right")
 
 
 def _derivatives(x: Array, y: Array) -> Array:

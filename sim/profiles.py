@@ -37,6 +37,7 @@ class Profile:
     _interp: Pchip | None = field(default=None, repr=False, compare=False)
     _log_sign: float = field(default=0.0, repr=False, compare=False)
     _anti: Pchip | None = field(default=None, repr=False, compare=False)
+    _deriv: Pchip | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         t = np.asarray(self.time_s, dtype=float)
@@ -56,6 +57,8 @@ class Profile:
         else:
             interp = None
         object.__setattr__(self, "_interp", interp)
+        # The derivative's polynomial once (it was rebuilt at every call).
+        object.__setattr__(self, "_deriv", None if interp is None else interp.derivative())
         if interp is not None and self.extrapolate != "exponential":
             object.__setattr__(self, "_anti", interp.antiderivative())
 
@@ -77,7 +80,9 @@ class Profile:
             if self.extrapolate == "zero":
                 out = np.where(t > t1, 0.0, out)
             return out
-        tc = np.clip(t, t0, t1)
+        # np.maximum/np.minimum: np.clip's values (NaN stays NaN) without its
+        # per-call argument handling, a few us on the real-time Stepper's small arrays.
+        tc = np.minimum(np.maximum(t, t0), t1)
         if self.extrapolate == "exponential":
             # Past the end, continue the log-linear trend of the last segment.
             ts, vs = self.time_s, self.values
@@ -95,8 +100,8 @@ class Profile:
         if self._interp is None:
             return np.zeros_like(t)
         inside = (t >= self.time_s[0]) & (t <= self.time_s[-1])
-        tc = np.clip(t, self.time_s[0], self.time_s[-1])
-        d = self._interp.derivative()(tc)
+        tc = np.minimum(np.maximum(t, self.time_s[0]), self.time_s[-1])
+        d = self._deriv(tc) if self._deriv is not None else self._interp.derivative()(tc)
         if self.extrapolate == "exponential":
             return np.where(inside, d * self(t), 0.0)  # interpolated in log space
         return np.where(inside, d, 0.0)
