@@ -33,15 +33,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-try:  # compiled when numba is there; sim.structured falls back to numpy when not
-    from numba import njit
-
-    COMPILED = True
-except ImportError:  # pragma: no cover - numba is a dependency; the fallback keeps it optional
-    COMPILED = False
-
-    def njit(*_args, **_kwargs):  # type: ignore[no-redef]
-        return lambda f: f
+from sim.jit import COMPILED as COMPILED  # re-exported: sim.structured asks it
+from sim.jit import njit  # compiled when numba is there (sim.jit)
 
 Array = NDArray[np.float64]
 

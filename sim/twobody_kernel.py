@@ -23,15 +23,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-try:  # compiled when numba is there; plain Python (same arithmetic) when not
-    from numba import njit
-
-    COMPILED = True
-except ImportError:  # pragma: no cover - numba is a dependency; the fallback keeps it optional
-    COMPILED = False
-
-    def njit(*_args, **_kwargs):  # type: ignore[no-redef]
-        return lambda f: f
+from sim.jit import njit  # compiled when numba is there (sim.jit)
 
 Array = NDArray[np.float64]
 

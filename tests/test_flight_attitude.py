@@ -26,6 +26,7 @@ from sim.scenario import load_scenario
 from sim.torque_free import zyx_matrix
 from sim.vehicle import load_vehicle
 from telemetry.attitude import attitude_of, euler_to_quaternion
+from tests.helpers.rotations import quat_matrix
 
 VEHICLE = load_vehicle("nitehawk9")
 
@@ -45,15 +46,6 @@ def quiet() -> FlightSolution:
     return _flight(pitch_rate_rad_s=0.0, yaw_rad=0.0)
 
 
-def _quat_matrix(q) -> np.ndarray:
-    """Body-to-parent rotation of a unit quaternion (w, x, y, z) (the textbook formula)."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 def _path_frame(run: FlightSolution, i: int) -> np.ndarray:
     """The flight-path frame at sample i as docs/flight.md defines it: x along the
     trajectory's axis, y = up x x, z = x cross y (columns, ENU)."""
@@ -67,13 +59,13 @@ def _path_frame(run: FlightSolution, i: int) -> np.ndarray:
 def _wire_body_x(run: FlightSolution, i: int) -> np.ndarray:
     """The body x axis (ENU) the wire's quaternion gives at sample i."""
     q = attitude_of(run.observation.take(i)).q
-    return _path_frame(run, i) @ _quat_matrix(q)[:, 0]
+    return _path_frame(run, i) @ quat_matrix(q)[:, 0]
 
 
 def test_zyx_matrix_is_the_wire_quaternion():
     rng = np.random.default_rng(1)
     for r, p, y in rng.uniform(-3.0, 3.0, (20, 3)) * np.array([1.0, 0.5, 1.0]):
-        assert np.allclose(zyx_matrix(r, p, y)[0], _quat_matrix(euler_to_quaternion(r, p, y)),
+        assert np.allclose(zyx_matrix(r, p, y)[0], quat_matrix(euler_to_quaternion(r, p, y)),
                            atol=1e-14)
 
 
@@ -222,7 +214,7 @@ def test_a_ground_station_sees_the_body_stay_put_out_of_the_atmosphere():
             h = math.radians(m.heading)
             x = np.array([m.groundspeed * math.sin(h), m.groundspeed * math.cos(h), m.climb])
             x /= np.linalg.norm(x)
-            n, e, d = _quat_matrix(q[1])[:, 0]  # the body x axis in NED
+            n, e, d = quat_matrix(q[1])[:, 0]  # the body x axis in NED
             pairs.append((q[0], np.array([e, n, -d]), x))
     later = [(t, b, x) for t, b, x in pairs if t >= 60.0]
     assert len(later) > 300

@@ -22,6 +22,7 @@ from sim.flight import FlightSolution, simulate_flight
 from sim.scenario import load_scenario
 from sim.vehicle import load_vehicle
 from telemetry.attitude import ned_attitudes
+from tests.helpers.rotations import quat_matrix
 
 VEHICLE = load_vehicle("nitehawk9")
 
@@ -33,15 +34,6 @@ def flight() -> FlightSolution:
 
 def _ned(v_enu: np.ndarray) -> np.ndarray:
     return np.array([v_enu[1], v_enu[0], -v_enu[2]])
-
-
-def _rotation(q) -> np.ndarray:
-    """Body-to-parent matrix of a unit quaternion (w, x, y, z): the textbook formula."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def test_on_the_rail_pitch_is_the_elevation_and_yaw_the_azimuth(flight):
@@ -64,7 +56,7 @@ def test_the_quaternion_is_the_body_to_ned_rotation_pymavlink_reads(flight):
         dcm = np.array([[r.x, r.y, r.z] for r in (d.a, d.b, d.c)])
         axes = np.column_stack([_ned(flight.body_axes_enu[k, i]) for i in range(3)])
         assert np.max(np.abs(dcm - axes)) < 1e-12, k
-        assert np.max(np.abs(_rotation(att.q) - axes)) < 1e-12, k
+        assert np.max(np.abs(quat_matrix(att.q) - axes)) < 1e-12, k
         if abs(math.cos(att.pitch_rad)) > 1e-6:  # away from gimbal lock
             r, p, y = pq.euler
             assert abs(r - att.roll_rad) < 1e-9 and abs(p - att.pitch_rad) < 1e-9
@@ -91,7 +83,7 @@ def test_matrix_to_quaternion_through_gimbal_lock():
     rng = np.random.default_rng(7)
     q = rng.normal(size=(200, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
-    mats = [_rotation(v) for v in q]
+    mats = [quat_matrix(v) for v in q]
     for spin in np.linspace(-math.pi, math.pi, 9):
         c, s = math.cos(spin), math.sin(spin)
         for sign in (1.0, -1.0):
@@ -104,7 +96,7 @@ def test_matrix_to_quaternion_through_gimbal_lock():
     axes_enu = np.stack([np.stack([m[1], m[0], -m[2]], axis=1) for m in m_ned])
     table = ned_attitudes(axes_enu)
     for k, m in enumerate(m_ned):
-        assert np.max(np.abs(_rotation(table.q[k]) - m)) < 1e-12, k
+        assert np.max(np.abs(quat_matrix(table.q[k]) - m)) < 1e-12, k
         assert table.q[k, 0] >= 0.0
 
 
