@@ -32,6 +32,7 @@ extra ``stuck`` wins). A dropout leaves NaN in the value and clears the channel 
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable, Generator
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +49,8 @@ from sim.vehicle import Vehicle
 Array = NDArray[np.float64]
 Mask = NDArray[np.bool_]
 LOOKAHEAD = 32  # samples measured at once on the real-time path
+# Samples measured per phase of a stepper's chunk (sim.lookahead): 0.2-0.4 ms each.
+STAGE_PIECE = 64
 
 
 # ----------------------------------------------------------------------------- kinematics
@@ -309,12 +312,15 @@ class InstrumentedStepper:
     """A Stepper with instruments: `first` / `advance` give the next (Observation,
     ImuSample), `retune(model)` applies new model parameters from the next sample on.
 
-    Readings are computed `lookahead` samples at a time from the Stepper's samples
-    ahead (the sensors' chunked path costs some 20 times less per sample than one at a
-    time). A retune drops what was computed ahead: the instruments are put back to their
-    state at the start of the chunk and the samples already handed out are measured
-    again (same numbers), so the stream is exactly what one-by-one stepping, or one
-    `measure` of the whole run, gives.
+    Readings are computed a chunk at a time (the sensors' chunked path costs some 20
+    times less per sample than one at a time). On a stepper with a per-chunk stage
+    (sim.lookahead: `Stepper`, `TwoBodyStepper`) they are measured as the stepper's
+    stage, right after each chunk of samples is computed: on its prefetch worker, off the
+    real-time loop, when it prefetches. Other steppers (a precomputed flight) are measured
+    `lookahead` samples at a time from `peek`. A retune drops what was computed ahead:
+    the instruments are put back to their state at the start of the current chunk and
+    the samples already handed out are measured again (same numbers), so the stream is
+    exactly what one-by-one stepping, or one `measure` of the whole run, gives.
     """
 
     def __init__(self, stepper: Stepper, instruments: InstrumentSuite,
@@ -325,6 +331,30 @@ class InstrumentedStepper:
         self._ahead: list[ImuSample] = []
         self._handed: list[Observation] = []  # this chunk's samples already handed out
         self._snapshot = copy.deepcopy(instruments)
+        # The instruments' state before each chunk the stage measured, by the chunk's first
+        # sample index (taken on the worker; handed over when that sample is reached).
+        self._snapshots: dict[int, InstrumentSuite] = {}
+        self._staged = hasattr(stepper, "set_stage")
+        if self._staged:
+            stepper.set_stage(self._measure_chunk)  # type: ignore[attr-defined]
+
+    def _measure_chunk(self, first_index: int, o: Observation
+                       ) -> Generator[None, None, list[ImuSample]]:
+        """The stepper's stage: the readings of one chunk of samples (oldest first), in
+        phases of `STAGE_PIECE` samples (the instruments stream: measuring in pieces
+        gives the same numbers as at once)."""
+        self._snapshots[first_index] = copy.deepcopy(self.instruments)
+        n = int(np.asarray(o.t_s).size)
+        out: list[ImuSample] = []
+        for lo in range(0, n, STAGE_PIECE):
+            # Contiguous float arrays, as `stack` builds them: the same arithmetic.
+            piece = Observation(*[np.ascontiguousarray(getattr(o, f)[lo:lo + STAGE_PIECE],
+                                                       dtype=float)
+                                  for f in Observation.names()])
+            out += self.instruments.measure(piece).samples()
+            if lo + STAGE_PIECE < n:
+                yield
+        return out
 
     def first(self) -> tuple[Observation, ImuSample]:
         """The sample at t = 0; call once, before the first `advance`."""
@@ -333,20 +363,46 @@ class InstrumentedStepper:
         self._handed = [obs]
         return obs, self.instruments.measure(stack([obs])).samples()[0]
 
-    def advance(self) -> tuple[Observation, ImuSample]:
-        """The next sample and its readings."""
-        if not self._ahead:
+    def prime(self) -> None:
+        """Compute the first chunk now (after `first`, before a real-time start), so that
+        sample 1's deadline does not pay it."""
+        self.stepper.peek(1)
+        if not self._staged:
+            self._measure_ahead()
+
+    def _measure_ahead(self) -> None:
+        """Measure the next chunk now, if none is measured (the path without a stage)."""
+        if not self._staged and not self._ahead:
             self._snapshot = copy.deepcopy(self.instruments)
             self._handed = []
             readings = self.instruments.measure(stack(self.stepper.peek(self.lookahead)))
             self._ahead = readings.samples()[::-1]
+
+    def work(self, time_left: Callable[[], float]) -> bool:
+        """Compute the next chunk's phases in the caller's slack (sim.lookahead
+        `LookAheadBuffer.work`: `time_left()` is the slack in s); True if a phase ran.
+        A no-op on a stepper without a per-chunk stage."""
+        return bool(self._staged and self.stepper.work(time_left))  # type: ignore[attr-defined]
+
+    def advance(self) -> tuple[Observation, ImuSample]:
+        """The next sample and its readings."""
+        if self._staged:
+            obs = self.stepper.advance()
+            snapshot = self._snapshots.pop(self.stepper.index, None)
+            if snapshot is not None:  # the first sample of a chunk
+                self._snapshot = snapshot
+                self._handed = []
+            self._handed.append(obs)
+            return obs, self.stepper.extra  # type: ignore[attr-defined, return-value]
+        self._measure_ahead()
         obs = self.stepper.advance()
         self._handed.append(obs)
         return obs, self._ahead.pop()
 
     def retune(self, model: AttitudeModel) -> None:
         """Apply new model parameters from the next sample on."""
-        self.stepper.retune(model)
+        self.stepper.retune(model)  # drops what is ahead (and waits for the worker)
+        self._snapshots.clear()
         self.instruments = self._snapshot
         self._snapshot = copy.deepcopy(self.instruments)
         if self._handed:

@@ -32,7 +32,7 @@ scaling and squaring) or applied to the state vectors (`expm_action`, no matrix 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Generator, Sequence
 from dataclasses import dataclass
 from functools import partial
 from typing import cast
@@ -42,8 +42,8 @@ from numpy.typing import NDArray
 
 # The exponent and the exponentials live in sim.magnus; re-exported here, where the
 # sweep and the tests have always found them.
-from sim.lookahead import Chunk, LookAheadBuffer
-from sim.magnus import _C1, _C2, expm_batch, magnus_omega
+from sim.lookahead import Chunk, ChunkJob, ChunkResult, LookAheadBuffer
+from sim.magnus import _C1, _C2, expm_batch, expm_phases, magnus_omega
 from sim.magnus import BALANCE_LIMIT as BALANCE_LIMIT
 from sim.magnus import balance_ratio as balance_ratio
 from sim.magnus import balancing_scale as balancing_scale
@@ -62,9 +62,14 @@ DEFAULT_MAX_STEP_S = 1e-3
 def magnus_exponents(model: AttitudeModel, t0_s: Array, h_s: float) -> Array:
     """Omega for steps of length `h_s` starting at each time in `t0_s`: (n, d+1, d+1)."""
     t0 = np.asarray(t0_s, dtype=float)
-    X = model.augmented_matrices(np.concatenate([t0 + _C1 * h_s, t0 + _C2 * h_s]))
+    X = model.augmented_matrices(_step_nodes(t0, h_s))
     n = t0.size
     return magnus_omega(X[:n], X[n:], h_s)
+
+
+def _step_nodes(t0_s: Array, h_s: float) -> Array:
+    """Both Gauss nodes of steps starting at `t0_s`: the first nodes, then the second."""
+    return np.concatenate([t0_s + _C1 * h_s, t0_s + _C2 * h_s])
 
 
 def step_maps(model: AttitudeModel, t0_s: Array, h_s: float) -> Array:
@@ -103,6 +108,11 @@ def static_modal_start(X0: Array, x: Array, layout: Layout, scale: float = 1.0) 
     return q * scale
 
 
+# Samples handed out as one-sample Observations per phase of a real-time chunk (each
+# `take` is some 3-7 us: 32 of them stay well within a 1 kHz period's slack).
+TAKE_PIECE = 32
+
+
 class Stepper(LookAheadBuffer):
     """Advance a model one output sample at a time (for the real-time loop).
 
@@ -113,11 +123,10 @@ class Stepper(LookAheadBuffer):
     takes effect from the next sample, continuing from the current state. `lookahead=1`
     computes each sample only when asked for; the numbers are the same either way.
 
-    `prefetch=True` computes the next chunk on a worker thread once half the samples
-    ahead are used, so the real-time loop does not pay a chunk's cost (about 1-2 ms for
-    the elastic model, more than a 1 kHz period) at one sample's deadline: numpy and
-    the pacer's sleeps release the GIL. The worker only reads (model, state, index) and
-    returns new samples; a retune discards a chunk started before it.
+    `prefetch=True` lets the real-time loop compute the next chunk in phases in its
+    slack (`work`, sim.lookahead) once half the samples ahead are used, so that no
+    sample's deadline pays a whole chunk (2-4 ms for the elastic model, more than a
+    1 kHz period); a retune discards a chunk under way.
     """
 
     def __init__(
@@ -137,8 +146,7 @@ class Stepper(LookAheadBuffer):
         self.substeps = substeps or substeps_for(dt_s)
         x = model.initial_state() if state is None else np.asarray(state, dtype=float)
         # _z: the augmented state [x, 1] of the current sample (the maps are affine).
-        self._start_buffer(np.append(x, 1.0), lookahead=lookahead, prefetch=prefetch,
-                           thread_name="stepper")
+        self._start_buffer(np.append(x, 1.0), lookahead=lookahead, prefetch=prefetch)
 
     @property
     def state(self) -> Array:
@@ -149,15 +157,37 @@ class Stepper(LookAheadBuffer):
         """The current sample."""
         return self.model.observe(np.array([self.t_s]), self._z[None, :-1]).take(0)
 
-    def _chunk(self, model: AttitudeModel, z0: Array, first: int, count: int) -> Chunk:
-        """Samples first+1 .. first+count from augmented state z0, newest first. Pure."""
-        zs = _propagate(model, z0, first, count, self.dt_s, self.substeps)
+    def _chunk(self, model: AttitudeModel, z0: Array, first: int, count: int
+               ) -> Generator[None, None, ChunkResult]:
+        """Samples first+1 .. first+count from augmented state z0 (the chunk newest
+        first, and their Observation), in phases (sim.lookahead): the steps of
+        `_propagate` for one model, then the observation, the same calls on the same
+        arrays. Pure."""
+        substeps = self.substeps
+        h = self.dt_s / substeps
+        k = cast(Array, np.arange(first * substeps, (first + count) * substeps))
+        nodes = _step_nodes(k * h, h)  # `magnus_exponents` in three phases
+        c = model.coefficients(nodes)
+        yield
+        X = model.augmented_matrices(nodes, coefficients=c)
+        yield
+        maps = yield from expm_phases(magnus_omega(X[:k.size], X[k.size:], h))
+        zs = chain(fold_substeps(maps, substeps), z0)[1:]
+        yield
         t = (first + 1 + np.arange(count)) * self.dt_s
-        obs = model.observe(t, zs[:, :-1])
-        return [(zs[i], obs.take(i)) for i in range(count - 1, -1, -1)]
+        c = model.coefficients(t)  # `observe` in two phases
+        yield
+        obs = model.observe(t, zs[:, :-1], coefficients=c)
+        yield
+        chunk: Chunk = []
+        for hi in range(count, 0, -TAKE_PIECE):  # newest first
+            chunk += [(zs[i], obs.take(i)) for i in range(hi - 1, max(hi - TAKE_PIECE, 0) - 1, -1)]
+            if hi > TAKE_PIECE:
+                yield
+        return chunk, obs
 
-    def _chunk_job(self) -> Callable[[Array, int, int], Chunk]:
-        # Bound to the model of now: a chunk on the worker keeps it through a retune.
+    def _chunk_job(self) -> ChunkJob:
+        # Bound to the model of now: a chunk under way keeps it through a retune.
         return partial(self._chunk, self.model)
 
     def retune(self, model: AttitudeModel) -> None:

@@ -1,15 +1,36 @@
 """The look-ahead buffer of the real-time steppers: output samples computed a chunk at a
-time (optionally the next chunk on a worker thread) and handed out one by one.
+time and handed out one by one; with `prefetch`, the next chunk is computed in phases in
+the real-time loop's slack (`work`), between two deadlines.
 
 `sim.integrate.Stepper` (the attitude models) and `sim.twobody_stepper.TwoBodyStepper`
 (the two-body joint model) differ only in how a chunk of samples is computed from a state;
-the bookkeeping (what is ahead, when to prefetch, what a retune drops) lives here once.
+the bookkeeping (what is ahead, when to compute the next chunk, what a retune drops) lives
+here once.
+
+Why phases in the loop's own thread and not a worker thread: a chunk is a few ms of small
+numpy calls that hold the GIL, and every time the loop woke up for a deadline while a
+worker computed one it waited for the GIL to come back (a forced switch after the switch
+interval, then a wake-up of its own). Measured on the project's 2-core VM: a 0.5 ms sleep
+beside a thread computing chunks overshot by 0.1-0.3 ms at the median and 2.5 ms at the
+99th percentile, whatever the thread ran (even a loop of trivial Python calls); and the
+thread cost the loop's process some 10-40 us of CPU a sample in GIL hand-overs
+(docs/benchmarks.md, "Pacing"). A chunk's computation is a generator instead, each phase
+(the coefficients, the exponentials, the chain, the observation, ...) a fraction of a
+millisecond: the loop runs a phase only when it is expected to end before the next
+deadline, or, when few samples are left ahead, one phase per sample whatever it costs.
+The phases of a chunk are exactly the steps of its one-call computation, so the numbers
+are the same bit for bit whether a chunk is computed in phases or at once.
+
+A consumer may add a per-chunk stage (`set_stage`): a function of each chunk's samples,
+run as the chunk's last phase, whose per-sample results are handed out with the samples
+(`extra`). The instruments use it (sim.instruments.InstrumentedStepper): their chunk of
+readings is then computed in the loop's slack too, instead of at one sample's deadline.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
+import time
+from collections.abc import Callable, Generator
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,6 +40,32 @@ from sim.model import Observation
 Array = NDArray[np.float64]
 # A chunk: (state, observation) of samples first+1 .. first+count, newest first.
 Chunk = list[tuple[Array, Observation]]
+# A chunk job's result: the chunk, and the same samples' Observation of (count,) arrays,
+# oldest first (what a per-chunk stage takes).
+ChunkResult = tuple[Chunk, Observation]
+# A chunk job: (state, first, count) -> a generator that yields between its phases and
+# returns the ChunkResult.
+ChunkJob = Callable[[Array, int, int], Generator[None, None, ChunkResult]]
+# A per-chunk stage: (index of the chunk's first sample, its samples' Observation, oldest
+# first) -> a generator that yields between its phases and returns one result per
+# sample, oldest first. Run in chunk order, one at a time.
+Stage = Callable[[int, Observation], Generator[None, None, list]]
+# A phase's expected duration (s) before it has been timed once.
+FIRST_PHASE_GUESS_S = 5e-4
+# Weight of the newest timing in a phase's expected duration.
+PHASE_EMA = 0.25
+# A phase runs in the slack only if its expected duration times this fits: a phase's
+# time varies by a third or so between chunks on a shared host.
+PHASE_SAFETY = 1.3
+
+
+def run_phases(gen: Generator[None, None, ChunkResult]) -> ChunkResult:
+    """Run a chunk job's generator to its end and return what it returns."""
+    while True:
+        try:
+            next(gen)
+        except StopIteration as stop:
+            return stop.value
 
 
 class LookAheadBuffer:
@@ -26,13 +73,15 @@ class LookAheadBuffer:
 
     Sample k is at k dt (computed from k, never accumulated). `self._z` is the state of
     the current sample in the form the subclass's chunks start from. Subclasses give
-    `_chunk_job`: a pure function (state, first, count) -> Chunk of samples first+1 ..
-    first+count, newest first (bound to what it needs at call time, so a chunk started on
-    the worker before a retune keeps the model it started with and is then discarded).
+    `_chunk_job`: a pure generator function (state, first, count) of samples first+1 ..
+    first+count, yielding between its phases and returning a ChunkResult (bound to what
+    it needs at call time, so a chunk started before a retune keeps the model it started
+    with; a retune drops it).
 
-    With `prefetch`, the next chunk is computed on a worker thread once half the samples
-    ahead are used, so the real-time loop does not pay a chunk's cost at one sample's
-    deadline (numpy, the compiled kernels and the pacer's sleeps release the GIL).
+    With `prefetch`, `work(time_left)` computes the next chunk once half the samples
+    ahead are used, a phase at a time, as the caller's time allows; without it (or if
+    nobody calls `work`), a chunk is computed whole when a sample is asked for and none
+    is ahead.
     """
 
     dt_s: float
@@ -40,26 +89,54 @@ class LookAheadBuffer:
     index: int
     _z: Array
 
-    def _start_buffer(self, state: Array, *, lookahead: int, prefetch: bool,
-                      thread_name: str) -> None:
+    def _start_buffer(self, state: Array, *, lookahead: int, prefetch: bool) -> None:
         """Start at sample 0 in `state`, nothing computed ahead."""
         if lookahead < 1:
             raise ValueError(f"lookahead must be >= 1, got {lookahead}")
         self.lookahead = lookahead
+        self.prefetch = prefetch
         self.index = 0
         self._z = state
         self._ahead: Chunk = []  # newest first: consumed from the end
-        self._pool = ThreadPoolExecutor(1, thread_name_prefix=thread_name) if prefetch else None
-        self._pending: Future[Chunk] | None = None
+        self._extras: list = []  # the stage's results, aligned with _ahead (if a stage)
+        self._stage: Stage | None = None
+        self.extra: object = None  # the stage's result for the current sample
+        # The next chunk, part computed: its generator and the phase it is at.
+        self._next: Generator[None, None, tuple[Chunk, list]] | None = None
+        self._phase = 0
+        self._phase_s: list[float] = []  # each phase's expected duration, s
 
-    def _chunk_job(self) -> Callable[[Array, int, int], Chunk]:
-        """The function computing a chunk now: (state, first, count) -> Chunk."""
+    def _chunk_job(self) -> ChunkJob:
+        """The generator function computing a chunk now (see the class docstring)."""
         raise NotImplementedError
+
+    def set_stage(self, stage: Stage | None) -> None:
+        """Run `stage` on every chunk computed from now on (what is ahead is dropped, so
+        that every sample handed out from here has its stage result)."""
+        self._drop_ahead()
+        self._stage = stage
+
+    def _job(self, z0: Array, first: int, count: int
+             ) -> Generator[None, None, tuple[Chunk, list]]:
+        """The chunk job of now with the stage as its last phase: yields between phases,
+        returns (chunk, stage results newest first, or [] without a stage)."""
+        stage = self._stage
+        chunk, observation = yield from self._chunk_job()(z0, first, count)
+        if stage is None:
+            return chunk, []
+        yield
+        extras = yield from stage(first + 1, observation)
+        return chunk, extras[::-1]
 
     @property
     def t_s(self) -> float:
         """Time of the current sample, s."""
         return self.index * self.dt_s
+
+    @property
+    def ahead(self) -> int:
+        """Samples computed and not yet handed out."""
+        return len(self._ahead)
 
     def _tail(self) -> tuple[Array, int]:
         """State and index of the last sample computed so far."""
@@ -67,22 +144,63 @@ class LookAheadBuffer:
             return self._ahead[0][0], self.index + len(self._ahead)
         return self._z, self.index
 
-    def _collect(self) -> None:
-        """Take in the chunk the worker computed (waiting for it if need be)."""
-        if self._pending is not None:
-            chunk = self._pending.result()
-            self._pending = None
-            self._ahead[:0] = chunk  # consumed from the end: newest samples in front
+    def _take(self, result: tuple[Chunk, list]) -> None:
+        chunk, extras = result
+        self._ahead[:0] = chunk  # consumed from the end: newest samples in front
+        self._extras[:0] = extras
+
+    def _finish_next(self) -> None:
+        """Compute what is left of a chunk under way, now."""
+        if self._next is not None:
+            gen, self._next = self._next, None
+            self._take(run_phases(gen))
 
     def _extend(self, count: int) -> None:
-        """Compute `count` more samples past the last one computed ahead."""
+        """Compute `count` more samples past the last one computed ahead, now."""
+        self._finish_next()
         z0, first = self._tail()
-        self._ahead[:0] = self._chunk_job()(z0, first, count)
+        self._take(run_phases(self._job(z0, first, count)))
+
+    def work(self, time_left: Callable[[], float]) -> bool:
+        """Compute phases of the next chunk (with `prefetch`) while each is expected to
+        end within `time_left()` s (the caller's slack before its next deadline); when a
+        quarter of a chunk or less is left ahead, one phase whatever it costs. Starts the
+        next chunk once half the samples ahead are used. True if a phase ran."""
+        if not self.prefetch:
+            return False
+        if self._next is None:
+            if len(self._ahead) > self.lookahead // 2:
+                return False
+            z0, first = self._tail()
+            self._next = self._job(z0, first, self.lookahead)
+            self._phase = 0
+        urgent = len(self._ahead) <= self.lookahead // 4
+        ran = False
+        while self._next is not None:
+            i = self._phase
+            expected = self._phase_s[i] if i < len(self._phase_s) else FIRST_PHASE_GUESS_S
+            if time_left() < PHASE_SAFETY * expected and not urgent:
+                break
+            urgent = False  # one phase past the slack at most
+            t = time.perf_counter()
+            try:
+                next(self._next)
+                self._phase += 1
+            except StopIteration as stop:
+                self._next = None
+                self._take(stop.value)
+            took = time.perf_counter() - t
+            if i < len(self._phase_s):
+                self._phase_s[i] += PHASE_EMA * (took - self._phase_s[i])
+            else:
+                self._phase_s.append(took)
+            ran = True
+        return ran
 
     def peek(self, n: int) -> list[Observation]:
         """The next `n` samples, in order, without advancing (a retune discards them)."""
         if len(self._ahead) < n:
-            self._collect()
+            self._finish_next()
         if len(self._ahead) < n:
             self._extend(max(self.lookahead, n - len(self._ahead)))
         return [self._ahead[-1 - i][1] for i in range(n)]
@@ -90,28 +208,22 @@ class LookAheadBuffer:
     def advance(self) -> Observation:
         """Integrate to the next sample and return it."""
         if not self._ahead:
-            self._collect()
+            self._finish_next()
         if not self._ahead:
             self._extend(self.lookahead)
         z, sample = self._ahead.pop()
+        if self._extras:
+            self.extra = self._extras.pop()
         self._z = z
         self.index += 1
-        if (self._pool is not None and self._pending is None
-                and len(self._ahead) <= self.lookahead // 2):
-            z0, first = self._tail()
-            self._pending = self._pool.submit(self._chunk_job(), z0, first, self.lookahead)
         return sample
 
     def _drop_ahead(self) -> None:
-        """Forget every sample computed ahead, and the chunk on the worker (a retune)."""
+        """Forget every sample computed ahead, and the chunk under way (a retune)."""
         self._ahead.clear()
-        if self._pending is not None:  # computed with the old model: dropped
-            self._pending.cancel()
-            self._pending = None
+        self._extras.clear()
+        self._next = None
 
     def close(self) -> None:
-        """Stop the prefetch worker (a no-op without prefetch)."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
-            self._pending = None
+        """Drop the chunk under way (nothing runs in the background)."""
+        self._next = None

@@ -10,6 +10,7 @@ series, scaling and squaring, one scaling per batch) or applied to state vectors
 from __future__ import annotations
 
 import math
+from collections.abc import Generator
 from typing import Any
 
 import numpy as np
@@ -131,11 +132,25 @@ def expm_batch(X: Array) -> Array:
     and one degree for the whole batch keep it vectorised: the exponents of one run
     have similar norms.
     """
+    gen = expm_phases(X)
+    while True:
+        try:
+            next(gen)
+        except StopIteration as stop:
+            return stop.value
+
+
+def expm_phases(X: Array) -> Generator[None, None, Array]:
+    """`expm_batch` in phases: a generator that yields after the scaling and after the
+    Taylor series, and returns exp(X) (the real-time chunk runs each phase between two
+    deadlines: sim.lookahead). The same arithmetic: `expm_batch` runs it to its end."""
     if X.size == 0:
         return X.copy()
     ratio, s, degree = _balanced_scaling(X)
+    yield
     Y = X * (ratio / 2.0**s)
     E = _taylor_paterson_stockmeyer(Y, degree)
+    yield
     for _ in range(s):
         E = E @ E
     return E * ratio.T

@@ -174,9 +174,12 @@ class AttitudeModel:
         d = self.layout.dim
         return X[:, :d, :d], X[:, :d, d]
 
-    def augmented_matrices(self, t_s: ArrayLike) -> Array:
-        """[[A, b], [0, 0]] (n, d+1, d+1): the system on the augmented state (x, 1)."""
-        return self._assemble(self.coefficients(t_s))
+    def augmented_matrices(self, t_s: ArrayLike, *,
+                           coefficients: Coefficients | None = None) -> Array:
+        """[[A, b], [0, 0]] (n, d+1, d+1): the system on the augmented state (x, 1);
+        `coefficients` (this model's on `t_s`) may be handed in by a caller that has them
+        (the real-time chunk computes them in a phase of their own)."""
+        return self._assemble(self.coefficients(t_s) if coefficients is None else coefficients)
 
     def _rigid_scalars(self, c: Coefficients) -> tuple[Array, Array, Array, Array, Array]:
         """Pitch and yaw stiffness (N m/rad), moments M2, M3 (N m) and the gyroscopic

@@ -16,14 +16,14 @@ two-body motion itself.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Generator
 from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from sim import twobody_kernel as kernel
-from sim.lookahead import Chunk, LookAheadBuffer
+from sim.lookahead import ChunkJob, ChunkResult, LookAheadBuffer
 from sim.model import AttitudeModel, Observation, build_model
 from sim.scenario import Scenario
 from sim.twobody import (
@@ -109,13 +109,17 @@ def two_body_flight(vehicle: Vehicle, scenario: Scenario) -> tuple[TwoBodySoluti
     return readings(model, t, states), TwoBodyObserver(vehicle, scenario, model).observe(t, states)
 
 
+# Samples of the kernel per phase of a chunk: 16 x 25 us, within a 1 kHz period's slack.
+KERNEL_PIECE = 16
+
+
 class TwoBodyStepper(LookAheadBuffer):
     """The two-body model handed out one output sample at a time, as sim.integrate.Stepper
     does (`observe`, `advance`, `peek`, `t_s`, `index`, `close`: sim.lookahead), for
     sim.instruments's InstrumentedStepper and the run loop. Samples are integrated
     `lookahead` at a time (the compiled kernel: a few us a sample) and, with `prefetch`,
-    the next chunk on a worker thread once half the samples ahead are used (the kernel
-    releases the GIL). Sample k is the state after k * steps-per-sample RK4 steps from
+    the next chunk in phases in the run loop's slack once half the samples ahead are used
+    (`work`, sim.lookahead). Sample k is the state after k * steps-per-sample RK4 steps from
     t = 0, the same arithmetic as `two_body_flight`, so the numbers equal it bit for bit.
 
     Live retuning is not offered: `retuned` (through `model`) raises ValueError, which the
@@ -130,7 +134,7 @@ class TwoBodyStepper(LookAheadBuffer):
         self.twobody, y0, self._h, self._per = two_body_setup(vehicle, scenario, 1.0 / dt_s)
         self.observer = TwoBodyObserver(vehicle, scenario, self.twobody)
         # _z: the flat two-body state (sim.twobody_kernel's layout) of the current sample.
-        self._start_buffer(y0, lookahead=lookahead, prefetch=prefetch, thread_name="twobody")
+        self._start_buffer(y0, lookahead=lookahead, prefetch=prefetch)
         self.model = self  # what the run loop retunes: see `retuned`
 
     def retuned(self, **_overrides: object) -> AttitudeModel:
@@ -143,18 +147,25 @@ class TwoBodyStepper(LookAheadBuffer):
     def observe(self) -> Observation:
         return self.observer.observe(np.array([self.t_s]), self._z[None, :]).take(0)
 
-    def _chunk(self, y0: Array, first: int, count: int) -> Chunk:
-        """Samples first+1 .. first+count from state y0, newest first. Pure."""
+    def _chunk(self, y0: Array, first: int, count: int) -> Generator[None, None, ChunkResult]:
+        """Samples first+1 .. first+count from state y0 (the chunk newest first, and
+        their Observation), in phases (sim.lookahead): the kernel `KERNEL_PIECE` samples
+        at a time (RK4 continues from the state it leaves: the same steps as one call),
+        then the observation. Pure."""
         y = y0.copy()
         states = np.empty((count, kernel.STATE))
-        m = self.twobody
-        kernel.rk4(y, self._h, first * self._per, count * self._per, self._per,
-                   m.packed, m.tables, states)
+        m, per = self.twobody, self._per
+        for j in range(0, count, KERNEL_PIECE):
+            n = min(KERNEL_PIECE, count - j)
+            kernel.rk4(y, self._h, (first + j) * per, n * per, per, m.packed, m.tables,
+                       states[j:j + n])
+            yield
         t = np.asarray((first + 1 + np.arange(count)) * self.dt_s, dtype=np.float64)
         obs = self.observer.observe(t, states)
-        return [(states[i], obs.take(i)) for i in range(count - 1, -1, -1)]
+        yield
+        return [(states[i], obs.take(i)) for i in range(count - 1, -1, -1)], obs
 
-    def _chunk_job(self) -> Callable[[Array, int, int], Chunk]:
+    def _chunk_job(self) -> ChunkJob:
         return self._chunk  # nothing changes under it: no retuning
 
     def retune(self, model: object) -> None:

@@ -53,9 +53,13 @@ if TYPE_CHECKING:
     from telemetry.mavlink_vehicle import MavlinkVehicle
 
 SWITCH_INTERVAL_S = 5e-5
-# Samples computed at once, by the model (on the prefetch worker) and by the instruments
-# (in the loop, in the slack after a sample is sent): a chunk's fixed costs (coefficient
-# tables, the step maps' set-up, numpy call overheads) over more samples.
+# Of a sample period's slack, what the next sample's own work before its deadline (taking
+# the sample, its attitude) and a wake-up need: the chunk's phases keep out of it.
+NEXT_SAMPLE_GUARD_S = 1e-4
+# Samples computed at once, by the model and the instruments (in phases, in the slack
+# after a sample is sent: sim.lookahead): a chunk's fixed costs (coefficient tables, the
+# step maps' set-up, numpy call overheads) over more samples (33 us a sample at 128
+# against 42 at 64), each phase within a 1 kHz period's slack (0.2-0.7 ms at 128).
 LOOKAHEAD_SAMPLES = 128
 
 
@@ -422,11 +426,16 @@ class Runner:
                 self._event(f"burnout {sc.name}: {sc.duration_s:g} s at {sc.rate_hz:g} Hz")
                 v.set_state(mav.MAV_STATE_ACTIVE)
                 obs, rd = self.instruments.first()  # before t0: sample 0 is not late
+                self.instruments.prime()  # and sample 1 does not pay the first chunk
                 self.pacer.start()
                 self._start_clock()
             live = self.live
             pacer = self.pacer
             fds = self._wake_fds()
+            # The next chunk of samples is computed in phases in the slack after each
+            # sample (sim.lookahead: no worker thread to wait for the GIL from).
+            ahead = self.instruments if self.config.speed is not None else None
+            clock = time.monotonic
             for k in range(0 if interrupted else n + 1):
                 if k:
                     obs, rd = self.instruments.advance()
@@ -469,10 +478,13 @@ class Runner:
                 if stop.is_set():
                     interrupted = True
                     break
-                now = time.monotonic()
+                now = clock()
                 if now >= next_status:
                     next_status = now + status_every
                     self._status(k)
+                if ahead is not None:
+                    slack_end = pacer.deadline(k + 1) - pacer.margin_s - NEXT_SAMPLE_GUARD_S
+                    ahead.work(lambda end=slack_end: end - clock())
         except KeyboardInterrupt:
             interrupted = True
         finally:
