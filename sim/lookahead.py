@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Generator
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 from numpy.typing import NDArray
@@ -81,7 +82,10 @@ class LookAheadBuffer:
     With `prefetch`, `work(time_left)` computes the next chunk once half the samples
     ahead are used, a phase at a time, as the caller's time allows; without it (or if
     nobody calls `work`), a chunk is computed whole when a sample is asked for and none
-    is ahead.
+    is ahead. With `worker` as well, the next chunk is computed whole on a worker thread
+    instead, started once half the samples ahead are used (`work` does nothing): for
+    sample rates whose periods leave no slack for a phase (the loop would fall behind
+    running them), at the price of the GIL waits the module docstring describes.
     """
 
     dt_s: float
@@ -89,7 +93,8 @@ class LookAheadBuffer:
     index: int
     _z: Array
 
-    def _start_buffer(self, state: Array, *, lookahead: int, prefetch: bool) -> None:
+    def _start_buffer(self, state: Array, *, lookahead: int, prefetch: bool,
+                      worker: bool = False) -> None:
         """Start at sample 0 in `state`, nothing computed ahead."""
         if lookahead < 1:
             raise ValueError(f"lookahead must be >= 1, got {lookahead}")
@@ -105,6 +110,26 @@ class LookAheadBuffer:
         self._next: Generator[None, None, tuple[Chunk, list]] | None = None
         self._phase = 0
         self._phase_s: list[float] = []  # each phase's expected duration, s
+        self._pool = (ThreadPoolExecutor(1, thread_name_prefix="lookahead")
+                      if prefetch and worker else None)
+        self._pending: Future[tuple[Chunk, list]] | None = None
+
+    @property
+    def uses_worker(self) -> bool:
+        """Whether chunks ahead are computed on a worker thread (see `use_worker`)."""
+        return self._pool is not None
+
+    def use_worker(self, worker: bool) -> None:
+        """Compute chunks ahead on a worker thread (True) or in phases in the caller's
+        slack (False, `work`); only with `prefetch`. What is ahead is kept."""
+        if not self.prefetch or worker == (self._pool is not None):
+            return
+        self._finish_next()
+        self._collect()
+        if worker:
+            self._pool = ThreadPoolExecutor(1, thread_name_prefix="lookahead")
+        else:
+            self.close()
 
     def _chunk_job(self) -> ChunkJob:
         """The generator function computing a chunk now (see the class docstring)."""
@@ -149,6 +174,12 @@ class LookAheadBuffer:
         self._ahead[:0] = chunk  # consumed from the end: newest samples in front
         self._extras[:0] = extras
 
+    def _collect(self) -> None:
+        """Take in the chunk the worker computed (waiting for it if need be)."""
+        if self._pending is not None:
+            pending, self._pending = self._pending, None
+            self._take(pending.result())
+
     def _finish_next(self) -> None:
         """Compute what is left of a chunk under way, now."""
         if self._next is not None:
@@ -166,7 +197,7 @@ class LookAheadBuffer:
         end within `time_left()` s (the caller's slack before its next deadline); when a
         quarter of a chunk or less is left ahead, one phase whatever it costs. Starts the
         next chunk once half the samples ahead are used. True if a phase ran."""
-        if not self.prefetch:
+        if not self.prefetch or self._pool is not None:
             return False
         if self._next is None:
             if len(self._ahead) > self.lookahead // 2:
@@ -200,6 +231,7 @@ class LookAheadBuffer:
     def peek(self, n: int) -> list[Observation]:
         """The next `n` samples, in order, without advancing (a retune discards them)."""
         if len(self._ahead) < n:
+            self._collect()
             self._finish_next()
         if len(self._ahead) < n:
             self._extend(max(self.lookahead, n - len(self._ahead)))
@@ -208,6 +240,7 @@ class LookAheadBuffer:
     def advance(self) -> Observation:
         """Integrate to the next sample and return it."""
         if not self._ahead:
+            self._collect()
             self._finish_next()
         if not self._ahead:
             self._extend(self.lookahead)
@@ -216,14 +249,29 @@ class LookAheadBuffer:
             self.extra = self._extras.pop()
         self._z = z
         self.index += 1
+        if (self._pool is not None and self._pending is None
+                and len(self._ahead) <= self.lookahead // 2):
+            z0, first = self._tail()
+            self._pending = self._pool.submit(run_phases, self._job(z0, first, self.lookahead))
         return sample
 
     def _drop_ahead(self) -> None:
-        """Forget every sample computed ahead, and the chunk under way (a retune)."""
+        """Forget every sample computed ahead, and the chunk under way (a retune).
+
+        A chunk already running on the worker is waited for (its result dropped): its
+        stage may change state the caller is about to restore (the instruments')."""
         self._ahead.clear()
         self._extras.clear()
         self._next = None
+        if self._pending is not None:
+            if not self._pending.cancel():
+                self._pending.exception()  # wait for it; an error in it is moot now
+            self._pending = None
 
     def close(self) -> None:
-        """Drop the chunk under way (nothing runs in the background)."""
+        """Drop the chunk under way and stop the worker thread, if any."""
         self._next = None
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+            self._pending = None

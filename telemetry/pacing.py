@@ -234,6 +234,23 @@ class Pacer:
         return PacerStats(self.samples, self.late, self.max_lateness_s, elapsed)
 
 
+def run_in_background(nice: int = 0) -> None:
+    """Make the calling process a background one for the scheduler: SCHED_BATCH (Linux:
+    the same share of the CPU, but its wake-ups do not preempt a running task, so the
+    real-time loop's deadline wake-ups do not wait behind it) and `nice` added to its
+    niceness. Where either cannot be set, nothing changes. For the run's helpers that
+    may lag (the MCAP writer, behind its bounded queue), never for the loop."""
+    import contextlib
+    import os
+
+    if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_BATCH"):
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+    if nice:
+        with contextlib.suppress(OSError):
+            os.nice(nice)
+
+
 def set_timer_slack_ns(ns: int) -> int | None:
     """Set the calling thread's timer slack (Linux prctl); return the previous value, or
     None where it cannot be set (another OS, no libc)."""

@@ -53,6 +53,11 @@ if TYPE_CHECKING:
     from telemetry.mavlink_vehicle import MavlinkVehicle
 
 SWITCH_INTERVAL_S = 5e-5
+# Above this many samples per wall second a period leaves no slack for a chunk's phases
+# (0.2-0.7 ms each; the loop's own work is 0.1-0.2 ms a sample): the next chunk is then
+# computed on a worker thread (sim.lookahead). Measured at 4 kHz on the 2-core VM: phases
+# in the loop put it 11 ms behind at the 99th percentile, the thread kept up.
+SLACK_PHASES_MAX_HZ = 2000.0
 # Of a sample period's slack, what the next sample's own work before its deadline (taking
 # the sample, its attitude) and a wake-up need: the chunk's phases keep out of it.
 NEXT_SAMPLE_GUARD_S = 1e-4
@@ -187,10 +192,14 @@ class Runner:
                                           prefetch=config.prefetch)
         else:
             self.model = build_model(self.vehicle_model, sc)
-            # Prefetch: the next chunk of samples is computed on a worker thread while the
-            # pacer sleeps, so no sample's deadline pays a whole chunk (1-2 ms elastic).
+            # Prefetch: the next chunk of samples is computed in phases in the slack after
+            # each sample (or on a worker thread at high rates: SLACK_PHASES_MAX_HZ), so no
+            # sample's deadline pays a whole chunk (2-4 ms elastic).
             self.stepper = Stepper(self.model, 1.0 / sc.rate_hz, prefetch=config.prefetch,
                                    lookahead=LOOKAHEAD_SAMPLES)
+        per_wall_s = sc.rate_hz * (config.speed or 0.0)
+        if per_wall_s > SLACK_PHASES_MAX_HZ and hasattr(self.stepper, "use_worker"):
+            self.stepper.use_worker(True)
         # The one instrument pipeline (sim.instruments): the scenario's sensor faults,
         # then the flag's, so that its `stuck` wins over the scenario's.
         self.instruments = InstrumentedStepper(self.stepper, build_instruments(
@@ -434,7 +443,8 @@ class Runner:
             fds = self._wake_fds()
             # The next chunk of samples is computed in phases in the slack after each
             # sample (sim.lookahead: no worker thread to wait for the GIL from).
-            ahead = self.instruments if self.config.speed is not None else None
+            ahead = (self.instruments if self.config.speed is not None
+                     and not getattr(self.stepper, "uses_worker", False) else None)
             clock = time.monotonic
             for k in range(0 if interrupted else n + 1):
                 if k:
