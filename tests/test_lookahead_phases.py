@@ -20,13 +20,15 @@ from sim.vehicle import load_vehicle
 FAULTS = "gyro.x:dropout@0.21-0.26; accel:stuck@0.4-0.5"
 
 
-def _stream(prefetch: bool, n: int, *, slack_s=None, retunes=(), lookahead=128):
+def _stream(prefetch: bool, n: int, *, slack_s=None, retunes=(), lookahead=128,
+            worker: bool = False):
     """(observations, readings, min samples ahead before an advance) of n samples after
     the first; `slack_s(k)` is the slack `work` is given after sample k."""
     sc = load_scenario("case5")
     veh = load_vehicle(sc.vehicle)
     model = build_model(veh, sc)
     st = Stepper(model, 1.0 / sc.rate_hz, lookahead=lookahead, prefetch=prefetch)
+    st.use_worker(worker)
     ist = InstrumentedStepper(st, build_instruments(veh, sc, "mems-typical",
                                                     extra_faults=FAULTS))
     obs, rd = ist.first()
@@ -43,6 +45,7 @@ def _stream(prefetch: bool, n: int, *, slack_s=None, retunes=(), lookahead=128):
         if slack_s is not None:
             slack = slack_s(k)
             ist.work(lambda s=slack: s)
+    st.close()
     return rows, reads, least
 
 
@@ -96,3 +99,12 @@ def test_a_phase_waits_for_slack_that_fits_it():
     assert not st.work(lambda: 1e-9)  # too little for any phase
     assert st.ahead == 58
     assert st.work(lambda: 1.0) and st.ahead == 58 + 128
+
+
+def test_worker_thread_gives_the_same_numbers_through_retunes():
+    """Above 2 kHz the run computes chunks on a worker thread (`use_worker`): the same
+    numbers as without, retunes included (a retune waits for a chunk under way)."""
+    retunes = (100, 230, 231, 700)
+    ref = _stream(False, 900, retunes=retunes)
+    got = _stream(True, 900, retunes=retunes, worker=True)
+    _same(ref, got)
