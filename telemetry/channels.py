@@ -198,6 +198,10 @@ def frame_header(frame: bytes) -> dict[str, int]:
 
 _FRAME_JSON = (b'{"t_s": %r, "name": "%s", "mavlink_version": %d, "seq": %d, "sysid": %d, '
                b'"compid": %d, "msgid": %d, "data": "%s"}')
+_FRAME_JSON_S = _FRAME_JSON.replace(b"%r", b"%s")  # the time's repr made by the caller
+# The repr of each float of a sample's IMU, attitude and time, in one format call
+# (t, gyro x y z, yaw trace, accel x y z, roll pitch yaw, q w x y z).
+_REPRS = b"%r " * 15
 
 
 def frame_json(t_s: float, frame: bytes, name: str) -> bytes:
@@ -283,67 +287,112 @@ class Encoder:
         self._tf = _tf_template(PARENT_FRAME)
         self._tf_flight = _tf_template(FLIGHT_PARENT_FRAME)
         # The fast path (every value finite, every channel valid: nearly every sample):
-        # the same text with %r (a float's repr, which is what json.dumps and `_num`
-        # write) straight into one template per message, no per-value calls.
+        # the same text, from each float's repr (what json.dumps and `_num` write) made
+        # once, with no per-value calls: /truth through %r, the others filled with the
+        # reprs (`_REPRS`), the valid flags written in.
         self._truth_r = self._truth.replace(b"%s", b"%r")
-        self._gyro_r = (b'{"t_s":%r,"x_rad_s":%r,"y_rad_s":%r,"z_rad_s":%r,"yaw_gyro_rad":%r,'
+        self._gyro_s = (b'{"t_s":%s,"x_rad_s":%s,"y_rad_s":%s,"z_rad_s":%s,"yaw_gyro_rad":%s,'
                         b'"valid":{"x":true,"y":true,"z":true,"yaw_gyro":true}}')
-        self._accel_r = (b'{"t_s":%r,"x_m_s2":%r,"y_m_s2":%r,"z_m_s2":%r,'
+        self._accel_s = (b'{"t_s":%s,"x_m_s2":%s,"y_m_s2":%s,"z_m_s2":%s,'
                          b'"valid":{"x":true,"y":true,"z":true}}')
-        self._att_r = self._att.replace(b"%s", b"%r")
-        self._tf_r = self._tf.replace(b"%s", b"%r")
-        self._tf_flight_r = self._tf_flight.replace(b"%s", b"%r")
+        self._names_ok: set[str] = set()  # frame names that need no JSON escaping
 
     def encode(self, item: tuple, clock: WallClock
-               ) -> Iterator[tuple[str, float, int | None, bytes]]:
+               ) -> list[tuple[str, float, int | None, bytes]]:
         """(topic, t_s, sequence or None, JSON bytes) of every message of one packed
         sample: its frames and events first (they were sent before it), then the sample's
         channels (sequence: the sample index; None: the writer numbers them per topic)."""
         index, values, g, a, yaw_trace, euler, q, valid, frames, logs, flight = item
-        for t_s, frame, name in frames:
-            yield "/mavlink/frames", t_s, None, frame_json(t_s, frame, name)
-        for t_s, text, level in logs:
-            if t_s is None:  # a fault event (a dict): see McapRecorder.fault
-                yield "/link/faults", text["t_s"], None, json.dumps(
-                    {k: (v if not isinstance(v, float) or math.isfinite(v) else None)
-                     for k, v in text.items()}).encode()
-            else:
-                yield "/log", t_s, None, json.dumps({
-                    "timestamp": _stamp(clock.ns(t_s)), "level": level, "message": text,
-                    "name": LOG_NAME, "file": "", "line": 0, "t_s": t_s}).encode()
+        out: list[tuple[str, float, int | None, bytes]] = []
+        if frames:
+            self._frames(frames, out)
+        if logs:
+            self._logs(logs, clock, out)
         if index is None:
-            return
+            return out
         t = values[self.t_index]
         total = sum(values) + sum(g) + sum(a) + yaw_trace + sum(euler) + sum(q)
         if (total - total == 0.0 and all(valid)  # NaN or inf anywhere: the general path
                 and type(t) is type(g[0]) is type(a[0]) is type(q[0]) is float):
-            yield "/truth", t, index, self._truth_r % values
-            yield "/imu/gyro", t, index, self._gyro_r % (t, *g, yaw_trace)
-            yield "/imu/accel", t, index, self._accel_r % (t, *a)
-            yield "/attitude", t, index, self._att_r % (t, *euler, *q)
+            # Every float's repr once (most of the cost): t_s is in all five messages
+            # and q in /attitude and /tf. The reprs of finite floats have no space.
+            p = (_REPRS % (t, *g, yaw_trace, *a, *euler, *q)).split()
+            ts = p[0]
             ns = clock.ns(t)
-            tf = self._tf_r if flight is None else self._tf_flight_r
-            yield "/tf", t, index, tf % (ns // 1_000_000_000, ns % 1_000_000_000,
-                                         q[1], q[2], q[3], q[0], t)
+            tf = self._tf if flight is None else self._tf_flight
+            out += (("/truth", t, index, self._truth_r % values),
+                    ("/imu/gyro", t, index, self._gyro_s % (ts, p[1], p[2], p[3], p[4])),
+                    ("/imu/accel", t, index, self._accel_s % (ts, p[5], p[6], p[7])),
+                    ("/attitude", t, index, self._att % (ts, *p[8:15])),
+                    ("/tf", t, index, tf % (ns // 1_000_000_000, ns % 1_000_000_000,
+                                            p[12], p[13], p[14], p[11], ts)))
             if flight is not None:
-                yield from self._flight(index, t, flight, clock)
-            return
+                out += self._flight(index, t, flight, clock)
+            return out
+        out += self._general(index, t, g, a, yaw_trace, euler, q, valid, values, flight,
+                             clock)
+        return out
+
+    def _frames(self, frames: list, out: list) -> None:
+        """The /mavlink/frames messages: `frame_json`'s text, the template filled here
+        with the header read straight from a MAVLink 2 frame, and the time's repr kept
+        while it repeats (the frames of one sample share their time)."""
+        last_t, last_r = None, b""
+        ok = self._names_ok
+        for t_s, frame, name in frames:
+            if (type(t_s) is float and frame[:1] == b"\xfd" and len(frame) >= 10
+                    and (name in ok or self._name_ok(name))):
+                if t_s != last_t or not t_s:  # 0.0 == -0.0: their reprs differ
+                    last_t, last_r = t_s, repr(t_s).encode()
+                out.append(("/mavlink/frames", t_s, None, _FRAME_JSON_S % (
+                    last_r, name.encode(), 2, frame[4], frame[5], frame[6],
+                    int.from_bytes(frame[7:10], "little"), base64.b64encode(frame))))
+            else:
+                out.append(("/mavlink/frames", t_s, None, frame_json(t_s, frame, name)))
+
+    def _name_ok(self, name: str) -> bool:
+        """Whether a frame name goes into the template unescaped (remembered if so)."""
+        if isinstance(name, str) and name.isascii() and name.isidentifier():
+            self._names_ok.add(name)
+            return True
+        return False
+
+    def _logs(self, logs: list, clock: WallClock, out: list) -> None:
+        for t_s, text, level in logs:
+            if t_s is None:  # a fault event (a dict): see McapRecorder.fault
+                out.append(("/link/faults", text["t_s"], None, json.dumps(
+                    {k: (v if not isinstance(v, float) or math.isfinite(v) else None)
+                     for k, v in text.items()}).encode()))
+            else:
+                out.append(("/log", t_s, None, json.dumps({
+                    "timestamp": _stamp(clock.ns(t_s)), "level": level, "message": text,
+                    "name": LOG_NAME, "file": "", "line": 0, "t_s": t_s}).encode()))
+
+    def _general(self, index: int, t: float, g, a, yaw_trace, euler, q, valid, values,
+                 flight, clock: WallClock) -> list[tuple[str, float, int | None, bytes]]:
+        """The sample's channels when a value is not finite, a channel not valid, or a
+        value not a float: every number through `_num`."""
+        out: list[tuple[str, float, int | None, bytes]] = []
         ts = repr(float(t)).encode()
-        yield "/truth", t, index, self._truth % tuple([_num(v).encode() for v in values])
-        yield "/imu/gyro", t, index, self._gyro % (
+        out.append(("/truth", t, index,
+                    self._truth % tuple([_num(v).encode() for v in values])))
+        out.append(("/imu/gyro", t, index, self._gyro % (
             ts, *(_num(v).encode() for v in (*g, yaw_trace)),
-            *(_bool(b).encode() for b in valid[:4]))
-        yield "/imu/accel", t, index, self._accel % (
-            ts, *(_num(v).encode() for v in a), *(_bool(b).encode() for b in valid[4:]))
+            *(_bool(b).encode() for b in valid[:4]))))
+        out.append(("/imu/accel", t, index, self._accel % (
+            ts, *(_num(v).encode() for v in a), *(_bool(b).encode() for b in valid[4:]))))
         qs = [_num(c).encode() for c in q]  # w, x, y, z
-        yield "/attitude", t, index, self._att % (ts, *(_num(v).encode() for v in euler), *qs)
+        out.append(("/attitude", t, index,
+                    self._att % (ts, *(_num(v).encode() for v in euler), *qs)))
         if b"null" not in qs:  # FrameTransform has no null: no transform this sample
             ns = clock.ns(t)
             tf = self._tf if flight is None else self._tf_flight
-            yield "/tf", t, index, tf % (ns // 1_000_000_000, ns % 1_000_000_000,
-                                         qs[1], qs[2], qs[3], qs[0], ts)
+            out.append(("/tf", t, index, tf % (ns // 1_000_000_000, ns % 1_000_000_000,
+                                               qs[1], qs[2], qs[3], qs[0], ts)))
         if flight is not None:
-            yield from self._flight(index, t, flight, clock)
+            out += self._flight(index, t, flight, clock)
+        return out
+
 
     def _flight(self, index: int, t: float, flight: tuple, clock: WallClock
                 ) -> Iterator[tuple[str, float, int | None, bytes]]:

@@ -339,12 +339,20 @@ class _Writer:
 
     def __init__(self, f, metadata: dict[str, dict[str, str]], chunk_size: int,
                  counts: dict[str, int], names: tuple[str, ...], clock: WallClock,
-                 compress: bool = True) -> None:
-        from mcap.writer import CompressionType, Writer
+                 compress: bool = True, writer_class: type | None = None) -> None:
+        # writer_class: the `mcap` library's Writer for the benchmark's baseline (the
+        # same file, slower).
+        if writer_class is None:
+            from telemetry.mcap_writer import McapWriter
 
-        self.writer = Writer(f, chunk_size=chunk_size,
-                             compression=CompressionType.ZSTD if compress
-                             else CompressionType.NONE)
+            self.writer = McapWriter(f, chunk_size=chunk_size,
+                                     compression="zstd" if compress else "")
+        else:
+            from mcap.writer import CompressionType
+
+            self.writer = writer_class(f, chunk_size=chunk_size,
+                                       compression=CompressionType.ZSTD if compress
+                                       else CompressionType.NONE)
         self.writer.start(profile="", library="burnout")
         self.channels: dict[str, int] = {}
         for topic, (name, schema) in schemas(names).items():
@@ -367,8 +375,10 @@ class _Writer:
             return
         ns_of = self.clock.ns
         counts, channels, add = self.counts, self.channels, self.writer.add_message
+        last_t, ns = None, 0
         for topic, t_s, seq, data in self.encoder.encode(item, self.clock):
-            ns = ns_of(t_s)
+            if t_s != last_t:  # a sample's messages share their time (NaN: never equal)
+                last_t, ns = t_s, ns_of(t_s)
             add(channels[topic], ns, data, ns, counts[topic] if seq is None else seq)
             counts[topic] += 1
 

@@ -1,0 +1,83 @@
+"""telemetry.mcap_writer against its reference, the `mcap` library's own Writer: the same
+calls give the same file byte for byte (chunks, message indexes, summary, footer, CRCs),
+and the `mcap` reader (CRCs checked) reads back every message as written."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+from telemetry.mcap_writer import McapWriter
+
+
+def _calls(seed: int, n: int) -> list[tuple]:
+    """A recording's calls: schemas and channels, metadata between messages, messages of
+    random sizes on random channels (some never used), log times out of order at times,
+    flushes."""
+    rng = np.random.default_rng(seed)
+    calls: list[tuple] = [("schema", f"S{k}", "jsonschema", bytes(rng.integers(0, 256, 40)))
+                          for k in range(3)]
+    calls += [("channel", f"/t{k}", "json", 1 + k % 3) for k in range(6)]
+    calls.append(("metadata", "run", {"rate": "1000", "x": "é"}))
+    t = 1_700_000_000_000_000_000
+    for i in range(n):
+        t += int(rng.integers(-2_000, 1_000_000))  # now and then a step back
+        cid = int(rng.choice([1, 2, 2, 3, 5]))  # channels 4 and 6 never get a message
+        data = bytes(rng.integers(0, 256, int(rng.integers(0, 400))))
+        calls.append(("message", cid, t, data, t + int(rng.integers(0, 10)), i % 70000))
+        if rng.random() < 0.01:
+            calls.append(("flush",))
+        if rng.random() < 0.002:
+            calls.append(("metadata", f"m{i}", {"i": str(i)}))
+    return calls
+
+
+def _run(w, calls: list[tuple]) -> None:
+    w.start(profile="", library="burnout")
+    for c in calls:
+        if c[0] == "schema":
+            w.register_schema(*c[1:])
+        elif c[0] == "channel":
+            w.register_channel(*c[1:])
+        elif c[0] == "metadata":
+            w.add_metadata(*c[1:])
+        elif c[0] == "message":
+            w.add_message(*c[1:])
+        else:
+            w.flush()
+    w.finish()
+
+
+@pytest.mark.parametrize(("compress", "chunk_size", "n"),
+                         [(True, 16 * 1024, 3000), (False, 4 * 1024, 800),
+                          (True, 1 << 20, 200), (True, 1024, 0)])
+def test_same_bytes_as_the_mcap_library(compress, chunk_size, n):
+    calls = _calls(n + chunk_size, n)
+    ref, ours = io.BytesIO(), io.BytesIO()
+    _run(Writer(ref, chunk_size=chunk_size,
+                compression=CompressionType.ZSTD if compress else CompressionType.NONE),
+         calls)
+    _run(McapWriter(ours, chunk_size=chunk_size, compression="zstd" if compress else ""),
+         calls)
+    assert ours.getvalue() == ref.getvalue()
+
+
+def test_the_mcap_reader_reads_back_every_message():
+    calls = _calls(3, 2000)
+    buf = io.BytesIO()
+    _run(McapWriter(buf, chunk_size=8 * 1024), calls)
+    buf.seek(0)
+    reader = make_reader(buf)
+    summary = reader.get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert [c.topic for c in summary.channels.values()] == [f"/t{k}" for k in range(6)]
+    got = sorted((m.log_time, m.channel_id, m.sequence, m.publish_time, m.data)
+                 for _s, _c, m in reader.iter_messages())
+    sent = sorted((c[2], c[1], c[5], c[4], c[3]) for c in calls if c[0] == "message")
+    assert got == sent
+    assert summary.statistics.message_count == len(sent)
+    assert summary.statistics.chunk_count > 10
