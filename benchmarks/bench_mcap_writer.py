@@ -1,18 +1,24 @@
 """Per-sample cost of the MCAP writer process, on the samples the 1 kHz loop hands it.
 
     .venv/bin/python benchmarks/bench_mcap_writer.py [--samples N] [--repeats R]
+                                                     [--baseline-rev REV]
 
 The items are what `burnout run` at 1 kHz with ATTITUDE + HIGHRES_IMU every sample
 queues for the recorder: each sample (case `normal`, ideal sensors) with its two
 MAVLink frames, packed by the vehicle's own encoders. Timed on the same items, medians
 of `repeats`, process CPU time per sample:
 
-- burnout's writer (`telemetry.mcap_recorder._Writer`: the JSON encoding and the `mcap`
-  library's writer, zstd chunks) as the recorder runs it;
-- the JSON encoding alone (`telemetry.channels.Encoder`);
-- dependency-only references: the `mcap` library writing the same messages (bytes
-  already encoded: its own cost, the floor for this writer), and foxglove-sdk's
-  MCAPWriter writing them.
+- the baseline: the writer as it was before issue 17 (`--baseline-rev`, default
+  9a351ef: its `_Writer` and `Encoder`, read from git, the `mcap` library's Writer), in
+  the same run;
+- burnout's writer (`telemetry.mcap_recorder._Writer`: the JSON encoding and
+  `telemetry.mcap_writer.McapWriter`, zstd chunks) as the recorder runs it, and the same
+  with the `mcap` library's Writer in its place (the same file, byte for byte: it checks);
+- the JSON encoding alone (`telemetry.channels.Encoder`), and the baseline's;
+- dependency-only references on the same messages (bytes already encoded): the `mcap`
+  library's Writer, burnout's McapWriter, and foxglove-sdk's MCAPWriter (compiled; it
+  writes a channel only with its first message, so not what the recorder uses:
+  docs/benchmarks.md, "MCAP writer").
 
 The writer runs in its own process, off the real-time loop; its CPU still counts in the
 loop's share of a core (docs/benchmarks.md, "MCAP writer").
@@ -21,12 +27,15 @@ loop's share of a core (docs/benchmarks.md, "MCAP writer").
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 
 from timing import cpu_timed  # benchmarks/timing.py (scripts run from their folder)
 
@@ -39,6 +48,9 @@ from telemetry.attitude import attitude_of
 from telemetry.channels import TOPICS, Encoder, WallClock, pack_sample, schemas
 from telemetry.mavlink_frames import make_encoder, pack
 from telemetry.mcap_recorder import _Writer
+from telemetry.mcap_writer import McapWriter
+
+BASELINE_REV = "9a351ef"  # the last commit before issue 17's writer changes
 
 
 def loop_items(n: int, rate_hz: float = 1000.0) -> list[tuple]:
@@ -64,18 +76,49 @@ def loop_items(n: int, rate_hz: float = 1000.0) -> list[tuple]:
     return out
 
 
-def burnout_writer(items: list[tuple], clock: WallClock, path: Path) -> int:
+def burnout_writer(items: list[tuple], clock: WallClock, path: Path,
+                   writer_class: type | None = None) -> int:
     with open(path, "wb") as f:
         w = _Writer(f, {"run": {"x": "1"}}, 512 * 1024, dict.fromkeys(TOPICS, 0),
-                    Observation.names(), clock)
+                    Observation.names(), clock, writer_class=writer_class)
         for it in items:
             w.item(it)
         w.finish()
     return path.stat().st_size
 
 
-def encode_only(items: list[tuple], clock: WallClock, path: Path) -> int:
-    enc = Encoder(Observation.names())
+def _module_at(rev: str, rel: str, name: str):
+    """The module `rel` as it was at git revision `rev` (None without git or the rev)."""
+    try:
+        src = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{rel}"],
+                             capture_output=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    spec = importlib.util.spec_from_loader(name, loader=None)
+    assert spec is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod  # dataclasses look their module up
+    exec(compile(src, f"{rev}:{rel}", "exec"), mod.__dict__)
+    return mod
+
+
+def baseline_writer(old_recorder, old_channels, items: list[tuple], clock: WallClock,
+                    path: Path) -> int:
+    """The writer before issue 17: its _Writer (mcap library) with its Encoder."""
+    names = Observation.names()
+    with open(path, "wb") as f:
+        w = old_recorder._Writer(f, {"run": {"x": "1"}}, 512 * 1024,
+                                 dict.fromkeys(TOPICS, 0), names, clock)
+        w.encoder = old_channels.Encoder(names)
+        for it in items:
+            w.item(it)
+        w.finish()
+    return path.stat().st_size
+
+
+def encode_only(items: list[tuple], clock: WallClock, path: Path,
+                encoder_class: type = Encoder) -> int:
+    enc = encoder_class(Observation.names())
     n = 0
     for it in items:
         for _topic, _t, _seq, data in enc.encode(it, clock):
@@ -89,12 +132,14 @@ def _encoded(items: list[tuple], clock: WallClock) -> list[tuple[str, int, int |
             for topic, t, seq, data in enc.encode(it, clock)]
 
 
-def mcap_library(messages, path: Path) -> int:
-    """The mcap library alone: the same messages, already encoded."""
+def mcap_library(messages, path: Path, fast: bool = False) -> int:
+    """The mcap library's Writer alone (`fast`: burnout's McapWriter, the same file):
+    the same messages, already encoded."""
     from mcap.writer import CompressionType, Writer
 
     with open(path, "wb") as f:
-        w = Writer(f, chunk_size=512 * 1024, compression=CompressionType.ZSTD)
+        w = (McapWriter(f, chunk_size=512 * 1024) if fast else
+             Writer(f, chunk_size=512 * 1024, compression=CompressionType.ZSTD))
         w.start(profile="", library="bench")
         ids = {}
         for topic in TOPICS:
@@ -126,27 +171,52 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=5000)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--baseline-rev", default=BASELINE_REV,
+                    help="git revision of the writer to compare with (default %(default)s)")
     a = ap.parse_args(argv)
+    from mcap.writer import Writer
+
     items = loop_items(a.samples)
     clock = WallClock(time.time_ns(), 1.0)
     messages = _encoded(items, clock)
+    old_channels = _module_at(a.baseline_rev, "telemetry/channels.py", "_baseline_channels")
+    old_recorder = _module_at(a.baseline_rev, "telemetry/mcap_recorder.py",
+                              "_baseline_mcap_recorder")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        p = Path(tmp) / "x.mcap"
-        cases = (("burnout's writer (encoding + mcap library)",
-                  lambda: burnout_writer(items, clock, p)),
-                 ("JSON encoding alone (telemetry.channels.Encoder)",
-                  lambda: encode_only(items, clock, p)),
-                 ("reference: mcap library alone, same messages",
-                  lambda: mcap_library(messages, p)),
-                 ("reference: foxglove-sdk MCAPWriter, same messages",
-                  lambda: foxglove_sdk(messages, p)))
+        p, q = Path(tmp) / "x.mcap", Path(tmp) / "y.mcap"
+        burnout_writer(items, clock, p)
+        burnout_writer(items, clock, q, Writer)
+        if p.read_bytes() != q.read_bytes():
+            raise SystemExit("McapWriter and the mcap library's Writer differ")
+        cases = []
+        if old_channels is not None and old_recorder is not None:
+            cases += [(f"before ({a.baseline_rev}): encoding + mcap library",
+                       lambda: baseline_writer(old_recorder, old_channels, items, clock, p))]
+        else:
+            print(f"(no baseline: git revision {a.baseline_rev} not readable)")
+        cases += [("burnout's writer: encoding + McapWriter",
+                   lambda: burnout_writer(items, clock, p)),
+                  ("the same with the mcap library's Writer",
+                   lambda: burnout_writer(items, clock, p, Writer)),
+                  ("JSON encoding alone (telemetry.channels.Encoder)",
+                   lambda: encode_only(items, clock, p))]
+        if old_channels is not None:
+            cases += [(f"JSON encoding alone, before ({a.baseline_rev})",
+                       lambda: encode_only(items, clock, p, old_channels.Encoder))]
+        cases += [("reference: mcap library's Writer alone, same messages",
+                   lambda: mcap_library(messages, p)),
+                  ("reference: burnout's McapWriter alone, same messages",
+                   lambda: mcap_library(messages, p, fast=True)),
+                  ("reference: foxglove-sdk MCAPWriter, same messages",
+                   lambda: foxglove_sdk(messages, p))]
         for name, fn in cases:
             t, size = cpu_timed(fn, a.repeats)
             rows.append((name, t / a.samples * 1e6, size))
     print(f"{a.samples} samples, {len(messages) / a.samples:.1f} messages per sample; "
           f"median of {a.repeats}, process CPU time\n")
-    print("| writer | us per sample | ratio to burnout's | output bytes |\n|---|---|---|---|")
+    print("| writer | us per sample | ratio to the first row | output bytes |\n"
+          "|---|---|---|---|")
     base = rows[0][1]
     for name, us, size in rows:
         print(f"| {name} | {us:.1f} | {us / base:.2f} | {size / 1e6:.2f} MB |")

@@ -8,7 +8,7 @@ at 1 kHz and seven messages a sample was most of the recorder process's CPU.
 appended to the open chunk, its index entry two ints on a flat list; everything per chunk
 or per file (chunks, message indexes, the summary, the footer) goes through the `mcap`
 library's own record classes. The output is the `mcap` library's `Writer` output byte for
-byte, with its defaults (chunked, zstd via `zstandard.compress`, CRCs of chunks and of the
+byte, with its defaults (chunked, zstd level 3, CRCs of chunks and of the
 summary, every index, statistics and summary offsets; schemas and channels registered
 before the first message go in the first chunk and are repeated in the summary): a test
 writes the same calls through both and compares the bytes.
@@ -64,6 +64,9 @@ class McapWriter:
         self._stream = stream
         self._chunk_size = chunk_size
         self._compression = compression
+        # One compressor for every chunk: `zstandard.compress` makes a new one a call (a
+        # third of the compression time for a 512 KiB chunk); same bytes, same level 3.
+        self._zstd = zstandard.ZstdCompressor(level=3)
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
         self._metadata_indexes: list[MetadataIndex] = []
@@ -154,7 +157,7 @@ class McapWriter:
         if not self._chunk_messages:
             return
         data = b"".join(self._parts)
-        packed = zstandard.compress(data) if self._compression else data
+        packed = self._zstd.compress(data) if self._compression else data
         chunk = Chunk(compression=self._compression, data=packed,
                       message_start_time=self._chunk_start,
                       message_end_time=self._chunk_end,
