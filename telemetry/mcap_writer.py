@@ -80,8 +80,6 @@ class McapWriter:
         self._parts: list[bytes] = []  # the open chunk's uncompressed records
         self._size = 0  # their bytes
         self._index: dict[int, list[int]] = {}  # channel id -> [log time, offset, ...]
-        self._chunk_start = self._chunk_end = 0
-        self._chunk_messages = 0
 
     def _write(self, builder: RecordBuilder) -> None:
         self._stream.write(builder.end())
@@ -128,7 +126,8 @@ class McapWriter:
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
                     sequence: int = 0) -> None:
-        """One message into the open chunk (closed once past `chunk_size`)."""
+        """One message into the open chunk (closed once past `chunk_size`). The chunk's
+        time range comes from its index when it closes: nothing more per message."""
         n = len(data)
         parts = self._parts
         parts.append(_MESSAGE.pack(5, _MESSAGE_FIXED + n, channel_id, sequence, log_time,
@@ -137,30 +136,21 @@ class McapWriter:
         entries = self._index.get(channel_id)
         if entries is None:
             entries = self._index[channel_id] = []
-        entries.append(log_time)
-        entries.append(self._size)
-        if self._chunk_messages:
-            if log_time < self._chunk_start:
-                self._chunk_start = log_time
-            if log_time > self._chunk_end:
-                self._chunk_end = log_time
-        else:
-            self._chunk_start = log_time
-            self._chunk_end = max(0, log_time)
-        self._chunk_messages += 1
+        entries += (log_time, self._size)
         self._size += _MESSAGE.size + n
         if self._size > self._chunk_size:
             self._finish_chunk()
 
     def _finish_chunk(self) -> None:
         """Write the open chunk and its message indexes (nothing if it has no message)."""
-        if not self._chunk_messages:
+        if not self._index:
             return
+        start = min(min(e[::2]) for e in self._index.values())
+        end = max(0, *(max(e[::2]) for e in self._index.values()))
         data = b"".join(self._parts)
         packed = self._zstd.compress(data) if self._compression else data
         chunk = Chunk(compression=self._compression, data=packed,
-                      message_start_time=self._chunk_start,
-                      message_end_time=self._chunk_end,
+                      message_start_time=start, message_end_time=end,
                       uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data))
         b = RecordBuilder()
         chunk.write(b)
@@ -180,13 +170,10 @@ class McapWriter:
             pos += _INDEX.size + 16 * k
             counts[channel_id] = counts.get(channel_id, 0) + k
         self._stream.write(b"".join(indexes))
-        if self._chunk_indexes:
-            self._start_time = min(self._start_time, self._chunk_start)
-        else:
-            self._start_time = self._chunk_start
-        self._end_time = max(self._end_time, self._chunk_end)
+        self._start_time = min(self._start_time, start) if self._chunk_indexes else start
+        self._end_time = max(self._end_time, end)
         self._chunk_indexes.append(ChunkIndex(
-            message_start_time=self._chunk_start, message_end_time=self._chunk_end,
+            message_start_time=start, message_end_time=end,
             chunk_start_offset=chunk_offset, chunk_length=len(record),
             message_index_offsets=offsets, message_index_length=pos,
             compression=self._compression, compressed_size=len(packed),
