@@ -34,8 +34,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from timing import cpu_timed  # benchmarks/timing.py (scripts run from their folder)
 
@@ -50,6 +49,7 @@ from telemetry.mavlink_frames import make_encoder, pack
 from telemetry.mcap_recorder import _Writer
 from telemetry.mcap_writer import McapWriter
 
+ROOT = Path(__file__).resolve().parents[1]
 BASELINE_REV = "9a351ef"  # the last commit before issue 17's writer changes
 
 

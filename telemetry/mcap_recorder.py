@@ -4,8 +4,9 @@ The real-time loop hands each sample (the Observation's values, the sensor readi
 the attitude, and the MAVLink frames sent since the previous sample) to a bounded
 queue; a writer process turns them into JSON messages (`telemetry.channels`: the
 topics, schemas and message layout, shared with the live Foxglove server) and writes
-them with `mcap.Writer` (chunked, zstd). Every `flush_interval_s` the writer closes the
-chunk in progress and flushes the file, so a kill -9 loses at most that much:
+them with `telemetry.mcap_writer.McapWriter` (chunked, zstd: the `mcap` library's file
+byte for byte, at a third of its cost a message). Every `flush_interval_s` the writer
+closes the chunk in progress and flushes the file, so a kill -9 loses at most that much:
 `telemetry.mcap_reader.recover(path)` reads a truncated file up to its last complete
 chunk and writes a valid copy.
 

@@ -90,3 +90,32 @@ def test_frame_messages_are_json_dumps_text():
     assert json.loads(frame_json(0, b"\xfd", 'A"B')) == {
         "t_s": 0, "name": 'A"B', "mavlink_version": 0, "seq": 0, "sysid": 0, "compid": 0,
         "msgid": -1, "data": base64.b64encode(b"\xfd").decode()}
+
+
+def test_a_samples_frames_are_frame_json_text():
+    """The encoder's own frame path (the header read in place, the time's repr kept while
+    it repeats) writes what json.dumps writes, for MAVLink 2 and 1 frames, times that
+    repeat, 0.0 and -0.0 (equal, with different reprs), and names JSON must escape."""
+    mav2, mav1 = make_encoder(2, 7, 1), make_encoder(1, 9, 3)
+    rng = np.random.default_rng(5)
+    enc = Encoder(NAMES)
+    frames = []
+    for k in range(60):
+        t = [0.0, -0.0, k * 1e-3, k * 1e-3, float(rng.standard_normal())][k % 5]
+        mav = mav2 if k % 7 else mav1
+        frame = pack(mav.attitude_encode(k, 0.1 * k, -0.2, 0.3, 1e-7 * k, 2.0, -3.0), mav)
+        frames.append((t, frame, ["ATTITUDE", "HIGHRES_IMU", 'A"B', "é"][k % 4]))
+    item = (None, None, None, None, None, None, None, None, frames, [], None)
+    got = [(topic, t, data) for topic, t, _seq, data in enc.encode(item, CLOCK)]
+    want = []
+    for t, frame, name in frames:
+        v2 = frame[0] == 0xFD
+        header = ({"mavlink_version": 2, "seq": frame[4], "sysid": frame[5],
+                   "compid": frame[6], "msgid": int.from_bytes(frame[7:10], "little")} if v2
+                  else {"mavlink_version": 1, "seq": frame[2], "sysid": frame[3],
+                        "compid": frame[4], "msgid": frame[5]})
+        want.append(("/mavlink/frames", t, json.dumps(
+            {"t_s": t, "name": name, **header,
+             "data": base64.b64encode(frame).decode()}).encode()))
+    assert got == want
+    assert got[1][2].startswith(b'{"t_s": -0.0,')

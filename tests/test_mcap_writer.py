@@ -81,3 +81,55 @@ def test_the_mcap_reader_reads_back_every_message():
     assert got == sent
     assert summary.statistics.message_count == len(sent)
     assert summary.statistics.chunk_count > 10
+
+
+def test_the_recorders_file_is_the_mcap_librarys(tmp_path):
+    """The recorder's writer (telemetry.mcap_recorder._Writer) with McapWriter and with
+    the mcap library's Writer in its place: the same file, over samples with frames, log
+    lines, fault events, non-finite values, the clock's arrival and periodic flushes."""
+    from sim.model import Observation
+    from telemetry.channels import TOPICS, WallClock
+    from telemetry.mcap_recorder import _Writer
+
+    names = Observation.names()
+    rng = np.random.default_rng(11)
+    clock = WallClock(1_700_000_000_000_000_000, 1.0)
+    items: list[tuple] = []
+    for k in range(1500):
+        t = k * 1e-3
+        values = [float(v) for v in rng.standard_normal(len(names))]
+        values[names.index("t_s")] = t
+        g = tuple(float(v) for v in rng.standard_normal(3))
+        if k % 97 == 5:
+            g = (g[0], float("nan"), g[2])
+        frames = [(t, b"\xfd\x09\x00\x00" + bytes([k % 256]) + b"\x01\x01\x1e\x00\x00"
+                   + bytes(rng.integers(0, 256, 11)), "ATTITUDE")]
+        logs = [(t, f"line {k}", 2)] if k % 200 == 3 else []
+        if k % 300 == 7:
+            logs.append((None, {"t_s": t, "endpoint": "udp", "kind": "drop", "frame": k,
+                                "seq": k % 256, "msgid": 30, "delay_s": float("inf")}, None))
+        items.append((k, tuple(values), g, tuple(float(v) for v in rng.standard_normal(3)),
+                      float(rng.standard_normal()),
+                      tuple(float(v) for v in rng.uniform(-3, 3, 3)),
+                      tuple(float(v) for v in rng.standard_normal(4)),
+                      (True,) * 6 + (k % 50 != 1,), frames, logs, None))
+        if k == 10:
+            items.append(("clock", WallClock(1_700_000_000_500_000_000, 2.0)))
+    files = []
+    for writer_class in (None, Writer):
+        path = tmp_path / f"{writer_class is None}.mcap"
+        with open(path, "wb") as f:
+            w = _Writer(f, {"scenario": {"name": "normal"}}, 16 * 1024,
+                        dict.fromkeys(TOPICS, 0), names, clock, writer_class=writer_class)
+            for k, it in enumerate(items):
+                w.item(it)
+                if k % 400 == 399:
+                    w.writer.flush()
+            w.finish()
+        files.append(path.read_bytes())
+    assert files[0] == files[1]
+    reader = make_reader(io.BytesIO(files[0]))
+    summary = reader.get_summary()
+    assert summary is not None
+    assert {c.topic for c in summary.channels.values()} == set(TOPICS)
+    assert summary.statistics is not None and summary.statistics.chunk_count > 5
