@@ -33,6 +33,7 @@ import contextlib
 import json
 import os
 import signal
+import sys
 import threading
 import time
 import weakref
@@ -258,7 +259,7 @@ class McapRecorder(PendingEvents):
 
 def _spawn(ctx, args: tuple):
     conn, child_conn = ctx.Pipe(duplex=True)
-    proc = ctx.Process(target=_writer_main, name="mcap-writer", daemon=True,
+    proc = ctx.Process(target=_writer_process, name="mcap-writer", daemon=True,
                        args=(child_conn, *args))
     proc.start()
     child_conn.close()
@@ -281,6 +282,18 @@ def write_empty(path: Path, metadata: dict[str, dict[str, str]], names: tuple[st
         with contextlib.suppress(OSError):
             tmp.unlink()
         raise
+
+
+def _writer_process(*args) -> None:
+    """The writer process's target: `_writer_main`, then out at once. The file is closed
+    and the parent has the counts; the interpreter's own exit (freeing every module
+    the spawn imported, the parent's CLI included) would cost more CPU than a few
+    seconds of recording (0.15-0.2 s)."""
+    _writer_main(*args)
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(0)
 
 
 def _writer_main(conn, path: str, metadata: dict[str, dict[str, str]], chunk_size: int,
