@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -35,8 +36,6 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from timing import cpu_timed  # benchmarks/timing.py (scripts run from their folder)
 
 from sim.instruments import InstrumentedStepper, build_instruments
 from sim.integrate import Stepper
@@ -51,6 +50,20 @@ from telemetry.mcap_writer import McapWriter
 
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE_REV = "9a351ef"  # the last commit before issue 17's writer changes
+
+
+def cpu_timed_rounds(fns: list, repeats: int) -> list[tuple[float, object]]:
+    """Median process CPU time (s) of each function and its last result, timed in rounds
+    (each round calls every one once, after one warm-up each), so that a burst of load
+    on a shared machine falls on every row rather than on one."""
+    outs = [fn() for fn in fns]
+    times: list[list[float]] = [[] for _ in fns]
+    for _ in range(repeats):
+        for k, fn in enumerate(fns):
+            t0 = time.process_time()
+            outs[k] = fn()
+            times[k].append(time.process_time() - t0)
+    return [(statistics.median(t), out) for t, out in zip(times, outs, strict=True)]
 
 
 def loop_items(n: int, rate_hz: float = 1000.0) -> list[tuple]:
@@ -171,12 +184,16 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=5000)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--imu-only", action="store_true",
+                    help="one frame a sample (HIGHRES_IMU only, the 4 kHz case)")
     ap.add_argument("--baseline-rev", default=BASELINE_REV,
                     help="git revision of the writer to compare with (default %(default)s)")
     a = ap.parse_args(argv)
     from mcap.writer import Writer
 
     items = loop_items(a.samples)
+    if a.imu_only:
+        items = [(*it[:8], it[8][1:], *it[9:]) for it in items]
     clock = WallClock(time.time_ns(), 1.0)
     messages = _encoded(items, clock)
     old_channels = _module_at(a.baseline_rev, "telemetry/channels.py", "_baseline_channels")
@@ -210,11 +227,12 @@ def main(argv: list[str] | None = None) -> int:
                    lambda: mcap_library(messages, p, fast=True)),
                   ("reference: foxglove-sdk MCAPWriter, same messages",
                    lambda: foxglove_sdk(messages, p))]
-        for name, fn in cases:
-            t, size = cpu_timed(fn, a.repeats)
+        for (name, _fn), (t, size) in zip(cases, cpu_timed_rounds([fn for _n, fn in cases],
+                                                                  a.repeats), strict=True):
             rows.append((name, t / a.samples * 1e6, size))
     print(f"{a.samples} samples, {len(messages) / a.samples:.1f} messages per sample; "
-          f"median of {a.repeats}, process CPU time\n")
+          f"median of {a.repeats} rounds (each round times every row once), process CPU "
+          "time\n")
     print("| writer | us per sample | ratio to the first row | output bytes |\n"
           "|---|---|---|---|")
     base = rows[0][1]
