@@ -1,12 +1,13 @@
 """Per-sample cost of the MCAP writer process, on the samples the 1 kHz loop hands it.
 
     .venv/bin/python benchmarks/bench_mcap_writer.py [--samples N] [--repeats R]
-                                                     [--baseline-rev REV]
+                                                     [--baseline-rev REV] [--imu-only]
 
 The items are what `burnout run` at 1 kHz with ATTITUDE + HIGHRES_IMU every sample
 queues for the recorder: each sample (case `normal`, ideal sensors) with its two
-MAVLink frames, packed by the vehicle's own encoders. Timed on the same items, medians
-of `repeats`, process CPU time per sample:
+MAVLink frames, packed by the vehicle's own encoders (`--imu-only`: HIGHRES_IMU alone,
+the 4 kHz case). Timed on the same items, medians of `repeats` rounds, process CPU time
+per sample:
 
 - the baseline: the writer as it was before issue 17 (`--baseline-rev`, default
   9a351ef: its `_Writer` and `Encoder`, read from git, the `mcap` library's Writer), in
