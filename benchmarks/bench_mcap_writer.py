@@ -34,6 +34,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -53,7 +54,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BASELINE_REV = "9a351ef"  # the last commit before issue 17's writer changes
 
 
-def cpu_timed_rounds(fns: list, repeats: int) -> list[tuple[float, object]]:
+def cpu_timed_rounds(fns: list[Callable[[], int]], repeats: int) -> list[tuple[float, int]]:
     """Median process CPU time (s) of each function and its last result, timed in rounds
     (each round calls every one once, after one warm-up each), so that a burst of load
     on a shared machine falls on every row rather than on one."""
