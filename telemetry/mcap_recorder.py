@@ -4,8 +4,9 @@ The real-time loop hands each sample (the Observation's values, the sensor readi
 the attitude, and the MAVLink frames sent since the previous sample) to a bounded
 queue; a writer process turns them into JSON messages (`telemetry.channels`: the
 topics, schemas and message layout, shared with the live Foxglove server) and writes
-them with `mcap.Writer` (chunked, zstd). Every `flush_interval_s` the writer closes the
-chunk in progress and flushes the file, so a kill -9 loses at most that much:
+them with `telemetry.mcap_writer.McapWriter` (chunked, zstd: the `mcap` library's file
+byte for byte, at a third of its cost a message). Every `flush_interval_s` the writer
+closes the chunk in progress and flushes the file, so a kill -9 loses at most that much:
 `telemetry.mcap_reader.recover(path)` reads a truncated file up to its last complete
 chunk and writes a valid copy.
 
@@ -32,6 +33,7 @@ import contextlib
 import json
 import os
 import signal
+import sys
 import threading
 import time
 import weakref
@@ -257,7 +259,7 @@ class McapRecorder(PendingEvents):
 
 def _spawn(ctx, args: tuple):
     conn, child_conn = ctx.Pipe(duplex=True)
-    proc = ctx.Process(target=_writer_main, name="mcap-writer", daemon=True,
+    proc = ctx.Process(target=_writer_process, name="mcap-writer", daemon=True,
                        args=(child_conn, *args))
     proc.start()
     child_conn.close()
@@ -280,6 +282,18 @@ def write_empty(path: Path, metadata: dict[str, dict[str, str]], names: tuple[st
         with contextlib.suppress(OSError):
             tmp.unlink()
         raise
+
+
+def _writer_process(*args) -> None:
+    """The writer process's target: `_writer_main`, then out at once. The file is closed
+    and the parent has the counts; the interpreter's own exit (freeing every module
+    the spawn imported, the parent's CLI included) would cost more CPU than a few
+    seconds of recording (0.15-0.2 s)."""
+    _writer_main(*args)
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(0)
 
 
 def _writer_main(conn, path: str, metadata: dict[str, dict[str, str]], chunk_size: int,
@@ -339,12 +353,20 @@ class _Writer:
 
     def __init__(self, f, metadata: dict[str, dict[str, str]], chunk_size: int,
                  counts: dict[str, int], names: tuple[str, ...], clock: WallClock,
-                 compress: bool = True) -> None:
-        from mcap.writer import CompressionType, Writer
+                 compress: bool = True, writer_class: type | None = None) -> None:
+        # writer_class: the `mcap` library's Writer for the benchmark's baseline (the
+        # same file, slower).
+        if writer_class is None:
+            from telemetry.mcap_writer import McapWriter
 
-        self.writer = Writer(f, chunk_size=chunk_size,
-                             compression=CompressionType.ZSTD if compress
-                             else CompressionType.NONE)
+            self.writer = McapWriter(f, chunk_size=chunk_size,
+                                     compression="zstd" if compress else "")
+        else:
+            from mcap.writer import CompressionType
+
+            self.writer = writer_class(f, chunk_size=chunk_size,
+                                       compression=CompressionType.ZSTD if compress
+                                       else CompressionType.NONE)
         self.writer.start(profile="", library="burnout")
         self.channels: dict[str, int] = {}
         for topic, (name, schema) in schemas(names).items():
@@ -367,8 +389,10 @@ class _Writer:
             return
         ns_of = self.clock.ns
         counts, channels, add = self.counts, self.channels, self.writer.add_message
+        last_t, ns = None, 0
         for topic, t_s, seq, data in self.encoder.encode(item, self.clock):
-            ns = ns_of(t_s)
+            if t_s != last_t:  # a sample's messages share their time (NaN: never equal)
+                last_t, ns = t_s, ns_of(t_s)
             add(channels[topic], ns, data, ns, counts[topic] if seq is None else seq)
             counts[topic] += 1
 
