@@ -6,9 +6,10 @@ queue; a writer process turns them into JSON messages (`telemetry.channels`: the
 topics, schemas and message layout, shared with the live Foxglove server) and writes
 them with `telemetry.mcap_writer.McapWriter` (chunked, zstd: the `mcap` library's file
 byte for byte, at a third of its cost a message). Every `flush_interval_s` the writer
-closes the chunk in progress and flushes the file, so a kill -9 loses at most that much:
-`telemetry.mcap_reader.recover(path)` reads a truncated file up to its last complete
-chunk and writes a valid copy.
+closes the chunk in progress and flushes the file, so a kill -9 loses at most that much
+plus the samples still queued in the emulator (the sender ships them every
+`batch_interval_s`, 0.1 s): `telemetry.mcap_reader.recover(path)` reads a truncated
+file up to its last complete chunk and writes a valid copy.
 
 Log and publish times are wall-clock Unix ns of the emission (`channels.WallClock`,
 set by `set_time_origin` when sample 0 is due); the simulated time is the `t_s` field
@@ -51,6 +52,7 @@ from telemetry.channels import (
     pack_sample,
     schemas,
 )
+from telemetry.pacing import run_in_background
 
 if TYPE_CHECKING:  # the writer process need not import the model (half a second)
     from sim.instruments import ImuSample
@@ -60,6 +62,8 @@ if TYPE_CHECKING:  # the writer process need not import the model (half a second
 __all__ = ["TOPICS", "McapRecorder", "RecorderStats"]
 
 _SIGNALS = {signal.SIGINT, signal.SIGTERM}
+# Samples per pickled message to the writer (a few tens of us of the GIL each).
+SEND_SLICE = 16
 
 
 @dataclass(frozen=True)
@@ -89,7 +93,7 @@ class McapRecorder(PendingEvents):
         queue_size: int = 20000,
         chunk_size: int = 512 * 1024,
         flush_interval_s: float = 0.5,
-        batch_interval_s: float = 0.02,
+        batch_interval_s: float = 0.1,
         on_error: Callable[[str], None] | None = None,
         clock: WallClock | None = None,
     ) -> None:
@@ -245,12 +249,16 @@ class McapRecorder(PendingEvents):
                 if done and not self._deque:
                     return
                 continue
-            if batch:
+            # In slices: pickling holds the GIL (1-2 us a sample) and the pipe's write
+            # releases it, so the real-time loop never waits long for the GIL behind it.
+            for lo in range(0, len(batch), SEND_SLICE):
                 try:
-                    self._conn.send_bytes(pickle.dumps(batch, pickle.HIGHEST_PROTOCOL))
+                    self._conn.send_bytes(pickle.dumps(batch[lo:lo + SEND_SLICE],
+                                                       pickle.HIGHEST_PROTOCOL))
                 except OSError as exc:  # writer died: keep the run going, report at the end
                     self.error = f"writer process lost: {exc}"
-                    self.dropped += samples(batch)
+                    self.dropped += samples(batch[lo:])
+                    break
             if done and not self._deque:
                 break
         with contextlib.suppress(OSError):
@@ -303,6 +311,8 @@ def _writer_main(conn, path: str, metadata: dict[str, dict[str, str]], chunk_siz
 
     for sig in _SIGNALS:  # the parent decides when the recording ends
         signal.signal(sig, signal.SIG_IGN)
+    # Its wake-ups must not preempt the real-time loop (it may lag behind its queue).
+    run_in_background()
     try:
         go = conn.recv()  # the parent has put the empty recording in place
     except (EOFError, OSError):
