@@ -58,6 +58,12 @@ SWITCH_INTERVAL_S = 5e-5
 # computed on a worker thread (sim.lookahead). Measured at 4 kHz on the 2-core VM: phases
 # in the loop put it 11 ms behind at the 99th percentile, the thread kept up.
 SLACK_PHASES_MAX_HZ = 2000.0
+# The collector while paced: its automatic passes fell on any sample (a young one took
+# 1-5 ms, a full one 12 ms at 1 kHz: each a late sample, and the worst of the p99). The
+# loop runs them itself instead, in the slack after a sample: the young generations once
+# a second (cycles made meanwhile wait at most that long), everything once a minute.
+GC_YOUNG_EVERY_S = 1.0
+GC_FULL_EVERY_S = 60.0
 # Of a sample period's slack, what the next sample's own work before its deadline (taking
 # the sample, its attitude) and a wake-up need: the chunk's phases keep out of it.
 NEXT_SAMPLE_GUARD_S = 1e-4
@@ -420,6 +426,12 @@ class Runner:
         # Objects alive now (model, tables, modules) never need collecting: freezing them
         # keeps the collector's full passes short during the run.
         gc.freeze()
+        gc_was_on = gc.isenabled()
+        paced = self.config.speed is not None
+        if paced:
+            gc.disable()
+        next_gc = time.monotonic() + GC_YOUNG_EVERY_S
+        next_full_gc = time.monotonic() + GC_FULL_EVERY_S
         switch = sys.getswitchinterval()
         if self.config.speed is not None:
             # The prefetch worker or the recorder's thread may hold the GIL for a whole
@@ -492,6 +504,12 @@ class Runner:
                 if now >= next_status:
                     next_status = now + status_every
                     self._status(k)
+                if paced and now >= next_gc:
+                    full = now >= next_full_gc
+                    gc.collect(2 if full else 1)
+                    next_gc = now + GC_YOUNG_EVERY_S
+                    if full:
+                        next_full_gc = now + GC_FULL_EVERY_S
                 if ahead is not None:
                     slack_end = pacer.deadline(k + 1) - pacer.margin_s - NEXT_SAMPLE_GUARD_S
                     ahead.work(lambda end=slack_end: end - clock())
@@ -499,6 +517,8 @@ class Runner:
             interrupted = True
         finally:
             sys.setswitchinterval(switch)
+            if gc_was_on:
+                gc.enable()
             gc.unfreeze()
             self.pacer.stop()
         samples = self.pacer.samples
