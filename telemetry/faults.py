@@ -258,13 +258,21 @@ class FaultyLink(Link):
         return any(a <= t < b for a, b in self.faults.outages)
 
     def send(self, data: bytes) -> bool:
-        f = self.faults
-        t = self.clock()
         index = self._frame
         self._frame += 1
-        self.counts.offered += 1
+        counts = self.counts
+        counts.offered += 1
         if not self._active and not self.forced_outage:
-            return self._wire(data)  # the fast path: no draws, no events
+            # The fast path (no faults: no clock, no draws, no events), _wire inline: it
+            # runs for every frame of every sample.
+            if self.inner.send(data):
+                counts.delivered += 1
+                self.sent_frames += 1
+                return True
+            self.dropped_frames += 1
+            return False
+        f = self.faults
+        t = self.clock()
         if self.in_outage(t):
             self._event(t, "outage", index, data)
             return False

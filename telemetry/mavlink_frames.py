@@ -73,6 +73,8 @@ class Sequencer:
                                       link_id=link_id, clock=clock) for _ in range(n)]
         self.signed = signing_key is not None
         self.clock = clock
+        # Unsigned MAVLink 2: frames may be packed from payload fields (pack_fields_for).
+        self.fast = version == 2 and not self.signed
 
     def pack_for(self, msg, dests: Iterable[int]) -> list[tuple[int, bytes]]:
         out: list[tuple[int, bytes]] = []
@@ -92,6 +94,23 @@ class Sequencer:
             else:
                 enc.seq = (enc.seq + 1) % 256
             out.append((i, frame))
+        return out
+
+    def pack_fields_for(self, fmt: V2Frames, fields: bytes, count: int) -> list[bytes]:
+        """pack_for's fast path for unsigned MAVLink 2 (`fast`): the frames of one message,
+        from its packed `fields`, for destinations 0..count-1 in order, each taking its
+        next sequence number (one packing for consecutive ones at the same number)."""
+        out: list[bytes] = []
+        last, frame = -1, b""
+        encoders = self.encoders
+        for i in range(count):
+            enc = encoders[i]
+            seq = enc.seq
+            if seq != last:
+                frame = v2_frame(fields, seq, fmt.sender_and_id, fmt.crc_extra)
+                last = seq
+            enc.seq = (seq + 1) % 256
+            out.append(frame)
         return out
 
 
@@ -124,32 +143,65 @@ class FastMessage:
         if force_mavlink1 or mav.signing.sign_outgoing or not isinstance(mav, mavlink2.MAVLink):
             return self.message().pack(mav, force_mavlink1)
         cls, args = self._cls, self._args
-        payload = cls.unpacker.pack(*[args[i] for i in self._order]).rstrip(b"\0") or b"\0"
-        msgid = cls.id
-        head = _V2_HEADER.pack(253, len(payload), 0, 0, mav.seq, mav.srcSystem,
-                               mav.srcComponent, msgid & 0xFFFF, msgid >> 16)
-        body = head + payload
-        crc = _mcrf4xx(_CRC_EXTRA[cls.crc_extra], _mcrf4xx(body[1:], 0xFFFF))
-        return body + _CRC.pack(crc)
+        return v2_frame(cls.unpacker.pack(*[args[i] for i in self._order]), mav.seq,
+                        _sender_and_id(mav.srcSystem, mav.srcComponent, cls.id),
+                        _CRC_EXTRA[cls.crc_extra])
 
     def __getattr__(self, name: str):
         return getattr(self.message(), name)
 
 
-_V2_HEADER = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
 _CRC_EXTRA = [bytes([i]) for i in range(256)]
 try:
-    from fastcrc.crc16 import mcrf4xx as _fast_mcrf4xx  # pymavlink's own fast CRC
-
-    def _mcrf4xx(data: bytes, crc: int) -> int:
-        return _fast_mcrf4xx(data, crc)
+    from fastcrc.crc16 import mcrf4xx as _mcrf4xx  # pymavlink's own fast CRC: (data, crc)
 except ImportError:  # pragma: no cover - fastcrc comes with pymavlink
-    def _mcrf4xx(data: bytes, crc: int) -> int:
+    def _mcrf4xx(data: bytes, initial: int | None = None) -> int:
         acc = mavlink2.x25crc()
-        acc.crc = crc
+        acc.crc = 0xFFFF if initial is None else initial
         acc.accumulate(data)
         return acc.crc
+
+
+def _sender_and_id(sysid: int, compid: int, msgid: int) -> bytes:
+    """Header bytes 5-9 of a MAVLink 2 frame: system, component, message id (24 bits)."""
+    return bytes((sysid, compid, msgid & 0xFF, (msgid >> 8) & 0xFF, msgid >> 16))
+
+
+def v2_frame(fields: bytes, seq: int, sender_and_id: bytes, crc_extra: bytes) -> bytes:
+    """An unsigned MAVLink 2 frame, as pymavlink's `MAVLink_message.pack` builds it: the
+    payload `fields` (the dialect's struct, wire order) with its trailing zeros cut (one
+    kept), the header (no incompat or compat flags, sequence number `seq`, then
+    `sender_and_id`: `_sender_and_id`), CRC-16/MCRF4XX over all but the magic byte,
+    then the message's `crc_extra` byte."""
+    payload = fields.rstrip(b"\0") or b"\0"
+    head = bytes((len(payload), 0, 0, seq)) + sender_and_id + payload
+    return b"\xfd" + head + _CRC.pack(_mcrf4xx(crc_extra, _mcrf4xx(head, 0xFFFF)))
+
+
+class V2Frames:
+    """The unsigned MAVLink 2 frames of one message type from one sender, from the
+    payload's field values packed by `fields` (the dialect's struct of the message,
+    wire order): `frame(fields.pack(...), seq)`. The same bytes as pymavlink's
+    `msg.pack` (v2_frame), without a message object: the run loop's fast path for the
+    streams sent every sample. Messages whose wire order is not the constructor's order
+    (pymavlink sorts fields by size) or with array fields are refused (ValueError):
+    their values would need reordering or flattening first."""
+
+    __slots__ = ("crc_extra", "fields", "name", "sender_and_id")
+
+    def __init__(self, name: str, sysid: int, compid: int) -> None:
+        cls = mavlink2.mavlink_map[getattr(mavlink2, f"MAVLINK_MSG_ID_{name}")]
+        if any(cls.array_lengths) or list(cls.fieldnames) != list(cls.ordered_fieldnames):
+            raise ValueError(f"{name}: fields not in wire order or arrays: use FastMessage")
+        self.name = cls.msgname
+        self.fields = cls.unpacker  # struct.Struct, fields in wire order
+        self.sender_and_id = _sender_and_id(sysid, compid, cls.id)
+        self.crc_extra = _CRC_EXTRA[cls.crc_extra]
+
+    def frame(self, fields: bytes, seq: int) -> bytes:
+        """The frame of packed `fields` with sequence number `seq`."""
+        return v2_frame(fields, seq, self.sender_and_id, self.crc_extra)
 
 
 def fast_message_type(name: str):

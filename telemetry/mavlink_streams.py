@@ -84,6 +84,8 @@ DATA_STREAM_GROUPS: dict[int, tuple[str, ...]] = {
 }
 
 HIGHRES_FIELDS = 0x3F  # xacc yacc zacc xgyro ygyro zgyro updated
+# The streams StreamEncoder.fields packs without a message object (sent every sample).
+FIELD_STREAMS = ("ATTITUDE", "HIGHRES_IMU")
 BANDWIDTH_SHARE = 0.8  # of a serial line's byte rate the streams may use
 
 
@@ -110,30 +112,43 @@ class StreamSchedule:
         self._last_index: dict[str, int] = {}
         self._snapshot: dict[str, float] = {}
         self._active: tuple[str, ...] = ()
+        # Per active stream [name, hz, the interval index from which it is next due]:
+        # rebuilt with the snapshot, so that a sample tests one product per stream.
+        self._next: list[list] = []
 
     def active(self) -> tuple[str, ...]:
         """The streams with a rate above 0, in STREAMS order (what a sample checks)."""
         if self.rates != self._snapshot:  # a dict compare: the rates change rarely
             self._snapshot = dict(self.rates)
             self._active = tuple(s.name for s in STREAMS if self.rates.get(s.name, 0.0) > 0)
+            last = self._last_index
+            self._next = [[n, self.rates[n], -math.inf if last.get(n) is None else last[n] + 1]
+                          for n in self._active]
         return self._active
+
+    def due_now(self, t_s: float) -> list[str]:
+        """The streams due at simulated time `t_s`, in STREAMS order (the run loop asks
+        at every sample). The n-th message is due once floor(t_s * hz + 1e-6) reaches n
+        (the 1e-6: a rounding of k / rate below k / hz must not hold it a sample): the
+        index is compared with the last one sent, never accumulated."""
+        self.active()
+        out = []
+        for entry in self._next:
+            x = t_s * entry[1] + 1e-6
+            if x >= entry[2]:  # floor(x) > last index, for an integer last index
+                idx = math.floor(x)
+                entry[2] = idx + 1
+                name = entry[0]
+                self._last_index[name] = idx
+                out.append(name)
+        return out
 
     def set_rate(self, name: str, hz: float, t_s: float) -> None:
         """Set a stream's rate from simulated time `t_s` on: the new schedule starts at
         its next multiple of the interval (no burst now)."""
         self.rates[name] = max(0.0, float(hz))
         self._last_index[name] = math.floor(t_s * self.rates[name] + 1e-6)
-
-    def due(self, name: str, t_s: float) -> bool:
-        hz = self.rates[name]
-        if hz <= 0:
-            return False
-        idx = math.floor(t_s * hz + 1e-6)
-        last = self._last_index.get(name)
-        if last is not None and idx <= last:
-            return False
-        self._last_index[name] = idx
-        return True
+        self._snapshot = {}  # the next due_now rebuilds its table from _last_index
 
     def bytes_per_s(self) -> float:
         """Bytes per second the configured streams and heartbeat need."""
@@ -194,6 +209,9 @@ class StreamEncoder:
         self.baro_pending = False
         self.mag_pending = False
         self.highres_baro_pending = False
+        # FIELD_STREAMS' payload structs (wire order = the constructor's for both).
+        self._attitude_fields = mav.MAVLink_attitude_message.unpacker.pack
+        self._highres_fields = mav.MAVLink_highres_imu_message.unpacker.pack
 
     def set_flight(self, fs: FlightSample) -> None:
         """The flight's state at the current sample."""
@@ -243,18 +261,12 @@ class StreamEncoder:
             if name in ("HIGHRES_IMU", "HIL_SENSOR", "SCALED_IMU") and not fields:
                 return None  # nothing to report: the IMU is silent
         gx, gy, gz = gyro
-        ax, ay, az = accel
         if name == "ATTITUDE":
             return self._attitude(ms, att.roll_rad, att.pitch_rad, att.yaw_rad, gx, gy, gz)
         if name == "ATTITUDE_QUATERNION":
             return e.attitude_quaternion_encode(ms, *att.q, gx, gy, gz)
         if name == "HIGHRES_IMU":
-            # In a whole flight it also carries the magnetometer and the barometer (bits
-            # 6-8 and 9-12, the barometer's on the first message after a conversion).
-            extra, bits = fl.hil_pressure_fields(self.flight, self.highres_baro_pending,
-                                                 self.flight is not None)
-            self.highres_baro_pending = False
-            return self._highres_imu(us, ax, ay, az, gx, gy, gz, *extra, fields | bits)
+            return self._highres_imu(*self._highres_values(us, gyro, accel, fields))
         if name == "SCALED_IMU":
             raw = [g * 1e3 for g in gyro] + [a / G0_M_S2 * 1e3 for a in accel]
             if fields != HIGHRES_FIELDS or not all(math.isfinite(v) for v in raw):
@@ -276,6 +288,30 @@ class StreamEncoder:
             return hil_state_quaternion(e, us, att.q, gyro, accel,
                                         fl.hil_state_position(self.flight))
         raise KeyError(name)  # pragma: no cover - STREAMS and this table are kept together
+
+    def _highres_values(self, us: int, gyro: Sequence[float], accel: Sequence[float],
+                        fields: int) -> tuple:
+        """HIGHRES_IMU's field values, in order, to fields_updated (MAVLink 1's last;
+        MAVLink 2 adds the IMU's id, 0 by default). In a whole flight it also carries the
+        magnetometer and the barometer (bits 6-8 and 9-12, the barometer's on the first
+        message after a conversion)."""
+        extra, bits = fl.hil_pressure_fields(self.flight, self.highres_baro_pending,
+                                             self.flight is not None)
+        self.highres_baro_pending = False
+        return (us, *accel, *gyro, *extra, fields | bits)
+
+    def fields(self, name: str, t_s: float, rd: ImuSample, att: Attitude) -> bytes:
+        """A FIELD_STREAMS message's payload fields packed (the dialect's struct, wire
+        order: telemetry.mavlink_frames.V2Frames), the values encode() gives it, for a
+        sample without a dropout (`rd.all_valid`; encode() clears fields otherwise)."""
+        g = rd.gyro_rad_s
+        if name == "ATTITUDE":
+            return self._attitude_fields(round(t_s * 1e3), att.roll_rad, att.pitch_rad,
+                                         att.yaw_rad, g[0], g[1], g[2])
+        if name == "HIGHRES_IMU":
+            return self._highres_fields(*self._highres_values(  # and id 0 (MAVLink 2 only)
+                round(t_s * 1e6), g, rd.accel_m_s2, HIGHRES_FIELDS), 0)
+        raise KeyError(name)
 
 
 def highres_imu_fields_updated(rd: ImuSample) -> int:

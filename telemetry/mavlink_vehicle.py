@@ -38,6 +38,7 @@ from telemetry.mavlink_frames import (
     BoundedStamps,
     PeerParsers,
     Sequencer,
+    V2Frames,
     imu_trace_frames,
     signing_timestamp,
 )
@@ -55,6 +56,7 @@ from telemetry.mavlink_requests import RequestAnswers
 from telemetry.mavlink_status import SensorHealth, extended_sys_state, sys_status
 from telemetry.mavlink_streams import (
     DATA_STREAM_GROUPS,
+    FIELD_STREAMS,
     HEARTBEAT_HZ,
     HIGHRES_FIELDS,
     NO_SAMPLE_STREAMS,
@@ -162,6 +164,11 @@ class MavlinkVehicle(RequestAnswers):
         self.streams = StreamEncoder(self.enc, self._unix_at_boot, self._status_message,
                                      lambda text: self.statustext(text,
                                                                   mav.MAV_SEVERITY_WARNING))
+        # The streams sent every sample, packed from their fields without a message object
+        # (unsigned MAVLink 2: the same bytes); None: every frame by pymavlink's pack.
+        self._fast: dict[str, V2Frames] | None = (
+            {name: V2Frames(name, config.sysid, config.compid) for name in FIELD_STREAMS}
+            if self.sequencer.fast else None)
         self.health = SensorHealth(sensor_faults)
         self.gcs_last_seen: float | None = None
         self.gcs_seen_on: list[float | None] = [None] * len(links)  # monotonic s, per link
@@ -276,15 +283,22 @@ class MavlinkVehicle(RequestAnswers):
         """Emit whatever streams are due at simulated time `t_s` (s since boot)."""
         self.t_s = t_s
         self._sample = (obs, rd, att)
-        if self.sensor_faults:
+        if self.health.faults:
             self._fault_windows(t_s)
         idx = math.floor(t_s * HEARTBEAT_HZ + 1e-6)
         if idx > self._hb_index:
             self._hb_index = idx
             self.heartbeat()
-        due = self.schedule.due
-        for name in self.schedule.active():  # streams at rate 0 are never due
-            if due(name, t_s):
+        due = self.schedule.due_now(t_s)  # streams at rate 0 are never due
+        if not due:
+            return
+        # Without a dropout, the streams sent every sample skip the message objects.
+        fast = self._fast if rd.all_valid else None
+        for name in due:
+            fmt = None if fast is None else fast.get(name)
+            if fmt is not None:
+                self._send_fields(fmt, self.streams.fields(name, t_s, rd, att))
+            else:
                 self._send_stream(name)
 
     def _send_stream(self, name: str, to: Iterable[int] | None = None) -> bool:
@@ -350,6 +364,26 @@ class MavlinkVehicle(RequestAnswers):
                 self.on_frame(self.t_s, frame, name)
             elif self._early is not None:
                 self._early.append((self.t_s, frame, name))
+
+    def _send_fields(self, fmt: V2Frames, fields: bytes) -> None:
+        """`_send` to every destination of a message packed as `fields` (unsigned MAVLink
+        2 only: telemetry.mavlink_frames.V2Frames): the same frames, sequence numbers and
+        counts, without a message object."""
+        name = fmt.name
+        counts = self.counts
+        counts[name] = counts.get(name, 0) + 1
+        links = self.links
+        n = len(links)
+        on_frame = self.on_frame
+        early = self._early
+        recording = on_frame is not None or early is not None
+        frames = self.sequencer.pack_fields_for(fmt, fields, n + 1 if recording else n)
+        for i in range(n):
+            links[i].send(frames[i])
+        if on_frame is not None:
+            on_frame(self.t_s, frames[n], name)
+        elif early is not None:
+            early.append((self.t_s, frames[n], name))
 
     def set_recorder(self, on_frame: Callable[[float, bytes, str], None] | None) -> None:
         """Who records the frames from now on (None: nobody). The frames sent before
