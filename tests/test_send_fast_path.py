@@ -23,7 +23,7 @@ from pymavlink.dialects.v20 import common as m2
 from sim.instruments import ImuSample
 from telemetry.attitude import Attitude, euler_to_quaternion
 from telemetry.faults import FaultyLink, LinkFaults
-from telemetry.links import Link, UdpOutLink, parse_endpoint
+from telemetry.links import TCP_QUEUE_BYTES, Link, TcpInLink, UdpOutLink, parse_endpoint
 from telemetry.mavlink_streams import STREAMS, StreamSchedule, default_rates
 from telemetry.mavlink_vehicle import MavlinkVehicle, VehicleConfig
 
@@ -230,3 +230,37 @@ def test_udpout_sends_the_same_datagrams_and_counts_refusals():
     assert link.inner.refused_frames == refused and link.dropped_frames == refused
     link.close()
     assert not link.send(b"\xfd\x02")  # a closed link sends nothing, raises nothing
+
+
+def test_tcp_keeps_the_byte_stream_whole_through_partial_sends():
+    # A client that does not read: the kernel takes part of a frame, then nothing; the
+    # link queues the rest (bounded) and drops whole frames. Once the client reads, it
+    # gets exactly the accepted frames, in order, none cut.
+    link = TcpInLink(parse_endpoint("tcpin:127.0.0.1:0"))
+    client = socket.create_connection(link.address, timeout=5.0)
+    try:
+        for _ in range(1000):  # the server accepts on a poll (bounded: a hang fails)
+            link.poll()
+            if link.clients:
+                break
+        assert link.clients
+        accepted, refused, k = [], 0, 0
+        while refused < 3:
+            frame = bytes([0xFD, k % 256]) + k.to_bytes(4, "little") * 50
+            k += 1
+            if link.send(frame):
+                accepted.append(frame)
+            else:
+                refused += 1
+        assert len(accepted) * len(accepted[0]) > TCP_QUEUE_BYTES  # the kernel took some
+        want = b"".join(accepted)
+        got = bytearray()
+        while len(got) < len(want):
+            data = client.recv(65536)
+            assert data, "the server closed the stream"
+            got += data
+            link.poll()  # flushes what is queued as room appears
+        assert bytes(got) == want
+    finally:
+        client.close()
+        link.close()

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import ipaddress
 import socket
+import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 
 LINK_KINDS = ("udpout", "udpin", "tcpin", "tcp", "serial")
@@ -49,6 +51,36 @@ def parse_endpoint(url: str) -> Endpoint:
         if not 0 <= port <= 65535 or (port == 0 and kind in ("udpout", "tcp")):
             raise ValueError(f"expected a port in 1..65535, got {url!r}")
     return Endpoint(kind, host, port)
+
+
+def _libc_send() -> tuple[Callable[[int, bytes, int, int], int] | None, Callable[[], int]]:
+    """(libc's send(2) called with the GIL held (ctypes.PyDLL), the errno it left), the
+    first None where there is no such call (not a POSIX libc).
+
+    socket.send releases the GIL around the system call, as every blocking call must.
+    A non-blocking datagram send on a connected socket never waits, but the release
+    still hands the GIL to any thread waiting for it (the model's prefetch worker, the
+    recorder's sender): the run loop then waits to get it back and resumes cold, which
+    cost 2-3x the whole send path's CPU per sample (benchmarks/bench_send_path.py).
+    Holding the GIL over a send that cannot block costs the other threads a microsecond.
+    The links use it on non-blocking sockets only (it must never wait).
+    """
+    if sys.platform not in ("linux", "darwin") and not sys.platform.startswith("freebsd"):
+        return None, lambda: 0
+    try:
+        import ctypes
+
+        fn = ctypes.PyDLL(None, use_errno=True).send
+        fn.argtypes = (ctypes.c_int, ctypes.c_char_p, ctypes.c_size_t, ctypes.c_int)
+        fn.restype = ctypes.c_ssize_t
+    except (ImportError, OSError, AttributeError, TypeError):
+        return None, lambda: 0
+    return fn, ctypes.get_errno
+
+
+# send(fd, data, len(data), flags) -> bytes sent or -1 (then libc_errno()), on a
+# non-blocking socket and bytes only; None: use the socket's own send.
+LIBC_SEND, libc_errno = _libc_send()
 
 
 class Link:

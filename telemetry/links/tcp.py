@@ -10,7 +10,7 @@ import socket
 import time
 from collections import deque
 
-from telemetry.links.base import Endpoint, Link
+from telemetry.links.base import LIBC_SEND, Endpoint, Link, libc_errno
 
 TCP_QUEUE_BYTES = 256 * 1024  # per client: about 1 s of the default streams, x10
 MAX_TCP_CLIENTS = 8
@@ -28,6 +28,8 @@ class _TcpConn:
         self.out: deque[bytes] = deque()
         self.queued = 0
         self.alive = True
+        # For a send that keeps the GIL (telemetry.links.base.LIBC_SEND); -1: socket.send.
+        self._fd = sock.fileno() if LIBC_SEND is not None else -1
 
     def queue(self, data: bytes) -> bool:
         if self.queued + len(data) > self.limit:
@@ -40,18 +42,37 @@ class _TcpConn:
     def flush(self) -> None:
         while self.out and self.alive:
             head = self.out[0]
-            try:
-                n = self.sock.send(head)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:
-                self.alive = False
+            n = self._send(head)
+            if n is None:
                 return
             self.queued -= n
             if n < len(head):
                 self.out[0] = head[n:]
                 return
             self.out.popleft()
+
+    def _send(self, head: bytes) -> int | None:
+        """Bytes of `head` the OS took; None when it took none (no room: the queue waits;
+        an error: the connection is dead)."""
+        fd = self._fd
+        if fd >= 0 and type(head) is bytes:
+            while True:
+                n = LIBC_SEND(fd, head, len(head), 0)  # type: ignore[misc]
+                if n >= 0:
+                    return n
+                err = libc_errno()
+                if err in (errno.EAGAIN, errno.EWOULDBLOCK):
+                    return None
+                if err != errno.EINTR:  # interrupted by a signal: again, as socket.send
+                    self.alive = False
+                    return None
+        try:
+            return self.sock.send(head)
+        except (BlockingIOError, InterruptedError):
+            return None
+        except OSError:
+            self.alive = False
+            return None
 
     def read(self) -> bytes | None:
         """Bytes available, b'' if none, None when the peer closed."""
@@ -72,6 +93,7 @@ class _TcpConn:
 
     def close(self) -> None:
         self.alive = False
+        self._fd = -1  # the number may name another file once closed
         self.sock.close()
 
 

@@ -6,40 +6,9 @@ from __future__ import annotations
 import contextlib
 import errno
 import socket
-import sys
 import time
-from collections.abc import Callable
 
-from telemetry.links.base import Endpoint, Link, local_address_for
-
-
-def _gil_holding_send() -> tuple[Callable[[int, bytes, int, int], int],
-                                 Callable[[], int]] | None:
-    """(libc's send(2) called with the GIL held (ctypes.PyDLL), ctypes.get_errno), or
-    None where there is no such call (not a POSIX libc).
-
-    socket.send releases the GIL around the system call, as every blocking call must.
-    A non-blocking datagram send on a connected socket never waits, but the release
-    still hands the GIL to any thread waiting for it (the model's prefetch worker, the
-    recorder's sender): the run loop then waits to get it back and resumes cold, which
-    cost 2-3x the whole send path's CPU per sample (benchmarks/bench_send_path.py).
-    Holding the GIL over a send that cannot block costs the other threads a microsecond.
-    """
-    if sys.platform not in ("linux", "darwin") and not sys.platform.startswith("freebsd"):
-        return None
-    try:
-        import ctypes
-
-        fn = ctypes.PyDLL(None, use_errno=True).send
-        fn.argtypes = (ctypes.c_int, ctypes.c_char_p, ctypes.c_size_t, ctypes.c_int)
-        fn.restype = ctypes.c_ssize_t
-    except (ImportError, OSError, AttributeError, TypeError):
-        return None
-    return fn, ctypes.get_errno
-
-
-_SEND = _gil_holding_send()
-_SEND_FN, _ERRNO = _SEND if _SEND is not None else (None, None)
+from telemetry.links.base import LIBC_SEND, Endpoint, Link, libc_errno, local_address_for
 
 
 def _udp_socket() -> socket.socket:
@@ -57,14 +26,14 @@ class _UdpLink(Link):
         self.sock = _udp_socket()
         self.peer: tuple[str, int] | None = None
         # The socket's descriptor once it is connected to `peer` (udpout), for a send
-        # that keeps the GIL (_gil_holding_send); -1: socket.sendto.
+        # that keeps the GIL (telemetry.links.base.LIBC_SEND); -1: socket.sendto.
         self._fd = -1
 
     def send(self, data: bytes) -> bool:
         fd = self._fd
         if fd >= 0 and type(data) is bytes:
-            while _SEND_FN(fd, data, len(data), 0) < 0:  # type: ignore[misc]
-                if _ERRNO() != errno.EINTR:  # type: ignore[misc]
+            while LIBC_SEND(fd, data, len(data), 0) < 0:  # type: ignore[misc]
+                if libc_errno() != errno.EINTR:
                     # Full socket buffer, port unreachable (ICMP), ...: as below.
                     self.dropped_frames += 1
                     self.refused_frames += 1
@@ -127,7 +96,7 @@ class UdpOutLink(_UdpLink):
         # send: frames sent while the ground station is away are counted as dropped.
         with contextlib.suppress(OSError):
             self.sock.connect(self.peer)
-            if _SEND_FN is not None:
+            if LIBC_SEND is not None:
                 self._fd = self.sock.fileno()
 
     @property
