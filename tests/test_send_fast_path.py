@@ -23,7 +23,14 @@ from pymavlink.dialects.v20 import common as m2
 from sim.instruments import ImuSample
 from telemetry.attitude import Attitude, euler_to_quaternion
 from telemetry.faults import FaultyLink, LinkFaults
-from telemetry.links import TCP_QUEUE_BYTES, Link, TcpInLink, UdpOutLink, parse_endpoint
+from telemetry.links import (
+    TCP_QUEUE_BYTES,
+    Link,
+    TcpInLink,
+    UdpInLink,
+    UdpOutLink,
+    parse_endpoint,
+)
 from telemetry.mavlink_streams import STREAMS, StreamSchedule, default_rates
 from telemetry.mavlink_vehicle import MavlinkVehicle, VehicleConfig
 
@@ -263,4 +270,38 @@ def test_tcp_keeps_the_byte_stream_whole_through_partial_sends():
         assert bytes(got) == want
     finally:
         client.close()
+        link.close()
+
+
+def _poll_until(link, n: int = 1) -> list:
+    got: list = []
+    for _ in range(100000):  # bounded: a datagram lost on loopback fails the test
+        got += link.poll()
+        if len(got) >= n:
+            return got
+    raise AssertionError("nothing arrived")
+
+
+def test_udpin_answers_its_peer_through_the_libc_sendto():
+    now = [0.0]
+    link = UdpInLink(parse_endpoint("udpin:127.0.0.1:0"), clock=lambda: now[0])
+    a, b = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+    for s in (a, b):
+        s.bind(("127.0.0.1", 0))
+        s.settimeout(5.0)
+    try:
+        assert not link.send(b"\xfd\x00")  # no peer yet: dropped
+        a.sendto(b"hello", link.address)
+        assert _poll_until(link) == [(a.getsockname(), b"hello")]
+        data = [bytes([0xFD, n]) + bytes(n) for n in range(1, 60, 3)]
+        assert all(link.send(d) for d in data)
+        assert [a.recv(65535) for _ in data] == data
+        now[0] += UdpInLink.PEER_TIMEOUT_S + 1.0  # a silent peer: the next talker takes over
+        b.sendto(b"hi", link.address)
+        assert _poll_until(link) == [(b.getsockname(), b"hi")]
+        assert link.send(data[0]) and b.recv(65535) == data[0]
+        assert link.sent_frames == len(data) + 1 and link.peer_changes == 1
+    finally:
+        a.close()
+        b.close()
         link.close()

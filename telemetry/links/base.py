@@ -10,6 +10,7 @@ import socket
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 LINK_KINDS = ("udpout", "udpin", "tcpin", "tcp", "serial")
 DEFAULT_MAVLINK = "udpout:127.0.0.1:14550"  # where ground stations listen by convention
@@ -53,34 +54,54 @@ def parse_endpoint(url: str) -> Endpoint:
     return Endpoint(kind, host, port)
 
 
-def _libc_send() -> tuple[Callable[[int, bytes, int, int], int] | None, Callable[[], int]]:
-    """(libc's send(2) called with the GIL held (ctypes.PyDLL), the errno it left), the
-    first None where there is no such call (not a POSIX libc).
+def _libc_sends() -> tuple[Any, Any, Callable[[], int]]:
+    """(libc's send(2) and sendto(2) called with the GIL held (ctypes.PyDLL), the errno
+    they left); the first two None where there are no such calls (not a POSIX libc).
 
     socket.send releases the GIL around the system call, as every blocking call must.
-    A non-blocking datagram send on a connected socket never waits, but the release
-    still hands the GIL to any thread waiting for it (the model's prefetch worker, the
-    recorder's sender): the run loop then waits to get it back and resumes cold, which
-    cost 2-3x the whole send path's CPU per sample (benchmarks/bench_send_path.py).
-    Holding the GIL over a send that cannot block costs the other threads a microsecond.
-    The links use it on non-blocking sockets only (it must never wait).
+    A non-blocking datagram send never waits, but the release still hands the GIL to any
+    thread waiting for it (the model's prefetch worker, the recorder's sender): the run
+    loop then waits to get it back and resumes cold, which cost 2-3x the whole send
+    path's CPU per sample (benchmarks/bench_send_path.py). Holding the GIL over a send
+    that cannot block costs the other threads a microsecond. The links use them on
+    non-blocking sockets only (they must never wait).
     """
     if sys.platform not in ("linux", "darwin") and not sys.platform.startswith("freebsd"):
-        return None, lambda: 0
+        return None, None, lambda: 0
     try:
         import ctypes
 
-        fn = ctypes.PyDLL(None, use_errno=True).send
-        fn.argtypes = (ctypes.c_int, ctypes.c_char_p, ctypes.c_size_t, ctypes.c_int)
-        fn.restype = ctypes.c_ssize_t
+        libc = ctypes.PyDLL(None, use_errno=True)
+        send, sendto = libc.send, libc.sendto
     except (ImportError, OSError, AttributeError, TypeError):
-        return None, lambda: 0
-    return fn, ctypes.get_errno
+        return None, None, lambda: 0
+    send.argtypes = (ctypes.c_int, ctypes.c_char_p, ctypes.c_size_t, ctypes.c_int)
+    sendto.argtypes = (ctypes.c_int, ctypes.c_char_p, ctypes.c_size_t, ctypes.c_int,
+                       ctypes.c_char_p, ctypes.c_uint32)
+    send.restype = sendto.restype = ctypes.c_ssize_t
+    return send, sendto, ctypes.get_errno
 
 
-# send(fd, data, len(data), flags) -> bytes sent or -1 (then libc_errno()), on a
-# non-blocking socket and bytes only; None: use the socket's own send.
-LIBC_SEND, libc_errno = _libc_send()
+# LIBC_SEND(fd, data, len(data), flags) and LIBC_SENDTO(fd, data, len(data), flags,
+# sockaddr, len(sockaddr)) -> bytes sent or -1 (then libc_errno()), on a non-blocking
+# socket and bytes only; None: use the socket's own methods.
+LIBC_SEND, LIBC_SENDTO, libc_errno = _libc_sends()
+
+
+def sockaddr_in(addr: tuple[str, int]) -> bytes | None:
+    """The C `struct sockaddr_in` of an IPv4 (host, port) for LIBC_SENDTO, as this
+    platform lays it out; None where that is not known (then: socket.sendto)."""
+    try:
+        ip = socket.inet_aton(addr[0])
+    except (OSError, TypeError, IndexError):
+        return None
+    if sys.platform == "linux":
+        family = socket.AF_INET.to_bytes(2, sys.byteorder)  # sa_family_t, host order
+    elif sys.platform == "darwin" or sys.platform.startswith("freebsd"):
+        family = bytes((16, socket.AF_INET))  # sin_len, then a one-byte family
+    else:
+        return None
+    return family + int(addr[1]).to_bytes(2, "big") + ip + bytes(8)
 
 
 class Link:

@@ -8,7 +8,15 @@ import errno
 import socket
 import time
 
-from telemetry.links.base import LIBC_SEND, Endpoint, Link, libc_errno, local_address_for
+from telemetry.links.base import (
+    LIBC_SEND,
+    LIBC_SENDTO,
+    Endpoint,
+    Link,
+    libc_errno,
+    local_address_for,
+    sockaddr_in,
+)
 
 
 def _udp_socket() -> socket.socket:
@@ -25,14 +33,27 @@ class _UdpLink(Link):
         self.endpoint = endpoint
         self.sock = _udp_socket()
         self.peer: tuple[str, int] | None = None
-        # The socket's descriptor once it is connected to `peer` (udpout), for a send
-        # that keeps the GIL (telemetry.links.base.LIBC_SEND); -1: socket.sendto.
+        # For a send that keeps the GIL (telemetry.links.base.LIBC_SEND, LIBC_SENDTO):
+        # the socket's descriptor once there is a peer (-1: socket.sendto), and the
+        # peer's sockaddr (None: the socket is connected to it, udpout).
         self._fd = -1
+        self._to: bytes | None = None
+
+    def _use_peer(self, peer: tuple[str, int], connected: bool) -> None:
+        """Send to `peer` from now on (through libc where it can)."""
+        self.peer = peer
+        to = None if connected else sockaddr_in(peer)
+        usable = LIBC_SEND is not None if connected else (to is not None
+                                                         and LIBC_SENDTO is not None)
+        self._fd = self.sock.fileno() if usable else -1
+        self._to = to
 
     def send(self, data: bytes) -> bool:
         fd = self._fd
         if fd >= 0 and type(data) is bytes:
-            while LIBC_SEND(fd, data, len(data), 0) < 0:  # type: ignore[misc]
+            to = self._to
+            while (LIBC_SEND(fd, data, len(data), 0) if to is None  # type: ignore[misc]
+                   else LIBC_SENDTO(fd, data, len(data), 0, to, len(to))) < 0:  # type: ignore[misc]
                 if libc_errno() != errno.EINTR:
                     # Full socket buffer, port unreachable (ICMP), ...: as below.
                     self.dropped_frames += 1
@@ -81,7 +102,7 @@ class _UdpLink(Link):
         return [self.sock.fileno()]
 
     def close(self) -> None:
-        self._fd = -1  # the number may name another file once closed
+        self._fd = -1  # the number may name another file once closed (then: sendto fails)
         self.sock.close()
 
 
@@ -96,8 +117,7 @@ class UdpOutLink(_UdpLink):
         # send: frames sent while the ground station is away are counted as dropped.
         with contextlib.suppress(OSError):
             self.sock.connect(self.peer)
-            if LIBC_SEND is not None:
-                self._fd = self.sock.fileno()
+            self._use_peer(self.peer, connected=True)
 
     @property
     def state(self) -> str:
@@ -129,7 +149,8 @@ class UdpInLink(_UdpLink):
             if now - self._peer_seen < self.PEER_TIMEOUT_S:
                 return False
             self.peer_changes += 1
-        self.peer = addr
+        if addr != self.peer:
+            self._use_peer(addr, connected=False)
         self._peer_seen = now
         return True
 
