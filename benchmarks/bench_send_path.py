@@ -9,7 +9,10 @@ MAVLink 2 to a loopback `udpout:` socket, no recording, unpaced (`speed=None`). 
 cases: `on`, ATTITUDE and HIGHRES_IMU at the sample rate (one of each per sample;
 `--imu-only`: HIGHRES_IMU only), and `off`, the same streams at rate 0. The figure is
 process CPU time (`time.process_time`: every thread, the prefetch worker's included) of
-`Runner.run()` per sample; `on - off` is what the every-sample frames cost. Beside it,
+`Runner.run()` per sample, and the loop thread's CPU time (`time.thread_time`) inside
+`MavlinkVehicle.on_sample` per sample (the send path alone: the model's and the
+instruments' noise left out; the two clock reads inside it included, in every case);
+`on - off` is what the every-sample frames cost. Beside it,
 `ref-mavlink` (as benchmarks/bench_pacing.py's): pymavlink message objects, `msg.pack`
 and a send of the same frames from precomputed values, nothing else.
 
@@ -60,12 +63,23 @@ def one_case(case: str, duration_s: float, rate_hz: float, imu_only: bool) -> di
     cfg = RunConfig(sc, speed=None, mavlink=(f"udpout:127.0.0.1:{sink.getsockname()[1]}",),
                     stream_rates=_streams(rate_hz, imu_only, hz), status="off")
     runner = Runner(cfg)
+    vehicle = runner.vehicle
+    on_sample = vehicle.on_sample
+    spent = [0.0]
+    clock = time.thread_time
+
+    def timed_on_sample(*args) -> None:  # the send path alone, on the loop's thread
+        c = clock()
+        on_sample(*args)
+        spent[0] += clock() - c
+
+    vehicle.on_sample = timed_on_sample  # type: ignore[method-assign,assignment]
     c0 = time.process_time()
     summary = runner.run()
     cpu = time.process_time() - c0
     sink.close()
     return {"cpu_us_per_sample": 1e6 * cpu / summary.samples, "samples": summary.samples,
-            "frames": summary.frames}
+            "on_sample_us": 1e6 * spent[0] / summary.samples, "frames": summary.frames}
 
 
 def _run_child(tree: Path, case: str, a) -> dict:
@@ -115,26 +129,29 @@ def main(argv: list[str] | None = None) -> int:
         trees = {"this tree": ROOT}
         if a.baseline:
             trees = {f"baseline {a.baseline}": _export(a.baseline, Path(tmp)), **trees}
-        res: dict[tuple[str, str], list[float]] = {}
+        res: dict[tuple[str, str, str], list[float]] = {}
         cases = ("on", "off")
         for _ in range(a.repeats):  # in turns: a change of load spreads over every case
             for label, tree in trees.items():
                 for case in cases:
                     r = _run_child(tree, case, a)
-                    res.setdefault((label, case), []).append(r["cpu_us_per_sample"])
+                    for key in ("cpu_us_per_sample", "on_sample_us"):
+                        res.setdefault((label, case, key), []).append(r[key])
             r = _run_child(ROOT, "ref-mavlink", a)
-            res.setdefault(("ref", "ref-mavlink"), []).append(r["cpu_us_per_sample"])
+            res.setdefault(("ref", "", ""), []).append(r["cpu_us_per_sample"])
     what = "HIGHRES_IMU" if a.imu_only else "ATTITUDE + HIGHRES_IMU"
     print(f"\nunpaced Runner, {a.duration:g} s at {a.rate:g} Hz, elastic normal, {what} every "
           f"sample, udpout loopback, no MCAP; CPU us per sample, median [range] of "
           f"{a.repeats}\n")
-    print("| code | streams on | streams off | on - off |\n|---|---|---|---|")
-    for label in trees:
-        on, off = res[(label, "on")], res[(label, "off")]
-        diff = [x - y for x, y in zip(on, off, strict=True)]
-        print(f"| {label} | {_cell(on)} | {_cell(off)} | {_cell(diff)} |")
-    print(f"| ref-mavlink (pymavlink pack + send only) | {_cell(res[('ref', 'ref-mavlink')])}"
-          " | | |")
+    for key, title in (("cpu_us_per_sample", "process CPU (every thread)"),
+                       ("on_sample_us", "MavlinkVehicle.on_sample, the loop thread's CPU")):
+        print(f"{title}:\n\n| code | streams on | streams off | on - off |\n|---|---|---|---|")
+        for label in trees:
+            on, off = res[(label, "on", key)], res[(label, "off", key)]
+            diff = [x - y for x, y in zip(on, off, strict=True)]
+            print(f"| {label} | {_cell(on)} | {_cell(off)} | {_cell(diff)} |")
+        print(f"| ref-mavlink (pymavlink pack + send only) | {_cell(res[('ref', '', '')])}"
+              " | | |\n")
     load1 = os.getloadavg()
     print(f"\nload average after: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
     return 0

@@ -6,6 +6,12 @@ pymavlink advances `seq` only in `MAVLink.send()`; the vehicle packs frames itse
 counter is kept here: every destination has its own encoder, and each frame packed for
 it takes the next sequence number (mod 256). Ground stations compute link loss from
 the gaps, per (link, system, component).
+
+The streams sent every sample skip pymavlink's message objects where the bytes allow
+it: on unsigned MAVLink 2, `V2Frames` and `Sequencer.pack_fields_for` pack a frame per
+destination from the payload's packed fields (the run loop's fast path); elsewhere
+`FastMessage` packs from the field values, and signed or MAVLink 1 frames go through
+pymavlink itself. All three give pymavlink's bytes (tests/test_send_fast_path.py).
 """
 
 from __future__ import annotations
@@ -156,7 +162,7 @@ _CRC_EXTRA = [bytes([i]) for i in range(256)]
 try:
     from fastcrc.crc16 import mcrf4xx as _mcrf4xx  # pymavlink's own fast CRC: (data, crc)
 except ImportError:  # pragma: no cover - fastcrc comes with pymavlink
-    def _mcrf4xx(data: bytes, initial: int | None = None) -> int:
+    def _mcrf4xx(data: bytes, initial: int | None = None) -> int:  # type: ignore[misc]
         acc = mavlink2.x25crc()
         acc.crc = 0xFFFF if initial is None else initial
         acc.accumulate(data)

@@ -16,6 +16,12 @@ continuous sequence, so a playback of the recording is continuous too). Periodic
 streams and events go to every link; the answer to a request goes to the link it came
 from. Each (link, peer) gets its own parser, so partial frames from one peer cannot
 corrupt another's.
+
+The run loop calls `on_sample` at every sample. Its common case, unsigned MAVLink 2
+without a sensor dropout, sends ATTITUDE and HIGHRES_IMU from their packed fields
+(`_send_fields`: no message object, the same frames and sequence numbers as `_send`);
+everything else (other streams, replies, events, signing, MAVLink 1, dropouts) takes
+`_send`.
 """
 
 from __future__ import annotations

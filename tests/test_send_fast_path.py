@@ -88,7 +88,7 @@ def _run(samples, *, fast: bool, nlinks: int = 3, **config):
     """Feed `samples` to a vehicle (fast path on or off); now and then an answer to one
     link only (as a request's reply: that link and the recorder), so the destinations'
     sequence numbers differ, and a rate change half-way."""
-    links = [MemoryLink() for _ in range(nlinks)]
+    links: list[Link] = [MemoryLink() for _ in range(nlinks)]
     cfg = VehicleConfig(rates_hz=(("ATTITUDE", RATE_HZ), ("HIGHRES_IMU", RATE_HZ)), **config)
     v = MavlinkVehicle(links, cfg, dict(SCENARIO), clock=lambda: 1.7e9)
     if not fast:
@@ -96,7 +96,7 @@ def _run(samples, *, fast: bool, nlinks: int = 3, **config):
     recorded: list[tuple[float, bytes, str]] = []
     v.set_recorder(lambda t, frame, name: recorded.append((t, frame, name)))
     for k, (t, rd, att) in enumerate(samples):
-        v.on_sample(t, None, rd, att)
+        v.on_sample(t, None, rd, att)  # type: ignore[arg-type]  # (no observation needed)
         if k % 37 == 5:
             v._send(v.enc.statustext_encode(6, b"reply"), (k % nlinks, nlinks))
         if k == len(samples) // 2:
@@ -131,13 +131,13 @@ def _parse(frames: list[bytes]) -> list:
     return out
 
 
-def test_fast_frames_are_pymavlinks_own_packing_of_the_sample():
+def test_frames_are_pymavlinks_own_packing_of_the_sample():
     samples = _samples(600, seed=3)
     _v, links, recorded = _run(samples, fast=True, nlinks=2)
     by_ms = {round(t * 1e3): (rd, att) for t, rd, att in samples}
     by_us = {round(t * 1e6): (rd, att) for t, rd, att in samples}
     enc = m2.MAVLink(None, srcSystem=1, srcComponent=1)
-    checked = 0
+    checked = dropouts = 0
     for frames in [lk.out for lk in links] + [[f for _t, f, _n in recorded]]:
         msgs = _parse(frames)
         seqs = [m.get_seq() for m in msgs]
@@ -145,23 +145,27 @@ def test_fast_frames_are_pymavlinks_own_packing_of_the_sample():
         assert all((b - a) % 256 == 1 for a, b in itertools.pairwise(seqs))
         for frame, m in zip(frames, msgs, strict=True):
             enc.seq = m.get_seq()
-            if m.get_type() == "ATTITUDE":
-                rd, att = by_ms[m.time_boot_ms]
-                if not rd.all_valid:
-                    continue  # the general path's (dropped channels sent as 0)
-                want = enc.attitude_encode(m.time_boot_ms, att.roll_rad, att.pitch_rad,
-                                           att.yaw_rad, *rd.gyro_rad_s)
-            elif m.get_type() == "HIGHRES_IMU":
-                rd, att = by_us[m.time_usec]
-                if not rd.all_valid:
-                    continue
-                want = enc.highres_imu_encode(m.time_usec, *rd.accel_m_s2, *rd.gyro_rad_s,
-                                              0, 0, 0, 0, 0, 0, 0, 0x3F)
-            else:
+            if m.get_type() not in ("ATTITUDE", "HIGHRES_IMU"):
                 continue
+            rd, att = (by_ms[m.time_boot_ms] if m.get_type() == "ATTITUDE"
+                       else by_us[m.time_usec])
+            # A dropped channel is sent as 0 with its fields_updated bit cleared (bits
+            # 0-2 accel x y z, 3-5 gyro x y z): the general path's FastMessage.
+            gyro = [v if ok else 0.0 for v, ok in zip(rd.gyro_rad_s, rd.gyro_valid,
+                                                      strict=True)]
+            accel = [v if ok else 0.0 for v, ok in zip(rd.accel_m_s2, rd.accel_valid,
+                                                       strict=True)]
+            bits = sum(1 << i for i, ok in enumerate((*rd.accel_valid, *rd.gyro_valid)) if ok)
+            if m.get_type() == "ATTITUDE":
+                want = enc.attitude_encode(m.time_boot_ms, att.roll_rad, att.pitch_rad,
+                                           att.yaw_rad, *gyro)
+            else:
+                want = enc.highres_imu_encode(m.time_usec, *accel, *gyro,
+                                              0, 0, 0, 0, 0, 0, 0, bits)
             assert bytes(want.pack(enc)) == frame
             checked += 1
-    assert checked > 2000
+            dropouts += not rd.all_valid
+    assert checked > 2000 and dropouts > 100
 
 
 def test_signed_and_mavlink1_vehicles_take_the_general_path():

@@ -57,7 +57,7 @@ class _TcpConn:
         fd = self._fd
         if fd >= 0 and type(head) is bytes:
             while True:
-                n = LIBC_SEND(fd, head, len(head), 0)  # type: ignore[misc]
+                n = LIBC_SEND(fd, head, len(head), 0)
                 if n >= 0:
                     return n
                 err = libc_errno()

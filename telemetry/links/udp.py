@@ -52,8 +52,8 @@ class _UdpLink(Link):
         fd = self._fd
         if fd >= 0 and type(data) is bytes:
             to = self._to
-            while (LIBC_SEND(fd, data, len(data), 0) if to is None  # type: ignore[misc]
-                   else LIBC_SENDTO(fd, data, len(data), 0, to, len(to))) < 0:  # type: ignore[misc]
+            while (LIBC_SEND(fd, data, len(data), 0) if to is None
+                   else LIBC_SENDTO(fd, data, len(data), 0, to, len(to))) < 0:
                 if libc_errno() != errno.EINTR:
                     # Full socket buffer, port unreachable (ICMP), ...: as below.
                     self.dropped_frames += 1
