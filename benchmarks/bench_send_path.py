@@ -3,9 +3,11 @@
     python benchmarks/bench_send_path.py                       # 1 kHz, ATTITUDE + HIGHRES_IMU
     python benchmarks/bench_send_path.py --rate 4000 --imu-only
     python benchmarks/bench_send_path.py --baseline main       # against main's code, same run
+    python benchmarks/bench_send_path.py --paced --duration 3  # real time: cold caches
 
 `telemetry.runner.Runner` as `burnout run` builds it: the elastic `normal` scenario,
-MAVLink 2 to a loopback `udpout:` socket, no recording, unpaced (`speed=None`). Two
+MAVLink 2 to a loopback `udpout:` socket, no recording, unpaced (`speed=None`; `--paced`:
+real time, where the send path runs after every wake-up from cold caches). Two
 cases: `on`, ATTITUDE and HIGHRES_IMU at the sample rate (one of each per sample;
 `--imu-only`: HIGHRES_IMU only), and `off`, the same streams at rate 0. The figure is
 process CPU time (`time.process_time`: every thread, the prefetch worker's included) of
@@ -42,7 +44,8 @@ def _streams(rate_hz: float, imu_only: bool, hz: float) -> tuple[tuple[str, floa
     return ((("HIGHRES_IMU", hz),) if imu_only else (("ATTITUDE", hz), ("HIGHRES_IMU", hz)))
 
 
-def one_case(case: str, duration_s: float, rate_hz: float, imu_only: bool) -> dict:
+def one_case(case: str, duration_s: float, rate_hz: float, imu_only: bool,
+             paced: bool = False) -> dict:
     """Run one case in this interpreter: CPU us per sample of Runner.run()."""
     import socket
 
@@ -60,7 +63,8 @@ def one_case(case: str, duration_s: float, rate_hz: float, imu_only: bool) -> di
     sink.bind(("127.0.0.1", 0))
     sc = load_scenario("normal").with_overrides({"duration_s": duration_s, "rate_hz": rate_hz})
     hz = rate_hz if case == "on" else 0.0
-    cfg = RunConfig(sc, speed=None, mavlink=(f"udpout:127.0.0.1:{sink.getsockname()[1]}",),
+    cfg = RunConfig(sc, speed=1.0 if paced else None,
+                    mavlink=(f"udpout:127.0.0.1:{sink.getsockname()[1]}",),
                     stream_rates=_streams(rate_hz, imu_only, hz), status="off")
     runner = Runner(cfg)
     vehicle = runner.vehicle
@@ -87,6 +91,8 @@ def _run_child(tree: Path, case: str, a) -> dict:
            "--duration", str(a.duration), "--rate", str(a.rate)]
     if a.imu_only:
         cmd.append("--imu-only")
+    if a.paced:
+        cmd.append("--paced")
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env, cwd=tree)
     return json.loads(out.stdout.splitlines()[-1])
@@ -114,13 +120,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--imu-only", action="store_true", help="HIGHRES_IMU only, every sample")
     ap.add_argument("--repeats", type=int, default=3, help="runs of each case (medians)")
     ap.add_argument("--baseline", metavar="REV", help="also run git archive REV's code")
+    ap.add_argument("--paced", action="store_true",
+                    help="real time (speed 1) instead of unpaced: keep --duration short")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--tree", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.child:
         if a.tree:
             sys.path.insert(0, a.tree)
-        print(json.dumps(one_case(a.child, a.duration, a.rate, a.imu_only)))
+        print(json.dumps(one_case(a.child, a.duration, a.rate, a.imu_only, a.paced)))
         return 0
     load0 = os.getloadavg()
     print(f"# {os.cpu_count()} cores; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; "
@@ -140,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
             r = _run_child(ROOT, "ref-mavlink", a)
             res.setdefault(("ref", "", ""), []).append(r["cpu_us_per_sample"])
     what = "HIGHRES_IMU" if a.imu_only else "ATTITUDE + HIGHRES_IMU"
-    print(f"\nunpaced Runner, {a.duration:g} s at {a.rate:g} Hz, elastic normal, {what} every "
+    how = "paced (real time)" if a.paced else "unpaced"
+    print(f"\n{how} Runner, {a.duration:g} s at {a.rate:g} Hz, elastic normal, {what} every "
           f"sample, udpout loopback, no MCAP; CPU us per sample, median [range] of "
           f"{a.repeats}\n")
     for key, title in (("cpu_us_per_sample", "process CPU (every thread)"),
