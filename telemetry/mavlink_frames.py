@@ -186,12 +186,12 @@ def v2_frame(fields: bytes, seq: int, sender_and_id: bytes, crc_extra: bytes) ->
 
 
 class V2Frames:
-    """The unsigned MAVLink 2 frames of one message type from one sender, from the
-    payload's field values packed by `fields` (the dialect's struct of the message,
-    wire order): `frame(fields.pack(...), seq)`. The same bytes as pymavlink's
-    `msg.pack` (v2_frame), without a message object: the run loop's fast path for the
-    streams sent every sample. Messages whose wire order is not the constructor's order
-    (pymavlink sorts fields by size) or with array fields are refused (ValueError):
+    """What the frames of one message type from one sender need beyond the payload: the
+    payload struct `fields` (the dialect's, wire order), the header's sender and message
+    id, the CRC extra byte. `Sequencer.pack_fields_for(fmt, fmt.fields.pack(...), n)`
+    gives pymavlink's bytes (v2_frame) without a message object: the run loop's fast path
+    for the streams sent every sample. Messages whose wire order is not the constructor's
+    order (pymavlink sorts fields by size) or with array fields are refused (ValueError):
     their values would need reordering or flattening first."""
 
     __slots__ = ("crc_extra", "fields", "name", "sender_and_id")
@@ -204,10 +204,6 @@ class V2Frames:
         self.fields = cls.unpacker  # struct.Struct, fields in wire order
         self.sender_and_id = _sender_and_id(sysid, compid, cls.id)
         self.crc_extra = _CRC_EXTRA[cls.crc_extra]
-
-    def frame(self, fields: bytes, seq: int) -> bytes:
-        """The frame of packed `fields` with sequence number `seq`."""
-        return v2_frame(fields, seq, self.sender_and_id, self.crc_extra)
 
 
 def fast_message_type(name: str):
