@@ -17,7 +17,9 @@ t0 + k / rate). Beside it, in the same run:
   same frames with pymavlink (message objects, `msg.pack`) from precomputed values and
   sends them to the socket, unpaced: the cost of pymavlink and the socket alone;
 - `ref-mcap`: the dependency-only reference for the recording, the `mcap` library
-  writing the same messages (JSON already encoded) to a zstd-chunked file, unpaced.
+  writing the same messages (JSON already encoded) to a zstd-chunked file, unpaced;
+- `ref-mcap-writer`: the same with the MCAP writer in use (`telemetry.mcap_writer.
+  McapWriter`, the `mcap` library's file byte for byte).
 
 CPU is process CPU time (user + system, `os.times`) over wall time, the MCAP writer
 process included (its CPU counts as the run's children once it has been joined; what
@@ -217,9 +219,11 @@ def ref_mavlink(values: list[tuple], rate_hz: float, imu_only: bool = False) -> 
     return {"cpu_us_per_sample": us_per, "cpu_percent": us_per * rate_hz / 1e4}
 
 
-def ref_mcap(values: list[tuple], rate_hz: float, imu_only: bool = False) -> dict:
+def ref_mcap(values: list[tuple], rate_hz: float, imu_only: bool = False,
+             in_use: bool = False) -> dict:
     """The mcap library writing the recording's messages for these samples (the JSON
-    already encoded: the writer's dependency cost alone), unpaced."""
+    already encoded: the writer's dependency cost alone), unpaced; `in_use`: the writer
+    the recorder uses (McapWriter) instead."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from bench_mcap_writer import _encoded, loop_items, mcap_library
 
@@ -231,7 +235,7 @@ def ref_mcap(values: list[tuple], rate_hz: float, imu_only: bool = False) -> dic
     messages = _encoded(items, WallClock(time.time_ns(), 1.0))
     with tempfile.TemporaryDirectory() as tmp:
         c0 = time.process_time()
-        mcap_library(messages, Path(tmp) / "ref.mcap")
+        mcap_library(messages, Path(tmp) / "ref.mcap", fast=in_use)
         cpu = time.process_time() - c0
     us_per = cpu / len(items) * 1e6
     return {"cpu_us_per_sample": us_per, "cpu_percent": us_per * rate_hz / 1e4}
@@ -279,6 +283,8 @@ def run_case(name: str, a, rate_hz: float, imu_only: bool, values_cache: dict) -
         return ref_mavlink(values_cache[key], rate_hz, imu_only)
     if name == "ref-mcap":
         return ref_mcap(values_cache[key], rate_hz, imu_only)
+    if name == "ref-mcap-writer":
+        return ref_mcap(values_cache[key], rate_hz, imu_only, in_use=True)
     raise ValueError(name)
 
 
@@ -315,7 +321,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="with --rate: HIGHRES_IMU every sample, ATTITUDE at 50 Hz")
     ap.add_argument("--repeats", type=int, default=1, help="runs of each case (medians)")
     ap.add_argument("--only", action="append", metavar="CASE",
-                    help="paced, no-prefetch, naive, ref-mavlink, ref-mcap (repeatable)")
+                    help="paced, no-prefetch, naive, ref-mavlink, ref-mcap, ref-mcap-writer "
+                         "(repeatable)")
     ap.add_argument("--no-mcap", action="store_true", help="paced runs without recording")
     ap.add_argument("--rigid", action="store_true", help="rigid model (no elastic modes)")
     ap.add_argument("--find-max", action="store_true", help="the highest rate held")
@@ -328,14 +335,15 @@ def main(argv: list[str] | None = None) -> int:
     if a.find_max:
         find_max(a)
         return 0
-    cases = a.only or ["paced", "no-prefetch", "naive", "ref-mavlink", "ref-mcap"]
+    cases = a.only or ["paced", "no-prefetch", "naive", "ref-mavlink", "ref-mcap",
+                       "ref-mcap-writer"]
     matrix = ([(a.rate, a.imu_only)] if a.rate else
               [(1000.0, False), (4000.0, True)])
     values_cache: dict = {}
     out = {}
     for rate_hz, imu_only in matrix:
         names = cases if (a.rate or rate_hz == 1000.0) else [
-            c for c in cases if c in ("paced", "ref-mavlink", "ref-mcap")]
+            c for c in cases if c in ("paced", "ref-mavlink", "ref-mcap", "ref-mcap-writer")]
         results: dict[str, list[dict]] = {n: [] for n in names}
         for _ in range(a.repeats):
             for n in names:  # in turns, so that a change of load spreads over all cases
