@@ -17,7 +17,12 @@ thread cost the loop's process some 10-40 us of CPU a sample in GIL hand-overs
 (docs/benchmarks.md, "Pacing"). A chunk's computation is a generator instead, each phase
 (the coefficients, the exponentials, the chain, the observation, ...) a fraction of a
 millisecond: the loop runs a phase only when it is expected to end before the next
-deadline, or, when few samples are left ahead, one phase per sample whatever it costs.
+deadline; when few samples are left ahead, one that does not fit, each time the loop is
+on time; when the chunk would not be done before they run out, one per sample whatever
+it costs. At rates whose periods never fit a phase (4 kHz) the run starts the next chunk
+a whole chunk ahead with every phase urgent (`pace_phases`), which spreads the phases
+out, one each time the loop has caught up: at 4 kHz on the same VM that gave a p99
+lateness of 1.2-1.4 ms against 3-4 ms with a worker thread, and 15 % less CPU.
 The phases of a chunk are exactly the steps of its one-call computation, so the numbers
 are the same bit for bit whether a chunk is computed in phases or at once.
 
@@ -31,7 +36,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Generator
-from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,6 +57,10 @@ ChunkJob = Callable[[Array, int, int], Generator[None, None, ChunkResult]]
 Stage = Callable[[int, Observation], Generator[None, None, list]]
 # A phase's expected duration (s) before it has been timed once.
 FIRST_PHASE_GUESS_S = 5e-4
+# Samples ahead at or under which `work` runs a phase whatever the time, before a chunk's
+# phases have been timed (then: the phases left, plus two): the chunk must be done before
+# they run out (an advance would then compute all of it at one deadline).
+DRY_AHEAD = 16
 # Weight of the newest timing in a phase's expected duration.
 PHASE_EMA = 0.25
 # A phase runs in the slack only if its expected duration times this fits: a phase's
@@ -82,10 +90,7 @@ class LookAheadBuffer:
     With `prefetch`, `work(time_left)` computes the next chunk once half the samples
     ahead are used, a phase at a time, as the caller's time allows; without it (or if
     nobody calls `work`), a chunk is computed whole when a sample is asked for and none
-    is ahead. With `worker` as well, the next chunk is computed whole on a worker thread
-    instead, started once half the samples ahead are used (`work` does nothing): for
-    sample rates whose periods leave no slack for a phase (the loop would fall behind
-    running them), at the price of the GIL waits the module docstring describes.
+    is ahead.
     """
 
     dt_s: float
@@ -93,8 +98,7 @@ class LookAheadBuffer:
     index: int
     _z: Array
 
-    def _start_buffer(self, state: Array, *, lookahead: int, prefetch: bool,
-                      worker: bool = False) -> None:
+    def _start_buffer(self, state: Array, *, lookahead: int, prefetch: bool) -> None:
         """Start at sample 0 in `state`, nothing computed ahead."""
         if lookahead < 1:
             raise ValueError(f"lookahead must be >= 1, got {lookahead}")
@@ -110,26 +114,9 @@ class LookAheadBuffer:
         self._next: Generator[None, None, tuple[Chunk, list]] | None = None
         self._phase = 0
         self._phase_s: list[float] = []  # each phase's expected duration, s
-        self._pool = (ThreadPoolExecutor(1, thread_name_prefix="lookahead")
-                      if prefetch and worker else None)
-        self._pending: Future[tuple[Chunk, list]] | None = None
-
-    @property
-    def uses_worker(self) -> bool:
-        """Whether chunks ahead are computed on a worker thread (see `use_worker`)."""
-        return self._pool is not None
-
-    def use_worker(self, worker: bool) -> None:
-        """Compute chunks ahead on a worker thread (True) or in phases in the caller's
-        slack (False, `work`); only with `prefetch`. What is ahead is kept."""
-        if not self.prefetch or worker == (self._pool is not None):
-            return
-        self._finish_next()
-        self._collect()
-        if worker:
-            self._pool = ThreadPoolExecutor(1, thread_name_prefix="lookahead")
-        else:
-            self.close()
+        self._phases = 0  # phases of a chunk, once one has run through `work`
+        self.start_ahead = lookahead // 2  # see pace_phases
+        self.urgent_ahead = lookahead // 4
 
     def _chunk_job(self) -> ChunkJob:
         """The generator function computing a chunk now (see the class docstring)."""
@@ -174,12 +161,6 @@ class LookAheadBuffer:
         self._ahead[:0] = chunk  # consumed from the end: newest samples in front
         self._extras[:0] = extras
 
-    def _collect(self) -> None:
-        """Take in the chunk the worker computed (waiting for it if need be)."""
-        if self._pending is not None:
-            pending, self._pending = self._pending, None
-            self._take(pending.result())
-
     def _finish_next(self) -> None:
         """Compute what is left of a chunk under way, now."""
         if self._next is not None:
@@ -192,27 +173,43 @@ class LookAheadBuffer:
         z0, first = self._tail()
         self._take(run_phases(self._job(z0, first, count)))
 
+    def pace_phases(self, start_ahead: int, urgent_ahead: int) -> None:
+        """When `work` starts the next chunk (`start_ahead` or fewer samples ahead; half a
+        chunk by default) and from when it runs a phase that does not fit the slack,
+        provided the caller is on time (`urgent_ahead` or fewer; a quarter by default).
+        At rates whose periods never fit a phase, a whole chunk of lead with every phase
+        urgent spreads the phases out: one each time the loop has caught up."""
+        self.start_ahead = max(1, start_ahead)
+        self.urgent_ahead = max(0, urgent_ahead)
+
     def work(self, time_left: Callable[[], float]) -> bool:
         """Compute phases of the next chunk (with `prefetch`) while each is expected to
-        end within `time_left()` s (the caller's slack before its next deadline); when a
-        quarter of a chunk or less is left ahead, one phase whatever it costs. Starts the
-        next chunk once half the samples ahead are used. True if a phase ran."""
-        if not self.prefetch or self._pool is not None:
+        end within `time_left()` s (the caller's slack before its next deadline). When
+        `urgent_ahead` samples or fewer are left ahead, one phase that does not fit, if
+        the caller is on time (`time_left() > 0`); when no more than the phases left (and
+        two) are ahead, one whatever the time. Starts the next chunk at `start_ahead`
+        samples ahead (`pace_phases`). True if a phase ran."""
+        if not self.prefetch:
             return False
         if self._next is None:
-            if len(self._ahead) > self.lookahead // 2:
+            if len(self._ahead) > self.start_ahead:
                 return False
             z0, first = self._tail()
             self._next = self._job(z0, first, self.lookahead)
             self._phase = 0
-        urgent = len(self._ahead) <= self.lookahead // 4
+        forced = False
         ran = False
         while self._next is not None:
             i = self._phase
             expected = self._phase_s[i] if i < len(self._phase_s) else FIRST_PHASE_GUESS_S
-            if time_left() < PHASE_SAFETY * expected and not urgent:
-                break
-            urgent = False  # one phase past the slack at most
+            left = time_left()
+            if left < PHASE_SAFETY * expected:
+                n = len(self._ahead)
+                # Dry: no more samples ahead than phases left (one a sample) and a margin.
+                dry = n <= (self._phases - i if self._phases else DRY_AHEAD) + 2
+                if forced or not (dry or (n <= self.urgent_ahead and left > 0)):
+                    break
+                forced = True  # one phase past the slack at most
             t = time.perf_counter()
             try:
                 next(self._next)
@@ -220,6 +217,7 @@ class LookAheadBuffer:
             except StopIteration as stop:
                 self._next = None
                 self._take(stop.value)
+                self._phases = i + 1
             took = time.perf_counter() - t
             if i < len(self._phase_s):
                 self._phase_s[i] += PHASE_EMA * (took - self._phase_s[i])
@@ -231,7 +229,6 @@ class LookAheadBuffer:
     def peek(self, n: int) -> list[Observation]:
         """The next `n` samples, in order, without advancing (a retune discards them)."""
         if len(self._ahead) < n:
-            self._collect()
             self._finish_next()
         if len(self._ahead) < n:
             self._extend(max(self.lookahead, n - len(self._ahead)))
@@ -240,7 +237,6 @@ class LookAheadBuffer:
     def advance(self) -> Observation:
         """Integrate to the next sample and return it."""
         if not self._ahead:
-            self._collect()
             self._finish_next()
         if not self._ahead:
             self._extend(self.lookahead)
@@ -249,29 +245,14 @@ class LookAheadBuffer:
             self.extra = self._extras.pop()
         self._z = z
         self.index += 1
-        if (self._pool is not None and self._pending is None
-                and len(self._ahead) <= self.lookahead // 2):
-            z0, first = self._tail()
-            self._pending = self._pool.submit(run_phases, self._job(z0, first, self.lookahead))
         return sample
 
     def _drop_ahead(self) -> None:
-        """Forget every sample computed ahead, and the chunk under way (a retune).
-
-        A chunk already running on the worker is waited for (its result dropped): its
-        stage may change state the caller is about to restore (the instruments')."""
+        """Forget every sample computed ahead, and the chunk under way (a retune)."""
         self._ahead.clear()
         self._extras.clear()
         self._next = None
-        if self._pending is not None:
-            if not self._pending.cancel():
-                self._pending.exception()  # wait for it; an error in it is moot now
-            self._pending = None
 
     def close(self) -> None:
-        """Drop the chunk under way and stop the worker thread, if any."""
+        """Drop the chunk under way (nothing runs in the background)."""
         self._next = None
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
-            self._pending = None

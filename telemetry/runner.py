@@ -53,10 +53,13 @@ if TYPE_CHECKING:
     from telemetry.mavlink_vehicle import MavlinkVehicle
 
 SWITCH_INTERVAL_S = 5e-5
-# Above this many samples per wall second a period leaves no slack for a chunk's phases
-# (0.2-0.7 ms each; the loop's own work is 0.1-0.2 ms a sample): the next chunk is then
-# computed on a worker thread (sim.lookahead). Measured at 4 kHz on the 2-core VM: phases
-# in the loop put it 11 ms behind at the 99th percentile, the thread kept up.
+# Above this many samples per wall second a period leaves no slack that fits a chunk's
+# phases (0.2-0.7 ms each at 128 samples; the loop's own work is 0.1-0.2 ms a sample):
+# the next chunk is then started a whole chunk ahead, in smaller phases, one run each
+# time the loop is on time (sim.lookahead `pace_phases`). Measured at 4 kHz on the
+# 2-core VM (docs/benchmarks.md): p99 lateness 3-4 ms with a worker thread (the GIL),
+# 1.2-1.4 ms with phases spread over 128 samples (64-sample chunks: no better, and 10 %
+# more CPU).
 SLACK_PHASES_MAX_HZ = 2000.0
 # The collector while paced: its automatic passes fell on any sample (a young one took
 # 1-5 ms, a full one 12 ms at 1 kHz: each a late sample, and the worst of the p99). The
@@ -181,6 +184,7 @@ class Runner:
         self.vehicle_model = load_vehicle(config.vehicle_file or sc.vehicle)
         self.sensor_faults = self._sensor_faults()
         self.flight: FlightFeed | None = None
+        high_rate = sc.rate_hz * (config.speed or 0.0) > SLACK_PHASES_MAX_HZ
         if sc.flight:
             # The whole flight (issue 14): trajectory, attitude and flight instruments
             # computed now, before the pacer starts; the loop looks sample k up.
@@ -199,13 +203,12 @@ class Runner:
         else:
             self.model = build_model(self.vehicle_model, sc)
             # Prefetch: the next chunk of samples is computed in phases in the slack after
-            # each sample (or on a worker thread at high rates: SLACK_PHASES_MAX_HZ), so no
-            # sample's deadline pays a whole chunk (2-4 ms elastic).
+            # each sample (spread out at high rates: SLACK_PHASES_MAX_HZ), so no sample's
+            # deadline pays a whole chunk (2-4 ms elastic).
             self.stepper = Stepper(self.model, 1.0 / sc.rate_hz, prefetch=config.prefetch,
                                    lookahead=LOOKAHEAD_SAMPLES)
-        per_wall_s = sc.rate_hz * (config.speed or 0.0)
-        if per_wall_s > SLACK_PHASES_MAX_HZ and hasattr(self.stepper, "use_worker"):
-            self.stepper.use_worker(True)
+        if high_rate and hasattr(self.stepper, "pace_phases"):
+            self.stepper.pace_phases(LOOKAHEAD_SAMPLES, LOOKAHEAD_SAMPLES)
         # The one instrument pipeline (sim.instruments): the scenario's sensor faults,
         # then the flag's, so that its `stuck` wins over the scenario's.
         self.instruments = InstrumentedStepper(self.stepper, build_instruments(

@@ -21,14 +21,15 @@ FAULTS = "gyro.x:dropout@0.21-0.26; accel:stuck@0.4-0.5"
 
 
 def _stream(prefetch: bool, n: int, *, slack_s=None, retunes=(), lookahead=128,
-            worker: bool = False):
+            spread: bool = False):
     """(observations, readings, min samples ahead before an advance) of n samples after
     the first; `slack_s(k)` is the slack `work` is given after sample k."""
     sc = load_scenario("case5")
     veh = load_vehicle(sc.vehicle)
     model = build_model(veh, sc)
     st = Stepper(model, 1.0 / sc.rate_hz, lookahead=lookahead, prefetch=prefetch)
-    st.use_worker(worker)
+    if spread:
+        st.pace_phases(lookahead, lookahead)
     ist = InstrumentedStepper(st, build_instruments(veh, sc, "mems-typical",
                                                     extra_faults=FAULTS))
     obs, rd = ist.first()
@@ -83,6 +84,17 @@ def test_no_slack_still_keeps_samples_ahead():
     assert got[2] > 0
 
 
+def test_spread_phases_one_each_time_the_loop_is_on_time():
+    """The high-rate policy (`pace_phases(chunk, chunk)`: a chunk of lead, every phase
+    urgent): with slack too short for any phase, one phase runs after each sample on time
+    (here every third sample is late: none then), the next chunk is done before the
+    samples ahead run out, and the numbers are the unphased ones."""
+    ref = _stream(False, 600)
+    got = _stream(True, 600, slack_s=lambda k: -1e-4 if k % 3 == 0 else 1e-6, spread=True)
+    _same(ref, got)
+    assert got[2] > 128 // 2  # phases spread over the lead: never near running out
+
+
 def test_a_phase_waits_for_slack_that_fits_it():
     """After a chunk's phases have been timed, a slack far shorter than a phase runs none
     while more than a quarter of a chunk is ahead; plenty of slack runs the whole chunk."""
@@ -99,12 +111,3 @@ def test_a_phase_waits_for_slack_that_fits_it():
     assert not st.work(lambda: 1e-9)  # too little for any phase
     assert st.ahead == 58
     assert st.work(lambda: 1.0) and st.ahead == 58 + 128
-
-
-def test_worker_thread_gives_the_same_numbers_through_retunes():
-    """Above 2 kHz the run computes chunks on a worker thread (`use_worker`): the same
-    numbers as without, retunes included (a retune waits for a chunk under way)."""
-    retunes = (100, 230, 231, 700)
-    ref = _stream(False, 900, retunes=retunes)
-    got = _stream(True, 900, retunes=retunes, worker=True)
-    _same(ref, got)
