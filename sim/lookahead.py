@@ -65,7 +65,7 @@ DRY_AHEAD = 16
 PHASE_EMA = 0.25
 # A phase runs in the slack only if its expected duration times this fits: a phase's
 # time varies by a third or so between chunks on a shared host.
-PHASE_SAFETY = 1.3
+PHASE_SAFETY = 1.0
 
 
 def run_phases(gen: Generator[None, None, ChunkResult]) -> ChunkResult:

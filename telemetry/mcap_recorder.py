@@ -33,7 +33,10 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import pickle
 import signal
+import socket
+import struct
 import sys
 import threading
 import time
@@ -64,6 +67,14 @@ __all__ = ["TOPICS", "McapRecorder", "RecorderStats"]
 _SIGNALS = {signal.SIGINT, signal.SIGTERM}
 # Samples per pickled message to the writer (a few tens of us of the GIL each).
 SEND_SLICE = 16
+# Samples per message the real-time loop hands over itself (`McapRecorder.pump`: some
+# 50 us of pickling, in the slack after a sample).
+PUMP_ITEMS = 32
+_LENGTH = struct.Struct("!i")
+# The writer's niceness (with SCHED_BATCH): below the loop, so that a deadline's wake-up
+# is not kept waiting behind a chunk's compression; not so low that a busy host starves
+# it (at 4 kHz it needs a fifth of a core; its queue holds 20 s at 1 kHz).
+WRITER_NICE = 5
 
 
 @dataclass(frozen=True)
@@ -96,6 +107,7 @@ class McapRecorder(PendingEvents):
         batch_interval_s: float = 0.1,
         on_error: Callable[[str], None] | None = None,
         clock: WallClock | None = None,
+        pumped: bool = False,
     ) -> None:
         import multiprocessing as mp
 
@@ -143,7 +155,17 @@ class McapRecorder(PendingEvents):
         self._closed = False
         self._stats: RecorderStats | None = None
         self._thread = threading.Thread(target=self._send_loop, name="mcap-sender", daemon=True)
-        self._thread.start()
+        # Pumped: the owner's loop hands the samples over (`pump`) until `close`, which
+        # starts the sender thread to drain the rest; else the thread does it all along.
+        self._pumped = pumped
+        self._next_pump = 0.0
+        self._out: memoryview | None = None  # a message to the writer, part sent
+        self._out_samples = 0
+        self._sock: socket.socket | None = None
+        if pumped:
+            self._sock = socket.socket(fileno=os.dup(self._conn.fileno()))
+        else:
+            self._thread.start()
         # A recorder never closed (an exception past the run's cleanup): at interpreter exit
         # close the pipe first, so that the writer sees it end, finishes the file and exits
         # (multiprocessing's own exit hook, registered earlier, runs after and joins it).
@@ -206,6 +228,9 @@ class McapRecorder(PendingEvents):
                                            self._frames, self._logs))
             self._frames, self._logs = [], []
         self._closing.set()
+        if self._pumped:
+            self._finish_pumping()
+            self._thread.start()
         self._thread.join()
         try:
             if self._result is not None:
@@ -224,26 +249,95 @@ class McapRecorder(PendingEvents):
         self._stats = RecorderStats(str(self.path), dict(self.counts), self.dropped, self.error)
         return self._stats
 
+    # ----- the hand-over from the owner's loop (pumped) ----------------------------
+
+    def pump(self, time_left: Callable[[], float]) -> None:
+        """Hand queued samples to the writer from the calling (real-time) thread, never
+        blocking: PUMP_ITEMS at a time once that many are queued or `batch_interval_s`
+        has passed, when the caller is on time (`time_left()` > 0, its slack in s) or the
+        queue is filling up; the message goes out as far as the socket takes it now and
+        the rest at the next calls. No thread of ours then competes with the loop for the
+        GIL (a busy one delays each of its wake-ups: sim.lookahead). A no-op unpumped."""
+        if not self._pumped or self._closed:
+            return
+        if self._out is None:
+            n = len(self._deque)
+            if not n:
+                return
+            now = time.monotonic()
+            if n < PUMP_ITEMS and now < self._next_pump:
+                return
+            if time_left() <= 0 and n < self._queue_size // 4:
+                return
+            self._next_pump = now + self._batch_interval_s
+            self._check_writer()
+            items = [self._deque.popleft() for _ in range(min(n, PUMP_ITEMS))]
+            if self._result is not None:  # the writer stopped: counted, not sent
+                self.dropped += _samples(items)
+                return
+            data = pickle.dumps(items, pickle.HIGHEST_PROTOCOL)
+            # multiprocessing.Connection's framing (what the writer's recv_bytes reads):
+            # a 4-byte big-endian length, then the bytes.
+            self._out = memoryview(_LENGTH.pack(len(data)) + data)
+            self._out_samples = _samples(items)
+        self._send_some()
+
+    def _send_some(self) -> None:
+        """Send what the socket takes of the message under way, without blocking. Signals
+        are held meanwhile: a Ctrl-C's KeyboardInterrupt between the send and the record
+        of how much went would make `close` send those bytes again."""
+        assert self._sock is not None and self._out is not None
+        held = _hold_signals()
+        try:
+            try:
+                n = self._sock.send(self._out, socket.MSG_DONTWAIT)
+            except (BlockingIOError, InterruptedError):
+                n = 0
+            except OSError as exc:  # writer died: the run goes on, reported at the end
+                self.error = f"writer process lost: {exc}"
+                self._result = {"error": self.error}
+                self.dropped += self._out_samples
+                self._out = None
+                return
+            self._out = self._out[n:] if n < len(self._out) else None
+        finally:
+            _release_signals(held)
+
+    def _finish_pumping(self) -> None:
+        """At close: the message under way out whole (blocking); the sender thread then
+        drains the queue as it does unpumped."""
+        if self._out is not None and self._sock is not None:
+            try:
+                self._sock.setblocking(True)
+                self._sock.sendall(self._out)
+            except OSError as exc:
+                self.error = f"writer process lost: {exc}"
+                self._result = {"error": self.error}
+                self.dropped += self._out_samples
+            self._out = None
+        if self._sock is not None:
+            self._sock.close()
+            self._sock = None
+
+    def _check_writer(self) -> None:
+        """The writer reports before the end only when it failed (a full disk): say so
+        now; the run goes on without a recording."""
+        if self._result is None and self._conn.poll(0):
+            with contextlib.suppress(EOFError, OSError):
+                self._result = self._conn.recv()
+            self._result = self._result or {"error": "writer process lost"}
+            self.error = self._result.get("error") or "writer process stopped"
+            if self.on_error is not None:
+                self.on_error(self.error)
+
     def _send_loop(self) -> None:
-        import pickle
-
-        def samples(batch: list) -> int:
-            return sum(1 for item in batch if isinstance(item[0], int))
-
+        samples = _samples
         while True:
             done = self._closing.wait(self._batch_interval_s)
             batch = []
             while self._deque:
                 batch.append(self._deque.popleft())
-            if self._result is None and self._conn.poll(0):
-                # The writer reports before the end only when it failed (a full disk):
-                # say so now; the run goes on without a recording.
-                with contextlib.suppress(EOFError, OSError):
-                    self._result = self._conn.recv()
-                self._result = self._result or {"error": "writer process lost"}
-                self.error = self._result.get("error") or "writer process stopped"
-                if self.on_error is not None:
-                    self.on_error(self.error)
+            self._check_writer()
             if self._result is not None:
                 self.dropped += samples(batch)
                 if done and not self._deque:
@@ -263,6 +357,23 @@ class McapRecorder(PendingEvents):
                 break
         with contextlib.suppress(OSError):
             self._conn.send_bytes(b"")  # end of data
+
+
+def _samples(batch: list) -> int:
+    """Samples (not frames-only items) in a batch of packed items."""
+    return sum(1 for item in batch if isinstance(item[0], int))
+
+
+def _hold_signals() -> set | None:
+    """Block SIGINT and SIGTERM in this thread (the main one); what to restore."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+
+
+def _release_signals(held: set | None) -> None:
+    if held is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
 
 def _spawn(ctx, args: tuple):
@@ -312,7 +423,7 @@ def _writer_main(conn, path: str, metadata: dict[str, dict[str, str]], chunk_siz
     for sig in _SIGNALS:  # the parent decides when the recording ends
         signal.signal(sig, signal.SIG_IGN)
     # Its wake-ups must not preempt the real-time loop (it may lag behind its queue).
-    run_in_background()
+    run_in_background(nice=WRITER_NICE)
     try:
         go = conn.recv()  # the parent has put the empty recording in place
     except (EOFError, OSError):

@@ -146,8 +146,11 @@ class Runner:
                 from telemetry.mcap_recorder import McapRecorder
 
                 try:
+                    # Paced, the loop hands the samples to the writer itself, in its slack
+                    # (McapRecorder.pump): no sender thread to wait for the GIL from.
                     self.recorder = McapRecorder(config.mcap, self._metadata(),
-                                                 on_error=self._recording_failed)
+                                                 on_error=self._recording_failed,
+                                                 pumped=config.speed is not None)
                 except OSError as exc:
                     raise RunConfigError("mcap", f"cannot write {config.mcap}: {exc}") from None
                 for line in self._log_lines:  # e.g. bandwidth notes from the vehicle
@@ -454,6 +457,7 @@ class Runner:
                 self.pacer.start()
                 self._start_clock()
             live = self.live
+            recorder = self.recorder
             pacer = self.pacer
             fds = self._wake_fds()
             # The next chunk of samples is computed in phases in the slack after each
@@ -513,9 +517,13 @@ class Runner:
                     next_gc = now + GC_YOUNG_EVERY_S
                     if full:
                         next_full_gc = now + GC_FULL_EVERY_S
-                if ahead is not None:
+                if paced:
                     slack_end = pacer.deadline(k + 1) - pacer.margin_s - NEXT_SAMPLE_GUARD_S
-                    ahead.work(lambda end=slack_end: end - clock())
+                    time_left = lambda end=slack_end: end - clock()  # noqa: E731
+                    if recorder is not None:
+                        recorder.pump(time_left)
+                    if ahead is not None:
+                        ahead.work(time_left)
         except KeyboardInterrupt:
             interrupted = True
         finally:
