@@ -55,12 +55,12 @@ if TYPE_CHECKING:
 SWITCH_INTERVAL_S = 5e-5
 # Above this many samples per wall second a period leaves no slack that fits a chunk's
 # phases (0.2-0.7 ms each at 128 samples; the loop's own work is 0.1-0.2 ms a sample):
-# the next chunk is then started a whole chunk ahead, in smaller phases, one run each
-# time the loop is on time (sim.lookahead `pace_phases`). Measured at 4 kHz on the
-# 2-core VM (docs/benchmarks.md): p99 lateness 3-4 ms with a worker thread (the GIL),
-# 1.2-1.4 ms with phases spread over 128 samples (64-sample chunks: no better, and 10 %
-# more CPU).
-SLACK_PHASES_MAX_HZ = 2000.0
+# the next chunk is then started a whole chunk ahead, one phase run each time the loop
+# is on time (sim.lookahead `pace_phases`). Measured on the 2-core VM (docs/benchmarks.md):
+# at 4 kHz p99 lateness 3-4 ms with a worker thread (the GIL), 0.7-1.3 ms spread; at
+# 2 kHz 1.6 ms with the 1 kHz policy, 1.1-1.2 ms spread; 64-sample chunks no better and
+# 10 % more CPU.
+SLACK_PHASES_MAX_HZ = 1500.0
 # The collector while paced: its automatic passes fell on any sample (a young one took
 # 1-5 ms, a full one 12 ms at 1 kHz: each a late sample, and the worst of the p99). The
 # loop runs them itself instead, in the slack after a sample: the young generations once
