@@ -39,12 +39,12 @@ MARGIN_CAP_S = 1.5e-4  # and at most half a period: a stall must not turn into s
 CALIBRATION_SLEEPS = 16
 CALIBRATION_SLEEP_S = 1e-4
 
-# The sample rate per wall-clock second up to which the real-time loop was measured to
-# keep up (docs/benchmarks.md, "Pacing", issue 17): at 4 kHz (HIGHRES_IMU every sample,
-# MCAP on, elastic model) nothing skipped and the end on time on a loaded host, the loop
-# at 46 % of a core and the MCAP writer at 27 % of the other; the loop's own work is
-# 75-80 us a sample, so a core saturates near 10 kHz. Above the ceiling: refused. (The
-# loop before issue 17 saturated a core at 2 kHz.)
+# The sample rate per wall-clock second up to which the real-time loop is offered
+# (docs/benchmarks.md, "Pacing", issue 17): at 4 kHz (HIGHRES_IMU every sample, MCAP on,
+# elastic model) nothing skipped, the end on time, 67 % of a core in all with the writer
+# (20 %) and a p99 lateness of 0.7-1.3 ms on a quiet host. `bench_pacing.py --find-max`
+# found the loop keeping up to 6 kHz there (95 % of a core, p99 3 ms): not offered, as a
+# shared or busier machine would leave it no headroom. Above the ceiling: refused.
 PACED_CEILING_HZ = 4000.0
 
 
