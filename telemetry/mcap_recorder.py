@@ -7,9 +7,10 @@ topics, schemas and message layout, shared with the live Foxglove server) and wr
 them with `telemetry.mcap_writer.McapWriter` (chunked, zstd: the `mcap` library's file
 byte for byte, at a third of its cost a message). Every `flush_interval_s` the writer
 closes the chunk in progress and flushes the file, so a kill -9 loses at most that much
-plus the samples still queued in the emulator (the sender ships them every
-`batch_interval_s`, 0.1 s): `telemetry.mcap_reader.recover(path)` reads a truncated
-file up to its last complete chunk and writes a valid copy.
+plus the samples still queued in the emulator (shipped every `batch_interval_s`, 0.1 s,
+or every 32 samples when the loop hands them over itself):
+`telemetry.mcap_reader.recover(path)` reads a truncated file up to its last complete
+chunk and writes a valid copy.
 
 Log and publish times are wall-clock Unix ns of the emission (`channels.WallClock`,
 set by `set_time_origin` when sample 0 is due); the simulated time is the `t_s` field
@@ -90,10 +91,11 @@ class RecorderStats:
 class McapRecorder(PendingEvents):
     """Write a run to an MCAP file from a writer process. Call `close()` to finalise.
 
-    The real-time thread only appends plain tuples of floats to a bounded deque. A
-    sender thread ships them in batches over a pipe (the write releases the GIL) to a
-    child process that does the JSON encoding, compression and file writes, so the
-    recording never holds the real-time loop's GIL for long.
+    The real-time thread only appends plain tuples of floats to a bounded deque, which
+    goes to a child process (the JSON encoding, compression and file writes) over a
+    pipe: shipped by a sender thread in batches, or, `pumped`, by the real-time loop
+    itself in its slack (`pump`: a paced run, so that no thread of ours competes with it
+    for the GIL at a wake-up); `close` drains what is left either way.
     """
 
     def __init__(
