@@ -336,7 +336,7 @@ class InstrumentedStepper:
         self._snapshots: dict[int, InstrumentSuite] = {}
         self._staged = hasattr(stepper, "set_stage")
         if self._staged:
-            stepper.set_stage(self._measure_chunk)  # type: ignore[attr-defined]
+            stepper.set_stage(self._measure_chunk)
 
     def _measure_chunk(self, first_index: int, o: Observation
                        ) -> Generator[None, None, list[ImuSample]]:
@@ -382,7 +382,7 @@ class InstrumentedStepper:
         """Compute the next chunk's phases in the caller's slack (sim.lookahead
         `LookAheadBuffer.work`: `time_left()` is the slack in s); True if a phase ran.
         A no-op on a stepper without a per-chunk stage."""
-        return bool(self._staged and self.stepper.work(time_left))  # type: ignore[attr-defined]
+        return bool(self._staged and self.stepper.work(time_left))
 
     def advance(self) -> tuple[Observation, ImuSample]:
         """The next sample and its readings."""
@@ -393,7 +393,7 @@ class InstrumentedStepper:
                 self._snapshot = snapshot
                 self._handed = []
             self._handed.append(obs)
-            return obs, self.stepper.extra  # type: ignore[attr-defined, return-value]
+            return obs, self.stepper.extra  # type: ignore[return-value]
         self._measure_ahead()
         obs = self.stepper.advance()
         self._handed.append(obs)

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Generator
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,6 +44,7 @@ from numpy.typing import NDArray
 from sim.model import Observation
 
 Array = NDArray[np.float64]
+T = TypeVar("T")
 # A chunk: (state, observation) of samples first+1 .. first+count, newest first.
 Chunk = list[tuple[Array, Observation]]
 # A chunk job's result: the chunk, and the same samples' Observation of (count,) arrays,
@@ -68,7 +70,7 @@ PHASE_EMA = 0.25
 PHASE_SAFETY = 1.0
 
 
-def run_phases(gen: Generator[None, None, ChunkResult]) -> ChunkResult:
+def run_phases(gen: Generator[None, None, T]) -> T:
     """Run a chunk job's generator to its end and return what it returns."""
     while True:
         try:

@@ -137,3 +137,33 @@ def describe(summary: RunSummary) -> list[str]:
     lines += summary.notes
     return lines
 
+
+
+def recording_metadata(config: RunConfig, vehicle_model, links) -> dict[str, dict[str, str]]:
+    """The MCAP metadata records of a run: scenario, vehicle, faults, sensors, software,
+    run (telemetry.mcap_recorder writes them after the header)."""
+    import dataclasses
+    import json
+
+    from sim.instruments import accel_position_m
+    from telemetry.faults import FaultyLink
+
+    c, sc = config, config.scenario
+    return {
+        "scenario": {"name": sc.name, "figure": sc.figure,
+                     "json": json.dumps(dataclasses.asdict(sc), sort_keys=True)},
+        "vehicle": {"name": vehicle_model.name, "file": str(vehicle_model.source_file)},
+        "faults": {"seed": str(sc.seed),
+                   **{lk.endpoint.url: lk.faults.text() or "none"
+                      for lk in links if isinstance(lk, FaultyLink)}},
+        "sensors": {"preset": c.sensors or "ideal", "seed": str(sc.seed),
+                    "faults": "; ".join(t for t in (sc.sensor_faults, c.sensor_faults)
+                                        if t.strip()),
+                    "accel_position_m": json.dumps(accel_position_m(vehicle_model))},
+        "software": software_versions(),
+        "run": {"rate_hz": repr(sc.rate_hz), "duration_s": repr(sc.duration_s),
+                "speed": "max" if c.speed is None else repr(c.speed),
+                "mavlink": " ".join(c.mavlink), "mavlink_version": str(c.mavlink_version),
+                "udp": c.udp or "", "hil": str(c.hil), "sysid": str(c.sysid),
+                "started_utc": datetime.now(UTC).isoformat(timespec="seconds")},
+    }

@@ -1,5 +1,6 @@
 """What the run loop says about itself: the status line's link states, the start line's
-hints on how to watch a link, flight-event texts and plain-UDP dropout flags."""
+hints on how to watch a link, flight-event texts, plain-UDP dropout flags and the notes
+of the run's summary."""
 
 from __future__ import annotations
 
@@ -65,3 +66,29 @@ def udp_dropout_flags(rd) -> int:
     return ((0 if all(rd.gyro_valid) else udp_plain.FLAG_GYRO_DROPOUT)
             | (0 if all(rd.accel_valid) else udp_plain.FLAG_ACCEL_DROPOUT)
             | (0 if rd.yaw_gyro_valid else udp_plain.FLAG_YAW_GYRO_DROPOUT))
+
+
+def end_notes(vehicle, links: Sequence, mcap_stats, live) -> tuple[list[str], dict]:
+    """The summary's notes (bandwidth, frames dropped on full links, samples not recorded
+    or not sent live, failures, faults injected) and the faults injected per link."""
+    from telemetry.faults import FaultyLink
+
+    notes = list(vehicle.bandwidth_notes)
+    dropped = {lk.endpoint.url: lk.dropped_frames for lk in links if lk.dropped_frames}
+    if dropped and any(lk.bytes_per_s for lk in links):
+        notes.append(f"frames dropped on full links: {dropped}")
+    if mcap_stats is not None and mcap_stats.dropped:
+        why = "after the writer failed" if mcap_stats.error else "writer queue full"
+        notes.append(f"MCAP: {mcap_stats.dropped} samples not recorded ({why})")
+    if mcap_stats is not None and mcap_stats.error:
+        notes.append(f"MCAP writer failed: {mcap_stats.error}")
+    if live is not None and live.dropped:
+        notes.append(f"live viewers: {live.dropped} samples not sent (behind)")
+    if live is not None:
+        notes += [f"live viewer failed: {e}" for e in live.errors]
+    faults = {lk.endpoint.url: dict(sorted(lk.counts.by_kind.items()))
+              for lk in links if isinstance(lk, FaultyLink) and lk.counts.by_kind}
+    for url, kinds in faults.items():
+        notes.append(f"faults injected on {url}: "
+                     + ", ".join(f"{k} {n}" for k, n in kinds.items()))
+    return notes, faults

@@ -15,15 +15,12 @@ ground station sees the vehicle at once.
 
 from __future__ import annotations
 
-import dataclasses
 import gc
-import json
 import sys
 import threading
 import time
 from array import array
 from collections.abc import Callable
-from datetime import UTC, datetime
 from typing import TYPE_CHECKING, TextIO
 
 from sim.errors import InputError
@@ -39,13 +36,14 @@ from telemetry.faults import (
 )
 from telemetry.links import open_link, parse_endpoint
 from telemetry.pacing import Pacer
-from telemetry.run_config import (
-    RunConfig,
-    RunConfigError,
-    RunSummary,
-    software_versions,
+from telemetry.run_config import RunConfig, RunConfigError, RunSummary, recording_metadata
+from telemetry.run_status import (
+    end_notes,
+    flight_event_text,
+    link_state,
+    udp_dropout_flags,
+    watch_hint,
 )
-from telemetry.run_status import flight_event_text, link_state, udp_dropout_flags, watch_hint
 
 if TYPE_CHECKING:
     from sim.integrate import Stepper
@@ -317,26 +315,7 @@ class Runner:
                  f"(what was written is recoverable: docs/mcap-recovery.md)")
 
     def _metadata(self) -> dict[str, dict[str, str]]:
-        c, sc = self.config, self.config.scenario
-        return {
-            "scenario": {"name": sc.name, "figure": sc.figure,
-                         "json": json.dumps(dataclasses.asdict(sc), sort_keys=True)},
-            "vehicle": {"name": self.vehicle_model.name,
-                        "file": str(self.vehicle_model.source_file)},
-            "faults": {"seed": str(sc.seed),
-                       **{lk.endpoint.url: lk.faults.text() or "none"
-                          for lk in self.links if isinstance(lk, FaultyLink)}},
-            "sensors": {"preset": c.sensors or "ideal", "seed": str(sc.seed),
-                        "faults": "; ".join(t for t in (sc.sensor_faults, c.sensor_faults)
-                                            if t.strip()),
-                        "accel_position_m": json.dumps(_accel_position_m(self.vehicle_model))},
-            "software": software_versions(),
-            "run": {"rate_hz": repr(sc.rate_hz), "duration_s": repr(sc.duration_s),
-                    "speed": "max" if c.speed is None else repr(c.speed),
-                    "mavlink": " ".join(c.mavlink), "mavlink_version": str(c.mavlink_version),
-                    "udp": c.udp or "", "hil": str(c.hil), "sysid": str(c.sysid),
-                    "started_utc": datetime.now(UTC).isoformat(timespec="seconds")},
-        }
+        return recording_metadata(self.config, self.vehicle_model, self.links)
 
     # ----- callbacks --------------------------------------------------------------
 
@@ -591,24 +570,7 @@ class Runner:
         if self.udp is not None:
             self.udp.close()
         self._close_links()
-        notes = list(self.vehicle.bandwidth_notes)
-        dropped = {lk.endpoint.url: lk.dropped_frames for lk in self.links if lk.dropped_frames}
-        if dropped and any(lk.bytes_per_s for lk in self.links):
-            notes.append(f"frames dropped on full links: {dropped}")
-        if mcap_stats is not None and mcap_stats.dropped:
-            why = "after the writer failed" if mcap_stats.error else "writer queue full"
-            notes.append(f"MCAP: {mcap_stats.dropped} samples not recorded ({why})")
-        if mcap_stats is not None and mcap_stats.error:
-            notes.append(f"MCAP writer failed: {mcap_stats.error}")
-        if self.live is not None and self.live.dropped:
-            notes.append(f"live viewers: {self.live.dropped} samples not sent (behind)")
-        if self.live is not None:
-            notes += [f"live viewer failed: {e}" for e in self.live.errors]
-        faults = {lk.endpoint.url: dict(sorted(lk.counts.by_kind.items()))
-                  for lk in self.links if isinstance(lk, FaultyLink) and lk.counts.by_kind}
-        for url, kinds in faults.items():
-            notes.append(f"faults injected on {url}: "
-                         + ", ".join(f"{k} {n}" for k, n in kinds.items()))
+        notes, faults = end_notes(self.vehicle, self.links, mcap_stats, self.live)
         return RunSummary(
             samples=samples,
             pacer=self.pacer.stats(),
@@ -623,12 +585,6 @@ class Runner:
             lateness_s=lateness,
             faults=faults,
         )
-
-
-def _accel_position_m(vehicle_model) -> tuple[float, float, float]:
-    from sim.instruments import accel_position_m
-
-    return accel_position_m(vehicle_model)
 
 
 def _make_vehicle(*args, **kwargs) -> MavlinkVehicle:
