@@ -34,7 +34,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import pickle
 import signal
 import socket
 import struct
@@ -277,6 +276,8 @@ class McapRecorder(PendingEvents):
             if self._result is not None:  # the writer stopped: counted, not sent
                 self.dropped += _samples(items)
                 return
+            import pickle  # our own tuples to our own child (tests/test_security.py)
+
             data = pickle.dumps(items, pickle.HIGHEST_PROTOCOL)
             # multiprocessing.Connection's framing (what the writer's recv_bytes reads):
             # a 4-byte big-endian length, then the bytes.
@@ -333,6 +334,8 @@ class McapRecorder(PendingEvents):
                 self.on_error(self.error)
 
     def _send_loop(self) -> None:
+        import pickle
+
         samples = _samples
         while True:
             done = self._closing.wait(self._batch_interval_s)

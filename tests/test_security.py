@@ -336,8 +336,10 @@ def test_signing_refuses_damaged_signatures(signed):
 # ----- no code execution on input ---------------------------------------------------------
 
 # The one audited use of pickle: the recorder ships its own sample tuples to its own
-# child process over a private multiprocessing pipe (no file, no socket, no peer input).
+# child process over a private multiprocessing pipe (no file, no socket, no peer input),
+# from its sender thread or, in a paced run, from the loop itself (`pump`).
 PICKLE_ALLOWED = {("telemetry/mcap_recorder.py", "_send_loop"),
+                  ("telemetry/mcap_recorder.py", "pump"),
                   ("telemetry/mcap_recorder.py", "_writer_main")}
 UNSAFE_MODULES = {"pickle", "cPickle", "_pickle", "marshal", "shelve", "dill", "cloudpickle",
                   "jsonpickle"}
