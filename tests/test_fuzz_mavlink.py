@@ -24,6 +24,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
+from helpers.vehicle import SCENARIO
 from pymavlink.dialects.v10 import common as m1
 from pymavlink.dialects.v20 import common as m2
 
@@ -41,8 +42,6 @@ from telemetry.mavlink_vehicle import MAX_PARSERS, MavlinkVehicle, VehicleConfig
 KEY = bytes(range(32))
 WRONG_KEY = bytes(range(100, 132))
 GCS_SYS, GCS_COMP = 255, 190
-SCENARIO = {"restoring_scale": 1.0, "damping_scale": 1.0, "roll_rate_scale": 1.0,
-            "bent_payload": False, "arbitrary_moment": False, "vibratory_scale": 1.0}
 PARAM_NAMES = ("RESTORING_SCALE", "DAMPING_SCALE", "ROLL_RATE_SCALE", "BENT_PAYLOAD",
                "ARBITRARY_MOMENT", "VIBRATORY_SCALE", "SR_ATTITUDE", "SR_HIGHRES_IMU",
                "SR_SYSTEM_TIME", "NO_SUCH_PARAM", "", "X" * 16)

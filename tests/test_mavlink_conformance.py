@@ -31,6 +31,7 @@ from collections import deque
 from pathlib import Path
 
 import pytest
+from helpers.vehicle import SCENARIO
 from pymavlink.dialects.v20 import common as m2
 
 from sim.scenario import load_scenario
@@ -50,8 +51,6 @@ from telemetry.mcap_reader import read_messages
 from telemetry.playback import Frame, resequence_frames, vehicle_frames
 from telemetry.runner import RunConfig, Runner
 
-SCENARIO = {"restoring_scale": 1.0, "damping_scale": 1.0, "roll_rate_scale": 1.0,
-            "bent_payload": False, "arbitrary_moment": False, "vibratory_scale": 1.0}
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).with_name("mavproxy.py"))
 TIMEOUT_S = 30.0  # bounds a hung process only
 

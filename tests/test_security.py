@@ -22,6 +22,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from helpers.vehicle import SCENARIO
 from pymavlink.dialects.v10 import common as m1
 from pymavlink.dialects.v20 import common as m2
 
@@ -42,8 +43,6 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("sim", "telemetry", "replay", "burnout")
 KEY = bytes(range(32))
 WRONG_KEY = bytes(range(64, 96))
-SCENARIO = {"restoring_scale": 1.0, "damping_scale": 1.0, "roll_rate_scale": 1.0,
-            "bent_payload": False, "arbitrary_moment": False, "vibratory_scale": 1.0}
 TIMEOUT_S = 5.0
 
 

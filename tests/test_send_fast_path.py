@@ -18,6 +18,7 @@ import math
 import socket
 
 import numpy as np
+from helpers.vehicle import SCENARIO
 from pymavlink.dialects.v20 import common as m2
 
 from sim.instruments import ImuSample
@@ -34,8 +35,6 @@ from telemetry.links import (
 from telemetry.mavlink_streams import STREAMS, StreamSchedule, default_rates
 from telemetry.mavlink_vehicle import MavlinkVehicle, VehicleConfig
 
-SCENARIO = {"restoring_scale": 1.0, "damping_scale": 1.0, "roll_rate_scale": 1.0,
-            "bent_payload": False, "arbitrary_moment": False, "vibratory_scale": 1.0}
 RATE_HZ = 1000.0
 
 
