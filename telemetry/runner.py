@@ -419,9 +419,10 @@ class Runner:
         next_full_gc = time.monotonic() + GC_FULL_EVERY_S
         switch = sys.getswitchinterval()
         if self.config.speed is not None:
-            # The prefetch worker or the recorder's thread may hold the GIL for a whole
-            # switch interval (5 ms by default) when the loop wakes up: a short interval
-            # bounds that wait (a switch is forced only while another thread waits).
+            # A paced run has no thread of its own beside the loop (the chunks and the
+            # recording's hand-over run in its slack), but a live viewer's may hold the
+            # GIL for a whole switch interval (5 ms by default) when the loop wakes up: a
+            # short interval bounds that wait (forced only while another thread waits).
             sys.setswitchinterval(SWITCH_INTERVAL_S)
         # A signal during start-up (before the loop): no flight, straight to finalising.
         interrupted = stop.is_set()
