@@ -315,8 +315,8 @@ class InstrumentedStepper:
     Readings are computed a chunk at a time (the sensors' chunked path costs some 20
     times less per sample than one at a time). On a stepper with a per-chunk stage
     (sim.lookahead: `Stepper`, `TwoBodyStepper`) they are measured as the stepper's
-    stage, right after each chunk of samples is computed: on its prefetch worker, off the
-    real-time loop, when it prefetches. Other steppers (a precomputed flight) are measured
+    stage, right after each chunk of samples is computed: in phases in the real-time
+    loop's slack, when it prefetches. Other steppers (a precomputed flight) are measured
     `lookahead` samples at a time from `peek`. A retune drops what was computed ahead:
     the instruments are put back to their state at the start of the current chunk and
     the samples already handed out are measured again (same numbers), so the stream is

@@ -22,7 +22,7 @@ on time; when the chunk would not be done before they run out, one per sample wh
 it costs. At rates whose periods never fit a phase (4 kHz) the run starts the next chunk
 a whole chunk ahead with every phase urgent (`pace_phases`), which spreads the phases
 out, one each time the loop has caught up: at 4 kHz on the same VM that gave a p99
-lateness of 1.2-1.4 ms against 3-4 ms with a worker thread, and 15 % less CPU.
+lateness of 0.7-1.4 ms against 3-4 ms with a worker thread, and 15 % less CPU.
 The phases of a chunk are exactly the steps of its one-call computation, so the numbers
 are the same bit for bit whether a chunk is computed in phases or at once.
 

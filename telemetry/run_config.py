@@ -56,7 +56,7 @@ class RunConfig:
     linger_s: float = 0.0  # keep answering (in STANDBY) after the end
     status: str = "auto"  # "auto" (tty line or periodic lines), "lines", "off"
     record_lateness: bool = False
-    prefetch: bool = True  # compute the next chunk of samples on a worker thread
+    prefetch: bool = True  # compute the next chunk in phases in the loop's slack
     faults: tuple[FaultAssignment, ...] = ()  # link faults (--faults); replace the next
     # The scenario file's link faults (its `link_faults` key: `RunConfig.from_scenario_file`
     # or telemetry.fault_spec.scenario_link_faults), used when `faults` is empty.

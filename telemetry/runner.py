@@ -442,8 +442,7 @@ class Runner:
             fds = self._wake_fds()
             # The next chunk of samples is computed in phases in the slack after each
             # sample (sim.lookahead: no worker thread to wait for the GIL from).
-            ahead = (self.instruments if self.config.speed is not None
-                     and not getattr(self.stepper, "uses_worker", False) else None)
+            ahead = self.instruments if self.config.speed is not None else None
             clock = time.monotonic
             for k in range(0 if interrupted else n + 1):
                 if k:

@@ -289,7 +289,7 @@ def test_convergence_order_four(nitehawk):
 @pytest.mark.slow
 def test_stepper_equals_batch_and_retune_takes_effect(nitehawk):
     """The sample-by-sample path gives the batch path's numbers (to rounding, 1e-13),
-    whatever the lookahead and with the prefetch worker; a retune changes every later
+    whatever the lookahead and with prefetch on; a retune changes every later
     sample and no earlier one, with or without prefetch."""
     model = build_model(nitehawk, load_scenario("case6"))
     run = integrate(model, 1.0, 1000.0)
@@ -305,7 +305,7 @@ def test_stepper_equals_batch_and_retune_takes_effect(nitehawk):
         st.retune(model.retuned(damping_scale=0.5))
         afters.append(np.array([st.advance().yaw_rad for _ in range(500)]))
         st.close()
-    assert np.array_equal(afters[0], afters[1])  # the prefetch worker changes no number
+    assert np.array_equal(afters[0], afters[1])  # prefetch changes no number
     after = afters[0]
     assert np.max(np.abs(np.array(before) - run.observation.yaw_rad[1:501])) < 1e-13
     assert abs(after[0] - run.observation.yaw_rad[501]) < 1e-4  # continuous at the switch

@@ -60,7 +60,7 @@ def _libc_sends() -> tuple[Any, Any, Callable[[], int]]:
 
     socket.send releases the GIL around the system call, as every blocking call must.
     A non-blocking datagram send never waits, but the release still hands the GIL to any
-    thread waiting for it (the model's prefetch worker, the recorder's sender): the run
+    thread waiting for it (a live viewer's, the recorder's sender when unpaced): the run
     loop then waits to get it back and resumes cold, which cost 2-3x the whole send
     path's CPU per sample (benchmarks/bench_send_path.py). Holding the GIL over a send
     that cannot block costs the other threads a microsecond. The links use them on
