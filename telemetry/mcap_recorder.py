@@ -55,7 +55,7 @@ from telemetry.channels import (
     pack_sample,
     schemas,
 )
-from telemetry.pacing import run_in_background
+from telemetry.scheduler import run_in_background
 
 if TYPE_CHECKING:  # the writer process need not import the model (half a second)
     from sim.instruments import ImuSample

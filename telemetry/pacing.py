@@ -19,6 +19,11 @@ Why the 75th and not a higher one: the tail of the overshoot is the load's (on t
 every sample and still misses the stalls that make the p99, while a wake-up past a
 75th-percentile margin is late by only the tail's excess.
 
+The loop's thread also asks the scheduler for a short slice (0.1 ms, Linux 6.12+:
+telemetry.scheduler): without it, a wake-up on a CPU where another task runs (the MCAP
+writer compressing a chunk, anything else on the bench) waited for the rest of that
+task's 1.5-3 ms slice.
+
 `speed=None` is "as fast as possible" (`--speed max`): no sleeping at all, lateness 0.
 """
 
@@ -26,12 +31,12 @@ from __future__ import annotations
 
 import math
 import select
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-PR_SET_TIMERSLACK, PR_GET_TIMERSLACK = 29, 30  # linux/prctl.h
+from telemetry.scheduler import WAKEUP_SLICE_NS, request_slice_ns, set_timer_slack_ns
+
 MARGIN_QUANTILE = 0.75  # of the sleep overshoot the margin tracks
 MARGIN_STEP_S = 4e-6  # up by this on an overshoot past the margin, down by 1/3 of it else
 MARGIN_FLOOR_S = 5e-6
@@ -119,15 +124,20 @@ class Pacer:
         self.spun_s = 0.0  # total busy-wait time (s): what the margin costs
         self.overshoots = 0  # sleeps that woke past the deadline itself
         self._slack_before: int | None = None
+        self._slice_before: int | None = None  # the thread's slice (ns) before start()
         self.input_ready = False  # a watched descriptor was readable (see wait)
 
     def start(self, t0: float | None = None) -> float:
         """Fix the schedule origin (default: now). Sample 0 is due at t0.
 
         A paced pacer on the real clock first sets this thread's timer slack to 1 ns
-        (Linux; `stop()` puts it back) and calibrates its margin with a few sleeps."""
+        and asks for a short EEVDF slice, so that its wake-ups preempt whatever runs on
+        their CPU (Linux: telemetry.scheduler; `stop()` puts both back), then calibrates
+        its margin with a few sleeps."""
         if self.speed is not None and self._clock is time.monotonic:
             self._slack_before = set_timer_slack_ns(1)
+            if self._slice_before is None:
+                self._slice_before = request_slice_ns(WAKEUP_SLICE_NS)
             if self.adaptive:
                 self.margin_s = self.calibrate()
         self.t0 = self._clock() if t0 is None else t0
@@ -144,10 +154,13 @@ class Pacer:
         return min(self.margin_cap_s, max(MARGIN_FLOOR_S, over[-2]))
 
     def stop(self) -> None:
-        """Put the thread's timer slack back (after the run)."""
+        """Put the thread's timer slack and slice back (after the run)."""
         if self._slack_before is not None:
             set_timer_slack_ns(self._slack_before)
             self._slack_before = None
+        if self._slice_before is not None:
+            request_slice_ns(self._slice_before)
+            self._slice_before = None
 
     def deadline(self, k: int) -> float:
         """Monotonic-clock time (s) at which sample k is due: t0 + k / (rate * speed)."""
@@ -232,40 +245,6 @@ class Pacer:
         """Counts so far; elapsed is wall time since start."""
         elapsed = 0.0 if self.t0 is None else self._clock() - self.t0
         return PacerStats(self.samples, self.late, self.max_lateness_s, elapsed)
-
-
-def run_in_background(nice: int = 0) -> None:
-    """Make the calling process a background one for the scheduler: SCHED_BATCH (Linux:
-    the same share of the CPU, but its wake-ups do not preempt a running task, so the
-    real-time loop's deadline wake-ups do not wait behind it) and `nice` added to its
-    niceness. Where either cannot be set, nothing changes. For the run's helpers that
-    may lag (the MCAP writer, behind its bounded queue), never for the loop."""
-    import contextlib
-    import os
-
-    if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_BATCH"):
-        with contextlib.suppress(OSError):
-            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
-    if nice:
-        with contextlib.suppress(OSError):
-            os.nice(nice)
-
-
-def set_timer_slack_ns(ns: int) -> int | None:
-    """Set the calling thread's timer slack (Linux prctl); return the previous value, or
-    None where it cannot be set (another OS, no libc)."""
-    if not sys.platform.startswith("linux"):
-        return None
-    import ctypes  # here: `burnout --help` need not load it
-
-    try:
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        before = libc.prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0)
-        if before < 0 or libc.prctl(PR_SET_TIMERSLACK, ctypes.c_ulong(max(1, ns)), 0, 0, 0):
-            return None
-        return int(before)
-    except (OSError, AttributeError):
-        return None
 
 
 def parse_speed(text: str) -> float | None:

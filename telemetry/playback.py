@@ -202,16 +202,19 @@ def play(frames: Sequence[Frame], links: Sequence[Link], *, speed: float | None 
     while not stop.is_set():
         pacer = Pacer(_TICK_HZ, speed, late_threshold_s=None if speed is None else 1e-3)
         pacer.start()
-        for frame in frames:
-            if stop.is_set():
-                break
-            pacer.wait(round((frame.t_s - t_first) * _TICK_HZ))
-            for link in links:
-                if link.send(frame.data):
-                    sent += 1
-                else:
-                    failed += 1
-                link.poll()
+        try:
+            for frame in frames:
+                if stop.is_set():
+                    break
+                pacer.wait(round((frame.t_s - t_first) * _TICK_HZ))
+                for link in links:
+                    if link.send(frame.data):
+                        sent += 1
+                    else:
+                        failed += 1
+                    link.poll()
+        finally:
+            pacer.stop()  # this thread's timer slack and slice back
         passes += 1
         late += pacer.late
         max_late = max(max_late, pacer.max_lateness_s)
