@@ -38,6 +38,7 @@ import os
 import platform
 import socket
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -112,7 +113,13 @@ def _streams(rate_hz: float, imu_only: bool) -> tuple[tuple[str, float], ...]:
 
 
 def paced(duration_s: float, rate_hz: float, *, mcap: bool = True, imu_only: bool = False,
-          rigid: bool = False, prefetch: bool = True) -> dict:
+          rigid: bool = False, prefetch: bool = True, short_slice: bool = True) -> dict:
+    if not short_slice:  # the baseline: the loop's thread keeps the default EEVDF slice
+        from unittest import mock
+
+        with mock.patch("telemetry.pacing.request_slice_ns", lambda ns: None):
+            return paced(duration_s, rate_hz, mcap=mcap, imu_only=imu_only, rigid=rigid,
+                         prefetch=prefetch)
     sink = _sink()
     with tempfile.TemporaryDirectory() as tmp:
         cfg = RunConfig(
@@ -274,6 +281,9 @@ def run_case(name: str, a, rate_hz: float, imu_only: bool, values_cache: dict) -
     if name == "no-prefetch":
         return paced(a.duration, rate_hz, mcap=not a.no_mcap, imu_only=imu_only, rigid=a.rigid,
                      prefetch=False)
+    if name == "paced-default-slice":
+        return paced(a.duration, rate_hz, mcap=not a.no_mcap, imu_only=imu_only, rigid=a.rigid,
+                     short_slice=False)
     if name == "naive":
         return naive(a.duration, rate_hz, imu_only=imu_only, rigid=a.rigid)
     key = (rate_hz, a.duration)
@@ -321,8 +331,14 @@ def main(argv: list[str] | None = None) -> int:
                     help="with --rate: HIGHRES_IMU every sample, ATTITUDE at 50 Hz")
     ap.add_argument("--repeats", type=int, default=1, help="runs of each case (medians)")
     ap.add_argument("--only", action="append", metavar="CASE",
-                    help="paced, no-prefetch, naive, ref-mavlink, ref-mcap, ref-mcap-writer "
-                         "(repeatable)")
+                    help="paced, paced-default-slice, no-prefetch, naive, ref-mavlink, "
+                         "ref-mcap, ref-mcap-writer (repeatable)")
+    ap.add_argument("--slice-us", type=float, metavar="US",
+                    help="the loop thread's EEVDF slice, us (default: the run's, "
+                         "telemetry.scheduler.WAKEUP_SLICE_NS)")
+    ap.add_argument("--beside", type=int, default=0, metavar="N",
+                    help="N processes spinning at default priority for the whole benchmark "
+                         "(a busy bench: a ground station, a flight-computer double)")
     ap.add_argument("--no-mcap", action="store_true", help="paced runs without recording")
     ap.add_argument("--rigid", action="store_true", help="rigid model (no elastic modes)")
     ap.add_argument("--find-max", action="store_true", help="the highest rate held")
@@ -332,6 +348,26 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
           f", numpy {np.__version__}; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; "
           f"load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")
+    # Started before any case and reaped after the last, so that their CPU time never
+    # counts in a case's children (os.times counts a child once waited for).
+    neighbours = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
+                  for _ in range(a.beside)]
+    if neighbours:
+        print(f"# beside {len(neighbours)} spinning process(es) at default priority")
+    try:
+        if a.slice_us is not None:  # another slice for the loop's thread than the run's
+            from unittest import mock
+
+            with mock.patch("telemetry.pacing.WAKEUP_SLICE_NS", int(a.slice_us * 1e3)):
+                return _run(a)
+        return _run(a)
+    finally:
+        for proc in neighbours:
+            proc.kill()
+            proc.wait()
+
+
+def _run(a) -> int:
     if a.find_max:
         find_max(a)
         return 0
@@ -343,7 +379,8 @@ def main(argv: list[str] | None = None) -> int:
     out = {}
     for rate_hz, imu_only in matrix:
         names = cases if (a.rate or rate_hz == 1000.0) else [
-            c for c in cases if c in ("paced", "ref-mavlink", "ref-mcap", "ref-mcap-writer")]
+            c for c in cases if c in ("paced", "paced-default-slice", "ref-mavlink", "ref-mcap",
+                                      "ref-mcap-writer")]
         results: dict[str, list[dict]] = {n: [] for n in names}
         for _ in range(a.repeats):
             for n in names:  # in turns, so that a change of load spreads over all cases
