@@ -55,7 +55,7 @@ from telemetry.channels import (
     pack_sample,
     schemas,
 )
-from telemetry.scheduler import run_in_background
+from telemetry.scheduler import Yielder, run_in_background
 
 if TYPE_CHECKING:  # the writer process need not import the model (half a second)
     from sim.instruments import ImuSample
@@ -75,6 +75,13 @@ _LENGTH = struct.Struct("!i")
 # is not kept waiting behind a chunk's compression; not so low that a busy host starves
 # it (at 4 kHz it needs a fifth of a core; its queue holds 20 s at 1 kHz).
 WRITER_NICE = 5
+# The writer's longest stretch of work between two yields of the CPU (s). A SCHED_BATCH
+# task that runs keeps its CPU against a waking task for the rest of its slice (1.4 ms
+# on the project's VM, EEVDF): when the loop woke on the CPU where the writer was
+# encoding a batch of 32 samples (2 ms) or compressing a chunk (2.7 ms), it waited.
+# Measured with a stand-in on the 2-core VM, a bare 1 kHz loop's p99 lateness: 0.5-1.2
+# ms beside 2 ms bursts every 30 ms, 0.2-0.4 ms beside 70 us bursts every 1 ms.
+WRITER_BURST_S = 1e-4
 
 
 @dataclass(frozen=True)
@@ -439,8 +446,9 @@ def _writer_main(conn, path: str, metadata: dict[str, dict[str, str]], chunk_siz
     counts = dict.fromkeys(TOPICS, 0)
     try:
         # The close of the file is inside the try: on a full disk it fails too.
+        pause = Yielder(WRITER_BURST_S)
         with open(path, "wb") as f:
-            w = _Writer(f, metadata, chunk_size, counts, names, clock)
+            w = _Writer(f, metadata, chunk_size, counts, names, clock, pause=pause)
             conn.send("ready")
             last_flush = time.monotonic()
             try:
@@ -454,6 +462,7 @@ def _writer_main(conn, path: str, metadata: dict[str, dict[str, str]], chunk_siz
                             break
                         for item in pickle.loads(data):
                             w.item(item)
+                            pause()
                     now = time.monotonic()
                     if now - last_flush >= flush_interval_s:
                         # Close the chunk and push it to the OS: survives a kill -9.
@@ -479,14 +488,15 @@ class _Writer:
 
     def __init__(self, f, metadata: dict[str, dict[str, str]], chunk_size: int,
                  counts: dict[str, int], names: tuple[str, ...], clock: WallClock,
-                 compress: bool = True, writer_class: type | None = None) -> None:
+                 compress: bool = True, writer_class: type | None = None,
+                 pause: Callable[[], None] | None = None) -> None:
         # writer_class: the `mcap` library's Writer for the benchmark's baseline (the
-        # same file, slower).
+        # same file, slower). pause: McapWriter's, between pieces of a chunk.
         if writer_class is None:
             from telemetry.mcap_writer import McapWriter
 
             self.writer = McapWriter(f, chunk_size=chunk_size,
-                                     compression="zstd" if compress else "")
+                                     compression="zstd" if compress else "", pause=pause)
         else:
             from mcap.writer import CompressionType
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import struct
 import zlib
+from collections.abc import Callable
 from typing import IO
 
 import zstandard
@@ -43,6 +44,10 @@ from mcap.records import (
 
 __all__ = ["McapWriter"]
 
+# Bytes of a chunk compressed between two pauses (`McapWriter(pause=...)`): about 0.1 ms
+# of zstd level 3 on the project's VM (a 512 KiB chunk in one call took 2.7 ms).
+COMPRESS_PIECE = 32 * 1024
+
 MAGIC = b"\x89MCAP0\r\n"
 # Message record: opcode, record length, channel id, sequence, log time, publish time.
 _MESSAGE = struct.Struct("<BQHIQQ")
@@ -55,13 +60,17 @@ class McapWriter:
     """A chunked MCAP writer (the `mcap` library's layout and defaults, see the module).
 
     `chunk_size`: uncompressed bytes after which a chunk is closed; `compression`
-    "zstd" or "" (none)."""
+    "zstd" or "" (none). `pause`: called between the COMPRESS_PIECE pieces of a chunk's
+    compression and checksum (the recorder's writer process yields the CPU there, so
+    that a chunk's few milliseconds of zstd come in bursts of a tenth of one: the same
+    bytes, as the pieces go through one zstd frame of the chunk's size)."""
 
     def __init__(self, stream: IO[bytes], chunk_size: int = 1024 * 1024,
-                 compression: str = "zstd") -> None:
+                 compression: str = "zstd", pause: Callable[[], None] | None = None) -> None:
         if compression not in ("zstd", ""):
             raise ValueError(f"compression: 'zstd' or '' expected, not {compression!r}")
         self._stream = stream
+        self._pause = pause
         self._chunk_size = chunk_size
         self._compression = compression
         # One compressor for every chunk: `zstandard.compress` makes a new one a call (a
@@ -148,10 +157,14 @@ class McapWriter:
         start = min(min(e[::2]) for e in self._index.values())
         end = max(0, *(max(e[::2]) for e in self._index.values()))
         data = b"".join(self._parts)
-        packed = self._zstd.compress(data) if self._compression else data
+        if self._pause is None:
+            packed = self._zstd.compress(data) if self._compression else data
+            crc = zlib.crc32(data)
+        else:
+            packed, crc = self._pack_in_pieces(data, self._pause)
         chunk = Chunk(compression=self._compression, data=packed,
                       message_start_time=start, message_end_time=end,
-                      uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data))
+                      uncompressed_crc=crc, uncompressed_size=len(data))
         b = RecordBuilder()
         chunk.write(b)
         record = b.end()
@@ -179,6 +192,27 @@ class McapWriter:
             compression=self._compression, compressed_size=len(packed),
             uncompressed_size=len(data)))
         self._new_chunk()
+
+    def _pack_in_pieces(self, data: bytes, pause: Callable[[], None]) -> tuple[bytes, int]:
+        """A chunk's compressed bytes and CRC, COMPRESS_PIECE bytes at a time with `pause`
+        between pieces. One zstd frame with the chunk's size pledged, as one-shot
+        `compress` writes it: the same bytes (tests/test_mcap_writer.py)."""
+        view = memoryview(data)
+        crc = 0
+        if not self._compression:
+            for lo in range(0, len(data), COMPRESS_PIECE):
+                crc = zlib.crc32(view[lo:lo + COMPRESS_PIECE], crc)
+                pause()
+            return data, crc
+        z = self._zstd.compressobj(size=len(data))
+        out = []
+        for lo in range(0, len(data), COMPRESS_PIECE):
+            piece = view[lo:lo + COMPRESS_PIECE]
+            out.append(z.compress(piece))
+            crc = zlib.crc32(piece, crc)
+            pause()
+        out.append(z.flush())
+        return b"".join(out), crc
 
     def flush(self) -> None:
         """Close the chunk in progress (if it has a message) and flush the stream: what

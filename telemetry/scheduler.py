@@ -29,9 +29,12 @@ import os
 import platform
 import struct
 import sys
+import time
+from collections.abc import Callable
 
 __all__ = [
     "WAKEUP_SLICE_NS",
+    "Yielder",
     "request_slice_ns",
     "run_in_background",
     "sched_slice_ns",
@@ -138,3 +141,24 @@ def run_in_background(nice: int = 0) -> None:
     if nice:
         with contextlib.suppress(OSError):
             os.nice(nice)
+
+
+class Yielder:
+    """A pause for a background loop: yield the CPU (`os.sched_yield`) once `burst_s`
+    have passed since the last yield, else return at once (a clock read). Called after
+    each small piece of work, it keeps every stretch of work short, so that a waking
+    task on the same CPU waits at most one piece and a burst."""
+
+    def __init__(self, burst_s: float, clock: Callable[[], float] = time.perf_counter,
+                 yield_cpu: Callable[[], None] | None = None) -> None:
+        self.burst_s = burst_s
+        self.yields = 0
+        self._clock = clock
+        self._yield = yield_cpu or getattr(os, "sched_yield", lambda: None)
+        self._until = self._clock() + burst_s
+
+    def __call__(self) -> None:
+        if self._clock() >= self._until:
+            self._yield()
+            self.yields += 1
+            self._until = self._clock() + self.burst_s

@@ -66,6 +66,34 @@ def test_same_bytes_as_the_mcap_library(compress, chunk_size, n):
     assert ours.getvalue() == ref.getvalue()
 
 
+@pytest.mark.parametrize(("compress", "chunk_size", "n"),
+                         [(True, 512 * 1024, 3000), (True, 16 * 1024, 3000),
+                          (False, 64 * 1024, 800)])
+def test_in_pieces_same_bytes_as_the_mcap_library(compress, chunk_size, n):
+    """A chunk compressed and checksummed in COMPRESS_PIECE pieces (the writer process
+    pauses between them) is the one-shot chunk: the mcap library's file byte for byte;
+    and the pieces are bounded: one pause per started piece of each chunk."""
+    from mcap.reader import make_reader as reader_of
+
+    from telemetry.mcap_writer import COMPRESS_PIECE
+
+    calls = _calls(n + chunk_size + 1, n)
+    ref, ours = io.BytesIO(), io.BytesIO()
+    _run(Writer(ref, chunk_size=chunk_size,
+                compression=CompressionType.ZSTD if compress else CompressionType.NONE),
+         calls)
+    pauses: list[int] = []
+    _run(McapWriter(ours, chunk_size=chunk_size, compression="zstd" if compress else "",
+                    pause=lambda: pauses.append(1)), calls)
+    assert ours.getvalue() == ref.getvalue()
+    ours.seek(0)
+    summary = reader_of(ours).get_summary()
+    assert summary is not None
+    sizes = [c.uncompressed_size for c in summary.chunk_indexes]
+    assert max(sizes) > min(chunk_size, 4 * COMPRESS_PIECE)  # several pieces a chunk
+    assert len(pauses) == sum(-(-size // COMPRESS_PIECE) for size in sizes)
+
+
 def test_the_mcap_reader_reads_back_every_message():
     calls = _calls(3, 2000)
     buf = io.BytesIO()
@@ -83,10 +111,13 @@ def test_the_mcap_reader_reads_back_every_message():
     assert summary.statistics.chunk_count > 10
 
 
-def test_the_recorders_file_is_the_mcap_librarys(tmp_path):
+@pytest.mark.parametrize(("chunk_size", "paused"), [(16 * 1024, False), (256 * 1024, True)])
+def test_the_recorders_file_is_the_mcap_librarys(tmp_path, chunk_size, paused):
     """The recorder's writer (telemetry.mcap_recorder._Writer) with McapWriter and with
     the mcap library's Writer in its place: the same file, over samples with frames, log
-    lines, fault events, non-finite values, the clock's arrival and periodic flushes."""
+    lines, fault events, non-finite values, the clock's arrival and periodic flushes;
+    also with McapWriter compressing in pieces, as in the writer process (its JSON
+    compresses, unlike the random bytes above: real zstd blocks, not stored ones)."""
     from sim.model import Observation
     from telemetry.channels import TOPICS, WallClock
     from telemetry.mcap_recorder import _Writer
@@ -119,8 +150,9 @@ def test_the_recorders_file_is_the_mcap_librarys(tmp_path):
     for writer_class in (None, Writer):
         path = tmp_path / f"{writer_class is None}.mcap"
         with open(path, "wb") as f:
-            w = _Writer(f, {"scenario": {"name": "normal"}}, 16 * 1024,
-                        dict.fromkeys(TOPICS, 0), names, clock, writer_class=writer_class)
+            w = _Writer(f, {"scenario": {"name": "normal"}}, chunk_size,
+                        dict.fromkeys(TOPICS, 0), names, clock, writer_class=writer_class,
+                        pause=(lambda: None) if paused else None)
             for k, it in enumerate(items):
                 w.item(it)
                 if k % 400 == 399:
@@ -132,4 +164,10 @@ def test_the_recorders_file_is_the_mcap_librarys(tmp_path):
     summary = reader.get_summary()
     assert summary is not None
     assert {c.topic for c in summary.channels.values()} == set(TOPICS)
-    assert summary.statistics is not None and summary.statistics.chunk_count > 5
+    assert summary.statistics is not None
+    assert summary.statistics.chunk_count > (5 if chunk_size < 65536 else 2)
+    if paused:  # zstd really compressed (JSON), in several pieces per chunk
+        index = summary.chunk_indexes
+        assert max(c.uncompressed_size for c in index) > 4 * 32 * 1024
+        assert sum(c.compressed_size for c in index) < 0.5 * sum(c.uncompressed_size
+                                                                 for c in index)

@@ -17,6 +17,7 @@ import pytest
 from telemetry.pacing import Pacer
 from telemetry.scheduler import (
     WAKEUP_SLICE_NS,
+    Yielder,
     request_slice_ns,
     run_in_background,
     sched_slice_ns,
@@ -38,7 +39,7 @@ def _kernel_has_slices() -> bool:
     return PROC_SCHED.exists() and _proc_field("se.slice") is not None
 
 
-pytestmark = pytest.mark.skipif(
+needs_slices = pytest.mark.skipif(
     not _kernel_has_slices(),
     reason="this kernel reports no EEVDF slice (/proc/thread-self/sched has no se.slice: "
            "not Linux, or before 6.6)")
@@ -62,6 +63,7 @@ def _in_thread(fn):
     return out["value"]
 
 
+@needs_slices
 def test_slice_request_takes_effect_and_is_put_back():
     def body():
         default = _proc_field("se.slice")
@@ -80,6 +82,7 @@ def test_slice_request_takes_effect_and_is_put_back():
     assert restored == default
 
 
+@needs_slices
 def test_kernel_clamps_to_its_shortest_slice():
     # kernel/sched/syscalls.c: sched_runtime is clamped to [0.1 ms, 100 ms].
     def body():
@@ -93,6 +96,7 @@ def test_kernel_clamps_to_its_shortest_slice():
     assert _in_thread(body) == 100_000 == WAKEUP_SLICE_NS
 
 
+@needs_slices
 def test_another_policy_is_left_alone():
     # A thread the user (or the MCAP writer) made SCHED_BATCH: no request is made.
     def body():
@@ -109,6 +113,7 @@ def test_another_policy_is_left_alone():
     assert slice_after == slice_before
 
 
+@needs_slices
 def test_paced_pacer_holds_the_short_slice_between_start_and_stop():
     def body():
         if sched_slice_ns() is None:
@@ -128,3 +133,16 @@ def test_paced_pacer_holds_the_short_slice_between_start_and_stop():
     assert during == WAKEUP_SLICE_NS
     assert after == default
     assert unpaced_slice == default
+
+
+def test_yielder_yields_once_a_burst_has_passed():
+    # A fake clock (s) read once per call and once after each yield.
+    now = [0.0]
+    yields: list[float] = []
+    pause = Yielder(1e-4, clock=lambda: now[0], yield_cpu=lambda: yields.append(now[0]))
+    for t in (0.00004, 0.00009, 0.00010, 0.00012, 0.00019, 0.00020, 0.00050, 0.00051):
+        now[0] = t
+        pause()
+    # Due at 0.1 ms, then 0.1 ms after each yield: 0.2 ms, then 0.3 ms (passed at 0.5 ms).
+    assert yields == [0.00010, 0.00020, 0.00050]
+    assert pause.yields == 3
