@@ -122,9 +122,6 @@ def request_slice_ns(ns: int) -> int | None:
     buf = ctypes.create_string_buffer(attr, _SCHED_ATTR.size)
     if syscall(set_, 0, buf, 0) != 0:
         return None
-    after = _get_attr(calls)
-    if after is None or (after[5] == before[5] and ns != before[5]):
-        return None
     return int(before[5])
 
 
