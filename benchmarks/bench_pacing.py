@@ -81,6 +81,18 @@ def proc_cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def host_busy_s() -> float:
+    """CPU seconds every CPU of the host has been busy so far (Linux /proc/stat: all but
+    idle and iowait), whatever process used them (other sessions' included, which a
+    process list in a container does not show); 0.0 where unreadable."""
+    try:
+        with open("/proc/stat") as f:
+            fields = [int(v) for v in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return 0.0
+    return (sum(fields[:8]) - fields[3] - fields[4]) / os.sysconf("SC_CLK_TCK")
+
+
 def _cpu_s(t0: os.times_result, t1: os.times_result) -> tuple[float, float]:
     """(this process, its joined children) CPU seconds between two os.times()."""
     return (t1.user - t0.user + t1.system - t0.system,
@@ -135,13 +147,18 @@ def paced(duration_s: float, rate_hz: float, *, mcap: bool = True, imu_only: boo
         writer = runner.recorder._proc.pid if runner.recorder is not None else None
         before = proc_cpu_s(writer) if writer is not None else 0.0
         t0 = os.times()
+        busy0 = host_busy_s()
         w0 = time.monotonic()
         summary = runner.run()  # joins the MCAP writer process: its CPU time counts below
         wall = time.monotonic() - w0
+        busy = host_busy_s() - busy0
         cpu, child = _cpu_s(t0, os.times())
         child -= before
     sink.close()
     out = figures(np.frombuffer(summary.lateness_s, dtype=float), rate_hz, wall, cpu, child)
+    # What else kept the host's CPUs busy meanwhile (other processes, other sessions): a
+    # run beside a busy neighbour is a loaded run, whatever the load average said.
+    out["others_cpu_percent"] = 100.0 * max(0.0, busy - cpu - child) / wall
     p = runner.pacer
     out["skipped"] = out["samples"] - (round(duration_s * rate_hz) + 1)
     out["mcap_dropped"] = summary.mcap.dropped if summary.mcap else 0
@@ -252,7 +269,8 @@ ROWS = (("samples", "{:.0f}"), ("skipped", "{:.0f}"), ("median_ms", "{:.3f}"),
         ("p99_ms", "{:.3f}"), ("max_ms", "{:.2f}"), ("late_count", "{:.0f}"),
         ("end_drift_ms", "{:.3f}"), ("stalls_gt_5ms", "{:.0f}"), ("cpu_percent", "{:.1f}"),
         ("writer_cpu_percent", "{:.1f}"), ("cpu_us_per_sample", "{:.1f}"),
-        ("spin_percent", "{:.1f}"), ("margin_us", "{:.0f}"), ("mcap_dropped", "{:.0f}"))
+        ("spin_percent", "{:.1f}"), ("margin_us", "{:.0f}"), ("mcap_dropped", "{:.0f}"),
+        ("others_cpu_percent", "{:.1f}"))
 
 
 def _cell(runs: list[dict], key: str, fmt: str) -> str:
