@@ -140,18 +140,21 @@ def main() -> None:
     done = threading.Event()
 
     queued: list[int] = []  # the recorder's queue (samples waiting for the writer)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_pacing import host_busy_s, proc_cpu_s
+
+    busy: list[tuple[float, float]] = []  # (s since the start, host CPU busy s so far)
 
     def sample_memory() -> None:
         t0 = time.monotonic()
         while not done.wait(5.0):
             memory.append((time.monotonic() - t0, rss_bytes()))
+            busy.append((time.monotonic() - t0, host_busy_s()))
             if runner.recorder is not None:
                 queued.append(len(runner.recorder._deque))
 
     mem_thread = threading.Thread(target=sample_memory, daemon=True)
     mem_thread.start()
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from bench_pacing import proc_cpu_s
 
     writer = runner.recorder._proc.pid if runner.recorder is not None else None
     writer_cpu0 = proc_cpu_s(writer) if writer is not None else 0.0
@@ -178,7 +181,8 @@ def main() -> None:
     per_min = int(60 * args.rate)
     print(f"{summary.samples} samples in {wall:.1f} s wall; {summary.pacer.late} late "
           f"(max {summary.pacer.max_lateness_s * 1e3:.2f} ms)")
-    print("minute  RSS(MB)  lateness median / p99 / max (ms)")
+    print("minute  RSS(MB)  lateness median / p99 / max (ms)  host CPU busy (% of a core, "
+          "all processes: the emulator's share is above)")
     # Memory: the array of lateness grows by 8 bytes per sample (array's over-allocation
     # aside); subtract what it holds at each reading.
     for m in range(max(1, len(lat) // per_min)):  # whole minutes (the last sample alone
@@ -187,8 +191,11 @@ def main() -> None:
         t_end = (m + 1) * 60.0
         rss = [r for t, r in memory if t <= t_end + 2.5]
         rss_mb = (rss[-1] - min(len(lat), (m + 1) * per_min) * 8) / 1e6 if rss else float("nan")
+        span = [(t, b) for t, b in busy if t_end - 60.0 - 2.5 <= t <= t_end + 2.5]
+        host = (100.0 * (span[-1][1] - span[0][1]) / (span[-1][0] - span[0][0])
+                if len(span) > 1 else float("nan"))
         print(f"{m + 1:6d}  {rss_mb:7.1f}  {np.median(seg):.3f} / {np.percentile(seg, 99):.3f}"
-              f" / {seg.max():.2f}")
+              f" / {seg.max():.2f}  {host:5.0f}")
     if memory:
         adj = [(t, r - min(len(lat), int(t * args.rate)) * 8) for t, r in memory]
         after_first = [r for t, r in adj if t >= 60.0] or [adj[-1][1]]
