@@ -35,7 +35,13 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from telemetry.scheduler import WAKEUP_SLICE_NS, request_slice_ns, set_timer_slack_ns
+from telemetry.scheduler import (
+    WAKEUP_SLICE_NS,
+    request_slice_ns,
+    restore_policy,
+    set_realtime,
+    set_timer_slack_ns,
+)
 
 MARGIN_QUANTILE = 0.75  # of the sleep overshoot the margin tracks
 MARGIN_STEP_S = 4e-6  # up by this on an overshoot past the margin, down by 1/3 of it else
@@ -86,6 +92,8 @@ class Pacer:
     deadline (default: a quarter of a sample period, at least 0.2 ms).
     spin_s: a fixed busy-wait margin (s) before each deadline; None (default): the
     margin is measured and tracked (see the module docstring).
+    realtime_priority: run the waiting thread at SCHED_FIFO at this priority from
+    `start()` to `stop()` (telemetry.scheduler.set_realtime: raises OSError if refused).
     clock/sleep are injectable so tests can drive a fake clock.
     """
 
@@ -98,6 +106,7 @@ class Pacer:
         late_threshold_s: float | None = None,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
+        realtime_priority: int | None = None,
     ) -> None:
         if not (math.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f"rate_hz must be positive, got {rate_hz}")
@@ -125,6 +134,8 @@ class Pacer:
         self.overshoots = 0  # sleeps that woke past the deadline itself
         self._slack_before: int | None = None
         self._slice_before: int | None = None  # the thread's slice (ns) before start()
+        self.realtime_priority = realtime_priority
+        self._policy_before: tuple[int, int] | None = None  # before SCHED_FIFO
         self.input_ready = False  # a watched descriptor was readable (see wait)
 
     def start(self, t0: float | None = None) -> float:
@@ -136,7 +147,9 @@ class Pacer:
         its margin with a few sleeps."""
         if self.speed is not None and self._clock is time.monotonic:
             self._slack_before = set_timer_slack_ns(1)
-            if self._slice_before is None:
+            if self.realtime_priority is not None and self._policy_before is None:
+                self._policy_before = set_realtime(self.realtime_priority)
+            elif self._slice_before is None:  # (a SCHED_FIFO thread has no slice)
                 self._slice_before = request_slice_ns(WAKEUP_SLICE_NS)
             if self.adaptive:
                 self.margin_s = self.calibrate()
@@ -154,13 +167,16 @@ class Pacer:
         return min(self.margin_cap_s, max(MARGIN_FLOOR_S, over[-2]))
 
     def stop(self) -> None:
-        """Put the thread's timer slack and slice back (after the run)."""
+        """Put the thread's timer slack, slice and policy back (after the run)."""
         if self._slack_before is not None:
             set_timer_slack_ns(self._slack_before)
             self._slack_before = None
         if self._slice_before is not None:
             request_slice_ns(self._slice_before)
             self._slice_before = None
+        if self._policy_before is not None:
+            restore_policy(self._policy_before)
+            self._policy_before = None
 
     def deadline(self, k: int) -> float:
         """Monotonic-clock time (s) at which sample k is due: t0 + k / (rate * speed)."""

@@ -57,6 +57,9 @@ class RunConfig:
     status: str = "auto"  # "auto" (tty line or periodic lines), "lines", "off"
     record_lateness: bool = False
     prefetch: bool = True  # compute the next chunk in phases in the loop's slack
+    # SCHED_FIFO priority (1-99) of the loop's thread during a paced run; None: the
+    # default policy (with its short slice: telemetry.scheduler).
+    realtime_priority: int | None = None
     faults: tuple[FaultAssignment, ...] = ()  # link faults (--faults); replace the next
     # The scenario file's link faults (its `link_faults` key: `RunConfig.from_scenario_file`
     # or telemetry.fault_spec.scenario_link_faults), used when `faults` is empty.
@@ -139,6 +142,26 @@ def describe(summary: RunSummary) -> list[str]:
 
 
 
+def check_realtime(config: RunConfig) -> None:
+    """`realtime_priority`: 1-99, for a paced run only (a loop that never sleeps at
+    SCHED_FIFO would take its CPU from everything else), and one the OS grants (tried in
+    a thread of its own). Raises RunConfigError naming the field."""
+    prio = config.realtime_priority
+    if prio is None:
+        return
+    if not 1 <= prio <= 99:
+        raise RunConfigError("realtime_priority", f"expected 1..99, got {prio}")
+    if config.speed is None:
+        raise RunConfigError("realtime_priority",
+                             "a real-time priority is for a paced run, not as fast as "
+                             "possible (speed max): that loop never sleeps")
+    from telemetry.scheduler import realtime_refusal
+
+    why = realtime_refusal(prio)
+    if why is not None:
+        raise RunConfigError("realtime_priority", why)
+
+
 def recording_metadata(config: RunConfig, vehicle_model, links) -> dict[str, dict[str, str]]:
     """The MCAP metadata records of a run: scenario, vehicle, faults, sensors, software,
     run (telemetry.mcap_recorder writes them after the header)."""
@@ -165,5 +188,7 @@ def recording_metadata(config: RunConfig, vehicle_model, links) -> dict[str, dic
                 "speed": "max" if c.speed is None else repr(c.speed),
                 "mavlink": " ".join(c.mavlink), "mavlink_version": str(c.mavlink_version),
                 "udp": c.udp or "", "hil": str(c.hil), "sysid": str(c.sysid),
-                "started_utc": datetime.now(UTC).isoformat(timespec="seconds")},
+                "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+                **({} if c.realtime_priority is None
+                   else {"realtime_priority": str(c.realtime_priority)})},
     }

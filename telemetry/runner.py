@@ -36,7 +36,13 @@ from telemetry.faults import (
 )
 from telemetry.links import open_link, parse_endpoint
 from telemetry.pacing import Pacer
-from telemetry.run_config import RunConfig, RunConfigError, RunSummary, recording_metadata
+from telemetry.run_config import (
+    RunConfig,
+    RunConfigError,
+    RunSummary,
+    check_realtime,
+    recording_metadata,
+)
 from telemetry.run_status import (
     end_notes,
     flight_event_text,
@@ -91,6 +97,7 @@ class Runner:
             raise RunConfigError("signing_key", "signing needs MAVLink 2, not MAVLink 1")
         if not 1 <= config.sysid <= 255:
             raise RunConfigError("sysid", f"expected 1..255, got {config.sysid}")
+        check_realtime(config)
         endpoints = []
         for url in config.mavlink:
             try:
@@ -171,7 +178,8 @@ class Runner:
                 self.stepper.close()
             raise
         self._tty = config.status == "auto" and self.status_stream.isatty()
-        self.pacer = Pacer(sc.rate_hz, config.speed)
+        self.pacer = Pacer(sc.rate_hz, config.speed,
+                           realtime_priority=config.realtime_priority)
 
     def _build_model(self) -> None:
         """The vehicle model, the integrator and the instruments (imports scipy)."""
@@ -371,6 +379,8 @@ class Runner:
         c, sc = self.config, self.config.scenario
         speed = "as fast as possible" if c.speed is None else (
             "real time" if c.speed == 1 else f"{c.speed:g}x real time")
+        if c.realtime_priority is not None:
+            speed += f" (SCHED_FIFO {c.realtime_priority})"
         where = ", ".join(c.mavlink) or "no MAVLink"
         if c.udp:
             where += f", plain UDP {c.udp} ({c.udp_format})"

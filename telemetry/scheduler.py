@@ -35,9 +35,12 @@ from collections.abc import Callable
 __all__ = [
     "WAKEUP_SLICE_NS",
     "Yielder",
+    "realtime_refusal",
     "request_slice_ns",
+    "restore_policy",
     "run_in_background",
     "sched_slice_ns",
+    "set_realtime",
     "set_timer_slack_ns",
 ]
 
@@ -138,6 +141,51 @@ def run_in_background(nice: int = 0) -> None:
     if nice:
         with contextlib.suppress(OSError):
             os.nice(nice)
+
+
+def set_realtime(priority: int) -> tuple[int, int]:
+    """SCHED_FIFO at `priority` (1-99) for the calling thread, with SCHED_RESET_ON_FORK
+    (the threads and processes it starts get the default policy, not this one). Return
+    the (policy, priority) it had, for `restore_policy`. Raises OSError where the OS
+    refuses (no CAP_SYS_NICE and an rtprio limit below `priority`; not Linux)."""
+    if not hasattr(os, "SCHED_FIFO"):
+        raise OSError("SCHED_FIFO is not available on this OS")
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    os.sched_setscheduler(0, os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0),
+                          os.sched_param(priority))
+    return before
+
+
+def restore_policy(before: tuple[int, int]) -> None:
+    """Put back a thread's policy and priority (`set_realtime`'s answer): going down from
+    SCHED_FIFO needs no privilege."""
+    with contextlib.suppress(OSError):
+        os.sched_setscheduler(0, before[0], os.sched_param(before[1]))
+
+
+def realtime_refusal(priority: int) -> str | None:
+    """Why SCHED_FIFO at `priority` would be refused here (one line), or None if it
+    would be taken: tried in a short-lived thread of its own, so that no thread of the
+    caller changes."""
+    import threading
+
+    answer: list[str | None] = []
+
+    def probe() -> None:
+        try:
+            set_realtime(priority)
+            answer.append(None)
+        except OSError as exc:
+            answer.append(exc.strerror or str(exc))
+
+    t = threading.Thread(target=probe, name="sched-probe")
+    t.start()
+    t.join()
+    if answer and answer[0] is not None:
+        return (f"the OS refused SCHED_FIFO priority {priority} ({answer[0]}): it needs "
+                f"CAP_SYS_NICE (root) or a real-time priority limit of at least {priority} "
+                "(`ulimit -r`, limits.conf rtprio)")
+    return None
 
 
 class Yielder:

@@ -129,6 +129,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sensor-faults", metavar="SPEC", default="",
                    help="sensor faults, e.g. 'gyro.z:stuck=0.1@2-4;accel:saturate=50@0-' "
                    "(docs/faults-sensors.md); added to the scenario's sensor_faults")
+    p.add_argument("--realtime-priority", type=int, metavar="N",
+                   help="run the real-time loop's thread at SCHED_FIFO priority N (1-99; "
+                   "Linux, needs root or `ulimit -r` >= N): its deadlines then come before "
+                   "every ordinary process on the machine")
     # Live viewing (telemetry/foxglove_live.py, telemetry/rerun_live.py)
     live = p.add_argument_group("live viewing")
     live.add_argument("--foxglove", nargs="?", const="", default=None, metavar="HOST:PORT",
@@ -194,6 +198,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         sensor_faults=args.sensor_faults,
         scenario_origin=str(args.scenario),
         foxglove=args.foxglove, rerun=args.rerun, rerun_connect=args.rerun_connect,
+        realtime_priority=args.realtime_priority,
     )
 
 
@@ -203,7 +208,8 @@ FLAGS = {"speed": "--speed",
          "udp": "--udp", "udp_format": "--udp-format", "mavlink_version": "--mavlink-version",
          "signing_key": "--signing-key", "sysid": "--sysid", "mavlink": "--mavlink",
          "stream_rates": "--stream", "mcap": "--mcap", "faults": "--faults",
-         "foxglove": "--foxglove", "rerun": "--rerun", "rerun_connect": "--rerun-connect"}
+         "foxglove": "--foxglove", "rerun": "--rerun", "rerun_connect": "--rerun-connect",
+         "realtime_priority": "--realtime-priority"}
 
 
 def run(args: argparse.Namespace) -> int:
