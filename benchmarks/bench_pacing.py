@@ -125,13 +125,14 @@ def _streams(rate_hz: float, imu_only: bool) -> tuple[tuple[str, float], ...]:
 
 
 def paced(duration_s: float, rate_hz: float, *, mcap: bool = True, imu_only: bool = False,
-          rigid: bool = False, prefetch: bool = True, short_slice: bool = True) -> dict:
+          rigid: bool = False, prefetch: bool = True, short_slice: bool = True,
+          sensors: str | None = None) -> dict:
     if not short_slice:  # the baseline: the loop's thread keeps the default EEVDF slice
         from unittest import mock
 
         with mock.patch("telemetry.pacing.request_slice_ns", lambda ns: None):
             return paced(duration_s, rate_hz, mcap=mcap, imu_only=imu_only, rigid=rigid,
-                         prefetch=prefetch)
+                         prefetch=prefetch, sensors=sensors)
     sink = _sink()
     with tempfile.TemporaryDirectory() as tmp:
         cfg = RunConfig(
@@ -139,7 +140,7 @@ def paced(duration_s: float, rate_hz: float, *, mcap: bool = True, imu_only: boo
             mavlink=(f"udpout:127.0.0.1:{sink.getsockname()[1]}",),
             stream_rates=_streams(rate_hz, imu_only),
             mcap=str(Path(tmp) / "bench.mcap") if mcap else None,
-            status="off", record_lateness=True, prefetch=prefetch,
+            status="off", record_lateness=True, prefetch=prefetch, sensors=sensors,
         )
         runner = Runner(cfg)
         # The writer's start-up (Python, mcap, the schemas) is over before the run starts:
@@ -295,13 +296,14 @@ def table(results: dict[str, list[dict]]) -> str:
 
 def run_case(name: str, a, rate_hz: float, imu_only: bool, values_cache: dict) -> dict:
     if name == "paced":
-        return paced(a.duration, rate_hz, mcap=not a.no_mcap, imu_only=imu_only, rigid=a.rigid)
+        return paced(a.duration, rate_hz, mcap=not a.no_mcap, imu_only=imu_only, rigid=a.rigid,
+                     sensors=a.sensors)
     if name == "no-prefetch":
         return paced(a.duration, rate_hz, mcap=not a.no_mcap, imu_only=imu_only, rigid=a.rigid,
-                     prefetch=False)
+                     prefetch=False, sensors=a.sensors)
     if name == "paced-default-slice":
         return paced(a.duration, rate_hz, mcap=not a.no_mcap, imu_only=imu_only, rigid=a.rigid,
-                     short_slice=False)
+                     short_slice=False, sensors=a.sensors)
     if name == "naive":
         return naive(a.duration, rate_hz, imu_only=imu_only, rigid=a.rigid)
     key = (rate_hz, a.duration)
@@ -359,6 +361,8 @@ def main(argv: list[str] | None = None) -> int:
                          "(a busy bench: a ground station, a flight-computer double)")
     ap.add_argument("--no-mcap", action="store_true", help="paced runs without recording")
     ap.add_argument("--rigid", action="store_true", help="rigid model (no elastic modes)")
+    ap.add_argument("--sensors", metavar="PRESET",
+                    help="paced runs with this sensor preset (default: ideal sensors)")
     ap.add_argument("--find-max", action="store_true", help="the highest rate held")
     ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     a = ap.parse_args(argv)
