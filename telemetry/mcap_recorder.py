@@ -71,9 +71,11 @@ SEND_SLICE = 16
 # 50 us of pickling, in the slack after a sample).
 PUMP_ITEMS = 32
 _LENGTH = struct.Struct("!i")
-# The writer's niceness (with SCHED_BATCH): below the loop, so that a deadline's wake-up
-# is not kept waiting behind a chunk's compression; not so low that a busy host starves
-# it (at 4 kHz it needs a fifth of a core; its queue holds 20 s at 1 kHz).
+# The writer's niceness (with SCHED_BATCH): below the loop, so that where the two share a
+# CPU the loop gets the larger share (a deadline's wake-up waiting behind the writer is
+# bounded by WRITER_BURST_S and the loop's short slice, not by this); not so low that a
+# busy host starves it (at 4 kHz it needs a fifth of a core; its queue holds 20 s at
+# 1 kHz).
 WRITER_NICE = 5
 # The writer's longest stretch of work between two yields of the CPU (s). A SCHED_BATCH
 # task that runs keeps its CPU against a waking task for the rest of its slice (1.4 ms

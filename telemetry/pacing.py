@@ -22,7 +22,7 @@ every sample and still misses the stalls that make the p99, while a wake-up past
 The loop's thread also asks the scheduler for a short slice (0.1 ms, Linux 6.12+:
 telemetry.scheduler): without it, a wake-up on a CPU where another task runs (the MCAP
 writer compressing a chunk, anything else on the bench) waited for the rest of that
-task's 1.5-3 ms slice.
+task's slice (1.4 ms on the project's 2-core VM, up to 3 ms on more cores).
 
 `speed=None` is "as fast as possible" (`--speed max`): no sleeping at all, lateness 0.
 """
