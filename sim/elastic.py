@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.errors import InputError
-from sim.moments import Coefficients
+from sim.moments import Coefficients, RollDirections, roll_directions
 from sim.scenario import Scenario
 from sim.structure import Modes
 from sim.vehicle import Vehicle
@@ -158,12 +158,14 @@ class ModalCoupling:
             b[:, ry] += (force * np.sin(a))[:, None] * self.payload.shape
             b[:, rz] += (-force * np.cos(a))[:, None] * self.payload.shape
 
-    def affine_parts(self, c: Coefficients,
-                     layout: Layout) -> tuple[Array, list[tuple[Array, Array]]]:
+    def affine_parts(self, c: Coefficients, layout: Layout,
+                     directions: RollDirections | None = None,
+                     ) -> tuple[Array, list[tuple[Array, Array]]]:
         """What `contribute` adds, as a constant (d+1, d+1) matrix and (values (n,),
         matrix (d+1, d+1)) pairs: the scalar functions of time (thrust, normal force per
         rad, the payload's centrifugal force) times constant matrices. The same entries
-        as `contribute` up to rounding (`sim.model.AffineMatrices`)."""
+        as `contribute` up to rounding (`sim.model.AffineMatrices`). `directions`: the
+        caller's `RollDirections` of `c`, shared with the bent payload's moment."""
         m, d = self.per_plane, layout.dim
         y0, r0 = layout.modal.start, layout.modal_rate.start
         qy, qz = slice(y0, y0 + m), slice(y0 + m, y0 + 2 * m)
@@ -197,11 +199,11 @@ class ModalCoupling:
                                                by_normal)]
         if self.mass_offset_kg_m:
             force = self.mass_offset_kg_m * c.roll_rate_rad_s**2
-            a = c.roll_angle_rad + self.mass_offset_angle_rad
-            for sign, trig, rows in ((1.0, np.sin, ry), (-1.0, np.cos, rz)):
+            cos_a, sin_a = roll_directions(c, directions, self.mass_offset_angle_rad)
+            for sign, trig, rows in ((1.0, sin_a, ry), (-1.0, cos_a, rz)):
                 basis = np.zeros((d + 1, d + 1))
                 basis[rows, d] = sign * self.payload.shape
-                functions.append((force * trig(a), basis))
+                functions.append((force * trig, basis))
         return constant, functions
 
     def station_motion(self, x: Array, xdot: Array, layout: Layout) -> dict[str, Array]:

@@ -29,6 +29,7 @@ from sim.moments import (
     Coefficients,
     FixedMoment,
     MomentTerm,
+    RollDirections,
     ThrustMisalignmentMoment,
     VibratoryMoment,
 )
@@ -181,9 +182,11 @@ class AttitudeModel:
         (the real-time chunk computes them in a phase of their own)."""
         return self._assemble(self.coefficients(t_s) if coefficients is None else coefficients)
 
-    def _rigid_scalars(self, c: Coefficients) -> tuple[Array, Array, Array, Array, Array]:
+    def _rigid_scalars(self, c: Coefficients, directions: RollDirections | None = None,
+                       ) -> tuple[Array, Array, Array, Array, Array]:
         """Pitch and yaw stiffness (N m/rad), moments M2, M3 (N m) and the gyroscopic
-        Ixx p (kg m^2/s) on the times of `c`: what the rigid rows are made of."""
+        Ixx p (kg m^2/s) on the times of `c`: what the rigid rows are made of.
+        `directions`: a `RollDirections` of `c` shared with the elastic coupling."""
         n = c.t_s.size
         k2 = -c.stiffness_n_m_rad
         k3 = -c.stiffness_n_m_rad
@@ -194,7 +197,7 @@ class AttitudeModel:
             if extra is not None:
                 k2 = k2 + extra[0]
                 k3 = k3 + extra[1]
-            mm2, mm3 = term.moment(c)
+            mm2, mm3 = term.moment(c) if directions is None else term.moment(c, directions)
             m2 = m2 + mm2
             m3 = m3 + mm3
         return k2, k3, m2, m3, self.vehicle.ixx_kg_m2 * c.roll_rate_rad_s
@@ -229,33 +232,49 @@ class AttitudeModel:
         lay, v = self.layout, self.vehicle
         d = lay.dim
         constant = np.zeros((d + 1, d + 1))
-        functions: list[tuple[Array, Array]] = []
         i2, i3, w2, w3 = lay.pitch, lay.yaw, lay.pitch_rate, lay.yaw_rate
-        k2, k3, m2, m3, gyro = self._rigid_scalars(c)
+        directions = RollDirections(c)  # the trigonometry once for the moments and modes
+        k2, k3, m2, m3, gyro = self._rigid_scalars(c, directions)
         constant[i2, w2] = 1.0
         constant[i3, w3] = 1.0
-        # One entry each, with the values _assemble writes there (so the same numbers).
-        for (row, col), value in (
-                ((w2, i2), k2 / v.iyy_kg_m2), ((w2, w2), -c.damping_n_m_s_rad / v.iyy_kg_m2),
-                ((w2, w3), -gyro / v.iyy_kg_m2), ((w3, i3), k3 / v.izz_kg_m2),
-                ((w3, w3), -c.damping_n_m_s_rad / v.izz_kg_m2), ((w3, w2), gyro / v.izz_kg_m2),
-                ((w2, d), m2 / v.iyy_kg_m2), ((w3, d), m3 / v.izz_kg_m2)):
-            unit = np.zeros((d + 1, d + 1))
-            unit[row, col] = 1.0
-            functions.append((np.broadcast_to(value, c.t_s.shape), unit))
+        # One entry each, with the values _assemble writes there (so the same numbers):
+        # (entry, numerator, negated, denominator).
+        rigid = (((w2, i2), k2, False, v.iyy_kg_m2),
+                 ((w2, w2), c.damping_n_m_s_rad, True, v.iyy_kg_m2),
+                 ((w2, w3), gyro, True, v.iyy_kg_m2), ((w3, i3), k3, False, v.izz_kg_m2),
+                 ((w3, w3), c.damping_n_m_s_rad, True, v.izz_kg_m2),
+                 ((w3, w2), gyro, False, v.izz_kg_m2), ((w2, d), m2, False, v.iyy_kg_m2),
+                 ((w3, d), m3, False, v.izz_kg_m2))
+        elastic_functions: list[tuple[Array, Array]] = []
         if self.elastic is not None:
             parts = getattr(self.elastic, "affine_parts", None)
             if parts is None:
                 return None
-            elastic_constant, elastic_functions = parts(c, lay)
+            elastic_constant, elastic_functions = parts(c, lay, directions)
             constant += elastic_constant
-            functions.extend(elastic_functions)
-        kept = [(f, B) for f, B in functions if f.any()]  # terms absent here
-        if not kept:
-            return AffineMatrices(constant, np.zeros((0, d + 1, d + 1)),
-                                  np.zeros((0, c.t_s.size)))
-        return AffineMatrices(constant, np.stack([B for _, B in kept]),
-                              np.stack([np.asarray(f, dtype=float) for f, _ in kept]))
+        # The functions straight into the rows of one array (no temporaries to stack:
+        # the structured route's arrays are tens of thousands of times long).
+        values = np.empty((len(rigid) + len(elastic_functions), c.t_s.size))
+        basis = np.zeros((values.shape[0], d + 1, d + 1))
+        for k, ((row, col), numerator, negated, denominator) in enumerate(rigid):
+            out = values[k]
+            if negated:  # -x / I as _assemble has it: the negation first
+                np.negative(numerator, out=out)
+                np.divide(out, denominator, out=out)
+            else:
+                np.divide(numerator, denominator, out=out)
+            basis[k, row, col] = 1.0
+        for k, (f, B) in enumerate(elastic_functions, start=len(rigid)):
+            values[k] = f
+            basis[k] = B
+        kept = np.flatnonzero(np.any(values, axis=1))  # terms absent here: dropped
+        if kept.size < values.shape[0]:
+            for j, k in enumerate(kept):  # moved up in place: the rows stay contiguous
+                if j != k:
+                    values[j] = values[k]
+                    basis[j] = basis[k]
+            values, basis = values[: kept.size], basis[: kept.size]
+        return AffineMatrices(constant, basis, values)
 
     def derivative(self, t_s: float, x: ArrayLike) -> Array:
         """x' at one time: the right-hand side for general-purpose ODE solvers."""

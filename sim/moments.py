@@ -10,6 +10,7 @@ it as M (cos(phi + theta), sin(phi + theta)), i.e. it rotates at the roll rate.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
@@ -40,15 +41,48 @@ class Coefficients:
     dynamic_pressure_ratio: Array
 
 
+class RollDirections:
+    """cos and sin of the roll angle plus a body angle on the times of one `Coefficients`,
+    each body angle's once: the bent payload's moment (here) and its mass offset's
+    force (`sim.elastic`) turn with the body at the same angle, and on the structured
+    route's long time arrays the trigonometry is a large part of the model's
+    evaluation. One evaluation's helper (made and dropped with it), not a cache."""
+
+    def __init__(self, c: Coefficients) -> None:
+        self._roll_angle_rad = c.roll_angle_rad
+        self._done: dict[tuple[float, float], tuple[Array, Array]] = {}
+
+    def of(self, body_angle_rad: float) -> tuple[Array, Array]:
+        """(cos a, sin a), a = roll angle + body_angle_rad (rad), as each term computed
+        them (the same sum, the same functions: the same numbers)."""
+        # The sign with the value: x + 0.0 and x + (-0.0) differ for x = -0.0.
+        key = (body_angle_rad, math.copysign(1.0, body_angle_rad))
+        done = self._done.get(key)
+        if done is None:
+            a = self._roll_angle_rad + body_angle_rad
+            done = self._done[key] = (np.cos(a), np.sin(a))
+        return done
+
+
+def roll_directions(c: Coefficients, directions: RollDirections | None,
+                    body_angle_rad: float) -> tuple[Array, Array]:
+    """(cos a, sin a) of `RollDirections.of`, from `directions` when the caller shares
+    one, else computed here."""
+    return (RollDirections(c) if directions is None else directions).of(body_angle_rad)
+
+
 class MomentTerm(Protocol):
-    """A perturbing moment. `moment` gives (M2, M3) in N m on the times of `c`."""
+    """A perturbing moment. `moment` gives (M2, M3) in N m on the times of `c`;
+    `directions` (optional): the caller's `RollDirections` of `c`, shared with the
+    other terms of one evaluation."""
 
     @property
     def name(self) -> str:
         """What the moment is, for summaries (read-only: the terms are frozen)."""
         ...
 
-    def moment(self, c: Coefficients) -> tuple[Array, Array]: ...
+    def moment(self, c: Coefficients,
+               directions: RollDirections | None = None) -> tuple[Array, Array]: ...
 
     def stiffness(self, c: Coefficients) -> tuple[Array, Array] | None:
         """Extra (pitch, yaw) stiffness in N m/rad added to the angle terms, or None."""
@@ -66,9 +100,10 @@ class BodyFixedMoment:
     body_angle_rad: float = 0.0
     name: str = "bent_payload"
 
-    def moment(self, c: Coefficients) -> tuple[Array, Array]:
-        a = c.roll_angle_rad + self.body_angle_rad
-        return self.magnitude_n_m * np.cos(a), self.magnitude_n_m * np.sin(a)
+    def moment(self, c: Coefficients,
+               directions: RollDirections | None = None) -> tuple[Array, Array]:
+        cos_a, sin_a = roll_directions(c, directions, self.body_angle_rad)
+        return self.magnitude_n_m * cos_a, self.magnitude_n_m * sin_a
 
     def stiffness(self, c: Coefficients) -> None:
         return None
@@ -89,10 +124,11 @@ class CentrifugalMoment:
     body_angle_rad: float = 0.0
     name: str = "bent_payload"
 
-    def moment(self, c: Coefficients) -> tuple[Array, Array]:
+    def moment(self, c: Coefficients,
+               directions: RollDirections | None = None) -> tuple[Array, Array]:
         m = self.mass_moment_kg_m2 * c.roll_rate_rad_s**2
-        a = c.roll_angle_rad + self.body_angle_rad
-        return m * np.cos(a), m * np.sin(a)
+        cos_a, sin_a = roll_directions(c, directions, self.body_angle_rad)
+        return m * cos_a, m * sin_a
 
     def stiffness(self, c: Coefficients) -> None:
         return None
@@ -114,7 +150,8 @@ class FixedMoment:
     law: Literal["dynamic-pressure", "constant"] = "dynamic-pressure"
     name: str = "arbitrary"
 
-    def moment(self, c: Coefficients) -> tuple[Array, Array]:
+    def moment(self, c: Coefficients,
+               directions: RollDirections | None = None) -> tuple[Array, Array]:
         one = (c.dynamic_pressure_ratio if self.law == "dynamic-pressure"
                else np.ones_like(c.t_s))
         return (
@@ -162,7 +199,8 @@ class VibratoryMoment:
             f4, f5 = f4 * cp - f5 * sp, f4 * sp + f5 * cp
         return f4, f5
 
-    def moment(self, c: Coefficients) -> tuple[Array, Array]:
+    def moment(self, c: Coefficients,
+               directions: RollDirections | None = None) -> tuple[Array, Array]:
         if self.coupling == "as-printed":
             z = np.zeros_like(c.t_s)
             return z, z
@@ -189,10 +227,11 @@ class ThrustMisalignmentMoment:
     body_angle_rad: float = 0.0
     name: str = "thrust_misalignment"
 
-    def moment(self, c: Coefficients) -> tuple[Array, Array]:
+    def moment(self, c: Coefficients,
+               directions: RollDirections | None = None) -> tuple[Array, Array]:
         m = c.thrust_n * np.sin(self.misalignment_rad) * self.arm_m
-        a = c.roll_angle_rad + self.body_angle_rad
-        return m * np.cos(a), m * np.sin(a)
+        cos_a, sin_a = roll_directions(c, directions, self.body_angle_rad)
+        return m * cos_a, m * sin_a
 
     def stiffness(self, c: Coefficients) -> None:
         return None
