@@ -383,8 +383,8 @@ class _KernelForm:
         pat_m = self.Amm != 0
         self.pattern_mr = (pat_mr | ((pat_mr.astype(int) @ pat_rr.astype(int)) > 0)
                            | ((pat_m.astype(int) @ pat_mr.astype(int)) > 0))
-        self.coupling = (B[:, rigid[:, None], modal[None, :]].any(axis=(1, 2))
-                         | B[:, modal[:, None], modal[None, :]].any(axis=(1, 2)))
+        self.coupling = np.flatnonzero(B[:, rigid[:, None], modal[None, :]].any(axis=(1, 2))
+                                       | B[:, modal[:, None], modal[None, :]].any(axis=(1, 2)))
         self.never_triangular = bool(C[np.ix_(rigid, modal)].any())
 
 
@@ -430,10 +430,9 @@ def _kernel_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float
             forms[key] = _KernelForm(C, B, rigid, modal)
         form = forms[key]
         for a in range(0, steps, chunk_steps):
-            c = min(chunk_steps, steps - a)
-            _kernel_chunk(kernel, form, plan, aff.values[:, a : a + c],
-                          aff.values[:, steps + a : steps + a + c], h_s, z, rigid, modal,
-                          substeps, first + a, out)
+            _kernel_chunk(kernel, form, plan, aff.values, a, steps + a,
+                          min(chunk_steps, steps - a), h_s, z, rigid, modal, substeps,
+                          first + a, out)
         samples = slice(2 * steps, None)
         coefficient_parts.append(_coefficients_part(c_all, samples))
         xdot = np.empty((d, hi + 1 - lo))  # steps last, then transposed
@@ -450,32 +449,29 @@ def _kernel_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float
     return out, model.observe(t_s, out, coefficients=c_s, derivatives=xdot_all)
 
 
-def _kernel_chunk(kernel: ModuleType, form: _KernelForm, plan: _ModalPlan, F1v: Array,
-                  F2v: Array, h_s: float, z: Array, rigid: Index, modal: Index,
-                  substeps: int, first_step: int, out: Array) -> None:
-    """Advance z over one chunk of steps (the affine functions at their nodes, (K, c)
-    each), writing the samples it ends to `out`."""
-    K, c = F1v.shape
+def _kernel_chunk(kernel: ModuleType, form: _KernelForm, plan: _ModalPlan, F: Array,
+                  at1: int, at2: int, c: int, h_s: float, z: Array, rigid: Index,
+                  modal: Index, substeps: int, first_step: int, out: Array) -> None:
+    """Advance z over one chunk of c steps, writing the samples it ends to `out`. F (K, N):
+    the affine functions of the span, the chunk's step s's at its two Gauss nodes in
+    columns at1 + s and at2 + s (read in place: no copies of the chunk's columns)."""
     m, nm = z.size, modal.size
-    # Steps-last rows padded apart (`kernel.padded`): the functions at the two nodes.
-    F1, F2 = np.empty((2, K, kernel.padded(c)))
-    F1[:, :c], F2[:, :c] = F1v, F2v
     # Where the coupling functions vanish at both nodes the step is triangular.
-    triangular = ~(np.any(F1v[form.coupling] != 0, axis=0)
-                   | np.any(F2v[form.coupling] != 0, axis=0))
-    if form.never_triangular:
-        triangular[:] = False
-    full_at = (np.cumsum(~triangular) - 1).astype(np.int64)
+    triangular = np.empty(c, dtype=np.bool_)
+    full_at = np.empty(c, dtype=np.int64)
+    n_full = kernel.step_kinds(F, form.coupling, at1, at2, form.never_triangular,
+                               triangular, full_at)
     om_rr = np.empty((c, kernel.NR, kernel.NR))
     om_mr = np.empty((nm, kernel.NR, kernel.padded(c)))  # steps last
-    om_full = np.empty((int(full_at[-1]) + 1, m, m))
+    om_full = np.empty((n_full, m, m))
     max_rr, max_full = np.zeros((kernel.NR, kernel.NR)), np.zeros((m, m))
     rigid_degree = rigid_pieces = phi_terms = full_degree = full_pieces = 1
     e_ptr, e_idx = np.zeros(nm + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
     e_val, phi_val = np.zeros(0), np.zeros((1, 0))
-    if triangular.any():
+    if n_full < c:
         kernel.omegas_triangular(triangular, h_s, *form.rigid, *form.coupling_block,
-                                 form.Amm, form.pattern_mr, F1, F2, om_rr, om_mr, max_rr)
+                                 form.Amm, form.pattern_mr, F, at1, at2, om_rr, om_mr,
+                                 max_rr)
         norm = _balanced_norm(max_rr)
         rigid_degree, rigid_pieces = taylor_plan(norm)
         # The first term left out, phi_(p+2) Omega_mr Omega_rr^(p+1) z_r, is below
@@ -484,9 +480,9 @@ def _kernel_chunk(kernel: ModuleType, form: _KernelForm, plan: _ModalPlan, F1v: 
         if nm:
             Kmm = (form.Amm + form.Amm) * (0.5 * h_s)  # as magnus_omega forms the block
             e_ptr, e_idx, e_val, phi_val = plan.get(Kmm, phi_terms)
-    if om_full.shape[0]:
-        kernel.omegas_full(triangular, h_s, form.constant, *form.whole, form.pattern, F1, F2,
-                           om_full, full_at, max_full)
+    if n_full:
+        kernel.omegas_full(triangular, h_s, form.constant, *form.whole, form.pattern, F, at1,
+                           at2, om_full, full_at, max_full)
         full_degree, full_pieces = taylor_plan(_balanced_norm(max_full))
     kernel.chain(triangular, full_at, z, rigid, modal, om_rr, om_mr, form.pattern_mr, om_full,
                  rigid_degree, rigid_pieces, phi_terms, e_ptr, e_idx, e_val, phi_val,

@@ -51,11 +51,12 @@ def padded(n):
 
 
 @njit(cache=True)
-def omegas_full(triangular, h, Cff, ff_ptr, ff_a, ff_b, ff_v, pat, F1, F2, om_full, full_at,
-                max_full):
+def omegas_full(triangular, h, Cff, ff_ptr, ff_a, ff_b, ff_v, pat, F, at1, at2, om_full,
+                full_at, max_full):
     """The whole exponent of every step that is not triangular (om_full (n_full, m, m),
     full_at[s]: step s's row), transposed (the chain's products run along its rows).
-    F1, F2 (K, n): the affine functions at the steps' Gauss nodes; Cff, ff_* and pat:
+    F (K, N): the affine functions, step s's at its Gauss nodes in columns at1 + s and
+    at2 + s; Cff, ff_* and pat:
     the constant matrix, the basis as sparse lists and where the matrices can be nonzero.
     FULL_TILE steps at a time, the steps innermost, as omegas_triangular. max_full
     (m, m), zero on entry: the largest |entries| (what the series' degree follows from)."""
@@ -71,8 +72,8 @@ def omegas_full(triangular, h, Cff, ff_ptr, ff_a, ff_b, ff_v, pat, F1, F2, om_fu
         tri = triangular[t0:t0 + k]
         if tri.all():
             continue
-        _fill_tile(X1, Cff, ff_ptr, ff_a, ff_b, ff_v, pat, F1, t0, k)
-        _fill_tile(X2, Cff, ff_ptr, ff_a, ff_b, ff_v, pat, F2, t0, k)
+        _fill_tile(X1, Cff, ff_ptr, ff_a, ff_b, ff_v, pat, F, at1 + t0, k)
+        _fill_tile(X2, Cff, ff_ptr, ff_a, ff_b, ff_v, pat, F, at2 + t0, k)
         P[:, :, :k] = 0.0
         _matmul_tile(X2, X1, pat, pat, P, 1.0, k)
         _matmul_tile(X1, X2, pat, pat, P, -1.0, k)
@@ -87,6 +88,28 @@ def omegas_full(triangular, h, Cff, ff_ptr, ff_a, ff_b, ff_v, pat, F1, F2, om_fu
                         e += (X1[i, j, s] + X2[i, j, s]) * half
                     t[j, i] = e
                     max_full[i, j] = max(max_full[i, j], abs(e))
+
+
+@njit(cache=True)
+def step_kinds(F, rows, at1, at2, never, triangular, full_at):
+    """Which of a chunk's steps (triangular.size of them) are block lower triangular:
+    those where every coupling function (F's rows `rows`) is zero at both Gauss nodes
+    (columns at1 + s, at2 + s); none when `never`. full_at[s]: the row of step s's
+    whole exponent among the chunk's other steps (-1 before the first). Returns how
+    many steps are not triangular."""
+    n_full = 0
+    for s in range(triangular.size):
+        tri = not never
+        for r in rows:
+            if not tri:
+                break
+            if F[r, at1 + s] != 0.0 or F[r, at2 + s] != 0.0:  # NaN: not triangular
+                tri = False
+        triangular[s] = tri
+        if not tri:
+            n_full += 1
+        full_at[s] = n_full - 1
+    return n_full
 
 
 TILE = 128  # steps computed together by omegas_triangular (its arrays stay in cache)
@@ -134,11 +157,13 @@ def _matmul_tile(A, B, pat_a, pat_b, out, sign, k):
 
 @njit(cache=True)
 def omegas_triangular(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, Cmr, mr_ptr,
-                      mr_a, mr_b, mr_v, pat_mr, Amm, pat_om_mr, F1, F2, om_rr, om_mr, max_rr):
+                      mr_a, mr_b, mr_v, pat_mr, Amm, pat_om_mr, F, at1, at2, om_rr, om_mr,
+                      max_rr):
     """The exponent's blocks for every step, as if triangular (the others' are not used):
     om_rr (n, 5, 5), transposed, and om_mr (nm, 5, >= n), steps last. The blocks' constant
     matrices, bases (sparse lists) and structural patterns: rigid (Crr, rr_*, pat_rr)
-    and coupling (Cmr, mr_*, pat_mr); Amm the constant modal block; om_mr is written
+    and coupling (Cmr, mr_*, pat_mr); Amm the constant modal block; F (K, N) the affine
+    functions, step s's at its Gauss nodes in columns at1 + s and at2 + s; om_mr is written
     where pat_om_mr says it can be nonzero (what the chain reads). Computed TILE steps
     at a time with the steps innermost (vectorised). max_rr (5, 5), zero on entry: the
     largest |om_rr| over the triangular steps."""
@@ -156,8 +181,8 @@ def omegas_triangular(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, Cmr,
     comm = _COMM * h * h
     for t0 in range(0, n, TILE):
         k = min(TILE, n - t0)
-        _fill_tile(R1, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, F1, t0, k)
-        _fill_tile(R2, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, F2, t0, k)
+        _fill_tile(R1, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, F, at1 + t0, k)
+        _fill_tile(R2, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, F, at2 + t0, k)
         P[:, :, :k] = 0.0
         _matmul_tile(R2, R1, pat_rr, pat_rr, P, 1.0, k)
         _matmul_tile(R1, R2, pat_rr, pat_rr, P, -1.0, k)
@@ -186,8 +211,8 @@ def omegas_triangular(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, Cmr,
                     o[j, i] = P[i, j, s]
         if nm == 0:
             continue
-        _fill_tile(M1, Cmr, mr_ptr, mr_a, mr_b, mr_v, pat_mr, F1, t0, k)
-        _fill_tile(M2, Cmr, mr_ptr, mr_a, mr_b, mr_v, pat_mr, F2, t0, k)
+        _fill_tile(M1, Cmr, mr_ptr, mr_a, mr_b, mr_v, pat_mr, F, at1 + t0, k)
+        _fill_tile(M2, Cmr, mr_ptr, mr_a, mr_b, mr_v, pat_mr, F, at2 + t0, k)
         Q[:, :, :k] = 0.0
         _matmul_tile(M2, R1, pat_mr, pat_rr, Q, 1.0, k)
         _matmul_tile(M1, R2, pat_mr, pat_rr, Q, -1.0, k)
