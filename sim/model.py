@@ -157,7 +157,7 @@ class AttitudeModel:
         t = np.atleast_1d(np.asarray(t_s, dtype=float))
         v, s = self.vehicle, self.scenario
         jet = s.damping_scale * v.jet_damping_n_m_s_rad(t)
-        restoring = v.restoring_n_m_rad(t)  # once: the stiffness and q(t) / q(0)
+        restoring = v.restoring_n_m_rad(t)  # once: the stiffness, q(t) / q(0), the forces
         return Coefficients(
             t_s=t,
             stiffness_n_m_rad=s.restoring_scale * restoring,
@@ -167,6 +167,7 @@ class AttitudeModel:
             roll_angle_rad=s.roll_angle_rad + self.roll_rate.integral(t),
             thrust_n=v.thrust_n(t),
             dynamic_pressure_ratio=dynamic_pressure_ratio(v, t, restoring),
+            unscaled_restoring_n_m_rad=restoring,
         )
 
     def matrices(self, t_s: ArrayLike) -> tuple[Array, Array]:
@@ -331,7 +332,7 @@ class AttitudeModel:
         # jet-damping moment's force at the nozzle. Unscaled stiffness: the scales are
         # uncertainty on the moment coefficients, not on the force.
         # restoring_scale = 0 is the vacuum: no air, so no aerodynamic force either.
-        k0 = v.restoring_n_m_rad(t) * (0.0 if self.scenario.restoring_scale == 0 else 1.0)
+        k0 = c.unscaled_restoring_n_m_rad * (0.0 if self.scenario.restoring_scale == 0 else 1.0)
         normal = k0 / v.static_margin_m
         jet_force = c.jet_damping_n_m_s_rad / v.nozzle_arm_m
         q_area = k0 / (v.normal_force_slope_per_rad * v.static_margin_m)

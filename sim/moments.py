@@ -28,7 +28,9 @@ class Coefficients:
     jet_damping_n_m_s_rad: the jet part of f2 alone, roll_rate_rad_s: p = r1',
     roll_angle_rad: r1, thrust_n: tailoff thrust, dynamic_pressure_ratio: q(t) / q(0),
     read from the vehicle's (unscaled) restoring curve, whose shape is the dynamic
-    pressure's at the nearly constant coast Mach number (the f1 proxy).
+    pressure's at the nearly constant coast Mach number (the f1 proxy);
+    unscaled_restoring_n_m_rad: that curve itself (N m/rad, before the scenario's
+    restoring_scale), which the aerodynamic forces of the observation follow.
     """
 
     t_s: Array
@@ -39,6 +41,7 @@ class Coefficients:
     roll_angle_rad: Array
     thrust_n: Array
     dynamic_pressure_ratio: Array
+    unscaled_restoring_n_m_rad: Array
 
 
 class RollDirections:

@@ -437,7 +437,7 @@ def _kernel_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float
         coefficient_parts.append(_coefficients_part(c_all, samples))
         xdot = np.empty((d, hi + 1 - lo))  # steps last, then transposed
         kernel.derivatives(np.ascontiguousarray(out[lo : hi + 1].T), *form.derivatives,
-                           np.ascontiguousarray(aff.values[:, samples]), xdot)
+                           aff.values, 2 * steps, xdot)
         xdot_parts.append(xdot.T)
     if len(coefficient_parts) == 1:
         c_s, xdot_all = coefficient_parts[0], xdot_parts[0]

@@ -165,7 +165,8 @@ def omegas_triangular(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, Cmr,
     and coupling (Cmr, mr_*, pat_mr); Amm the constant modal block; F (K, N) the affine
     functions, step s's at its Gauss nodes in columns at1 + s and at2 + s; om_mr is written
     where pat_om_mr says it can be nonzero (what the chain reads). Computed TILE steps
-    at a time with the steps innermost (vectorised). max_rr (5, 5), zero on entry: the
+    at a time with the steps innermost (vectorised); tiles without a triangular step
+    (the burn) are skipped. max_rr (5, 5), zero on entry: the
     largest |om_rr| over the triangular steps."""
     nm = Amm.shape[0]
     n = triangular.size
@@ -181,12 +182,14 @@ def omegas_triangular(triangular, h, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, Cmr,
     comm = _COMM * h * h
     for t0 in range(0, n, TILE):
         k = min(TILE, n - t0)
+        tri = triangular[t0:t0 + k]
+        if not tri.any():  # a tile of the burn: nothing here is read
+            continue
         _fill_tile(R1, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, F, at1 + t0, k)
         _fill_tile(R2, Crr, rr_ptr, rr_a, rr_b, rr_v, pat_rr, F, at2 + t0, k)
         P[:, :, :k] = 0.0
         _matmul_tile(R2, R1, pat_rr, pat_rr, P, 1.0, k)
         _matmul_tile(R1, R2, pat_rr, pat_rr, P, -1.0, k)
-        tri = triangular[t0:t0 + k]
         for i in range(NR):
             for j in range(NR):
                 p, r1, r2 = P[i, j], R1[i, j], R2[i, j]
@@ -424,11 +427,11 @@ def _emit(z, step, substeps, out):
 
 
 @njit(cache=True)
-def derivatives(xT, c_ptr, c_cols, c_val, ptr, rows, cols, val, F, outT):
+def derivatives(xT, c_ptr, c_cols, c_val, ptr, rows, cols, val, F, at, outT):
     """outT = x' = A x + b, steps last: states xT (d, n), outT (d, n), from the affine
     form at their times: the constant matrix's rows i < d as CSR (c_ptr, c_cols, c_val;
-    column d is b's), F (K, n) the functions and the basis as sparse lists (rows < d,
-    cols <= d). The loops run over the samples (vectorised)."""
+    column d is b's), F (K, N) the functions (sample s's in column at + s) and the basis
+    as sparse lists (rows < d, cols <= d). The loops run over the samples (vectorised)."""
     d, n = xT.shape
     for i in range(d):
         o = outT[i]
@@ -444,7 +447,7 @@ def derivatives(xT, c_ptr, c_cols, c_val, ptr, rows, cols, val, F, outT):
                 for s in range(n):
                     o[s] += v
     for k in range(ptr.size - 1):
-        f = F[k]
+        f = F[k, at:at + n]
         for p in range(ptr[k], ptr[k + 1]):
             j, v = cols[p], val[p]
             o = outT[rows[p]]
