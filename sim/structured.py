@@ -189,8 +189,7 @@ def _phi_taylor(K: Array, count: int) -> tuple[Array, Array] | None:
     powers[0] = np.eye(K.shape[0])
     for i in range(1, terms + 1):
         np.matmul(powers[i - 1], K, out=powers[i])
-    coeff = np.array([[1.0 / math.factorial(i + j) for i in range(terms + 1)]
-                      for j in range(count + 1)])
+    coeff = np.array([_INVERSE_FACTORIALS[j : j + terms + 1] for j in range(count + 1)])
     sums = np.tensordot(coeff, powers, axes=1)  # (count + 1, k, k): E, phi_1, ...
     return sums[0].copy(), sums[1:].copy()
 
@@ -249,6 +248,11 @@ class _PhiCache:
         self._values: dict[int, tuple[Array, Array]] = {}
 
     def get(self, K: Array, count: int) -> tuple[Array, Array]:
+        E, phi = self.held(K, count)
+        return E, phi[:count]
+
+    def held(self, K: Array, count: int) -> tuple[Array, Array]:
+        """`get`'s e^K and every phi-function held for it (at least `count` of them)."""
         key = K.tobytes()
         if key != self._K:
             self._K, self._values = key, {}
@@ -259,8 +263,7 @@ class _PhiCache:
         if not have:
             self._values[count + 2] = phi_functions(K, count + 2)
             have = [count + 2]
-        E, phi = self._values[min(have)]
-        return E, phi[:count]
+        return self._values[min(have)]
 
 
 def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
@@ -305,13 +308,24 @@ def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
     return out
 
 
+# 1/n! for the phi-functions' Taylor coefficients (a tuple: constant).
+_INVERSE_FACTORIALS = tuple(1.0 / math.factorial(n) for n in range(80))
+
 Sparse = tuple[Index, Index, Index, Array]  # CSR-like lists of `sim.structured_kernel`
+
+
+def _block(M: Array, rows: Index, cols: Index) -> Array:
+    """M[..., rows, cols] as a block (a view where both are contiguous runs)."""
+    r, c = _span(rows), _span(cols)
+    if isinstance(r, slice) and isinstance(c, slice):
+        return M[..., r, c]
+    return M[..., rows[:, None], cols[None, :]]
 
 
 def _sparse_blocks(basis: Array, rows: Index, cols: Index) -> Sparse:
     """The basis matrices restricted to rows x cols as one list of nonzeros: pointers
     (K+1,) into block-row, block-column and value arrays."""
-    block = basis[:, rows[:, None], cols[None, :]]
+    block = _block(basis, rows, cols)
     k, a, b = np.nonzero(block)
     ptr = np.searchsorted(k, np.arange(basis.shape[0] + 1)).astype(np.int64)
     return ptr, a.astype(np.int64), b.astype(np.int64), block[k, a, b]
@@ -319,8 +333,7 @@ def _sparse_blocks(basis: Array, rows: Index, cols: Index) -> Sparse:
 
 def _pattern(C: Array, basis: Array, rows: Index, cols: Index) -> NDArray[np.bool_]:
     """Where the block rows x cols of constant + sum_k f_k basis_k can be nonzero."""
-    block = np.ix_(rows, cols)
-    return (C[block] != 0) | np.any(basis[:, rows[:, None], cols[None, :]] != 0, axis=0)
+    return (_block(C, rows, cols) != 0) | np.any(_block(basis, rows, cols) != 0, axis=0)
 
 
 def _csr(pattern: Array) -> tuple[Index, Index]:
@@ -340,21 +353,25 @@ def _balanced_norm(M: Array) -> float:
 
 class _ModalPlan:
     """e^K and the phi-functions of the modal exponent K on one sparse pattern, for the
-    kernel (one K per run: the structure's), cached by K and the number of terms."""
+    kernel (one K per run: the structure's), cached by K and the terms held for it."""
 
     def __init__(self) -> None:
         self._phis = _PhiCache()
         self._values: dict[tuple[bytes, int], tuple[Index, Index, Array, Array]] = {}
 
     def get(self, K: Array, count: int) -> tuple[Index, Index, Array, Array]:
-        key = (K.tobytes(), count)
+        # The pattern and values once per array of phi-functions the cache holds, the
+        # first `count` rows handed out. Entries of the other rows' pattern where these
+        # are zero add exact zeros in the chain: the same sums.
+        E, whole = self._phis.held(K, count)
+        key = (K.tobytes(), whole.shape[0])  # the held array, by its number of terms
         if key not in self._values:
-            E, phi = self._phis.get(K, count)
-            ptr, idx = _csr((E != 0) | np.any(phi != 0, axis=0))
+            ptr, idx = _csr((E != 0) | np.any(whole != 0, axis=0))
             rows = np.repeat(np.arange(E.shape[0]), np.diff(ptr))
             self._values[key] = (ptr, idx, E[rows, idx].copy(),
-                                 np.ascontiguousarray(phi[:, rows, idx]))
-        return self._values[key]
+                                 np.ascontiguousarray(whole[:, rows, idx]))
+        ptr, idx, e_val, phi_val = self._values[key]
+        return ptr, idx, e_val, phi_val[:count]
 
 
 class _KernelForm:
@@ -365,9 +382,9 @@ class _KernelForm:
 
     def __init__(self, C: Array, B: Array, rigid: Index, modal: Index) -> None:
         every = np.arange(C.shape[0])
-        self.rigid = (C[np.ix_(rigid, rigid)], *_sparse_blocks(B, rigid, rigid),
+        self.rigid = (_block(C, rigid, rigid), *_sparse_blocks(B, rigid, rigid),
                       _pattern(C, B, rigid, rigid))
-        self.coupling_block = (C[np.ix_(modal, rigid)], *_sparse_blocks(B, modal, rigid),
+        self.coupling_block = (_block(C, modal, rigid), *_sparse_blocks(B, modal, rigid),
                                _pattern(C, B, modal, rigid))
         self.constant = C
         self.whole = _sparse_blocks(B, every, every)
@@ -376,16 +393,16 @@ class _KernelForm:
         c_ptr, c_cols = _csr(C[:d] != 0)
         self.derivatives = (c_ptr, c_cols, C[:d][C[:d] != 0],
                             *_sparse_blocks(B, every[:d], every))
-        self.Amm = np.ascontiguousarray(C[np.ix_(modal, modal)])
+        self.Amm = np.ascontiguousarray(_block(C, modal, modal))
         # Where Omega_mr = h/2 (M1 + M2) + c h^2 (M2 R1 - M1 R2 + Amm (M1 - M2)) can be
         # nonzero, from the blocks' patterns (each plane's modes see that plane's states).
         pat_rr, pat_mr = self.rigid[-1], self.coupling_block[-1]
         pat_m = self.Amm != 0
         self.pattern_mr = (pat_mr | ((pat_mr.astype(int) @ pat_rr.astype(int)) > 0)
                            | ((pat_m.astype(int) @ pat_mr.astype(int)) > 0))
-        self.coupling = np.flatnonzero(B[:, rigid[:, None], modal[None, :]].any(axis=(1, 2))
-                                       | B[:, modal[:, None], modal[None, :]].any(axis=(1, 2)))
-        self.never_triangular = bool(C[np.ix_(rigid, modal)].any())
+        self.coupling = np.flatnonzero(_block(B, rigid, modal).any(axis=(1, 2))
+                                       | _block(B, modal, modal).any(axis=(1, 2)))
+        self.never_triangular = bool(_block(C, rigid, modal).any())
 
 
 def _coefficients_part(c: Coefficients, part: slice) -> Coefficients:
