@@ -281,7 +281,6 @@ def _rigid_run(z, rig, om_rr, start, stop, rigid_degree, rigid_pieces, U, ZR, te
     U[n, :, s] = om_rr[s]^n z_r at its start (n < U.shape[0])."""
     n_u = U.shape[0]
     zr = np.empty(NR)
-    u = np.empty((n_u, NR))  # the recursion in cache; U is written once per step
     for i in range(NR):
         zr[i] = z[rig[i]]
     # Indices from 0 (start sliced off): numba then knows them non-negative and drops
@@ -289,29 +288,51 @@ def _rigid_run(z, rig, om_rr, start, stop, rigid_degree, rigid_pieces, U, ZR, te
     Us, Zs, Os = U[:, :, start:stop], ZR[start:stop], om_rr[start:stop]
     for s in range(stop - start):
         o = Os[s]
-        for i in range(NR):
-            u[0, i] = zr[i]
+        # u_n in scalars (registers): through an array, every product waited for the
+        # store of the one before (the recursion is serial in n). The same sums in the
+        # same order as the array version: each entry from 0.0, j ascending.
+        x0, x1, x2, x3, x4 = zr[0], zr[1], zr[2], zr[3], zr[4]
+        Us[0, 0, s], Us[0, 1, s], Us[0, 2, s], Us[0, 3, s], Us[0, 4, s] = x0, x1, x2, x3, x4
+        fact = 1.0
         # o is om_rr transposed: u_n = sum_j column j u_(n-1)_j. The augmented row of
         # om_rr is zero, so u_n's last entry is too from n = 1 on: the products run over
         # the four rigid states (and the constant's column once, at n = 1).
         for n in range(1, n_u):
-            for i in range(NR - 1):
-                u[n, i] = 0.0
-            u[n, NR - 1] = 0.0
-            for j in range(NR if n == 1 else NR - 1):
-                t = u[n - 1, j]
-                for i in range(NR - 1):
-                    u[n, i] += o[j, i] * t
-        for n in range(n_u):
-            for i in range(NR):
-                Us[n, i, s] = u[n, i]
-        if rigid_pieces == 1:
-            fact = 1.0
-            for n in range(1, rigid_degree + 1):
+            y0 = 0.0
+            y1 = 0.0
+            y2 = 0.0
+            y3 = 0.0
+            y0 += o[0, 0] * x0
+            y1 += o[0, 1] * x0
+            y2 += o[0, 2] * x0
+            y3 += o[0, 3] * x0
+            y0 += o[1, 0] * x1
+            y1 += o[1, 1] * x1
+            y2 += o[1, 2] * x1
+            y3 += o[1, 3] * x1
+            y0 += o[2, 0] * x2
+            y1 += o[2, 1] * x2
+            y2 += o[2, 2] * x2
+            y3 += o[2, 3] * x2
+            y0 += o[3, 0] * x3
+            y1 += o[3, 1] * x3
+            y2 += o[3, 2] * x3
+            y3 += o[3, 3] * x3
+            if n == 1:
+                y0 += o[4, 0] * x4
+                y1 += o[4, 1] * x4
+                y2 += o[4, 2] * x4
+                y3 += o[4, 3] * x4
+            x0, x1, x2, x3, x4 = y0, y1, y2, y3, 0.0
+            Us[n, 0, s], Us[n, 1, s], Us[n, 2, s], Us[n, 3, s], Us[n, 4, s] = y0, y1, y2, y3, 0.0
+            if rigid_pieces == 1 and n <= rigid_degree:  # z_r += u_n / n!, n ascending
                 fact /= n
-                for i in range(NR):
-                    zr[i] += u[n, i] * fact
-        else:
+                zr[0] += y0 * fact
+                zr[1] += y1 * fact
+                zr[2] += y2 * fact
+                zr[3] += y3 * fact
+                zr[4] += 0.0 * fact
+        if rigid_pieces != 1:
             _taylor_action(o, zr, rigid_degree, rigid_pieces, term, nxt)
         for i in range(NR):
             Zs[s, i] = zr[i]
