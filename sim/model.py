@@ -157,7 +157,7 @@ class AttitudeModel:
         t = np.atleast_1d(np.asarray(t_s, dtype=float))
         v, s = self.vehicle, self.scenario
         jet = s.damping_scale * v.jet_damping_n_m_s_rad(t)
-        restoring = v.restoring_n_m_rad(t)  # once: the stiffness, q(t) / q(0), the forces
+        restoring = v.restoring_n_m_rad(t)  # once: the stiffness and q(t) / q(0)
         return Coefficients(
             t_s=t,
             stiffness_n_m_rad=s.restoring_scale * restoring,
