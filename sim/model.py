@@ -270,7 +270,7 @@ class AttitudeModel:
             basis[k] = B
         kept = np.flatnonzero(np.any(values, axis=1))  # terms absent here: dropped
         if kept.size < values.shape[0]:
-            for j, k in enumerate(kept):  # moved up in place: the rows stay contiguous
+            for j, k in enumerate(kept.tolist()):  # moved up in place: the rows stay contiguous
                 if j != k:
                     values[j] = values[k]
                     basis[j] = basis[k]
@@ -282,12 +282,14 @@ class AttitudeModel:
         A, b = self.matrices(np.array([t_s]))
         return A[0] @ np.asarray(x, dtype=float) + b[0]
 
-    def initial_state(self) -> Array:
+    def initial_state(self, *, coefficients: Coefficients | None = None) -> Array:
         """The scenario's initial state.
 
         Modal coordinates start at rest, or (``initial = "static"`` on the elastic model)
         in static equilibrium under the loads at t = 0 with the initial angles: the rows
         q'' = 0 of x' = A x + b solved for q (then scaled by the model's initial_scale).
+        `coefficients`: this model's at the one time t = 0, when the caller has them
+        (the structured route's tables start there), instead of evaluated here.
         """
         x = np.zeros(self.layout.dim)
         s, lay = self.scenario, self.layout
@@ -297,7 +299,11 @@ class AttitudeModel:
         x[lay.yaw_rate] = s.yaw_rate_rad_s
         el = self.elastic
         if el is not None and getattr(el, "initial", "rest") == "static":
-            A, b = self.matrices(np.array([0.0]))
+            if coefficients is None:
+                A, b = self.matrices(np.array([0.0]))
+            else:
+                X = self._assemble(coefficients)
+                A, b = X[:, : lay.dim, : lay.dim], X[:, : lay.dim, lay.dim]
             rows = np.arange(lay.modal_rate.start, lay.modal_rate.stop)
             cols = np.arange(lay.modal.start, lay.modal.stop)
             rhs = -(A[0][rows] @ x + b[0][rows])

@@ -423,10 +423,12 @@ def _kernel_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float
 
     rigid, modal = state_blocks(model.layout)
     m, d = model.layout.dim + 1, model.layout.dim
-    z = np.append(model.initial_state(), 1.0)
     n_samples = t_s.size - 1
     out = np.empty((n_samples + 1, m - 1))
-    out[0] = z[:-1]
+    z: Array | None = None
+    if n_samples == 0 or t_s[0] != 0.0:
+        z = np.append(model.initial_state(), 1.0)
+        out[0] = z[:-1]
     plan = _ModalPlan()
     forms: dict[tuple[bytes, bytes], _KernelForm] = {}
     n_steps = n_samples * substeps
@@ -441,6 +443,10 @@ def _kernel_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float
         aff = model.affine_matrices(c_all)
         if aff is None:
             return None
+        if z is None:  # the initial state from the first table's t = 0 (its first sample)
+            z = np.append(model.initial_state(coefficients=_coefficients_part(
+                c_all, slice(2 * steps, 2 * steps + 1))), 1.0)
+            out[0] = z[:-1]
         B, C = aff.basis, aff.constant
         key = (C.tobytes(), B.tobytes())  # the same in every span after the burn
         if key not in forms:

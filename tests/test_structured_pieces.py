@@ -224,3 +224,21 @@ def test_modal_plan_is_the_dense_phi_functions():
         dense_phi = np.zeros_like(phi)
         dense_phi[:, rows, idx] = phi_val
         assert _same(dense_E, E) and _same(dense_phi, phi), count
+
+
+@pytest.mark.parametrize("name", ["case5", "normal", "lock-in", "rigid-normal"])
+def test_initial_state_from_a_tables_first_time_is_the_models(name):
+    """The structured route takes the static equilibrium's matrices at t = 0 from its
+    coefficient table (t = 0 one of many times) instead of a table of its own: the
+    same state, bit for bit."""
+    from sim.magnus import _C1, _C2
+    from sim.structured import _coefficients_part
+
+    model = _model(name)
+    h, n = 1e-3, 500
+    t0 = np.arange(n) * h
+    c = model.coefficients(np.concatenate([t0 + _C1 * h, t0 + _C2 * h,
+                                           np.arange(n + 1) * h]))
+    at_zero = _coefficients_part(c, slice(2 * n, 2 * n + 1))
+    assert at_zero.t_s.tolist() == [0.0]
+    assert _same(model.initial_state(coefficients=at_zero), model.initial_state())
