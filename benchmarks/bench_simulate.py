@@ -19,6 +19,11 @@ figure comes with a ratio against a baseline timed in the same run, interleaved 
   (compiling) and with the cache filled (loading), and its second run.
 Ends with a markdown table for docs/benchmarks.md. `--profile`: instead, where the
 time of one elastic `normal` run goes, old and new (cProfile, own time per function).
+`--against DIR`: instead, the structured route (`burnout simulate --integrator
+structured`) of `case5`, `normal` and `rigid-normal` in this tree against the same in
+the checkout DIR (e.g. `git worktree add /tmp/main main`), in fresh processes taking
+turns (this tree, DIR, this tree, ...: `--rounds` of each, `--repeats` runs of every
+scenario in each process), with the medians, the ratio and the load average.
 """
 
 from __future__ import annotations
@@ -158,6 +163,61 @@ def startup() -> list[tuple[str, str]]:
     return rows
 
 
+_TURN = """
+import json, statistics, sys, time
+sys.path.insert(0, {bench!r})
+import sim
+assert sim.__file__.startswith({root!r}), sim.__file__  # the tree asked for
+from bench_simulate import model_of
+from sim.integrate import integrate
+names = {names!r}
+models = {{n: model_of(n) for n in names}}
+for n in names:
+    for _ in range(2):  # the kernel loaded, the caches warm
+        integrate(models[n], 10.0, 1000.0, method="structured")
+times = {{n: [] for n in names}}
+for _ in range({repeats}):
+    for n in names:
+        t0 = time.process_time()
+        integrate(models[n], 10.0, 1000.0, method="structured")
+        times[n].append(time.process_time() - t0)
+print(json.dumps({{n: statistics.median(v) for n, v in times.items()}}))
+"""
+
+TURN_SCENARIOS = ("case5", "normal", "rigid-normal")
+
+
+def in_turns(other: Path, rounds: int, repeats: int) -> None:
+    """The structured route of this tree and of the checkout `other` in fresh processes
+    taking turns (each sees the host's load of its minute); CPU seconds, medians."""
+    trees = {"this tree": ROOT, str(other): other.resolve()}
+    got: dict[str, dict[str, list[float]]] = {k: {n: [] for n in TURN_SCENARIOS}
+                                              for k in trees}
+    print(f"structured route, 10 s at 1 kHz, {rounds} turns of each tree, {repeats} runs "
+          f"of each scenario a turn; start: {load()}")
+    for r in range(rounds):
+        for label, root in trees.items():
+            code = _TURN.format(bench=str(root / "benchmarks"), root=str(root),
+                                names=TURN_SCENARIOS, repeats=repeats)
+            env = dict(os.environ, PYTHONPATH=str(root))
+            # In the tree's own directory: `python -c` puts the working directory first.
+            out = subprocess.run([sys.executable, "-c", code], env=env, cwd=root,
+                                 capture_output=True, text=True, check=True).stdout
+            medians = json.loads(out.strip().splitlines()[-1])
+            for n, v in medians.items():
+                got[label][n].append(v)
+            print(f"  turn {r + 1} {label}: " + ", ".join(
+                f"{n} {v * 1e3:.2f} ms" for n, v in medians.items()) + f"; {load()}")
+    this, that = got["this tree"], got[str(other)]
+    print(f"\n| scenario ({load()}) | this tree | {other} | ratio |\n|---|---|---|---|")
+    for n in TURN_SCENARIOS:
+        a, b = statistics.median(this[n]), statistics.median(that[n])
+        ratios = [y / x for x, y in zip(this[n], that[n], strict=True)]
+        print(f"| `{n}` | {a * 1e3:.2f} ms, {DURATION_S / a:.0f}x real time | "
+              f"{b * 1e3:.2f} ms, {DURATION_S / b:.0f}x | {statistics.median(ratios):.2f}x "
+              f"faster (turns {min(ratios):.2f}-{max(ratios):.2f}) |")
+
+
 def load() -> str:
     a, b, c = os.getloadavg()
     return f"load average {a:.2f} {b:.2f} {c:.2f}"
@@ -168,7 +228,13 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--baseline", default="d94082e", help="git revision of the old batch path")
     ap.add_argument("--profile", action="store_true", help="where the time goes, old and new")
+    ap.add_argument("--against", type=Path, metavar="DIR",
+                    help="the structured route against the checkout DIR's, in turns")
+    ap.add_argument("--rounds", type=int, default=5, help="turns of each tree (--against)")
     args = ap.parse_args()
+    if args.against is not None:
+        in_turns(args.against, args.rounds, args.repeats)
+        return
     if args.profile:
         with tempfile.TemporaryDirectory() as tmp:
             old_elastic, old_integrate = load_old(args.baseline, Path(tmp))
