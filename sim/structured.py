@@ -314,15 +314,19 @@ _INVERSE_FACTORIALS = tuple(1.0 / math.factorial(n) for n in range(80))
 Sparse = tuple[Index, Index, Index, Array]  # CSR-like lists of `sim.structured_kernel`
 
 
-def _block(M: Array, rows: Index, cols: Index) -> Array:
-    """M[..., rows, cols] as a block (a view where both are contiguous runs)."""
-    r, c = _span(rows), _span(cols)
-    if isinstance(r, slice) and isinstance(c, slice):
-        return M[..., r, c]
-    return M[..., rows[:, None], cols[None, :]]
+Span = slice | Index  # indices, as a slice where they are a contiguous run (`_span`)
 
 
-def _sparse_blocks(basis: Array, rows: Index, cols: Index) -> Sparse:
+def _block(M: Array, rows: Span, cols: Span) -> Array:
+    """M[..., rows, cols] as a block: a view where both are slices."""
+    if isinstance(rows, slice) and isinstance(cols, slice):
+        return M[..., rows, cols]
+    r = np.arange(M.shape[-2])[rows] if isinstance(rows, slice) else rows
+    c = np.arange(M.shape[-1])[cols] if isinstance(cols, slice) else cols
+    return M[..., r[:, None], c[None, :]]
+
+
+def _sparse_blocks(basis: Array, rows: Span, cols: Span) -> Sparse:
     """The basis matrices restricted to rows x cols as one list of nonzeros: pointers
     (K+1,) into block-row, block-column and value arrays."""
     block = _block(basis, rows, cols)
@@ -331,7 +335,7 @@ def _sparse_blocks(basis: Array, rows: Index, cols: Index) -> Sparse:
     return ptr, a.astype(np.int64), b.astype(np.int64), block[k, a, b]
 
 
-def _pattern(C: Array, basis: Array, rows: Index, cols: Index) -> NDArray[np.bool_]:
+def _pattern(C: Array, basis: Array, rows: Span, cols: Span) -> NDArray[np.bool_]:
     """Where the block rows x cols of constant + sum_k f_k basis_k can be nonzero."""
     return (_block(C, rows, cols) != 0) | np.any(_block(basis, rows, cols) != 0, axis=0)
 
@@ -380,8 +384,9 @@ class _KernelForm:
     and which functions couple the modes into the rigid rows or the modal block (where
     they vanish at both nodes, the step is block lower triangular, exactly)."""
 
-    def __init__(self, C: Array, B: Array, rigid: Index, modal: Index) -> None:
-        every = np.arange(C.shape[0])
+    def __init__(self, C: Array, B: Array, rigid_states: Index, modal_states: Index) -> None:
+        rigid, modal = _span(rigid_states), _span(modal_states)  # slices where they can be
+        every = slice(0, C.shape[0])
         self.rigid = (_block(C, rigid, rigid), *_sparse_blocks(B, rigid, rigid),
                       _pattern(C, B, rigid, rigid))
         self.coupling_block = (_block(C, modal, rigid), *_sparse_blocks(B, modal, rigid),
@@ -392,7 +397,7 @@ class _KernelForm:
         d = C.shape[0] - 1  # x' = A x + b: the constant rows i < d as CSR, the basis' lists
         c_ptr, c_cols = _csr(C[:d] != 0)
         self.derivatives = (c_ptr, c_cols, C[:d][C[:d] != 0],
-                            *_sparse_blocks(B, every[:d], every))
+                            *_sparse_blocks(B, slice(0, d), every))
         self.Amm = np.ascontiguousarray(_block(C, modal, modal))
         # Where Omega_mr = h/2 (M1 + M2) + c h^2 (M2 R1 - M1 R2 + Amm (M1 - M2)) can be
         # nonzero, from the blocks' patterns (each plane's modes see that plane's states).
