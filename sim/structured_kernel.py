@@ -97,16 +97,16 @@ def step_kinds(F, rows, at1, at2, never, triangular, full_at):
     (columns at1 + s, at2 + s); none when `never`. full_at[s]: the row of step s's
     whole exponent among the chunk's other steps (-1 before the first). Returns how
     many steps are not triangular."""
+    c = triangular.size
+    for s in range(c):
+        triangular[s] = not never
+    for r in rows:  # branch-free over the steps (vectorised); NaN is not zero
+        f1, f2 = F[r, at1:at1 + c], F[r, at2:at2 + c]
+        for s in range(c):
+            triangular[s] = triangular[s] & (f1[s] == 0.0) & (f2[s] == 0.0)
     n_full = 0
-    for s in range(triangular.size):
-        tri = not never
-        for r in rows:
-            if not tri:
-                break
-            if F[r, at1 + s] != 0.0 or F[r, at2 + s] != 0.0:  # NaN: not triangular
-                tri = False
-        triangular[s] = tri
-        if not tri:
+    for s in range(c):
+        if not triangular[s]:
             n_full += 1
         full_at[s] = n_full - 1
     return n_full
