@@ -242,3 +242,49 @@ def test_initial_state_from_a_tables_first_time_is_the_models(name):
     at_zero = _coefficients_part(c, slice(2 * n, 2 * n + 1))
     assert at_zero.t_s.tolist() == [0.0]
     assert _same(model.initial_state(coefficients=at_zero), model.initial_state())
+
+
+def _old_taylor_action(YT, z, degree, pieces):
+    """The one-column-a-pass Taylor action `_taylor_action` had, in plain Python."""
+    n = z.size
+    nxt = np.empty(n)
+    for _ in range(pieces):
+        term = z.copy()
+        for k in range(1, degree + 1):
+            scale = 1.0 / (pieces * k)
+            nxt[:] = 0.0
+            for j in range(n if k == 1 else n - 1):
+                t = term[j] * scale
+                for i in range(n - 1):
+                    nxt[i] += YT[j, i] * t
+            term = nxt.copy()
+            for i in range(n):
+                z[i] += nxt[i]
+    return z
+
+
+@pytest.mark.parametrize(("n", "degree", "pieces"), [(13, 14, 1), (13, 9, 2), (5, 7, 1),
+                                                      (17, 6, 3), (6, 4, 1)])
+def test_taylor_action_is_the_column_by_column_sum_bit_for_bit(n, degree, pieces):
+    from sim.structured_kernel import _taylor_action
+
+    rng = np.random.default_rng(n * 100 + degree)
+    Y = rng.standard_normal((n, n)) * 0.3
+    Y[-1] = 0.0  # an augmented exponent
+    Y[rng.uniform(size=(n, n)) < 0.4] = 0.0  # structural zeros, as the burn's
+    YT = np.ascontiguousarray(Y.T)
+    z = np.append(rng.standard_normal(n - 1), 1.0)
+    got = z.copy()
+    _taylor_action(YT, got, degree, pieces, np.empty(n), np.empty(n))
+    assert _same(got, _old_taylor_action(YT, z.copy(), degree, pieces))
+    # And it is exp(Y) z to the series' truncation (scipy's expm, a reference): each
+    # piece's first left-out term is below (|Y|/s)^(m+1)/(m+1)! e^(|Y|/s) of |z|.
+    import math
+
+    import scipy.linalg
+
+    want = scipy.linalg.expm(Y) @ z
+    a = np.abs(Y).sum(axis=0).max() / pieces
+    bound = pieces * a ** (degree + 1) / math.factorial(degree + 1) * math.exp(a)
+    err = np.abs(got - want).max() / (np.abs(z).max() * math.exp(pieces * a))
+    assert err <= bound + 1e-13, (err, bound)
