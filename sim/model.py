@@ -29,6 +29,7 @@ from sim.moments import (
     Coefficients,
     FixedMoment,
     MomentTerm,
+    RollDirections,
     ThrustMisalignmentMoment,
     VibratoryMoment,
 )
@@ -166,6 +167,7 @@ class AttitudeModel:
             roll_angle_rad=s.roll_angle_rad + self.roll_rate.integral(t),
             thrust_n=v.thrust_n(t),
             dynamic_pressure_ratio=dynamic_pressure_ratio(v, t, restoring),
+            unscaled_restoring_n_m_rad=restoring,
         )
 
     def matrices(self, t_s: ArrayLike) -> tuple[Array, Array]:
@@ -181,9 +183,11 @@ class AttitudeModel:
         (the real-time chunk computes them in a phase of their own)."""
         return self._assemble(self.coefficients(t_s) if coefficients is None else coefficients)
 
-    def _rigid_scalars(self, c: Coefficients) -> tuple[Array, Array, Array, Array, Array]:
+    def _rigid_scalars(self, c: Coefficients, directions: RollDirections | None = None,
+                       ) -> tuple[Array, Array, Array, Array, Array]:
         """Pitch and yaw stiffness (N m/rad), moments M2, M3 (N m) and the gyroscopic
-        Ixx p (kg m^2/s) on the times of `c`: what the rigid rows are made of."""
+        Ixx p (kg m^2/s) on the times of `c`: what the rigid rows are made of.
+        `directions`: a `RollDirections` of `c` shared with the elastic coupling."""
         n = c.t_s.size
         k2 = -c.stiffness_n_m_rad
         k3 = -c.stiffness_n_m_rad
@@ -194,7 +198,7 @@ class AttitudeModel:
             if extra is not None:
                 k2 = k2 + extra[0]
                 k3 = k3 + extra[1]
-            mm2, mm3 = term.moment(c)
+            mm2, mm3 = term.moment(c) if directions is None else term.moment(c, directions)
             m2 = m2 + mm2
             m3 = m3 + mm3
         return k2, k3, m2, m3, self.vehicle.ixx_kg_m2 * c.roll_rate_rad_s
@@ -229,45 +233,63 @@ class AttitudeModel:
         lay, v = self.layout, self.vehicle
         d = lay.dim
         constant = np.zeros((d + 1, d + 1))
-        functions: list[tuple[Array, Array]] = []
         i2, i3, w2, w3 = lay.pitch, lay.yaw, lay.pitch_rate, lay.yaw_rate
-        k2, k3, m2, m3, gyro = self._rigid_scalars(c)
+        directions = RollDirections(c)  # the trigonometry once for the moments and modes
+        k2, k3, m2, m3, gyro = self._rigid_scalars(c, directions)
         constant[i2, w2] = 1.0
         constant[i3, w3] = 1.0
-        # One entry each, with the values _assemble writes there (so the same numbers).
-        for (row, col), value in (
-                ((w2, i2), k2 / v.iyy_kg_m2), ((w2, w2), -c.damping_n_m_s_rad / v.iyy_kg_m2),
-                ((w2, w3), -gyro / v.iyy_kg_m2), ((w3, i3), k3 / v.izz_kg_m2),
-                ((w3, w3), -c.damping_n_m_s_rad / v.izz_kg_m2), ((w3, w2), gyro / v.izz_kg_m2),
-                ((w2, d), m2 / v.iyy_kg_m2), ((w3, d), m3 / v.izz_kg_m2)):
-            unit = np.zeros((d + 1, d + 1))
-            unit[row, col] = 1.0
-            functions.append((np.broadcast_to(value, c.t_s.shape), unit))
+        # One entry each, with the values _assemble writes there (so the same numbers):
+        # (entry, numerator, negated, denominator).
+        rigid = (((w2, i2), k2, False, v.iyy_kg_m2),
+                 ((w2, w2), c.damping_n_m_s_rad, True, v.iyy_kg_m2),
+                 ((w2, w3), gyro, True, v.iyy_kg_m2), ((w3, i3), k3, False, v.izz_kg_m2),
+                 ((w3, w3), c.damping_n_m_s_rad, True, v.izz_kg_m2),
+                 ((w3, w2), gyro, False, v.izz_kg_m2), ((w2, d), m2, False, v.iyy_kg_m2),
+                 ((w3, d), m3, False, v.izz_kg_m2))
+        elastic_functions: list[tuple[Array, Array]] = []
         if self.elastic is not None:
             parts = getattr(self.elastic, "affine_parts", None)
             if parts is None:
                 return None
-            elastic_constant, elastic_functions = parts(c, lay)
+            elastic_constant, elastic_functions = parts(c, lay, directions)
             constant += elastic_constant
-            functions.extend(elastic_functions)
-        kept = [(f, B) for f, B in functions if f.any()]  # terms absent here
-        if not kept:
-            return AffineMatrices(constant, np.zeros((0, d + 1, d + 1)),
-                                  np.zeros((0, c.t_s.size)))
-        return AffineMatrices(constant, np.stack([B for _, B in kept]),
-                              np.stack([np.asarray(f, dtype=float) for f, _ in kept]))
+        # The functions straight into the rows of one array (no temporaries to stack:
+        # the structured route's arrays are tens of thousands of times long).
+        values = np.empty((len(rigid) + len(elastic_functions), c.t_s.size))
+        basis = np.zeros((values.shape[0], d + 1, d + 1))
+        for k, ((row, col), numerator, negated, denominator) in enumerate(rigid):
+            out = values[k]
+            if negated:  # -x / I as _assemble has it: the negation first
+                np.negative(numerator, out=out)
+                np.divide(out, denominator, out=out)
+            else:
+                np.divide(numerator, denominator, out=out)
+            basis[k, row, col] = 1.0
+        for k, (f, B) in enumerate(elastic_functions, start=len(rigid)):
+            values[k] = f
+            basis[k] = B
+        kept = np.flatnonzero(np.any(values, axis=1))  # terms absent here: dropped
+        if kept.size < values.shape[0]:
+            for j, k in enumerate(kept.tolist()):  # moved up in place: the rows stay contiguous
+                if j != k:
+                    values[j] = values[k]
+                    basis[j] = basis[k]
+            values, basis = values[: kept.size], basis[: kept.size]
+        return AffineMatrices(constant, basis, values)
 
     def derivative(self, t_s: float, x: ArrayLike) -> Array:
         """x' at one time: the right-hand side for general-purpose ODE solvers."""
         A, b = self.matrices(np.array([t_s]))
         return A[0] @ np.asarray(x, dtype=float) + b[0]
 
-    def initial_state(self) -> Array:
+    def initial_state(self, *, coefficients: Coefficients | None = None) -> Array:
         """The scenario's initial state.
 
         Modal coordinates start at rest, or (``initial = "static"`` on the elastic model)
         in static equilibrium under the loads at t = 0 with the initial angles: the rows
         q'' = 0 of x' = A x + b solved for q (then scaled by the model's initial_scale).
+        `coefficients`: this model's at the one time t = 0, when the caller has them
+        (the structured route's tables start there), instead of evaluated here.
         """
         x = np.zeros(self.layout.dim)
         s, lay = self.scenario, self.layout
@@ -277,7 +299,11 @@ class AttitudeModel:
         x[lay.yaw_rate] = s.yaw_rate_rad_s
         el = self.elastic
         if el is not None and getattr(el, "initial", "rest") == "static":
-            A, b = self.matrices(np.array([0.0]))
+            if coefficients is None:
+                A, b = self.matrices(np.array([0.0]))
+            else:
+                X = self._assemble(coefficients)
+                A, b = X[:, : lay.dim, : lay.dim], X[:, : lay.dim, lay.dim]
             rows = np.arange(lay.modal_rate.start, lay.modal_rate.stop)
             cols = np.arange(lay.modal.start, lay.modal.stop)
             rhs = -(A[0][rows] @ x + b[0][rows])
@@ -312,7 +338,7 @@ class AttitudeModel:
         # jet-damping moment's force at the nozzle. Unscaled stiffness: the scales are
         # uncertainty on the moment coefficients, not on the force.
         # restoring_scale = 0 is the vacuum: no air, so no aerodynamic force either.
-        k0 = v.restoring_n_m_rad(t) * (0.0 if self.scenario.restoring_scale == 0 else 1.0)
+        k0 = c.unscaled_restoring_n_m_rad * (0.0 if self.scenario.restoring_scale == 0 else 1.0)
         normal = k0 / v.static_margin_m
         jet_force = c.jet_damping_n_m_s_rad / v.nozzle_arm_m
         q_area = k0 / (v.normal_force_slope_per_rad * v.static_margin_m)

@@ -189,8 +189,7 @@ def _phi_taylor(K: Array, count: int) -> tuple[Array, Array] | None:
     powers[0] = np.eye(K.shape[0])
     for i in range(1, terms + 1):
         np.matmul(powers[i - 1], K, out=powers[i])
-    coeff = np.array([[1.0 / math.factorial(i + j) for i in range(terms + 1)]
-                      for j in range(count + 1)])
+    coeff = np.array([_INVERSE_FACTORIALS[j : j + terms + 1] for j in range(count + 1)])
     sums = np.tensordot(coeff, powers, axes=1)  # (count + 1, k, k): E, phi_1, ...
     return sums[0].copy(), sums[1:].copy()
 
@@ -249,6 +248,11 @@ class _PhiCache:
         self._values: dict[int, tuple[Array, Array]] = {}
 
     def get(self, K: Array, count: int) -> tuple[Array, Array]:
+        E, phi = self.held(K, count)
+        return E, phi[:count]
+
+    def held(self, K: Array, count: int) -> tuple[Array, Array]:
+        """`get`'s e^K and every phi-function held for it (at least `count` of them)."""
         key = K.tobytes()
         if key != self._K:
             self._K, self._values = key, {}
@@ -259,8 +263,7 @@ class _PhiCache:
         if not have:
             self._values[count + 2] = phi_functions(K, count + 2)
             have = [count + 2]
-        E, phi = self._values[min(have)]
-        return E, phi[:count]
+        return self._values[min(have)]
 
 
 def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
@@ -305,22 +308,36 @@ def _triangular_steps(X1: Array, X2: Array, h_s: float, z0: Array, rigid: Index,
     return out
 
 
+# 1/n! for the phi-functions' Taylor coefficients (a tuple: constant).
+_INVERSE_FACTORIALS = tuple(1.0 / math.factorial(n) for n in range(80))
+
 Sparse = tuple[Index, Index, Index, Array]  # CSR-like lists of `sim.structured_kernel`
 
 
-def _sparse_blocks(basis: Array, rows: Index, cols: Index) -> Sparse:
+Span = slice | Index  # indices, as a slice where they are a contiguous run (`_span`)
+
+
+def _block(M: Array, rows: Span, cols: Span) -> Array:
+    """M[..., rows, cols] as a block: a view where both are slices."""
+    if isinstance(rows, slice) and isinstance(cols, slice):
+        return M[..., rows, cols]
+    r = np.arange(M.shape[-2])[rows] if isinstance(rows, slice) else rows
+    c = np.arange(M.shape[-1])[cols] if isinstance(cols, slice) else cols
+    return M[..., r[:, None], c[None, :]]
+
+
+def _sparse_blocks(basis: Array, rows: Span, cols: Span) -> Sparse:
     """The basis matrices restricted to rows x cols as one list of nonzeros: pointers
     (K+1,) into block-row, block-column and value arrays."""
-    block = basis[:, rows[:, None], cols[None, :]]
+    block = _block(basis, rows, cols)
     k, a, b = np.nonzero(block)
     ptr = np.searchsorted(k, np.arange(basis.shape[0] + 1)).astype(np.int64)
     return ptr, a.astype(np.int64), b.astype(np.int64), block[k, a, b]
 
 
-def _pattern(C: Array, basis: Array, rows: Index, cols: Index) -> NDArray[np.bool_]:
+def _pattern(C: Array, basis: Array, rows: Span, cols: Span) -> NDArray[np.bool_]:
     """Where the block rows x cols of constant + sum_k f_k basis_k can be nonzero."""
-    block = np.ix_(rows, cols)
-    return (C[block] != 0) | np.any(basis[:, rows[:, None], cols[None, :]] != 0, axis=0)
+    return (_block(C, rows, cols) != 0) | np.any(_block(basis, rows, cols) != 0, axis=0)
 
 
 def _csr(pattern: Array) -> tuple[Index, Index]:
@@ -340,21 +357,25 @@ def _balanced_norm(M: Array) -> float:
 
 class _ModalPlan:
     """e^K and the phi-functions of the modal exponent K on one sparse pattern, for the
-    kernel (one K per run: the structure's), cached by K and the number of terms."""
+    kernel (one K per run: the structure's), cached by K and the terms held for it."""
 
     def __init__(self) -> None:
         self._phis = _PhiCache()
         self._values: dict[tuple[bytes, int], tuple[Index, Index, Array, Array]] = {}
 
     def get(self, K: Array, count: int) -> tuple[Index, Index, Array, Array]:
-        key = (K.tobytes(), count)
+        # The pattern and values once per array of phi-functions the cache holds, the
+        # first `count` rows handed out. Entries of the other rows' pattern where these
+        # are zero add exact zeros in the chain: the same sums.
+        E, whole = self._phis.held(K, count)
+        key = (K.tobytes(), whole.shape[0])  # the held array, by its number of terms
         if key not in self._values:
-            E, phi = self._phis.get(K, count)
-            ptr, idx = _csr((E != 0) | np.any(phi != 0, axis=0))
+            ptr, idx = _csr((E != 0) | np.any(whole != 0, axis=0))
             rows = np.repeat(np.arange(E.shape[0]), np.diff(ptr))
             self._values[key] = (ptr, idx, E[rows, idx].copy(),
-                                 np.ascontiguousarray(phi[:, rows, idx]))
-        return self._values[key]
+                                 np.ascontiguousarray(whole[:, rows, idx]))
+        ptr, idx, e_val, phi_val = self._values[key]
+        return ptr, idx, e_val, phi_val[:count]
 
 
 class _KernelForm:
@@ -363,11 +384,12 @@ class _KernelForm:
     and which functions couple the modes into the rigid rows or the modal block (where
     they vanish at both nodes, the step is block lower triangular, exactly)."""
 
-    def __init__(self, C: Array, B: Array, rigid: Index, modal: Index) -> None:
-        every = np.arange(C.shape[0])
-        self.rigid = (C[np.ix_(rigid, rigid)], *_sparse_blocks(B, rigid, rigid),
+    def __init__(self, C: Array, B: Array, rigid_states: Index, modal_states: Index) -> None:
+        rigid, modal = _span(rigid_states), _span(modal_states)  # slices where they can be
+        every = slice(0, C.shape[0])
+        self.rigid = (_block(C, rigid, rigid), *_sparse_blocks(B, rigid, rigid),
                       _pattern(C, B, rigid, rigid))
-        self.coupling_block = (C[np.ix_(modal, rigid)], *_sparse_blocks(B, modal, rigid),
+        self.coupling_block = (_block(C, modal, rigid), *_sparse_blocks(B, modal, rigid),
                                _pattern(C, B, modal, rigid))
         self.constant = C
         self.whole = _sparse_blocks(B, every, every)
@@ -375,17 +397,17 @@ class _KernelForm:
         d = C.shape[0] - 1  # x' = A x + b: the constant rows i < d as CSR, the basis' lists
         c_ptr, c_cols = _csr(C[:d] != 0)
         self.derivatives = (c_ptr, c_cols, C[:d][C[:d] != 0],
-                            *_sparse_blocks(B, every[:d], every))
-        self.Amm = np.ascontiguousarray(C[np.ix_(modal, modal)])
+                            *_sparse_blocks(B, slice(0, d), every))
+        self.Amm = np.ascontiguousarray(_block(C, modal, modal))
         # Where Omega_mr = h/2 (M1 + M2) + c h^2 (M2 R1 - M1 R2 + Amm (M1 - M2)) can be
         # nonzero, from the blocks' patterns (each plane's modes see that plane's states).
         pat_rr, pat_mr = self.rigid[-1], self.coupling_block[-1]
         pat_m = self.Amm != 0
         self.pattern_mr = (pat_mr | ((pat_mr.astype(int) @ pat_rr.astype(int)) > 0)
                            | ((pat_m.astype(int) @ pat_mr.astype(int)) > 0))
-        self.coupling = (B[:, rigid[:, None], modal[None, :]].any(axis=(1, 2))
-                         | B[:, modal[:, None], modal[None, :]].any(axis=(1, 2)))
-        self.never_triangular = bool(C[np.ix_(rigid, modal)].any())
+        self.coupling = np.flatnonzero(_block(B, rigid, modal).any(axis=(1, 2))
+                                       | _block(B, modal, modal).any(axis=(1, 2)))
+        self.never_triangular = bool(_block(C, rigid, modal).any())
 
 
 def _coefficients_part(c: Coefficients, part: slice) -> Coefficients:
@@ -406,10 +428,12 @@ def _kernel_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float
 
     rigid, modal = state_blocks(model.layout)
     m, d = model.layout.dim + 1, model.layout.dim
-    z = np.append(model.initial_state(), 1.0)
     n_samples = t_s.size - 1
     out = np.empty((n_samples + 1, m - 1))
-    out[0] = z[:-1]
+    z: Array | None = None
+    if n_samples == 0 or t_s[0] != 0.0:
+        z = np.append(model.initial_state(), 1.0)
+        out[0] = z[:-1]
     plan = _ModalPlan()
     forms: dict[tuple[bytes, bytes], _KernelForm] = {}
     n_steps = n_samples * substeps
@@ -424,21 +448,24 @@ def _kernel_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float
         aff = model.affine_matrices(c_all)
         if aff is None:
             return None
+        if z is None:  # the initial state from the first table's t = 0 (its first sample)
+            z = np.append(model.initial_state(coefficients=_coefficients_part(
+                c_all, slice(2 * steps, 2 * steps + 1))), 1.0)
+            out[0] = z[:-1]
         B, C = aff.basis, aff.constant
         key = (C.tobytes(), B.tobytes())  # the same in every span after the burn
         if key not in forms:
             forms[key] = _KernelForm(C, B, rigid, modal)
         form = forms[key]
         for a in range(0, steps, chunk_steps):
-            c = min(chunk_steps, steps - a)
-            _kernel_chunk(kernel, form, plan, aff.values[:, a : a + c],
-                          aff.values[:, steps + a : steps + a + c], h_s, z, rigid, modal,
-                          substeps, first + a, out)
+            _kernel_chunk(kernel, form, plan, aff.values, a, steps + a,
+                          min(chunk_steps, steps - a), h_s, z, rigid, modal, substeps,
+                          first + a, out)
         samples = slice(2 * steps, None)
         coefficient_parts.append(_coefficients_part(c_all, samples))
         xdot = np.empty((d, hi + 1 - lo))  # steps last, then transposed
         kernel.derivatives(np.ascontiguousarray(out[lo : hi + 1].T), *form.derivatives,
-                           np.ascontiguousarray(aff.values[:, samples]), xdot)
+                           aff.values, 2 * steps, xdot)
         xdot_parts.append(xdot.T)
     if len(coefficient_parts) == 1:
         c_s, xdot_all = coefficient_parts[0], xdot_parts[0]
@@ -450,32 +477,29 @@ def _kernel_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float
     return out, model.observe(t_s, out, coefficients=c_s, derivatives=xdot_all)
 
 
-def _kernel_chunk(kernel: ModuleType, form: _KernelForm, plan: _ModalPlan, F1v: Array,
-                  F2v: Array, h_s: float, z: Array, rigid: Index, modal: Index,
-                  substeps: int, first_step: int, out: Array) -> None:
-    """Advance z over one chunk of steps (the affine functions at their nodes, (K, c)
-    each), writing the samples it ends to `out`."""
-    K, c = F1v.shape
+def _kernel_chunk(kernel: ModuleType, form: _KernelForm, plan: _ModalPlan, F: Array,
+                  at1: int, at2: int, c: int, h_s: float, z: Array, rigid: Index,
+                  modal: Index, substeps: int, first_step: int, out: Array) -> None:
+    """Advance z over one chunk of c steps, writing the samples it ends to `out`. F (K, N):
+    the affine functions of the span, the chunk's step s's at its two Gauss nodes in
+    columns at1 + s and at2 + s (read in place: no copies of the chunk's columns)."""
     m, nm = z.size, modal.size
-    # Steps-last rows padded apart (`kernel.padded`): the functions at the two nodes.
-    F1, F2 = np.empty((2, K, kernel.padded(c)))
-    F1[:, :c], F2[:, :c] = F1v, F2v
     # Where the coupling functions vanish at both nodes the step is triangular.
-    triangular = ~(np.any(F1v[form.coupling] != 0, axis=0)
-                   | np.any(F2v[form.coupling] != 0, axis=0))
-    if form.never_triangular:
-        triangular[:] = False
-    full_at = (np.cumsum(~triangular) - 1).astype(np.int64)
+    triangular = np.empty(c, dtype=np.bool_)
+    full_at = np.empty(c, dtype=np.int64)
+    n_full = kernel.step_kinds(F, form.coupling, at1, at2, form.never_triangular,
+                               triangular, full_at)
     om_rr = np.empty((c, kernel.NR, kernel.NR))
     om_mr = np.empty((nm, kernel.NR, kernel.padded(c)))  # steps last
-    om_full = np.empty((int(full_at[-1]) + 1, m, m))
+    om_full = np.empty((n_full, m, m))
     max_rr, max_full = np.zeros((kernel.NR, kernel.NR)), np.zeros((m, m))
     rigid_degree = rigid_pieces = phi_terms = full_degree = full_pieces = 1
     e_ptr, e_idx = np.zeros(nm + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
     e_val, phi_val = np.zeros(0), np.zeros((1, 0))
-    if triangular.any():
+    if n_full < c:
         kernel.omegas_triangular(triangular, h_s, *form.rigid, *form.coupling_block,
-                                 form.Amm, form.pattern_mr, F1, F2, om_rr, om_mr, max_rr)
+                                 form.Amm, form.pattern_mr, F, at1, at2, om_rr, om_mr,
+                                 max_rr)
         norm = _balanced_norm(max_rr)
         rigid_degree, rigid_pieces = taylor_plan(norm)
         # The first term left out, phi_(p+2) Omega_mr Omega_rr^(p+1) z_r, is below
@@ -484,9 +508,9 @@ def _kernel_chunk(kernel: ModuleType, form: _KernelForm, plan: _ModalPlan, F1v: 
         if nm:
             Kmm = (form.Amm + form.Amm) * (0.5 * h_s)  # as magnus_omega forms the block
             e_ptr, e_idx, e_val, phi_val = plan.get(Kmm, phi_terms)
-    if om_full.shape[0]:
-        kernel.omegas_full(triangular, h_s, form.constant, *form.whole, form.pattern, F1, F2,
-                           om_full, full_at, max_full)
+    if n_full:
+        kernel.omegas_full(triangular, h_s, form.constant, *form.whole, form.pattern, F, at1,
+                           at2, om_full, full_at, max_full)
         full_degree, full_pieces = taylor_plan(_balanced_norm(max_full))
     kernel.chain(triangular, full_at, z, rigid, modal, om_rr, om_mr, form.pattern_mr, om_full,
                  rigid_degree, rigid_pieces, phi_terms, e_ptr, e_idx, e_val, phi_val,
