@@ -49,7 +49,8 @@ from sim.vehicle import Vehicle
 Array = NDArray[np.float64]
 Mask = NDArray[np.bool_]
 LOOKAHEAD = 32  # samples measured at once on the real-time path
-# Samples measured per phase of a stepper's chunk (sim.lookahead): 0.2-0.4 ms each.
+# Readings turned into plain-float samples per phase of a stepper's chunk (sim.lookahead):
+# about 1 us each.
 STAGE_PIECE = 64
 
 
@@ -341,19 +342,21 @@ class InstrumentedStepper:
     def _measure_chunk(self, first_index: int, o: Observation
                        ) -> Generator[None, None, list[ImuSample]]:
         """The stepper's stage: the readings of one chunk of samples (oldest first), in
-        phases of `STAGE_PIECE` samples (the instruments stream: measuring in pieces
-        gives the same numbers as at once)."""
+        phases: the instruments' snapshot, one `measure` of the whole chunk (most of a
+        call is its fixed cost: pieces would cost more and not be shorter), then the
+        samples as plain floats `STAGE_PIECE` at a time (the same values)."""
         self._snapshots[first_index] = copy.deepcopy(self.instruments)
-        n = int(np.asarray(o.t_s).size)
+        yield
+        # Contiguous float arrays, as `stack` builds them: the same arithmetic.
+        readings = self.instruments.measure(Observation(
+            *[np.ascontiguousarray(getattr(o, f), dtype=float) for f in Observation.names()]))
         out: list[ImuSample] = []
-        for lo in range(0, n, STAGE_PIECE):
-            # Contiguous float arrays, as `stack` builds them: the same arithmetic.
-            piece = Observation(*[np.ascontiguousarray(getattr(o, f)[lo:lo + STAGE_PIECE],
-                                                       dtype=float)
-                                  for f in Observation.names()])
-            out += self.instruments.measure(piece).samples()
-            if lo + STAGE_PIECE < n:
-                yield
+        for lo in range(0, len(readings), STAGE_PIECE):
+            yield
+            hi = lo + STAGE_PIECE
+            out += Readings(readings.t_s[lo:hi], readings.gyro_rad_s[lo:hi],
+                            readings.accel_m_s2[lo:hi], readings.yaw_gyro_rad[lo:hi],
+                            readings.valid[lo:hi]).samples()
         return out
 
     def first(self) -> tuple[Observation, ImuSample]:

@@ -33,28 +33,30 @@ from __future__ import annotations
 
 import math
 from collections.abc import Generator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import partial
-from typing import cast
+from typing import TypeVar, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 # The exponent and the exponentials live in sim.magnus; re-exported here, where the
 # sweep and the tests have always found them.
-from sim.lookahead import Chunk, ChunkJob, ChunkResult, LookAheadBuffer
-from sim.magnus import _C1, _C2, expm_batch, expm_phases, magnus_omega
+from sim.lookahead import ChunkJob, ChunkResult, LookAheadBuffer, hand_out, run_phases
+from sim.magnus import _C1, _C2, EXPM_PIECE, expm_batch, expm_phases, magnus_omega
 from sim.magnus import BALANCE_LIMIT as BALANCE_LIMIT
 from sim.magnus import balance_ratio as balance_ratio
 from sim.magnus import balancing_scale as balancing_scale
 from sim.magnus import expm_action as expm_action
 from sim.magnus import gauss_times as gauss_times
 from sim.model import AttitudeModel, Layout, Observation
+from sim.moments import Coefficients
 from sim.structured import CHUNK_STEPS, structured_solution
 
 EXACT_CHUNK_STEPS = 20000  # the exact route's chunk (its maps: 8 (m+1)^2 bytes a step)
 
 Array = NDArray[np.float64]
+T = TypeVar("T")
 
 DEFAULT_MAX_STEP_S = 1e-3
 
@@ -108,9 +110,31 @@ def static_modal_start(X0: Array, x: Array, layout: Layout, scale: float = 1.0) 
     return q * scale
 
 
-# Samples handed out as one-sample Observations per phase of a real-time chunk (each
-# `take` is some 3-7 us: 32 of them stay well within a 1 kHz period's slack).
-TAKE_PIECE = 32
+# Pieces of a real-time chunk's phases (Stepper._chunk; sim.lookahead), each a bounded
+# share of the chunk so that no phase grows with it: at 4 kHz no phase fits a period,
+# and each one delays the samples after it by its length. Every piece starts at a
+# multiple of 32 elements of the whole arrays, where the one-call computation's
+# vectorised loops and kernels would be aligned too; each piece's arithmetic is then
+# the one call's, element by element (tests/test_lookahead_phases.py). About 0.1-0.2
+# ms of CPU each on the project's VM at 128 samples a chunk (benchmarks/bench_phases.py).
+COEFF_PIECE = 384  # times per coefficient table (a call's fixed cost is most of it)
+STEP_PIECE = 128  # steps per phase of the augmented matrices, and of the exponents
+CHAIN_GROUP = 2  # blocks of `chain` (32 steps each) per phase
+OBSERVE_PIECE = 128  # samples per two phases of the observation (most of each: fixed cost)
+
+
+def _coefficient_rows(c: Coefficients, lo: int, hi: int) -> Coefficients:
+    """The coefficients of times lo..hi of `c` (views)."""
+    return Coefficients(*[getattr(c, f.name)[lo:hi] for f in fields(c)])
+
+
+def _joined(parts: list[T]) -> T:
+    """Dataclass records of (n_i,) arrays (Coefficients, Observation) joined along
+    their samples (the one record itself when there is one)."""
+    if len(parts) == 1:
+        return parts[0]
+    return type(parts[0])(*[np.concatenate([getattr(p, f.name) for p in parts])
+                            for f in fields(parts[0])])  # type: ignore[arg-type]
 
 
 class Stepper(LookAheadBuffer):
@@ -160,31 +184,55 @@ class Stepper(LookAheadBuffer):
     def _chunk(self, model: AttitudeModel, z0: Array, first: int, count: int
                ) -> Generator[None, None, ChunkResult]:
         """Samples first+1 .. first+count from augmented state z0 (the chunk newest
-        first, and their Observation), in phases (sim.lookahead): the steps of
-        `_propagate` for one model, then the observation, the same calls on the same
-        arrays. Pure."""
+        first, and their Observation), in phases (sim.lookahead) of bounded size (the
+        pieces above): the steps of `_propagate` for one model, then the observation,
+        the same arithmetic element by element, so the same numbers bit for bit. The
+        coefficient tables of the steps' Gauss nodes and of the samples' times are one
+        table (each time's coefficients are its own: the numbers of separate calls, for
+        one call's fixed cost). Pure."""
         substeps = self.substeps
         h = self.dt_s / substeps
         k = cast(Array, np.arange(first * substeps, (first + count) * substeps))
-        nodes = _step_nodes(k * h, h)  # `magnus_exponents` in three phases
-        c = model.coefficients(nodes)
-        yield
-        X = model.augmented_matrices(nodes, coefficients=c)
-        yield
-        maps = yield from expm_phases(magnus_omega(X[:k.size], X[k.size:], h))
-        zs = chain(fold_substeps(maps, substeps), z0)[1:]
-        yield
+        n = k.size
         t = (first + 1 + np.arange(count)) * self.dt_s
-        c = model.coefficients(t)  # `observe` in two phases
+        times = np.concatenate([_step_nodes(k * h, h), t])  # first nodes, second, samples
+        tables = []
+        for lo in range(0, times.size, COEFF_PIECE):
+            tables.append(model.coefficients(times[lo:lo + COEFF_PIECE]))
+            yield
+        c = _joined(tables)
+        # `magnus_exponents`, STEP_PIECE steps at a time: both nodes' matrices, then
+        # their exponents (written into one array for the batch's exponentials).
+        omega = np.empty((n, z0.size, z0.size))
+        for lo in range(0, n, STEP_PIECE):
+            hi = min(n, lo + STEP_PIECE)
+            X1 = model.augmented_matrices(times[lo:hi], coefficients=_coefficient_rows(c, lo, hi))
+            yield
+            X2 = model.augmented_matrices(times[n + lo:n + hi],
+                                          coefficients=_coefficient_rows(c, n + lo, n + hi))
+            yield
+            magnus_omega(X1, X2, h, out=omega[lo:hi])
+            yield
+        maps = yield from expm_phases(omega, EXPM_PIECE)
+        if substeps > 1:
+            yield
+            maps = fold_substeps(maps, substeps)
         yield
-        obs = model.observe(t, zs[:, :-1], coefficients=c)
+        zs = (yield from chain_phases(maps, z0, group=CHAIN_GROUP))[1:]
         yield
-        chunk: Chunk = []
-        for hi in range(count, 0, -TAKE_PIECE):  # newest first
-            chunk += [(zs[i], obs.take(i)) for i in range(hi - 1, max(hi - TAKE_PIECE, 0) - 1, -1)]
-            if hi > TAKE_PIECE:
-                yield
-        return chunk, obs
+        x = zs[:, :-1]
+        d = x.shape[1]
+        pieces = []
+        for lo in range(0, count, OBSERVE_PIECE):  # `observe`, in two phases a piece
+            hi = min(count, lo + OBSERVE_PIECE)
+            ct = _coefficient_rows(c, 2 * n + lo, 2 * n + hi)
+            X = model.augmented_matrices(t[lo:hi], coefficients=ct)
+            xdot = np.einsum("nij,nj->ni", X[:, :d, :d], x[lo:hi]) + X[:, :d, d]  # as there
+            yield
+            pieces.append(model.observe(t[lo:hi], x[lo:hi], coefficients=ct, derivatives=xdot))
+            yield
+        obs = _joined(pieces)
+        return (yield from hand_out(zs, obs)), obs
 
     def _chunk_job(self) -> ChunkJob:
         # Bound to the model of now: a chunk under way keeps it through a retune.
@@ -236,6 +284,16 @@ def chain(maps: Array, z0: Array, block: int = 32) -> Array:
     once (log2(block) doubling passes, vectorised); only the hand-over between blocks
     is sequential. A plain loop costs about 1 us a step in numpy overhead.
     """
+    return run_phases(chain_phases(maps, z0, block))
+
+
+def chain_phases(maps: Array, z0: Array, block: int = 32, group: int | None = None
+                 ) -> Generator[None, None, Array]:
+    """`chain` in phases: the blocks' prefix products and their hand-over `group` blocks
+    at a time (all at once if None), yielding between groups. A block's products are
+    formed from its own maps only (the same products, matrix by matrix, whichever
+    blocks are stacked with it), and the hand-over runs in block order: the same
+    numbers as one call."""
     lead = maps.shape[:-3]  # () for one run, (R,) for a batch of runs
     n, m = maps.shape[-3], maps.shape[-1]
     out = np.empty((*lead, n + 1, m))
@@ -244,17 +302,22 @@ def chain(maps: Array, z0: Array, block: int = 32) -> Array:
     padded = np.broadcast_to(np.eye(m), (*lead, nb * block, m, m)).copy()
     padded[..., :n, :, :] = maps
     P = padded.reshape(*lead, nb, block, m, m)
-    shift = 1
-    while shift < block:  # Hillis-Steele scan: P[j] <- P[j] P[j - shift]
-        P[..., shift:, :, :] = P[..., shift:, :, :] @ P[..., :-shift, :, :]
-        shift *= 2
+    per = nb if group is None else group
     z = np.asarray(z0)
-    for i in range(nb):
-        zs = (P[..., i, :, :, :] @ z[..., None, :, None])[..., 0]  # (..., block, m)
-        lo = i * block
-        hi = min(n, lo + block)
-        out[..., lo + 1: hi + 1, :] = zs[..., : hi - lo, :]
-        z = zs[..., -1, :]
+    for g in range(0, nb, per):
+        Q = P[..., g:g + per, :, :, :]
+        shift = 1
+        while shift < block:  # Hillis-Steele scan: Q[j] <- Q[j] Q[j - shift]
+            Q[..., shift:, :, :] = Q[..., shift:, :, :] @ Q[..., :-shift, :, :]
+            shift *= 2
+        for i in range(g, min(nb, g + per)):
+            zs = (P[..., i, :, :, :] @ z[..., None, :, None])[..., 0]  # (..., block, m)
+            lo = i * block
+            hi = min(n, lo + block)
+            out[..., lo + 1: hi + 1, :] = zs[..., : hi - lo, :]
+            z = zs[..., -1, :]
+        if g + per < nb:
+            yield
     return out
 
 

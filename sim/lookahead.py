@@ -57,12 +57,17 @@ ChunkJob = Callable[[Array, int, int], Generator[None, None, ChunkResult]]
 # first) -> a generator that yields between its phases and returns one result per
 # sample, oldest first. Run in chunk order, one at a time.
 Stage = Callable[[int, Observation], Generator[None, None, list]]
+# Samples handed out as one-sample Observations per phase of a chunk (`hand_out`): some
+# 3 us each, so 16 stay near 50 us whatever the chunk's length.
+TAKE_PIECE = 16
 # A phase's expected duration (s) before it has been timed once.
 FIRST_PHASE_GUESS_S = 5e-4
 # Samples ahead at or under which `work` runs a phase whatever the time, before a chunk's
 # phases have been timed (then: the phases left, plus two): the chunk must be done before
-# they run out (an advance would then compute all of it at one deadline).
-DRY_AHEAD = 16
+# they run out (an advance would then compute all of it at one deadline), so at least a
+# chunk's phases (25 at 128 samples, 4 kHz, instruments on; more at rates that take
+# several integration steps a sample, which leave slack for them).
+DRY_AHEAD = 32
 # Weight of the newest timing in a phase's expected duration.
 PHASE_EMA = 0.25
 # A phase runs in the slack only if its expected duration times this fits: a phase's
@@ -77,6 +82,23 @@ def run_phases(gen: Generator[None, None, T]) -> T:
             next(gen)
         except StopIteration as stop:
             return stop.value
+
+
+def hand_out(states: Array, observation: Observation) -> Generator[None, None, Chunk]:
+    """A chunk as `LookAheadBuffer` hands it out, in phases of `TAKE_PIECE` samples: each
+    sample's state (a row of `states`, (count, ...)) and one-sample Observation, newest
+    first, from the samples' Observation of (count,) arrays. Iterating a field yields
+    the numpy scalars `Observation.take` indexes out (one zip over the fields instead of
+    a getattr and an index per field and sample)."""
+    cols = [getattr(observation, f) for f in Observation.names()]
+    chunk: Chunk = []
+    for hi in range(len(states), 0, -TAKE_PIECE):
+        lo = max(0, hi - TAKE_PIECE)
+        rows = zip(*[c[lo:hi][::-1] for c in cols], strict=True)
+        chunk += [(z, Observation(*r)) for z, r in zip(states[lo:hi][::-1], rows, strict=True)]
+        if lo:
+            yield
+    return chunk
 
 
 class LookAheadBuffer:

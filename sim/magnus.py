@@ -140,20 +140,39 @@ def expm_batch(X: Array) -> Array:
             return stop.value
 
 
-def expm_phases(X: Array) -> Generator[None, None, Array]:
-    """`expm_batch` in phases: a generator that yields after the scaling and after the
-    Taylor series, and returns exp(X) (the real-time chunk runs each phase between two
-    deadlines: sim.lookahead). The same arithmetic: `expm_batch` runs it to its end."""
+# Matrices per phase of the real-time chunk's exponentials (`expm_phases`): a multiple of
+# 32, so that every slice starts where the whole batch's kernels would be aligned (see
+# `expm_phases`); 32 13x13 series and squarings are some 0.1 ms.
+EXPM_PIECE = 32
+
+
+def expm_phases(X: Array, piece: int | None = None) -> Generator[None, None, Array]:
+    """`expm_batch` in phases: a generator that yields after the scaling, then (with
+    `piece`) between slices of `piece` matrices along the batch, and returns exp(X)
+    (the real-time chunk runs each phase between two deadlines: sim.lookahead).
+
+    The scaling (balancing, squarings s, degree) is the whole batch's, chosen first;
+    each slice then gets the same series, the same s squarings and the same similarity
+    as in one call, and numpy's stacked matmul and the series' linear combinations
+    compute each matrix from its own entries only, so the slices give the one-call
+    numbers bit for bit (tests/test_lookahead_phases.py checks it on random batches).
+    `piece` None: the whole batch as one slice, `expm_batch`'s arithmetic."""
     if X.size == 0:
         return X.copy()
     ratio, s, degree = _balanced_scaling(X)
     yield
-    Y = X * (ratio / 2.0**s)
-    E = _taylor_paterson_stockmeyer(Y, degree)
-    yield
-    for _ in range(s):
-        E = E @ E
-    return E * ratio.T
+    n = X.shape[0]
+    step = n if piece is None else piece
+    scale = ratio / 2.0**s
+    E = np.empty_like(X)
+    for lo in range(0, n, step):
+        Ei = _taylor_paterson_stockmeyer(X[lo:lo + step] * scale, degree)
+        for _ in range(s):
+            Ei = Ei @ Ei
+        np.multiply(Ei, ratio.T, out=E[lo:lo + step])
+        if lo + step < n:
+            yield
+    return E
 
 
 def _taylor_lean(Y: Array, degree: int) -> Array:

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim import twobody_kernel as kernel
-from sim.lookahead import ChunkJob, ChunkResult, LookAheadBuffer
+from sim.lookahead import ChunkJob, ChunkResult, LookAheadBuffer, hand_out, run_phases
 from sim.model import AttitudeModel, Observation, build_model
 from sim.scenario import Scenario
 from sim.twobody import (
@@ -56,6 +56,11 @@ class TwoBodyObserver:
 
     def observe(self, t_s: Array, states: Array) -> Observation:
         """Observation (n,) at times t_s (n,) of states (n, 14)."""
+        return run_phases(self.observe_phases(t_s, states))
+
+    def observe_phases(self, t_s: Array, states: Array) -> Generator[None, None, Observation]:
+        """`observe` in phases (sim.lookahead): the instrument body's motion, the rigid
+        model's coefficients, its observation; the same calls on the same arrays."""
         t = np.ascontiguousarray(t_s, dtype=float)
         st = np.ascontiguousarray(states, dtype=float)
         rates = kernel.derivatives(t, st, self.model.packed, self.model.tables)
@@ -75,7 +80,10 @@ class TwoBodyObserver:
         x = np.zeros((t.size, lay.dim))
         x[:, lay.pitch], x[:, lay.yaw], x[:, lay.pitch_rate], x[:, lay.yaw_rate] = (
             pitch, yaw, w2, w3)
-        rigid = self.rigid.observe(t, x)
+        yield
+        coefficients = self.rigid.coefficients(t)
+        yield
+        rigid = self.rigid.observe(t, x, coefficients=coefficients)
         zero = np.zeros(t.size)
         return replace(
             rigid, pitch_rad=pitch, yaw_rad=yaw, pitch_rate_rad_s=w2, yaw_rate_rad_s=w3,
@@ -109,8 +117,9 @@ def two_body_flight(vehicle: Vehicle, scenario: Scenario) -> tuple[TwoBodySoluti
     return readings(model, t, states), TwoBodyObserver(vehicle, scenario, model).observe(t, states)
 
 
-# Samples of the kernel per phase of a chunk: 16 x 25 us, within a 1 kHz period's slack.
-KERNEL_PIECE = 16
+# Samples of the kernel per phase of a chunk: some 1.5 us each (a few RK4 steps), so a
+# 64-sample chunk's integration is one phase of about 0.1 ms.
+KERNEL_PIECE = 64
 
 
 class TwoBodyStepper(LookAheadBuffer):
@@ -151,7 +160,7 @@ class TwoBodyStepper(LookAheadBuffer):
         """Samples first+1 .. first+count from state y0 (the chunk newest first, and
         their Observation), in phases (sim.lookahead): the kernel `KERNEL_PIECE` samples
         at a time (RK4 continues from the state it leaves: the same steps as one call),
-        then the observation. Pure."""
+        then the observation's phases, then the hand-out's. Pure."""
         y = y0.copy()
         states = np.empty((count, kernel.STATE))
         m, per = self.twobody, self._per
@@ -161,9 +170,9 @@ class TwoBodyStepper(LookAheadBuffer):
                        states[j:j + n])
             yield
         t = np.asarray((first + 1 + np.arange(count)) * self.dt_s, dtype=np.float64)
-        obs = self.observer.observe(t, states)
+        obs = yield from self.observer.observe_phases(t, states)
         yield
-        return [(states[i], obs.take(i)) for i in range(count - 1, -1, -1)], obs
+        return (yield from hand_out(states, obs)), obs
 
     def _chunk_job(self) -> ChunkJob:
         return self._chunk  # nothing changes under it: no retuning
