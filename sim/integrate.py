@@ -198,7 +198,7 @@ class Stepper(LookAheadBuffer):
         times = np.concatenate([_step_nodes(k * h, h), t])  # first nodes, second, samples
         tables = []
         for lo in range(0, times.size, COEFF_PIECE):
-            tables.append(model.coefficients(times[lo:lo + COEFF_PIECE]))
+            tables.append((yield from model.coefficient_phases(times[lo:lo + COEFF_PIECE])))
             yield
         c = _joined(tables)
         # `magnus_exponents`, STEP_PIECE steps at a time: both nodes' matrices, then

@@ -36,15 +36,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Generator
-from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from sim.model import Observation
+from sim.phases import run_phases as run_phases  # the chunk jobs' driver, found here too
 
 Array = NDArray[np.float64]
-T = TypeVar("T")
 # A chunk: (state, observation) of samples first+1 .. first+count, newest first.
 Chunk = list[tuple[Array, Observation]]
 # A chunk job's result: the chunk, and the same samples' Observation of (count,) arrays,
@@ -73,15 +72,6 @@ PHASE_EMA = 0.25
 # A phase runs in the slack only if its expected duration times this fits: a phase's
 # time varies by a third or so between chunks on a shared host.
 PHASE_SAFETY = 1.0
-
-
-def run_phases(gen: Generator[None, None, T]) -> T:
-    """Run a chunk job's generator to its end and return what it returns."""
-    while True:
-        try:
-            next(gen)
-        except StopIteration as stop:
-            return stop.value
 
 
 def hand_out(states: Array, observation: Observation) -> Generator[None, None, Chunk]:

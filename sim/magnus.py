@@ -17,6 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import matrix_balance
 
+from sim.phases import run_phases
+
 Array = NDArray[np.float64]
 
 _C1 = 0.5 - math.sqrt(3.0) / 6.0
@@ -132,12 +134,7 @@ def expm_batch(X: Array) -> Array:
     and one degree for the whole batch keep it vectorised: the exponents of one run
     have similar norms.
     """
-    gen = expm_phases(X)
-    while True:
-        try:
-            next(gen)
-        except StopIteration as stop:
-            return stop.value
+    return run_phases(expm_phases(X))
 
 
 # Matrices per phase of the real-time chunk's exponentials (`expm_phases`): a multiple of

@@ -15,6 +15,7 @@ x' = A(t) x + b(t), which the integrators in `sim.integrate` exploit.
 
 from __future__ import annotations
 
+from collections.abc import Generator
 from dataclasses import dataclass, fields
 from typing import Protocol
 
@@ -32,6 +33,7 @@ from sim.moments import (
     ThrustMisalignmentMoment,
     VibratoryMoment,
 )
+from sim.phases import run_phases
 from sim.profiles import Profile
 from sim.scenario import Scenario
 from sim.units import N_M_PER_LBF_FT
@@ -153,16 +155,25 @@ class AttitudeModel:
 
     def coefficients(self, t_s: ArrayLike) -> Coefficients:
         """Coefficients of Eqs. (3)-(5) on the times `t_s` (s)."""
+        return run_phases(self.coefficient_phases(t_s))
+
+    def coefficient_phases(self, t_s: ArrayLike) -> Generator[None, None, Coefficients]:
+        """`coefficients` in two phases (sim.phases: the real-time chunk's tables, whose
+        cost is mostly the profiles' per-call overhead): the moments' tables and the roll
+        rate, then the roll angle, thrust and q(t) / q(0). The same calls."""
         t = np.atleast_1d(np.asarray(t_s, dtype=float))
         v, s = self.vehicle, self.scenario
         jet = s.damping_scale * v.jet_damping_n_m_s_rad(t)
         restoring = v.restoring_n_m_rad(t)  # once: the stiffness and q(t) / q(0)
+        damping = s.damping_scale * v.aero_damping_n_m_s_rad(t) + jet
+        roll_rate = self.roll_rate(t)
+        yield
         return Coefficients(
             t_s=t,
             stiffness_n_m_rad=s.restoring_scale * restoring,
-            damping_n_m_s_rad=s.damping_scale * v.aero_damping_n_m_s_rad(t) + jet,
+            damping_n_m_s_rad=damping,
             jet_damping_n_m_s_rad=jet,
-            roll_rate_rad_s=self.roll_rate(t),
+            roll_rate_rad_s=roll_rate,
             roll_angle_rad=s.roll_angle_rad + self.roll_rate.integral(t),
             thrust_n=v.thrust_n(t),
             dynamic_pressure_ratio=dynamic_pressure_ratio(v, t, restoring),

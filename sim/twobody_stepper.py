@@ -60,7 +60,8 @@ class TwoBodyObserver:
 
     def observe_phases(self, t_s: Array, states: Array) -> Generator[None, None, Observation]:
         """`observe` in phases (sim.lookahead): the instrument body's motion, the rigid
-        model's coefficients, its observation; the same calls on the same arrays."""
+        model's coefficients (two phases), its observation; the same calls on the same
+        arrays."""
         t = np.ascontiguousarray(t_s, dtype=float)
         st = np.ascontiguousarray(states, dtype=float)
         rates = kernel.derivatives(t, st, self.model.packed, self.model.tables)
@@ -81,7 +82,7 @@ class TwoBodyObserver:
         x[:, lay.pitch], x[:, lay.yaw], x[:, lay.pitch_rate], x[:, lay.yaw_rate] = (
             pitch, yaw, w2, w3)
         yield
-        coefficients = self.rigid.coefficients(t)
+        coefficients = yield from self.rigid.coefficient_phases(t)
         yield
         rigid = self.rigid.observe(t, x, coefficients=coefficients)
         zero = np.zeros(t.size)

@@ -286,7 +286,7 @@ def _ceil(a: int, b: int) -> int:
 @pytest.mark.parametrize("name", ["normal", "rigid-normal"])
 def test_phase_count_grows_with_the_chunk_as_designed(name, rate_hz):
     """A chunk of c samples (n = c * substeps steps) has, by design, a phase per piece of
-    every stage (so no phase grows with the chunk): the coefficient tables of 2n + c
+    every stage (so no phase grows with the chunk): two per coefficient table of 2n + c
     times, three per STEP_PIECE steps (both nodes' matrices, the exponents), the scaling
     and one per EXPM_PIECE exponentials, the substeps' fold (if any), one per
     CHAIN_GROUP blocks of 32, two per OBSERVE_PIECE samples, one per TAKE_PIECE
@@ -300,7 +300,7 @@ def test_phase_count_grows_with_the_chunk_as_designed(name, rate_hz):
     counted = {}
     for c in (32, 100, 128, 512):
         n = c * sub
-        designed = (_ceil(2 * n + c, COEFF_PIECE) + 3 * _ceil(n, STEP_PIECE)
+        designed = (2 * _ceil(2 * n + c, COEFF_PIECE) + 3 * _ceil(n, STEP_PIECE)
                     + 1 + _ceil(n, EXPM_PIECE) + (sub > 1)
                     + _ceil(_ceil(c, 32), CHAIN_GROUP) + 2 * _ceil(c, OBSERVE_PIECE)
                     + _ceil(c, TAKE_PIECE) + 2 + _ceil(c, STAGE_PIECE))
@@ -310,13 +310,14 @@ def test_phase_count_grows_with_the_chunk_as_designed(name, rate_hz):
 
 
 def test_two_body_phase_count_as_designed():
-    """The two-body chunk: one phase per KERNEL_PIECE samples integrated, three of the
-    observation, one per TAKE_PIECE hand-outs, then the instruments' stage."""
+    """The two-body chunk: one phase per KERNEL_PIECE samples integrated, four of the
+    observation (the body's motion, the rigid model's two coefficient phases, its
+    observation), one per TAKE_PIECE hand-outs, then the instruments' stage."""
     sc = load_scenario("normal").with_overrides({"rate_hz": RATE_HZ, "two_body": True})
     veh = load_vehicle(sc.vehicle)
     st = TwoBodyStepper(veh, sc, 1.0 / RATE_HZ, prefetch=True)
     InstrumentedStepper(st, build_instruments(veh, sc, None))
     for c in (32, 64, 200):
-        designed = (_ceil(c, KERNEL_PIECE) + 3 + _ceil(c, TAKE_PIECE) + 2
+        designed = (_ceil(c, KERNEL_PIECE) + 4 + _ceil(c, TAKE_PIECE) + 2
                     + _ceil(c, STAGE_PIECE))
         assert _phases(st._job(st._z, 0, c)) == designed, c
