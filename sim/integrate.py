@@ -112,11 +112,12 @@ def static_modal_start(X0: Array, x: Array, layout: Layout, scale: float = 1.0) 
 
 # Pieces of a real-time chunk's phases (Stepper._chunk; sim.lookahead), each a bounded
 # share of the chunk so that no phase grows with it: at 4 kHz no phase fits a period,
-# and each one delays the samples after it by its length. Every piece starts at a
-# multiple of 32 elements of the whole arrays, where the one-call computation's
-# vectorised loops and kernels would be aligned too; each piece's arithmetic is then
-# the one call's, element by element (tests/test_lookahead_phases.py). About 0.1-0.2
-# ms of CPU each on the project's VM at 128 samples a chunk (benchmarks/bench_phases.py).
+# and each one delays the samples after it by its length. Each piece's arithmetic is
+# elementwise or matrix by matrix, so it is the one call's on those rows; the pieces
+# are multiples of 32 rows (the last excepted), so that a vectorised loop or a BLAS
+# kernel meets the rows in the same lanes as in one call (tests/test_lookahead_phases.py
+# checks the numbers). About 0.1-0.2 ms of CPU each on the project's VM at 128 samples a
+# chunk (benchmarks/bench_phases.py).
 COEFF_PIECE = 384  # times per coefficient table (a call's fixed cost is most of it)
 STEP_PIECE = 128  # steps per phase of the augmented matrices, and of the exponents
 CHAIN_GROUP = 2  # blocks of `chain` (32 steps each) per phase

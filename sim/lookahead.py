@@ -23,8 +23,15 @@ it costs. At rates whose periods never fit a phase (4 kHz) the run starts the ne
 a whole chunk ahead with every phase urgent (`pace_phases`), which spreads the phases
 out, one each time the loop has caught up: at 4 kHz on the same VM that gave a p99
 lateness of 0.7-1.4 ms against 3-4 ms with a worker thread, and 15 % less CPU.
-The phases of a chunk are exactly the steps of its one-call computation, so the numbers
-are the same bit for bit whether a chunk is computed in phases or at once.
+There no phase fits a period, so each one delays the samples after it by its length:
+the phases are therefore pieces of bounded size, not whole steps (slices of the batch
+of exponentials after its one scaling, block groups of the chain, the coefficient
+table's two halves, the observation in two, the hand-out 16 samples at a time, the
+instruments' snapshot, measure and samples apart), some 25 at 128 samples, none over
+about 0.2 ms of CPU at the median on the VM (0.3-0.55 before; benchmarks/bench_phases.py).
+The phases of a chunk compute its one-call computation element by element (each piece
+on its own rows, the batch-wide choices made once), so the numbers are the same bit for
+bit whether a chunk is computed in phases or at once (tests/test_lookahead_phases.py).
 
 A consumer may add a per-chunk stage (`set_stage`): a function of each chunk's samples,
 run as the chunk's last phase, whose per-sample results are handed out with the samples
