@@ -121,7 +121,7 @@ def static_modal_start(X0: Array, x: Array, layout: Layout, scale: float = 1.0) 
 COEFF_PIECE = 384  # times per coefficient table (a call's fixed cost is most of it)
 STEP_PIECE = 128  # steps per phase of the augmented matrices, and of the exponents
 CHAIN_GROUP = 2  # blocks of `chain` (32 steps each) per phase
-OBSERVE_PIECE = 128  # samples per two phases of the observation (most of each: fixed cost)
+OBSERVE_PIECE = 64  # samples per two phases of the observation (fixed cost: most of each)
 
 
 def _coefficient_rows(c: Coefficients, lo: int, hi: int) -> Coefficients:

@@ -26,8 +26,9 @@ lateness of 0.7-1.4 ms against 3-4 ms with a worker thread, and 15 % less CPU.
 There no phase fits a period, so each one delays the samples after it by its length:
 the phases are therefore pieces of bounded size, not whole steps (slices of the batch
 of exponentials after its one scaling, block groups of the chain, the coefficient
-table's two halves, the observation in two, the hand-out 16 samples at a time, the
-instruments' snapshot, measure and samples apart), some 25 at 128 samples, none over
+table's two halves, the observation in two phases per 64 samples, the hand-out 16
+samples at a time, the instruments' snapshot, measure and samples apart), some 28 at
+128 samples, none over
 about 0.2 ms of CPU at the median on the VM (0.3-0.55 before; benchmarks/bench_phases.py).
 The phases of a chunk compute its one-call computation element by element (each piece
 on its own rows, the batch-wide choices made once), so the numbers are the same bit for
@@ -71,7 +72,7 @@ FIRST_PHASE_GUESS_S = 5e-4
 # Samples ahead at or under which `work` runs a phase whatever the time, before a chunk's
 # phases have been timed (then: the phases left, plus two): the chunk must be done before
 # they run out (an advance would then compute all of it at one deadline), so at least a
-# chunk's phases (25 at 128 samples, 4 kHz, instruments on; more at rates that take
+# chunk's phases (28 at 128 samples, 4 kHz, instruments on; more at rates that take
 # several integration steps a sample, which leave slack for them).
 DRY_AHEAD = 32
 # Weight of the newest timing in a phase's expected duration.
