@@ -28,8 +28,8 @@ the phases are therefore pieces of bounded size, not whole steps (slices of the 
 of exponentials after its one scaling, block groups of the chain, the coefficient
 table's two halves, the observation in two phases per 64 samples, the hand-out 16
 samples at a time, the instruments' snapshot, measure and samples apart), some 28 at
-128 samples, none over
-about 0.2 ms of CPU at the median on the VM (0.3-0.55 before; benchmarks/bench_phases.py).
+128 samples, none over about 0.2 ms of CPU at the median on the VM (0.3-0.55 before;
+benchmarks/bench_phases.py).
 The phases of a chunk compute its one-call computation element by element (each piece
 on its own rows, the batch-wide choices made once), so the numbers are the same bit for
 bit whether a chunk is computed in phases or at once (tests/test_lookahead_phases.py).
