@@ -343,8 +343,8 @@ class InstrumentedStepper:
                        ) -> Generator[None, None, list[ImuSample]]:
         """The stepper's stage: the readings of one chunk of samples (oldest first), in
         phases: the instruments' snapshot, one `measure` of the whole chunk (most of a
-        call is its fixed cost: pieces would cost more and not be shorter), then the
-        samples as plain floats `STAGE_PIECE` at a time (the same values)."""
+        call is its fixed cost: pieces would cost more for little), then the samples as
+        plain floats `STAGE_PIECE` at a time (the same values)."""
         self._snapshots[first_index] = copy.deepcopy(self.instruments)
         yield
         # Contiguous float arrays, as `stack` builds them: the same arithmetic.

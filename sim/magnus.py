@@ -137,9 +137,9 @@ def expm_batch(X: Array) -> Array:
     return run_phases(expm_phases(X))
 
 
-# Matrices per phase of the real-time chunk's exponentials (`expm_phases`): a multiple of
-# 32, so that every slice starts where the whole batch's kernels would be aligned (see
-# `expm_phases`); 32 13x13 series and squarings are some 0.1 ms.
+# Matrices per phase of the real-time chunk's exponentials (`expm_phases`): 32 13x13
+# series and squarings are some 0.1 ms; a multiple of 32 rows, as the chunk's other
+# pieces (sim.integrate), though any slicing gives the same numbers (see there).
 EXPM_PIECE = 32
 
 
