@@ -23,8 +23,16 @@ it costs. At rates whose periods never fit a phase (4 kHz) the run starts the ne
 a whole chunk ahead with every phase urgent (`pace_phases`), which spreads the phases
 out, one each time the loop has caught up: at 4 kHz on the same VM that gave a p99
 lateness of 0.7-1.4 ms against 3-4 ms with a worker thread, and 15 % less CPU.
-The phases of a chunk are exactly the steps of its one-call computation, so the numbers
-are the same bit for bit whether a chunk is computed in phases or at once.
+There no phase fits a period, so each one delays the samples after it by its length:
+the phases are therefore pieces of bounded size, not whole steps (slices of the batch
+of exponentials after its one scaling, block groups of the chain, the coefficient
+table's two halves, the observation in two phases per 64 samples, the hand-out 16
+samples at a time, the instruments' snapshot, measure and samples apart), some 28 at
+128 samples, none over about 0.2 ms of CPU at the median on the VM (0.3-0.55 before;
+benchmarks/bench_phases.py).
+The phases of a chunk compute its one-call computation element by element (each piece
+on its own rows, the batch-wide choices made once), so the numbers are the same bit for
+bit whether a chunk is computed in phases or at once (tests/test_lookahead_phases.py).
 
 A consumer may add a per-chunk stage (`set_stage`): a function of each chunk's samples,
 run as the chunk's last phase, whose per-sample results are handed out with the samples
@@ -36,15 +44,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Generator
-from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from sim.model import Observation
+from sim.phases import run_phases as run_phases  # the chunk jobs' driver, found here too
 
 Array = NDArray[np.float64]
-T = TypeVar("T")
 # A chunk: (state, observation) of samples first+1 .. first+count, newest first.
 Chunk = list[tuple[Array, Observation]]
 # A chunk job's result: the chunk, and the same samples' Observation of (count,) arrays,
@@ -57,12 +64,17 @@ ChunkJob = Callable[[Array, int, int], Generator[None, None, ChunkResult]]
 # first) -> a generator that yields between its phases and returns one result per
 # sample, oldest first. Run in chunk order, one at a time.
 Stage = Callable[[int, Observation], Generator[None, None, list]]
+# Samples handed out as one-sample Observations per phase of a chunk (`hand_out`): some
+# 3 us each, so 16 stay near 50 us whatever the chunk's length.
+TAKE_PIECE = 16
 # A phase's expected duration (s) before it has been timed once.
 FIRST_PHASE_GUESS_S = 5e-4
 # Samples ahead at or under which `work` runs a phase whatever the time, before a chunk's
 # phases have been timed (then: the phases left, plus two): the chunk must be done before
-# they run out (an advance would then compute all of it at one deadline).
-DRY_AHEAD = 16
+# they run out (an advance would then compute all of it at one deadline), so at least a
+# chunk's phases (28 at 128 samples, 4 kHz, instruments on; more at rates that take
+# several integration steps a sample, which leave slack for them).
+DRY_AHEAD = 32
 # Weight of the newest timing in a phase's expected duration.
 PHASE_EMA = 0.25
 # A phase runs in the slack only if its expected duration times this fits: a phase's
@@ -70,13 +82,21 @@ PHASE_EMA = 0.25
 PHASE_SAFETY = 1.0
 
 
-def run_phases(gen: Generator[None, None, T]) -> T:
-    """Run a chunk job's generator to its end and return what it returns."""
-    while True:
-        try:
-            next(gen)
-        except StopIteration as stop:
-            return stop.value
+def hand_out(states: Array, observation: Observation) -> Generator[None, None, Chunk]:
+    """A chunk as `LookAheadBuffer` hands it out, in phases of `TAKE_PIECE` samples: each
+    sample's state (a row of `states`, (count, ...)) and one-sample Observation, newest
+    first, from the samples' Observation of (count,) arrays. Iterating a field yields
+    the numpy scalars `Observation.take` indexes out (one zip over the fields instead of
+    a getattr and an index per field and sample)."""
+    cols = [getattr(observation, f) for f in Observation.names()]
+    chunk: Chunk = []
+    for hi in range(len(states), 0, -TAKE_PIECE):
+        lo = max(0, hi - TAKE_PIECE)
+        rows = zip(*[c[lo:hi][::-1] for c in cols], strict=True)
+        chunk += [(z, Observation(*r)) for z, r in zip(states[lo:hi][::-1], rows, strict=True)]
+        if lo:
+            yield
+    return chunk
 
 
 class LookAheadBuffer:
