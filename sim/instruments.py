@@ -31,7 +31,6 @@ extra ``stuck`` wins). A dropout leaves NaN in the value and clears the channel 
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Callable, Generator
 from dataclasses import dataclass
 
@@ -41,9 +40,11 @@ from numpy.typing import ArrayLike, NDArray
 from sim.errors import InputError
 from sim.integrate import Stepper
 from sim.model import AttitudeModel, Observation
+from sim.phases import run_phases
 from sim.scenario import Scenario
 from sim.sensor_faults import COLUMNS, SensorFault, SensorFaultInjector, parse_sensor_faults
 from sim.sensors import IMU, Accelerometer, Gyroscope, PresetError, from_preset
+from sim.sensors.base import SensorState
 from sim.vehicle import Vehicle
 
 Array = NDArray[np.float64]
@@ -94,6 +95,19 @@ def body_angular_accel(o: Observation) -> Array:
     return np.column_stack([o.roll_accel_rad_s2, ay, az])
 
 
+def _cross(a: Array, b: Array) -> Array:
+    """a x b row by row, (n, 3): the arithmetic of `np.cross` (each component one product
+    minus another, as it computes them), without its broadcasting and axis moves, which
+    cost three times the products on a real-time chunk."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    np.subtract(a1 * b2, a2 * b1, out=out[:, 0])
+    np.subtract(a2 * b0, a0 * b2, out=out[:, 1])
+    np.subtract(a0 * b1, a1 * b0, out=out[:, 2])
+    return out
+
+
 def specific_force_at(o: Observation, position_m: ArrayLike = (0.0, 0.0, 0.0)) -> Array:
     """Specific force (n, 3) m/s^2 in the body frame at `position_m` (body frame, from the
     mass center): f_cm + alpha x r + omega x (omega x r), plus the bending acceleration the
@@ -102,7 +116,7 @@ def specific_force_at(o: Observation, position_m: ArrayLike = (0.0, 0.0, 0.0)) -
     f_cm[:, 0] = o.specific_force_x_m_s2
     r = np.broadcast_to(np.asarray(position_m, dtype=float), f_cm.shape)
     w = body_rates(o)
-    rigid = f_cm + np.cross(body_angular_accel(o), r) + np.cross(w, np.cross(w, r))
+    rigid = f_cm + _cross(body_angular_accel(o), r) + _cross(w, _cross(w, r))
     return rigid + _to_body(o, o.elastic_accel_y_m_s2, o.elastic_accel_z_m_s2)
 
 
@@ -194,7 +208,9 @@ class InstrumentSuite:
     the true yaw angle for the trace); both or neither. Streaming: successive `measure`
     calls continue where the last one stopped (sensor filters, random walks, the yaw
     integration and the faults' held values carry over), so measuring a run in chunks
-    gives the same numbers as measuring it whole. `copy.deepcopy` snapshots the state.
+    gives the same numbers as measuring it whole. `state()` snapshots that state and
+    `restore` puts it back (`copy.deepcopy` of the suite would too, some 20 times slower:
+    most of it copying the sensors' random Generators).
     """
 
     def __init__(self, gyroscope: Gyroscope | None = None,
@@ -242,16 +258,47 @@ class InstrumentSuite:
         """Whether the sensors are ideal (no preset)."""
         return self.gyroscope is None
 
+    def state(self) -> SuiteState:
+        """The streaming state now (sensors, yaw integration, faults), for `restore`."""
+        return SuiteState(
+            None if self.gyroscope is None else self.gyroscope.state(),
+            None if self.accelerometer is None else self.accelerometer.state(),
+            self._roll, self._yaw, self._last,
+            None if self._injector is None else self._injector.state())
+
+    def restore(self, state: SuiteState) -> None:
+        """Put the suite back to `state` (from `state()` on this suite): the next `measure`
+        gives what it gave after `state()` was taken, every random draw included."""
+        if self.gyroscope is not None and state.gyroscope is not None:
+            self.gyroscope.restore(state.gyroscope)
+        if self.accelerometer is not None and state.accelerometer is not None:
+            self.accelerometer.restore(state.accelerometer)
+        self._roll, self._yaw, self._last = state.roll_rad, state.yaw_rad, state.last
+        if self._injector is not None and state.faults is not None:
+            self._injector.restore(state.faults)
+
     def measure(self, o: Observation) -> Readings:
         """Readings for the samples of `o` (consecutive samples at the sensors' rate)."""
+        return run_phases(self.measure_phases(o))
+
+    def measure_phases(self, o: Observation) -> Generator[None, None, Readings]:
+        """`measure` in phases (sim.phases): with sensors, the true values at the
+        stations, the gyroscope, the accelerometer, then the yaw trace and the faults, a
+        yield between each (some 0.1 ms each on a real-time chunk of 128 samples, where
+        the whole call is 0.5); ideal sensors in one. Each sensor draws from its own
+        random streams, so the readings are `measure`'s whatever runs between phases."""
         t = np.atleast_1d(np.asarray(o.t_s, dtype=float))
         accel_true = specific_force_at(o, self.accel_position_m)
         if self.gyroscope is None or self.accelerometer is None:
             gyro, accel = gyro_truth(o), accel_true
             yaw = np.atleast_1d(np.asarray(o.yaw_rad, dtype=float))
         else:
-            gyro = self.gyroscope.measure(t, gyro_truth(o), specific_force=accel_true)
+            gyro_true = gyro_truth(o)
+            yield
+            gyro = self.gyroscope.measure(t, gyro_true, specific_force=accel_true)
+            yield
             accel = self.accelerometer.measure(t, accel_true)
+            yield
             yaw = self._yaw_trace(gyro)
         x = np.column_stack([gyro, accel, yaw])
         if self._injector is None:
@@ -262,21 +309,54 @@ class InstrumentSuite:
     def _yaw_trace(self, gyro: Array) -> Array:
         # Trapezoidal integration of the measured roll rate (roll angle), then of the
         # measured yaw rate in the non-rolling frame. The first sample of a run is the
-        # known initial attitude.
+        # known initial attitude. Each recurrence x_k = x_(k-1) + h (r_(k-1) + r_k) is a
+        # cumulative sum (np.cumsum adds one term at a time, in order), so the numbers
+        # are those of the sample-by-sample loop, whatever the chunks.
         n = gyro.shape[0]
-        dt = 1.0 / self.gyroscope.rate_hz  # type: ignore[union-attr]
-        yaw = np.empty(n)
-        for i in range(n):
-            p_now = float(gyro[i, 0])
-            if self._last is not None:
-                self._roll += 0.5 * dt * (self._last[0] + p_now)
-            c, s = np.cos(self._roll), np.sin(self._roll)
-            yaw_rate = float(gyro[i, 1] * s + gyro[i, 2] * c)
-            if self._last is not None:
-                self._yaw += 0.5 * dt * (self._last[1] + yaw_rate)
-            self._last = (p_now, yaw_rate)
-            yaw[i] = self._yaw
+        if n == 0:
+            return np.empty(0)
+        h = 0.5 * (1.0 / self.gyroscope.rate_hz)  # type: ignore[union-attr]
+        roll_rate = gyro[:, 0]
+        roll = self._integrate(self._roll, roll_rate, None if self._last is None
+                               else self._last[0], h)
+        yaw_rate = gyro[:, 1] * np.sin(roll) + gyro[:, 2] * np.cos(roll)
+        yaw = self._integrate(self._yaw, yaw_rate, None if self._last is None
+                              else self._last[1], h)
+        self._roll, self._yaw = float(roll[-1]), float(yaw[-1])
+        self._last = (float(roll_rate[-1]), float(yaw_rate[-1]))
         return yaw
+
+    @staticmethod
+    def _integrate(start: float, rate: Array, last_rate: float | None, h: float) -> Array:
+        """The trapezoid's running integral at each sample of `rate` (n,) from `start`
+        at the sample before (the rate there `last_rate`); with no sample before (None),
+        `start` is the value at the first sample."""
+        if last_rate is None:
+            terms = np.empty(rate.shape[0])
+            terms[0] = start
+            np.multiply(h, rate[:-1] + rate[1:], out=terms[1:])
+            return np.cumsum(terms)
+        terms = np.empty(rate.shape[0] + 1)
+        terms[0] = start
+        terms[1] = last_rate
+        terms[2:] = rate[:-1]
+        terms[1:] += rate
+        terms[1:] *= h
+        return np.cumsum(terms)[1:]
+
+
+@dataclass(frozen=True)
+class SuiteState:
+    """An `InstrumentSuite`'s streaming state (`state()`, `restore`): each sensor's (None
+    when ideal), the yaw trace's roll and yaw angles (rad) and the last sample's (roll
+    rate, yaw rate) in rad/s (None before the first), the faults' (None without)."""
+
+    gyroscope: SensorState | None
+    accelerometer: SensorState | None
+    roll_rad: float
+    yaw_rad: float
+    last: tuple[float, float] | None
+    faults: tuple[dict[int, Array], Array | None] | None
 
 
 def build_instruments(vehicle: Vehicle, scenario: Scenario, preset: str | None,
@@ -331,10 +411,10 @@ class InstrumentedStepper:
         self.lookahead = lookahead
         self._ahead: list[ImuSample] = []
         self._handed: list[Observation] = []  # this chunk's samples already handed out
-        self._snapshot = copy.deepcopy(instruments)
+        self._snapshot = instruments.state()
         # The instruments' state before each chunk the stage measured, by the chunk's first
-        # sample index (taken on the worker; handed over when that sample is reached).
-        self._snapshots: dict[int, InstrumentSuite] = {}
+        # sample index (handed over when that sample is reached).
+        self._snapshots: dict[int, SuiteState] = {}
         self._staged = hasattr(stepper, "set_stage")
         if self._staged:
             stepper.set_stage(self._measure_chunk)
@@ -342,13 +422,14 @@ class InstrumentedStepper:
     def _measure_chunk(self, first_index: int, o: Observation
                        ) -> Generator[None, None, list[ImuSample]]:
         """The stepper's stage: the readings of one chunk of samples (oldest first), in
-        phases: the instruments' snapshot, one `measure` of the whole chunk (most of a
-        call is its fixed cost: pieces would cost more for little), then the samples as
-        plain floats `STAGE_PIECE` at a time (the same values)."""
-        self._snapshots[first_index] = copy.deepcopy(self.instruments)
+        phases: the instruments' snapshot, the whole chunk's `measure` in its phases
+        (`InstrumentSuite.measure_phases`: by instrument, not by samples, as most of a
+        sensor's call is its fixed cost), then the samples as plain floats
+        `STAGE_PIECE` at a time (the same values)."""
+        self._snapshots[first_index] = self.instruments.state()
         yield
         # Contiguous float arrays, as `stack` builds them: the same arithmetic.
-        readings = self.instruments.measure(Observation(
+        readings = yield from self.instruments.measure_phases(Observation(
             *[np.ascontiguousarray(getattr(o, f), dtype=float) for f in Observation.names()]))
         out: list[ImuSample] = []
         for lo in range(0, len(readings), STAGE_PIECE):
@@ -362,7 +443,7 @@ class InstrumentedStepper:
     def first(self) -> tuple[Observation, ImuSample]:
         """The sample at t = 0; call once, before the first `advance`."""
         obs = self.stepper.observe()
-        self._snapshot = copy.deepcopy(self.instruments)
+        self._snapshot = self.instruments.state()
         self._handed = [obs]
         return obs, self.instruments.measure(stack([obs])).samples()[0]
 
@@ -376,7 +457,7 @@ class InstrumentedStepper:
     def _measure_ahead(self) -> None:
         """Measure the next chunk now, if none is measured (the path without a stage)."""
         if not self._staged and not self._ahead:
-            self._snapshot = copy.deepcopy(self.instruments)
+            self._snapshot = self.instruments.state()
             self._handed = []
             readings = self.instruments.measure(stack(self.stepper.peek(self.lookahead)))
             self._ahead = readings.samples()[::-1]
@@ -406,8 +487,7 @@ class InstrumentedStepper:
         """Apply new model parameters from the next sample on."""
         self.stepper.retune(model)  # drops what is ahead (and waits for the worker)
         self._snapshots.clear()
-        self.instruments = self._snapshot
-        self._snapshot = copy.deepcopy(self.instruments)
+        self.instruments.restore(self._snapshot)  # the snapshot stays this state's
         if self._handed:
             self.instruments.measure(stack(self._handed))
         self._ahead.clear()

@@ -248,6 +248,18 @@ class SensorFaultInjector:
         """An independent copy with the same state."""
         return copy.deepcopy(self)
 
+    def state(self) -> tuple[dict[int, Array], Array | None]:
+        """The stream's state now (the values ``stuck`` holds, the last pre-stuck row),
+        for `restore`: copies, so later batches leave it alone."""
+        previous = None if self._previous is None else self._previous.copy()
+        return {i: v.copy() for i, v in self._held.items()}, previous
+
+    def restore(self, state: tuple[dict[int, Array], Array | None]) -> None:
+        """Continue from `state` (from `state()`), as a copy taken then would."""
+        held, previous = state
+        self._held = {i: v.copy() for i, v in held.items()}
+        self._previous = None if previous is None else previous.copy()
+
     def touches(self, t_s: float) -> bool:
         """Whether any fault's window holds the time t_s (s): if not, `apply_columns` on that
         sample would give the readings back unchanged."""

@@ -24,13 +24,23 @@ A sensor is a streaming object: `measure` and `step` both advance the same state
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import ClassVar, Self
 
 import numpy as np
 
 from sim.sensors.filters import BandFilter
-from sim.sensors.noise import NoiseModel
+from sim.sensors.noise import NoiseModel, NoiseState
 from sim.sensors.spec import SensorSpec
+
+
+@dataclass(frozen=True)
+class SensorState:
+    """An `InertialSensor`'s streaming state: the band filter's memory (None before the
+    first sample or without a band) and the noise model's state."""
+
+    filter: np.ndarray | None
+    noise: NoiseState
 
 
 class InertialSensor:
@@ -80,6 +90,16 @@ class InertialSensor:
         """Return to the state just after construction (same seed, same output again)."""
         self.filter.reset()
         self.noise.reset()
+
+    def state(self) -> SensorState:
+        """The sensor's streaming state now (filter memory, random streams, walk bias):
+        `restore` it to measure the same samples again with the same numbers."""
+        return SensorState(self.filter.state(), self.noise.state())
+
+    def restore(self, state: SensorState) -> None:
+        """Put the sensor back to `state` (from `state()`)."""
+        self.filter.restore(state.filter)
+        self.noise.restore(state.noise)
 
     def _check_times(self, t_s: np.ndarray, n: int) -> None:
         t = np.asarray(t_s, dtype=float)

@@ -82,6 +82,14 @@ class BandFilter:
         """Forget the carried state; the next sample re-initialises it."""
         self._zi = None
 
+    def state(self) -> np.ndarray | None:
+        """The carried state (a copy; None before the first sample), for `restore`."""
+        return None if self._zi is None else self._zi.copy()
+
+    def restore(self, state: np.ndarray | None) -> None:
+        """Carry `state` (from `state()`) on: the next block continues from it."""
+        self._zi = None if state is None else state.copy()
+
     def process(self, x: np.ndarray) -> np.ndarray:
         """Filter a block of shape (n, channels) along axis 0, continuing the state."""
         if self.sos is None or self._zi_unit is None or x.shape[0] == 0:

@@ -19,8 +19,19 @@ equal one draw of shape (n, 3) from the same stream.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
+
+
+@dataclass(frozen=True)
+class NoiseState:
+    """A `NoiseModel`'s state: each random stream's `bit_generator.state` (None without
+    one) and the random-walk bias (3,) in the output's units."""
+
+    noise: dict | None
+    walk: dict | None
+    bias: np.ndarray
 
 
 def white_noise_sigma(noise_density: float | np.ndarray, rate_hz: float) -> np.ndarray:
@@ -74,6 +85,21 @@ class NoiseModel:
             None if g is None else g.bit_generator.state
             for g in (self._noise_rng, self._walk_rng)
         )
+
+    def state(self) -> NoiseState:
+        """The model's state now (both streams' positions, the walk's bias), for `restore`:
+        a few us, where a deepcopy of the two Generators costs some 50 times more."""
+        noise, walk = self._snapshot()
+        return NoiseState(noise, walk, self.bias.copy())
+
+    def restore(self, state: NoiseState) -> None:
+        """Put the model back to `state` (from `state()`): the next draws are the ones
+        that followed it."""
+        for g, s in zip((self._noise_rng, self._walk_rng), (state.noise, state.walk),
+                        strict=True):
+            if g is not None and s is not None:
+                g.bit_generator.state = s
+        self.bias = state.bias.copy()
 
     def reset(self) -> None:
         """Rewind both random streams and zero the walk: the next run repeats the first."""
