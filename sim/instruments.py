@@ -283,10 +283,12 @@ class InstrumentSuite:
 
     def measure_phases(self, o: Observation) -> Generator[None, None, Readings]:
         """`measure` in phases (sim.phases): with sensors, the true values at the
-        stations, the gyroscope, the accelerometer, then the yaw trace and the faults, a
-        yield between each (some 0.1 ms each on a real-time chunk of 128 samples, where
-        the whole call is 0.5); ideal sensors in one. Each sensor draws from its own
-        random streams, so the readings are `measure`'s whatever runs between phases."""
+        stations, then each sensor's three (`measure_phases`: element, band, the rest),
+        the gyroscope's last with the accelerometer's first, the accelerometer's last
+        with the yaw trace and the faults: five phases of some 30-60 us on a real-time
+        chunk of 128 samples on the project's VM, where the whole call was 0.65 ms;
+        ideal sensors in one. Each sensor draws from its own random streams, so the
+        readings are `measure`'s whatever runs between phases."""
         t = np.atleast_1d(np.asarray(o.t_s, dtype=float))
         accel_true = specific_force_at(o, self.accel_position_m)
         if self.gyroscope is None or self.accelerometer is None:
@@ -295,10 +297,21 @@ class InstrumentSuite:
         else:
             gyro_true = gyro_truth(o)
             yield
-            gyro = self.gyroscope.measure(t, gyro_true, specific_force=accel_true)
+            # The sensors' phases, the accelerometer's first beside the gyroscope's
+            # last (the shortest two); each sensor has its own random streams.
+            gyro_phases = self.gyroscope.measure_phases(t, gyro_true,
+                                                        specific_force=accel_true)
+            next(gyro_phases)
             yield
-            accel = self.accelerometer.measure(t, accel_true)
+            next(gyro_phases)
             yield
+            gyro = run_phases(gyro_phases)
+            accel_phases = self.accelerometer.measure_phases(t, accel_true)
+            next(accel_phases)
+            yield
+            next(accel_phases)
+            yield
+            accel = run_phases(accel_phases)
             yaw = self._yaw_trace(gyro)
         x = np.column_stack([gyro, accel, yaw])
         if self._injector is None:

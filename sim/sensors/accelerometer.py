@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Generator
 
 import numpy as np
 
-from sim.sensors.base import InertialSensor
+from sim.sensors.base import InertialSensor, _run
 from sim.sensors.spec import DEFAULT_FILTER_ORDER, AccelSpec, Matrix, Vector
 
 
@@ -75,7 +76,14 @@ class Accelerometer(InertialSensor):
         Returns:
             Accelerometer output, m/s^2, shape (n, 3).
         """
-        return self._process(self._record(t_s, true_values))
+        return _run(self.measure_phases(t_s, true_values))
+
+    def measure_phases(
+        self, t_s: np.ndarray, true_values: np.ndarray
+    ) -> Generator[None, None, np.ndarray]:
+        """`measure` in three phases (a generator that yields twice and returns the
+        readings; see `InertialSensor._process_phases`); the input is checked now."""
+        return self._process_phases(self._record(t_s, true_values))
 
     def step(self, true_value: np.ndarray) -> np.ndarray:
         """One reading: true specific force (3,) in m/s^2 -> output (3,) in m/s^2."""

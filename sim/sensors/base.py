@@ -24,6 +24,7 @@ A sensor is a streaming object: `measure` and `step` both advance the same state
 
 from __future__ import annotations
 
+from collections.abc import Generator
 from dataclasses import dataclass
 from typing import ClassVar, Self
 
@@ -72,6 +73,8 @@ class InertialSensor:
         # Largest output code: full scale rounded down to a whole step (the 1e-9 keeps an
         # exact multiple, e.g. 2000 deg/s over 32768 steps, from losing its top code).
         step = np.where(self._resolution > 0.0, self._resolution, 1.0)
+        self._step = step  # the quantiser's divisor: the resolution, 1 where there is none
+        self._quantised = bool(np.any(self._resolution > 0.0))
         self._full_scale_code = np.floor(self._range / step + 1e-9)
         self.filter = BandFilter(spec.band_hz, rate_hz, spec.filter_order)
         self.noise = NoiseModel(spec.vector("noise_density"), spec.vector("random_walk"),
@@ -140,18 +143,29 @@ class InertialSensor:
         return x @ self._input.T + self._bias + self.noise.walk(n)
 
     def _process(self, x: np.ndarray, **extra: np.ndarray | None) -> np.ndarray:
+        return _run(self._process_phases(x, **extra))
+
+    def _process_phases(
+        self, x: np.ndarray, **extra: np.ndarray | None
+    ) -> Generator[None, None, np.ndarray]:
+        """The chain on a block in three phases (a yield after the element, one after
+        the band), of about the same cost, for a real-time loop that runs one phase
+        between two deadlines (sim.phases); each random stream is drawn in the same
+        order, so the numbers are `_process`'s."""
         n = x.shape[0]
         y = self._sensing_element(x, **extra)
+        yield
         y = self.filter.process(y)
+        yield
         y = y + self.noise.white(n)
         y = np.clip(y, -self._range, self._range)
         return self._quantise(y)
 
     def _quantise(self, y: np.ndarray) -> np.ndarray:
         res = self._resolution
-        if not np.any(res > 0.0):
+        if not self._quantised:
             return y
-        safe = np.where(res > 0.0, res, 1.0)
+        safe = self._step
         codes = np.clip(np.round(y / safe), -self._full_scale_code, self._full_scale_code)
         return np.where(res > 0.0, codes * safe, y)
 
@@ -186,6 +200,16 @@ class InertialSensor:
         obj = cls.__new__(cls)
         InertialSensor.__init__(obj, spec, rate_hz, rng)
         return obj
+
+
+def _run(phases: Generator[None, None, np.ndarray]) -> np.ndarray:
+    """A generator of phases run to its end (sim.phases.run_phases, without the import:
+    this package stands alone)."""
+    while True:
+        try:
+            next(phases)
+        except StopIteration as stop:
+            return stop.value
 
 
 def resolve_aliases(

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Generator
 
 import numpy as np
 
-from sim.sensors.base import InertialSensor
+from sim.sensors.base import InertialSensor, _run
 from sim.sensors.spec import DEFAULT_FILTER_ORDER, GyroSpec, Matrix, Vector
 
 
@@ -110,9 +111,20 @@ class Gyroscope(InertialSensor):
         Returns:
             Gyro output, rad/s, shape (n, 3).
         """
+        return _run(self.measure_phases(t_s, true_values, specific_force=specific_force))
+
+    def measure_phases(
+        self,
+        t_s: np.ndarray,
+        true_values: np.ndarray,
+        *,
+        specific_force: np.ndarray | None = None,
+    ) -> Generator[None, None, np.ndarray]:
+        """`measure` in three phases (a generator that yields twice and returns the
+        readings; see `InertialSensor._process_phases`); the input is checked now."""
         x = self._record(t_s, true_values)
         f = self._check_specific_force(specific_force, x.shape[0])
-        return self._process(x, specific_force=f)
+        return self._process_phases(x, specific_force=f)
 
     def step(
         self, true_value: np.ndarray, *, specific_force: np.ndarray | None = None
