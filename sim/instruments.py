@@ -285,7 +285,7 @@ class InstrumentSuite:
         """`measure` in phases (sim.phases): with sensors, the true values at the
         stations, then each sensor's three (`measure_phases`: element, band, the rest),
         the gyroscope's last with the accelerometer's first, the accelerometer's last
-        with the yaw trace and the faults: five phases of some 30-60 us on a real-time
+        with the yaw trace and the faults: six phases of some 20-60 us on a real-time
         chunk of 128 samples on the project's VM, where the whole call was 0.65 ms;
         ideal sensors in one. Each sensor draws from its own random streams, so the
         readings are `measure`'s whatever runs between phases."""
