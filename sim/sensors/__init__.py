@@ -13,7 +13,8 @@ The public API, what a user of the library calls:
 - `from_preset(name, rate_hz, rng)`: a preset's gyroscope and accelerometer (an `IMU`);
   `available_presets()`, `load_preset(name)` (a `SensorPreset`: specs and sources).
 - `Gyroscope`, `Accelerometer`: one sensor from keyword parameters or a spec
-  (`from_spec`); `measure(t_s, true_values)` on a record, `step(true_value)` per sample.
+  (`from_spec`); `measure(t_s, true_values)` on a record (`measure_phases`: the same in
+  three phases, for a real-time loop), `step(true_value)` per sample.
 - `GyroSpec`, `AccelSpec`: frozen parameter sets; `NoiseModel`, `allan_deviation`,
   `white_noise_sigma`: the noise model and its check.
 

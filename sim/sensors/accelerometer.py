@@ -7,7 +7,8 @@ from collections.abc import Generator
 
 import numpy as np
 
-from sim.sensors.base import InertialSensor, _run
+from sim.phases import run_phases
+from sim.sensors.base import InertialSensor
 from sim.sensors.spec import DEFAULT_FILTER_ORDER, AccelSpec, Matrix, Vector
 
 
@@ -76,7 +77,7 @@ class Accelerometer(InertialSensor):
         Returns:
             Accelerometer output, m/s^2, shape (n, 3).
         """
-        return _run(self.measure_phases(t_s, true_values))
+        return run_phases(self.measure_phases(t_s, true_values))
 
     def measure_phases(
         self, t_s: np.ndarray, true_values: np.ndarray

@@ -30,6 +30,7 @@ from typing import ClassVar, Self
 
 import numpy as np
 
+from sim.phases import run_phases
 from sim.sensors.filters import BandFilter
 from sim.sensors.noise import NoiseModel, NoiseState
 from sim.sensors.spec import SensorSpec
@@ -143,7 +144,7 @@ class InertialSensor:
         return x @ self._input.T + self._bias + self.noise.walk(n)
 
     def _process(self, x: np.ndarray, **extra: np.ndarray | None) -> np.ndarray:
-        return _run(self._process_phases(x, **extra))
+        return run_phases(self._process_phases(x, **extra))
 
     def _process_phases(
         self, x: np.ndarray, **extra: np.ndarray | None
@@ -200,16 +201,6 @@ class InertialSensor:
         obj = cls.__new__(cls)
         InertialSensor.__init__(obj, spec, rate_hz, rng)
         return obj
-
-
-def _run(phases: Generator[None, None, np.ndarray]) -> np.ndarray:
-    """A generator of phases run to its end (sim.phases.run_phases, without the import:
-    this package stands alone)."""
-    while True:
-        try:
-            next(phases)
-        except StopIteration as stop:
-            return stop.value
 
 
 def resolve_aliases(

@@ -7,7 +7,8 @@ from collections.abc import Generator
 
 import numpy as np
 
-from sim.sensors.base import InertialSensor, _run
+from sim.phases import run_phases
+from sim.sensors.base import InertialSensor
 from sim.sensors.spec import DEFAULT_FILTER_ORDER, GyroSpec, Matrix, Vector
 
 
@@ -111,7 +112,7 @@ class Gyroscope(InertialSensor):
         Returns:
             Gyro output, rad/s, shape (n, 3).
         """
-        return _run(self.measure_phases(t_s, true_values, specific_force=specific_force))
+        return run_phases(self.measure_phases(t_s, true_values, specific_force=specific_force))
 
     def measure_phases(
         self,
