@@ -72,9 +72,9 @@ FIRST_PHASE_GUESS_S = 5e-4
 # Samples ahead at or under which `work` runs a phase whatever the time, before a chunk's
 # phases have been timed (then: the phases left, plus two): the chunk must be done before
 # they run out (an advance would then compute all of it at one deadline), so at least a
-# chunk's phases (28 at 128 samples, 4 kHz, instruments on; more at rates that take
-# several integration steps a sample, which leave slack for them).
-DRY_AHEAD = 32
+# chunk's phases (28 at 128 samples, 4 kHz, ideal instruments; 33 with a sensor preset;
+# more at rates that take several integration steps a sample, which leave slack for them).
+DRY_AHEAD = 40
 # Weight of the newest timing in a phase's expected duration.
 PHASE_EMA = 0.25
 # A phase runs in the slack only if its expected duration times this fits: a phase's

@@ -58,7 +58,7 @@ if TYPE_CHECKING:
 
 SWITCH_INTERVAL_S = 5e-5
 # Above this many samples per wall second a period leaves no slack that fits a chunk's
-# phases (0.2-0.7 ms each at 128 samples; the loop's own work is 0.1-0.2 ms a sample):
+# phases (up to 0.2 ms each at 128 samples; the loop's own work is 0.1-0.2 ms a sample):
 # the next chunk is then started a whole chunk ahead, one phase run each time the loop
 # is on time (sim.lookahead `pace_phases`). Measured on the 2-core VM (docs/benchmarks.md):
 # at 4 kHz p99 lateness 3-4 ms with a worker thread (the GIL), 0.7-1.3 ms spread; at
@@ -77,7 +77,8 @@ NEXT_SAMPLE_GUARD_S = 1e-4
 # Samples computed at once, by the model and the instruments (in phases, in the slack
 # after a sample is sent: sim.lookahead): a chunk's fixed costs (coefficient tables, the
 # step maps' set-up, numpy call overheads) over more samples (33 us a sample at 128
-# against 42 at 64), each phase within a 1 kHz period's slack (0.2-0.7 ms at 128).
+# against 42 at 64), each phase within a 1 kHz period's slack (up to 0.2 ms at 128:
+# sim.lookahead).
 LOOKAHEAD_SAMPLES = 128
 
 
