@@ -140,7 +140,8 @@ def main(argv: list[str] | None = None) -> int:
                 for p in procs:
                     p.kill()
                     p.wait()
-    print("\n| beside | default slice: p50 / p99 us | 0.1 ms slice: p50 / p99 us | "
+    print(f"\n| beside | default slice: p50 / p99 us | {WAKEUP_SLICE_NS / 1e6:g} ms slice: "
+          "p50 / p99 us | "
           "others' CPU % |\n|---|---|---|---|")
     for name in NEIGHBOURS:
         cells = []

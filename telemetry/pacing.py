@@ -19,7 +19,7 @@ Why the 75th and not a higher one: the tail of the overshoot is the load's (on t
 every sample and still misses the stalls that make the p99, while a wake-up past a
 75th-percentile margin is late by only the tail's excess.
 
-The loop's thread also asks the scheduler for a short slice (0.1 ms, Linux 6.12+:
+The loop's thread also asks the scheduler for a short slice (0.3 ms, Linux 6.12+:
 telemetry.scheduler): without it, a wake-up on a CPU where another task runs (the MCAP
 writer compressing a chunk, anything else on the bench) waited for the rest of that
 task's slice (1.4 ms on the project's 2-core VM, up to 3 ms on more cores).

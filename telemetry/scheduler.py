@@ -4,22 +4,28 @@ background policy for the MCAP writer.
 
 Why the slice. Since Linux 6.6 the fair scheduler is EEVDF, and with its RUN_TO_PARITY
 feature a running task is not preempted by a waking one before the end of its slice
-(0.75 ms times 1 + log2(CPUs): 1.5 ms on the project's 2-core VM, up to 3 ms on more
-cores). So the loop, waking for a deadline on a CPU where anything else is running (the
-writer process compressing a chunk, or a ground station, a flight-computer double, a
-compiler on the same bench), waited for the rest of that task's slice. Linux 6.12 lets a
-thread ask for a shorter slice (`sched_setattr` with `sched_runtime` on SCHED_OTHER,
-0.1-100 ms, no privilege needed); a waking task with a shorter slice than the running one
+(0.7 ms times 1 + log2(CPUs): 1.4 ms on the project's 2-core VM, more on more cores).
+So the loop, waking for a deadline on a CPU where anything else is running (the writer
+process compressing a chunk, or a ground station, a flight-computer double, a compiler
+on the same bench), waited for the rest of that task's slice. Linux 6.12 lets a thread
+ask for a shorter slice (`sched_setattr` with `sched_runtime` on SCHED_OTHER, 0.1-100
+ms, no privilege needed); a waking task with a shorter slice than the running one
 preempts it (PREEMPT_SHORT). Measured on the 2-core VM (kernel 6.18), a bare 1 kHz
 sleep-and-send loop: beside a process busy 2 ms in every 30 ms, p99 lateness 0.8-1.5 ms
 with the default slice, 0.22-0.26 ms with a 0.1 ms one; beside two processes spinning
 on both cores, 2.9-4.3 ms against 0.13-0.21 ms (docs/benchmarks.md, "Wake-ups behind
 other tasks"). Older kernels take the call and ignore the runtime of a SCHED_OTHER
-thread: `request_slice_ns` reads the slice back and says whether it took effect.
+thread (and report none: `request_slice_ns` then does nothing).
+
+Why 0.3 ms and not the shortest. A task that runs past its slice while others wait is
+looked at again, and may be preempted for the rest of theirs: the real loop works 0.1-0.3
+ms after a wake-up (a sample, then a chunk's phase), so a 0.1 ms slice cut into it on a
+busy host. The emulator's loop beside the other sessions on this host (their load 0-135 %
+of a core), in turns, p99 lateness at 1 kHz: 0.55-1.15 ms with 0.1 ms, 0.47-0.66 ms with
+0.3 ms, 0.59-0.95 ms with the default; at 4 kHz 0.72-2.9, 0.39-1.5 and 0.62-4.2 ms.
 
 The loop's share of the CPU is unchanged (the slice is how long a task runs before the
-scheduler looks again, not its weight); a task that overruns a short slice is only
-looked at more often.
+scheduler looks again, not its weight).
 """
 
 from __future__ import annotations
@@ -45,9 +51,9 @@ __all__ = [
 ]
 
 PR_SET_TIMERSLACK, PR_GET_TIMERSLACK = 29, 30  # linux/prctl.h
-# The loop thread's EEVDF slice (ns): the shortest the kernel accepts (kernel/sched/
-# syscalls.c clamps sched_runtime to 0.1-100 ms).
-WAKEUP_SLICE_NS = 100_000
+# The loop thread's EEVDF slice (ns): longer than its work after a wake-up, shorter than
+# the default (see above; kernel/sched/syscalls.c clamps sched_runtime to 0.1-100 ms).
+WAKEUP_SLICE_NS = 300_000
 # sched_setattr / sched_getattr syscall numbers (asm/unistd.h), by machine.
 _SCHED_ATTR_SYSCALLS = {"x86_64": (314, 315), "aarch64": (274, 275)}
 # struct sched_attr, SCHED_ATTR_SIZE_VER0 (linux/sched/types.h): size, policy, flags,

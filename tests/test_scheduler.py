@@ -93,7 +93,7 @@ def test_kernel_clamps_to_its_shortest_slice():
         request_slice_ns(before)
         return got
 
-    assert _in_thread(body) == 100_000 == WAKEUP_SLICE_NS
+    assert _in_thread(body) == 100_000
 
 
 @needs_slices
