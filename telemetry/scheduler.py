@@ -194,6 +194,10 @@ def realtime_refusal(priority: int) -> str | None:
     return None
 
 
+def _no_yield() -> None:
+    """Where the OS has no sched_yield: a pause that only returns."""
+
+
 class Yielder:
     """A pause for a background loop: yield the CPU (`os.sched_yield`) once `burst_s`
     have passed since the last yield, else return at once (a clock read). Called after
@@ -205,7 +209,8 @@ class Yielder:
         self.burst_s = burst_s
         self.yields = 0
         self._clock = clock
-        self._yield = yield_cpu or getattr(os, "sched_yield", lambda: None)
+        self._yield: Callable[[], None] = (yield_cpu or getattr(os, "sched_yield", None)
+                                           or _no_yield)
         self._until = self._clock() + burst_s
 
     def __call__(self) -> None:
