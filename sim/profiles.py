@@ -120,16 +120,54 @@ class Profile:
             if self.extrapolate == "zero":
                 return v * np.clip(t, None, self.time_s[-1])
             return v * t
+        return self._primitive(t) - self._primitive(np.zeros(1))[0]
+
+    def _primitive(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The integral from t0 to `x` (a PCHIP profile's, not exponential)."""
         anti = self._anti
         assert anti is not None
         t0, t1 = self.time_s[0], self.time_s[-1]
+        xc = np.clip(x, t0, t1)
+        inner = anti(xc) - anti(t0)
+        before = np.where(x < t0, (x - t0) * self.values[0], 0.0)
+        after_value = 0.0 if self.extrapolate == "zero" else self.values[-1]
+        after = np.where(x > t1, (x - t1) * after_value, 0.0)
+        return inner + before + after
 
-        def prim(x: NDArray[np.float64]) -> NDArray[np.float64]:
-            xc = np.clip(x, t0, t1)
-            inner = anti(xc) - anti(t0)
-            before = np.where(x < t0, (x - t0) * self.values[0], 0.0)
-            after_value = 0.0 if self.extrapolate == "zero" else self.values[-1]
-            after = np.where(x > t1, (x - t1) * after_value, 0.0)
-            return inner + before + after
+    def compiled(self, t_s: ArrayLike) -> NDArray[np.float64]:
+        """`self(t_s)` by the compiled kernel (sim.pchip_kernel: one pass over the times,
+        the same numbers bit for bit), for the structured batch route's long tables;
+        the numpy evaluation where numba is absent or the profile is a constant."""
+        from sim import pchip_kernel as kernel
 
-        return prim(t) - prim(np.zeros(1))[0]
+        t = np.asarray(t_s, dtype=float)
+        interp = self._interp
+        if not kernel.COMPILED or interp is None:
+            return self(t)
+        flat = np.ascontiguousarray(t.ravel())
+        out = np.empty(flat.size)
+        if self.extrapolate == "exponential":
+            ts, vs = self.time_s, self.values
+            slope = (np.log(abs(vs[-1])) - np.log(abs(vs[-2]))) / (ts[-1] - ts[-2])
+            kernel.evaluate(interp.x, interp.c, flat, kernel.MODE_LOG, float(slope), 0.0,
+                            0.0, 0.0, out)
+            return (self._log_sign * np.exp(out)).reshape(t.shape)  # numpy's exp, as there
+        mode = kernel.MODE_ZERO if self.extrapolate == "zero" else kernel.MODE_HOLD
+        kernel.evaluate(interp.x, interp.c, flat, mode, 0.0, 0.0, 0.0, 0.0, out)
+        return out.reshape(t.shape)
+
+    def compiled_integral(self, t_s: ArrayLike) -> NDArray[np.float64]:
+        """`integral(t_s)` by the compiled kernel (as `compiled`: the same numbers)."""
+        from sim import pchip_kernel as kernel
+
+        anti = self._anti
+        if not kernel.COMPILED or anti is None:
+            return self.integral(t_s)
+        t = np.asarray(t_s, dtype=float)
+        flat = np.ascontiguousarray(t.ravel())
+        out = np.empty(flat.size)
+        after_value = 0.0 if self.extrapolate == "zero" else self.values[-1]
+        kernel.evaluate(anti.x, anti.c, flat, kernel.MODE_INTEGRAL,
+                        float(anti(self.time_s[0])), self.values[0], after_value,
+                        float(self._primitive(np.zeros(1))[0]), out)
+        return out.reshape(t.shape)
