@@ -154,29 +154,38 @@ class AttitudeModel:
     elastic: ElasticCoupling | None
     layout: Layout
 
-    def coefficients(self, t_s: ArrayLike) -> Coefficients:
-        """Coefficients of Eqs. (3)-(5) on the times `t_s` (s)."""
-        return run_phases(self.coefficient_phases(t_s))
+    def coefficients(self, t_s: ArrayLike, *, compiled: bool = False) -> Coefficients:
+        """Coefficients of Eqs. (3)-(5) on the times `t_s` (s). `compiled`: the profiles
+        evaluated by numba (Profile.compiled: the same numbers bit for bit, faster on the
+        structured route's long tables; the numpy evaluation where numba is absent)."""
+        return run_phases(self.coefficient_phases(t_s, compiled=compiled))
 
-    def coefficient_phases(self, t_s: ArrayLike) -> Generator[None, None, Coefficients]:
+    def coefficient_phases(self, t_s: ArrayLike, *, compiled: bool = False,
+                           ) -> Generator[None, None, Coefficients]:
         """`coefficients` in two phases (sim.phases: the real-time chunk's tables, whose
         cost is mostly the profiles' per-call overhead): the moments' tables and the roll
         rate, then the roll angle, thrust and q(t) / q(0). The same calls."""
         t = np.atleast_1d(np.asarray(t_s, dtype=float))
         v, s = self.vehicle, self.scenario
-        jet = s.damping_scale * v.jet_damping_n_m_s_rad(t)
-        restoring = v.restoring_n_m_rad(t)  # once: the stiffness and q(t) / q(0)
-        damping = s.damping_scale * v.aero_damping_n_m_s_rad(t) + jet
-        roll_rate = self.roll_rate(t)
+
+        def curve(p: Profile) -> Array:
+            return p.compiled(t) if compiled else p(t)
+
+        jet = s.damping_scale * curve(v.jet_damping_n_m_s_rad)
+        restoring = curve(v.restoring_n_m_rad)  # once: the stiffness and q(t) / q(0)
+        damping = s.damping_scale * curve(v.aero_damping_n_m_s_rad) + jet
+        roll_rate = curve(self.roll_rate)
         yield
+        roll_angle = (self.roll_rate.compiled_integral(t) if compiled
+                      else self.roll_rate.integral(t))
         return Coefficients(
             t_s=t,
             stiffness_n_m_rad=s.restoring_scale * restoring,
             damping_n_m_s_rad=damping,
             jet_damping_n_m_s_rad=jet,
             roll_rate_rad_s=roll_rate,
-            roll_angle_rad=s.roll_angle_rad + self.roll_rate.integral(t),
-            thrust_n=v.thrust_n(t),
+            roll_angle_rad=s.roll_angle_rad + roll_angle,
+            thrust_n=curve(v.thrust_n),
             dynamic_pressure_ratio=dynamic_pressure_ratio(v, t, restoring),
             unscaled_restoring_n_m_rad=restoring,
         )

@@ -443,8 +443,8 @@ def _kernel_solution(model: AttitudeModel, t_s: Array, substeps: int, h_s: float
         steps = min(span, n_steps - first)
         lo, hi = first // substeps + (1 if first else 0), (first + steps) // substeps
         t0 = np.arange(first, first + steps) * h_s
-        c_all = model.coefficients(np.concatenate(
-            [t0 + _C1 * h_s, t0 + _C2 * h_s, t_s[lo : hi + 1]]))
+        c_all = model.coefficients(np.concatenate(  # compiled: the same numbers, faster
+            [t0 + _C1 * h_s, t0 + _C2 * h_s, t_s[lo : hi + 1]]), compiled=True)
         aff = model.affine_matrices(c_all)
         if aff is None:
             return None
