@@ -35,7 +35,7 @@ from sim.moments import (
     VibratoryMoment,
 )
 from sim.phases import run_phases
-from sim.profiles import Profile
+from sim.profiles import Profile, compiled_tables
 from sim.scenario import Scenario
 from sim.units import N_M_PER_LBF_FT
 from sim.vehicle import Vehicle
@@ -167,25 +167,29 @@ class AttitudeModel:
         rate, then the roll angle, thrust and q(t) / q(0). The same calls."""
         t = np.atleast_1d(np.asarray(t_s, dtype=float))
         v, s = self.vehicle, self.scenario
-
-        def curve(p: Profile) -> Array:
-            return p.compiled(t) if compiled else p(t)
-
-        jet = s.damping_scale * curve(v.jet_damping_n_m_s_rad)
-        restoring = curve(v.restoring_n_m_rad)  # once: the stiffness and q(t) / q(0)
-        damping = s.damping_scale * curve(v.aero_damping_n_m_s_rad) + jet
-        roll_rate = curve(self.roll_rate)
+        if compiled:  # every table in one compiled pass over the times (the same numbers)
+            jet_unscaled, restoring, aero, roll_rate, roll_integral, thrust = compiled_tables(
+                t, ((v.jet_damping_n_m_s_rad, False), (v.restoring_n_m_rad, False),
+                    (v.aero_damping_n_m_s_rad, False), (self.roll_rate, False),
+                    (self.roll_rate, True), (v.thrust_n, False)))
+        else:
+            jet_unscaled = v.jet_damping_n_m_s_rad(t)
+            restoring = v.restoring_n_m_rad(t)  # once: the stiffness and q(t) / q(0)
+            aero = v.aero_damping_n_m_s_rad(t)
+            roll_rate = self.roll_rate(t)
+        jet = s.damping_scale * jet_unscaled
+        damping = s.damping_scale * aero + jet
         yield
-        roll_angle = (self.roll_rate.compiled_integral(t) if compiled
-                      else self.roll_rate.integral(t))
+        if not compiled:
+            roll_integral, thrust = self.roll_rate.integral(t), v.thrust_n(t)
         return Coefficients(
             t_s=t,
             stiffness_n_m_rad=s.restoring_scale * restoring,
             damping_n_m_s_rad=damping,
             jet_damping_n_m_s_rad=jet,
             roll_rate_rad_s=roll_rate,
-            roll_angle_rad=s.roll_angle_rad + roll_angle,
-            thrust_n=curve(v.thrust_n),
+            roll_angle_rad=s.roll_angle_rad + roll_integral,
+            thrust_n=thrust,
             dynamic_pressure_ratio=dynamic_pressure_ratio(v, t, restoring),
             unscaled_restoring_n_m_rad=restoring,
         )

@@ -31,48 +31,88 @@ MODE_INTEGRAL = 3
 
 
 @njit(cache=True)
-def evaluate(x: np.ndarray, c: np.ndarray, t: np.ndarray, mode: int, p1: float, p2: float,
-             p3: float, p4: float, out: np.ndarray) -> None:  # pragma: no cover - compiled
-    """One profile on the times `t` into `out` (same size). `x` the breakpoints, `c`
-    (K, n-1) the coefficients (highest power first). p1, p2, p3 by mode: MODE_LOG the
-    log slope past the end (p1); MODE_INTEGRAL the antiderivative at t0 (p1), the
-    value held before t0 (p2) and after the end (p3), the integral at 0 (p4)."""
-    t0 = x[0]
-    t1 = x[x.size - 1]
-    n_interior = x.size - 2
-    k_top = c.shape[0] - 1
-    for j in range(t.size):
-        tj = t[j]
-        # np.maximum then np.minimum: the time kept on ties (-0.0 stays) and NaN.
-        tc = tj
-        if tc < t0:
-            tc = t0
-        if tc > t1:
-            tc = t1
-        # bisect right over the interior breakpoints (a NaN compares false: last piece).
-        lo = 0
-        hi = n_interior
-        while lo < hi:
-            mid = (lo + hi) >> 1
-            if tc < x[1 + mid]:
-                hi = mid
-            else:
-                lo = mid + 1
-        s = tc - x[lo]
-        res = c[k_top, lo] + 0.0
-        z = s
-        for k in range(k_top - 1, -1, -1):
-            res += c[k, lo] * z
-            if k:
-                z = z * s
-        if mode == MODE_ZERO:
-            if tj > t1:
-                res = 0.0
-        elif mode == MODE_LOG:
-            res = res + (p1 * (tj - t1) if tj > t1 else 0.0)
-        elif mode == MODE_INTEGRAL:
-            res = res - p1
-            res = res + ((tj - t0) * p2 if tj < t0 else 0.0)
-            res = res + ((tj - t1) * p3 if tj > t1 else 0.0)
-            res = res - p4
-        out[j] = res
+def evaluate_many(knots: np.ndarray, n_knots: np.ndarray, group: np.ndarray,
+                  coefficients: np.ndarray, n_coefficients: np.ndarray, modes: np.ndarray,
+                  params: np.ndarray, t: np.ndarray,
+                  out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Profiles on the times `t` in one pass, into the rows of `out` (C, n): curve c
+    with the breakpoints knots[group[c], :n_knots[group[c]]], the coefficients
+    coefficients[c, :n_coefficients[c], :pieces] (highest power first), what follows
+    by modes[c], and params[c] (p1..p4): MODE_LOG the log slope past the end (p1);
+    MODE_INTEGRAL the antiderivative at t0 (p1), the value held before t0 (p2) and
+    after the end (p3), the integral at 0 (p4). Curves of one group (adjacent, sharing
+    their breakpoints) share the clamp and the piece search of each time."""
+    n_curves = group.size
+    n = t.size
+    tc = np.empty(n)  # one group's clamped times and pieces at a time
+    piece = np.empty(n, dtype=np.int64)
+    first = 0
+    while first < n_curves:  # group by group (its curves adjacent)
+        g = group[first]
+        last = first + 1
+        while last < n_curves and group[last] == g:
+            last += 1
+        nk = n_knots[g]
+        t0 = knots[g, 0]
+        t1 = knots[g, nk - 1]
+        for j in range(n):
+            # np.maximum then np.minimum: the time kept on ties (-0.0) and NaN.
+            tcj = t[j]
+            if tcj < t0:
+                tcj = t0
+            if tcj > t1:
+                tcj = t1
+            # bisect right over the interior breakpoints (NaN: the last piece).
+            lo = 0
+            hi = nk - 2
+            while lo < hi:
+                mid = (lo + hi) >> 1
+                if tcj < knots[g, 1 + mid]:
+                    hi = mid
+                else:
+                    lo = mid + 1
+            tc[j] = tcj
+            piece[j] = lo
+        for cv in range(first, last):
+            c = coefficients[cv]
+            k_top = n_coefficients[cv] - 1
+            mode = modes[cv]
+            p1, p2, p3, p4 = params[cv, 0], params[cv, 1], params[cv, 2], params[cv, 3]
+            row = out[cv]
+            for j in range(n):
+                lo = piece[j]
+                s = tc[j] - knots[g, lo]
+                res = c[k_top, lo] + 0.0
+                z = s
+                if k_top == 3:  # the cubic and its antiderivative written out (faster)
+                    res += c[2, lo] * z
+                    z = z * s
+                    res += c[1, lo] * z
+                    z = z * s
+                    res += c[0, lo] * z
+                elif k_top == 4:
+                    res += c[3, lo] * z
+                    z = z * s
+                    res += c[2, lo] * z
+                    z = z * s
+                    res += c[1, lo] * z
+                    z = z * s
+                    res += c[0, lo] * z
+                else:
+                    for k in range(k_top - 1, -1, -1):
+                        res += c[k, lo] * z
+                        if k:
+                            z = z * s
+                tj = t[j]
+                if mode == MODE_ZERO:
+                    if tj > t1:
+                        res = 0.0
+                elif mode == MODE_LOG:
+                    res = res + (p1 * (tj - t1) if tj > t1 else 0.0)
+                elif mode == MODE_INTEGRAL:
+                    res = res - p1
+                    res = res + ((tj - t0) * p2 if tj < t0 else 0.0)
+                    res = res + ((tj - t1) * p3 if tj > t1 else 0.0)
+                    res = res - p4
+                row[j] = res
+        first = last

@@ -10,6 +10,7 @@ exponentially: air density, which drives them, falls exponentially with altitude
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -135,39 +136,69 @@ class Profile:
         return inner + before + after
 
     def compiled(self, t_s: ArrayLike) -> NDArray[np.float64]:
-        """`self(t_s)` by the compiled kernel (sim.pchip_kernel: one pass over the times,
-        the same numbers bit for bit), for the structured batch route's long tables;
-        the numpy evaluation where numba is absent or the profile is a constant."""
-        from sim import pchip_kernel as kernel
-
-        t = np.asarray(t_s, dtype=float)
-        interp = self._interp
-        if not kernel.COMPILED or interp is None:
-            return self(t)
-        flat = np.ascontiguousarray(t.ravel())
-        out = np.empty(flat.size)
-        if self.extrapolate == "exponential":
-            ts, vs = self.time_s, self.values
-            slope = (np.log(abs(vs[-1])) - np.log(abs(vs[-2]))) / (ts[-1] - ts[-2])
-            kernel.evaluate(interp.x, interp.c, flat, kernel.MODE_LOG, float(slope), 0.0,
-                            0.0, 0.0, out)
-            return (self._log_sign * np.exp(out)).reshape(t.shape)  # numpy's exp, as there
-        mode = kernel.MODE_ZERO if self.extrapolate == "zero" else kernel.MODE_HOLD
-        kernel.evaluate(interp.x, interp.c, flat, mode, 0.0, 0.0, 0.0, 0.0, out)
-        return out.reshape(t.shape)
+        """`self(t_s)` by the compiled kernel (`compiled_tables`: the same numbers)."""
+        return compiled_tables(t_s, ((self, False),))[0]
 
     def compiled_integral(self, t_s: ArrayLike) -> NDArray[np.float64]:
-        """`integral(t_s)` by the compiled kernel (as `compiled`: the same numbers)."""
-        from sim import pchip_kernel as kernel
+        """`integral(t_s)` by the compiled kernel (`compiled_tables`: the same numbers)."""
+        return compiled_tables(t_s, ((self, True),))[0]
 
-        anti = self._anti
-        if not kernel.COMPILED or anti is None:
-            return self.integral(t_s)
-        t = np.asarray(t_s, dtype=float)
+
+def compiled_tables(t_s: ArrayLike, curves: Sequence[tuple[Profile, bool]],
+                    ) -> list[NDArray[np.float64]]:
+    """Each profile's values (False) or integral (True) on the times `t_s`, by one call of
+    the compiled kernel (sim.pchip_kernel: one pass over the times, the piece search
+    shared by profiles of the same breakpoints) for the structured batch route's long
+    tables: the numbers of `Profile.__call__` and `Profile.integral` bit for bit
+    (tests/test_pchip_kernel.py). The numpy evaluation where numba is absent, and for
+    constant profiles."""
+    from sim import pchip_kernel as kernel
+
+    t = np.asarray(t_s, dtype=float)
+    results: list[NDArray[np.float64] | None] = [None] * len(curves)
+    packed: list[tuple[int, int, Pchip, int, tuple[float, float, float, float]]] = []
+    groups: dict[bytes, int] = {}
+    for i, (p, integral) in enumerate(curves):
+        poly = p._anti if integral else p._interp
+        if not kernel.COMPILED or poly is None:
+            results[i] = p.integral(t) if integral else p(t)
+            continue
+        g = groups.setdefault(poly.x.tobytes(), len(groups))
+        params = (0.0, 0.0, 0.0, 0.0)
+        if integral:
+            mode = kernel.MODE_INTEGRAL
+            after_value = 0.0 if p.extrapolate == "zero" else p.values[-1]
+            params = (float(poly(p.time_s[0])), p.values[0], after_value,
+                      float(p._primitive(np.zeros(1))[0]))
+        elif p.extrapolate == "exponential":
+            mode = kernel.MODE_LOG
+            ts, vs = p.time_s, p.values
+            slope = (np.log(abs(vs[-1])) - np.log(abs(vs[-2]))) / (ts[-1] - ts[-2])
+            params = (float(slope), 0.0, 0.0, 0.0)
+        else:
+            mode = kernel.MODE_ZERO if p.extrapolate == "zero" else kernel.MODE_HOLD
+        packed.append((g, i, poly, mode, params))
+    if packed:
+        packed.sort(key=lambda e: e[0])  # a group's curves adjacent (stable: by curve)
+        knots = np.zeros((len(groups), max(e[2].x.size for e in packed)))
+        n_knots = np.zeros(len(groups), dtype=np.int64)
+        for g, _, poly, _, _ in packed:
+            knots[g, : poly.x.size] = poly.x
+            n_knots[g] = poly.x.size
+        n_pieces = max(e[2].c.shape[1] for e in packed)
+        coefficients = np.zeros((len(packed), max(e[2].c.shape[0] for e in packed), n_pieces))
+        for row, (_, _, poly, _, _) in enumerate(packed):
+            coefficients[row, : poly.c.shape[0], : poly.c.shape[1]] = poly.c
         flat = np.ascontiguousarray(t.ravel())
-        out = np.empty(flat.size)
-        after_value = 0.0 if self.extrapolate == "zero" else self.values[-1]
-        kernel.evaluate(anti.x, anti.c, flat, kernel.MODE_INTEGRAL,
-                        float(anti(self.time_s[0])), self.values[0], after_value,
-                        float(self._primitive(np.zeros(1))[0]), out)
-        return out.reshape(t.shape)
+        out = np.empty((len(packed), flat.size))
+        kernel.evaluate_many(
+            knots, n_knots, np.array([e[0] for e in packed], dtype=np.int64), coefficients,
+            np.array([e[2].c.shape[0] for e in packed], dtype=np.int64),
+            np.array([e[3] for e in packed], dtype=np.int64),
+            np.array([e[4] for e in packed], dtype=float).reshape(len(packed), 4), flat, out)
+        for row, (_, i, _, mode, _) in enumerate(packed):
+            r = out[row]
+            if mode == kernel.MODE_LOG:  # numpy's exp, as Profile.__call__ (not libm's bits)
+                r = curves[i][0]._log_sign * np.exp(r)
+            results[i] = r.reshape(t.shape)
+    return [r for r in results if r is not None]
