@@ -8,11 +8,15 @@ far outside the table, signed zeros, infinities and NaN."""
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numpy as np
 import pytest
 
 from sim import pchip_kernel
-from sim.profiles import Profile
+from sim.model import build_model
+from sim.profiles import Profile, compiled_tables
+from sim.scenario import load_scenario, packaged_scenario_names
 from sim.vehicle import load_vehicle, packaged_vehicle_names
 
 pytestmark = pytest.mark.skipif(not pchip_kernel.COMPILED,
@@ -76,6 +80,47 @@ def test_constant_profile_is_the_numpy_one():
     p = Profile.constant(2.5)
     t = np.array([-1.0, 0.0, 3.0, np.nan])
     assert _same(p.compiled(t), p(t)) and _same(p.compiled_integral(t), p.integral(t))
+
+
+def test_one_pass_over_several_profiles_equals_each_numpy_one():
+    """compiled_tables: curves sharing breakpoints (one piece search), in any order,
+    values and integrals, constants among them, each equal to its own numpy call."""
+    rng = np.random.default_rng(29)
+    x = (0.0, 0.5, 1.0, 2.5, 4.0)
+    a = Profile(x, tuple(rng.uniform(1, 5, 5)), "exponential")
+    b = Profile(x, tuple(rng.normal(0, 3, 5)), "zero")
+    c = Profile((0.0, 0.5, 0.94), (3.0, 1.0, 2.0), "zero")
+    d = Profile((0.0, 6.0), (1.0, -2.0), "hold")
+    curves = ((b, True), (c, False), (a, False), (Profile.constant(4.0), True), (d, False),
+              (b, False), (d, True), (c, True))
+    t = _times(a, rng, 5000)
+    with np.errstate(all="ignore"):
+        got = compiled_tables(t, curves)
+        want = [p.integral(t) if integral else p(t) for p, integral in curves]
+    assert len(got) == len(want) and all(_same(g, w) for g, w in zip(got, want, strict=True))
+
+
+@pytest.mark.parametrize("name", packaged_scenario_names())
+def test_model_coefficients_compiled_equal_numpy(name):
+    """AttitudeModel.coefficients(compiled=True) (the structured route's tables) equals
+    the default evaluation field by field on every packaged scenario, on the structured
+    route's kind of times (three ascending runs) and past the tables' ends."""
+    sc = load_scenario(name)
+    model = build_model(load_vehicle(sc.vehicle), sc, None)
+    t0 = np.arange(4000) * 2.5e-3
+    t = np.concatenate([t0 + 0.2 * 2.5e-3, t0 + 0.8 * 2.5e-3, np.linspace(0.0, 10.0, 4001)])
+    a, b = model.coefficients(t), model.coefficients(t, compiled=True)
+    for f in fields(a):
+        assert _same(getattr(b, f.name), getattr(a, f.name)), f.name
+
+
+def test_without_numba_the_numpy_path(monkeypatch):
+    """numba absent (sim.jit.COMPILED False): compiled_tables is the numpy evaluation."""
+    monkeypatch.setattr(pchip_kernel, "COMPILED", False)
+    monkeypatch.setattr(pchip_kernel, "evaluate_many", None)  # a call would raise
+    p = load_vehicle("nitehawk9").aero_damping_n_m_s_rad
+    t = np.linspace(-1.0, 12.0, 500)
+    assert _same(compiled_tables(t, ((p, False),))[0], p(t))
 
 
 def test_a_wrong_table_is_caught():
