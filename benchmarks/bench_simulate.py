@@ -13,6 +13,8 @@ figure comes with a ratio against a baseline timed in the same run, interleaved 
   d94082e, before the issue 17 speed-up: its sim/integrate.py and sim/elastic.py loaded
   from git under other module names, the rest of sim shared), and the largest
   difference between the two relative to each state's scale.
+- the structured route's coefficient tables of `case5` (30 001 times), the numpy
+  evaluation against the compiled one (sim.pchip_kernel), in turns, and their bits.
 - the real-time Stepper (lookahead 32, no prefetch), us per sample.
 - numba's start-up for the structured route's kernel (sim/structured_kernel.py): a
   fresh process importing numba, its first structured run with an empty kernel cache
@@ -218,6 +220,35 @@ def in_turns(other: Path, rounds: int, repeats: int) -> None:
               f"faster (turns {min(ratios):.2f}-{max(ratios):.2f}) |")
 
 
+def coefficient_tables(repeats: int) -> tuple[str, str]:
+    """CPU time of case5's coefficient tables on the structured route's times (one span),
+    the numpy evaluation (the exact route's) against the compiled one the structured
+    route asks for (Profile tables by sim.pchip_kernel), interleaved; and whether the
+    two are the same numbers bit for bit."""
+    from dataclasses import fields
+
+    from sim.structured import _C1, _C2
+
+    m = model_of("case5")
+    h_s = 1.0 / RATE_HZ
+    t0 = np.arange(round(DURATION_S * RATE_HZ)) * h_s
+    t = np.concatenate([t0 + _C1 * h_s, t0 + _C2 * h_s, np.linspace(0.0, DURATION_S,
+                                                                     t0.size + 1)])
+    a, b = m.coefficients(t), m.coefficients(t, compiled=True)
+    same = all(getattr(a, f.name).tobytes() == getattr(b, f.name).tobytes()
+               for f in fields(a))
+    got = cpu_times({"numpy": lambda: m.coefficients(t),
+                     "compiled": lambda: m.coefficients(t, compiled=True)}, 5 * repeats)
+    ratios = [x / y for x, y in zip(got["numpy"], got["compiled"], strict=True)]
+    num, comp = statistics.median(got["numpy"]), statistics.median(got["compiled"])
+    print(f"case5 coefficient tables ({t.size} times): numpy {num * 1e3:.2f} ms, compiled "
+          f"{comp * 1e3:.2f} ms, {statistics.median(ratios):.2f}x (rounds "
+          f"{min(ratios):.2f}-{max(ratios):.2f}); bit for bit the same: {same}; {load()}")
+    return (f"`case5` coefficient tables ({t.size} times)",
+            f"numpy {num * 1e3:.2f} ms, compiled (structured route) {comp * 1e3:.2f} ms: "
+            f"**{statistics.median(ratios):.2f}x**; the same bits: {same}")
+
+
 def load() -> str:
     a, b, c = os.getloadavg()
     return f"load average {a:.2f} {b:.2f} {c:.2f}"
@@ -303,6 +334,10 @@ def main() -> None:
                          f"({args.baseline}: {old * 1e3:.1f} ms, {DURATION_S / old:.0f}x; "
                          f"structured speed-up {statistics.median(ratios):.1f}x; "
                          f"difference {rel:.0e})"))
+
+    # The structured route's coefficient tables (case5, 10 s at 1 kHz: the two Magnus
+    # nodes of every step and the samples, 30 001 times), numpy and compiled in turns.
+    rows.append(coefficient_tables(args.repeats))
 
     # The real-time Stepper: per sample (the path the wire is fed from).
     n_steps = 5000
