@@ -1,7 +1,8 @@
-"""numba's `njit` for the compiled kernels (sim.twobody_kernel, sim.structured_kernel),
-or a no-op decorator when numba is not installed: the kernels then run as plain Python
-with the same arithmetic (and sim.structured falls back to its numpy path). Imported only
-by the kernels, so a run that needs neither never loads numba (about 0.2 s)."""
+"""numba's `njit` for the compiled kernels (sim.twobody_kernel, sim.structured_kernel,
+sim.pchip_kernel), or a no-op decorator when numba is not installed: the kernels then run
+as plain Python with the same arithmetic (and sim.structured falls back to its numpy
+path, sim.profiles.compiled_tables to the numpy evaluation). Imported only by the
+kernels, so a run that needs none never loads numba (about 0.2 s)."""
 
 from __future__ import annotations
 
