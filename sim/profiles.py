@@ -10,6 +10,7 @@ exponentially: air density, which drives them, falls exponentially with altitude
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -120,16 +121,84 @@ class Profile:
             if self.extrapolate == "zero":
                 return v * np.clip(t, None, self.time_s[-1])
             return v * t
+        return self._primitive(t) - self._primitive(np.zeros(1))[0]
+
+    def _primitive(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The integral from t0 to `x` (a PCHIP profile's, not exponential)."""
         anti = self._anti
         assert anti is not None
         t0, t1 = self.time_s[0], self.time_s[-1]
+        xc = np.clip(x, t0, t1)
+        inner = anti(xc) - anti(t0)
+        before = np.where(x < t0, (x - t0) * self.values[0], 0.0)
+        after_value = 0.0 if self.extrapolate == "zero" else self.values[-1]
+        after = np.where(x > t1, (x - t1) * after_value, 0.0)
+        return inner + before + after
 
-        def prim(x: NDArray[np.float64]) -> NDArray[np.float64]:
-            xc = np.clip(x, t0, t1)
-            inner = anti(xc) - anti(t0)
-            before = np.where(x < t0, (x - t0) * self.values[0], 0.0)
-            after_value = 0.0 if self.extrapolate == "zero" else self.values[-1]
-            after = np.where(x > t1, (x - t1) * after_value, 0.0)
-            return inner + before + after
+    def compiled(self, t_s: ArrayLike) -> NDArray[np.float64]:
+        """`self(t_s)` by the compiled kernel (`compiled_tables`: the same numbers)."""
+        return compiled_tables(t_s, ((self, False),))[0]
 
-        return prim(t) - prim(np.zeros(1))[0]
+    def compiled_integral(self, t_s: ArrayLike) -> NDArray[np.float64]:
+        """`integral(t_s)` by the compiled kernel (`compiled_tables`: the same numbers)."""
+        return compiled_tables(t_s, ((self, True),))[0]
+
+
+def compiled_tables(t_s: ArrayLike, curves: Sequence[tuple[Profile, bool]],
+                    ) -> list[NDArray[np.float64]]:
+    """Each profile's values (False) or integral (True) on the times `t_s`, by one call of
+    the compiled kernel (sim.pchip_kernel: one pass over the times, the piece search
+    shared by profiles of the same breakpoints) for the structured batch route's long
+    tables: the numbers of `Profile.__call__` and `Profile.integral` bit for bit
+    (tests/test_pchip_kernel.py). The numpy evaluation where numba is absent, and for
+    constant profiles."""
+    from sim import pchip_kernel as kernel
+
+    t = np.asarray(t_s, dtype=float)
+    results: list[NDArray[np.float64] | None] = [None] * len(curves)
+    packed: list[tuple[int, int, Pchip, int, tuple[float, float, float, float]]] = []
+    groups: dict[bytes, int] = {}
+    for i, (p, integral) in enumerate(curves):
+        poly = p._anti if integral else p._interp
+        if not kernel.COMPILED or poly is None:
+            results[i] = p.integral(t) if integral else p(t)
+            continue
+        g = groups.setdefault(poly.x.tobytes(), len(groups))
+        params = (0.0, 0.0, 0.0, 0.0)
+        if integral:
+            mode = kernel.MODE_INTEGRAL
+            after_value = 0.0 if p.extrapolate == "zero" else p.values[-1]
+            params = (float(poly(p.time_s[0])), p.values[0], after_value,
+                      float(p._primitive(np.zeros(1))[0]))
+        elif p.extrapolate == "exponential":
+            mode = kernel.MODE_LOG
+            ts, vs = p.time_s, p.values
+            slope = (np.log(abs(vs[-1])) - np.log(abs(vs[-2]))) / (ts[-1] - ts[-2])
+            params = (float(slope), 0.0, 0.0, 0.0)
+        else:
+            mode = kernel.MODE_ZERO if p.extrapolate == "zero" else kernel.MODE_HOLD
+        packed.append((g, i, poly, mode, params))
+    if packed:
+        packed.sort(key=lambda e: e[0])  # a group's curves adjacent (stable: by curve)
+        knots = np.zeros((len(groups), max(e[2].x.size for e in packed)))
+        n_knots = np.zeros(len(groups), dtype=np.int64)
+        for g, _, poly, _, _ in packed:
+            knots[g, : poly.x.size] = poly.x
+            n_knots[g] = poly.x.size
+        n_pieces = max(e[2].c.shape[1] for e in packed)
+        coefficients = np.zeros((len(packed), max(e[2].c.shape[0] for e in packed), n_pieces))
+        for row, (_, _, poly, _, _) in enumerate(packed):
+            coefficients[row, : poly.c.shape[0], : poly.c.shape[1]] = poly.c
+        flat = np.ascontiguousarray(t.ravel())
+        out = np.empty((len(packed), flat.size))
+        kernel.evaluate_many(
+            knots, n_knots, np.array([e[0] for e in packed], dtype=np.int64), coefficients,
+            np.array([e[2].c.shape[0] for e in packed], dtype=np.int64),
+            np.array([e[3] for e in packed], dtype=np.int64),
+            np.array([e[4] for e in packed], dtype=float).reshape(len(packed), 4), flat, out)
+        for row, (_, i, _, mode, _) in enumerate(packed):
+            r = out[row]
+            if mode == kernel.MODE_LOG:  # numpy's exp, as Profile.__call__ (not libm's bits)
+                r = curves[i][0]._log_sign * np.exp(r)
+            results[i] = r.reshape(t.shape)
+    return [r for r in results if r is not None]
