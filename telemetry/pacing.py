@@ -51,11 +51,12 @@ CALIBRATION_SLEEPS = 16
 CALIBRATION_SLEEP_S = 1e-4
 
 # The sample rate per wall-clock second up to which the real-time loop is offered
-# (docs/benchmarks.md, "Pacing", issue 17): at 4 kHz (HIGHRES_IMU every sample, MCAP on,
-# elastic model) nothing skipped, the end on time, 67 % of a core in all with the writer
-# (20 %) and a p99 lateness of 0.7-1.3 ms on a quiet host. `bench_pacing.py --find-max`
-# found the loop keeping up to 6 kHz there (95 % of a core, p99 3 ms): not offered, as a
-# shared or busier machine would leave it no headroom. Above the ceiling: refused.
+# (docs/benchmarks.md, "The emitter loop", issue 17): at 4 kHz (HIGHRES_IMU every sample,
+# MCAP on, elastic model) nothing skipped, the end on time, 67-91 % of a core in all with
+# the writer (20-34 %; the same code on a quiet and on a slower day) and a p99 lateness
+# of 0.4-0.9 ms. `bench_pacing.py --find-max` found the loop keeping up to 5-6 kHz (95-97
+# % of a core, p99 3 ms and more): not offered, as a shared or busier machine would leave
+# it no headroom. Above the ceiling: refused.
 PACED_CEILING_HZ = 4000.0
 
 
