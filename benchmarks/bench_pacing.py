@@ -84,7 +84,9 @@ def proc_cpu_s(pid: int) -> float:
 def host_busy_s() -> float:
     """CPU seconds every CPU of the host has been busy so far (Linux /proc/stat: all but
     idle and iowait), whatever process used them (other sessions' included, which a
-    process list in a container does not show); 0.0 where unreadable."""
+    process list in a container does not show); 0.0 where unreadable. Tick-sampled:
+    beside a loop that wakes at 1 kHz it reads tens of % high or low, so a hint of a
+    busy neighbour, not a measure."""
     try:
         with open("/proc/stat") as f:
             fields = [int(v) for v in f.readline().split()[1:]]
