@@ -84,6 +84,15 @@ WRITER_NICE = 5
 # Measured with a stand-in on the 2-core VM, a bare 1 kHz loop's p99 lateness: 0.5-1.2
 # ms beside 2 ms bursts every 30 ms, 0.2-0.4 ms beside 70 us bursts every 1 ms.
 WRITER_BURST_S = 1e-4
+# The writer holds what it receives until the next flush (every flush_interval_s, so what
+# a flush puts on disk is still everything received) or this many bytes of it, whichever
+# comes first, and then encodes it in one stretch. Encoding 32 samples as each batch came
+# (every 32 ms at 1 kHz) cost the writer 8.2-8.8 % of a core at 1 kHz and 27.6-28 % at 4
+# kHz; half a second's worth at a time, 6.2-6.9 % and 22.2-23.6 % (bench_pacing.py in
+# turns, docs/benchmarks.md): the interpreter's code and data go cold between batches.
+# The cap bounds what is held when samples come faster than paced (0.5 s at 4 kHz is
+# about 0.9 MB).
+WRITER_BATCH_BYTES = 4 * 1024 * 1024
 
 
 @dataclass(frozen=True)
@@ -454,19 +463,30 @@ def _writer_main(conn, path: str, metadata: dict[str, dict[str, str]], chunk_siz
             conn.send("ready")
             last_flush = time.monotonic()
             try:
-                while True:
-                    if conn.poll(flush_interval_s):
+                # What came is held until the next flush or WRITER_BATCH_BYTES of it, then
+                # encoded in one stretch (yielding the CPU every WRITER_BURST_S).
+                held: list[bytes] = []
+                held_bytes = 0
+                ended = False
+                while not ended:
+                    timeout = max(0.0, last_flush + flush_interval_s - time.monotonic())
+                    if conn.poll(timeout):
                         try:
                             data = conn.recv_bytes()
                         except EOFError:  # the parent died: finish what we have
-                            break
-                        if not data:
-                            break
-                        for item in pickle.loads(data):
-                            w.item(item)
-                            pause()
+                            data = b""
+                        ended = not data
+                        held.append(data)
+                        held_bytes += len(data)
                     now = time.monotonic()
-                    if now - last_flush >= flush_interval_s:
+                    flush = now - last_flush >= flush_interval_s
+                    if ended or flush or held_bytes >= WRITER_BATCH_BYTES:
+                        for data in held:
+                            for item in pickle.loads(data) if data else ():
+                                w.item(item)
+                                pause()
+                        held, held_bytes = [], 0
+                    if flush:
                         # Close the chunk and push it to the OS: survives a kill -9.
                         w.writer.flush()
                         last_flush = now
