@@ -214,3 +214,25 @@ def test_kill9_of_the_emulator_alone_still_finishes_the_file(tmp_path):
     else:
         raise AssertionError("file not finalised after the parent was killed")
     assert info["message_count"] > 100
+
+
+@pytest.mark.slow
+def test_a_flush_writes_everything_received_while_the_run_goes_on(tmp_path):
+    """The writer holds what it receives between flushes (encoded in one stretch), but a
+    flush still puts all of it on disk: with the recorder still open, a copy of the file
+    recovers every sample handed over (polled until it does, at most 20 s)."""
+    path = tmp_path / "open.mcap"
+    rec = McapRecorder(path, {"scenario": {"name": "normal"}}, flush_interval_s=0.1)
+    try:
+        _fake_samples(rec, 300)
+        deadline = time.monotonic() + 20
+        got = 0
+        while got < 300 and time.monotonic() < deadline:
+            time.sleep(0.05)
+            snap = tmp_path / "snap.mcap"
+            snap.write_bytes(path.read_bytes())
+            got = recover(snap, tmp_path / "snap-rec.mcap").messages.get("/truth", 0)
+        assert got == 300, f"only {got} of 300 samples on disk while the recording is open"
+    finally:
+        rec.close()
+    assert read_summary(path)["message_count"] >= 5 * 300
