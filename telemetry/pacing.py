@@ -10,14 +10,17 @@ busy wait. The margin is measured, not guessed: `time.sleep` wakes late by the k
 timer slack (50 us by default for a thread; the pacer sets its own thread's to 1 ns on
 Linux, `prctl(PR_SET_TIMERSLACK)`) plus the scheduler's wake-up latency (a few us on a
 quiet machine, up to milliseconds on a loaded one). The pacer starts from a short
-calibration (a few trial sleeps) and then tracks the 75th percentile of the overshoot
-of its own sleeps (a stochastic-approximation quantile estimate, one comparison per
-sample), so the spin costs what this machine's typical wake-up needs right now: the old
-fixed 0.3 ms of spinning was a third of a core at 1 kHz (docs/benchmarks.md, "Pacing").
-Why the 75th and not a higher one: the tail of the overshoot is the load's (on the shared
-2-core host: median 26-31 us, 95th percentile 0.16-2 ms); covering it costs a spin at
-every sample and still misses the stalls that make the p99, while a wake-up past a
-75th-percentile margin is late by only the tail's excess.
+calibration (a few trial sleeps) and then tracks the median of the overshoot of its own
+sleeps (a stochastic-approximation quantile estimate, one comparison per sample), so the
+spin costs what this machine's typical wake-up needs right now: the old fixed 0.3 ms of
+spinning was a third of a core at 1 kHz (docs/benchmarks.md, "Pacing"). Why the median
+and not a higher quantile: the tail of the overshoot is the load's (on the shared 2-core
+host: median 26-31 us, 95th percentile 0.16-2 ms); covering it costs a spin at every
+sample and still misses the stalls that make the p99, while a wake-up past a median
+margin is late by only its excess over the median, tens of us, far under the quarter
+period that counts as late. The 75th percentile, used before, spun twice as long for the
+same p99 (1 kHz: 1.2-1.8 % of a core against 0.5-0.6 %; 4 kHz: 3.9-4.4 % against
+1.9-2.5 %; bench_pacing.py in turns, docs/benchmarks.md).
 
 The loop's thread also asks the scheduler for a short slice (0.3 ms, Linux 6.12+:
 telemetry.scheduler): without it, a wake-up on a CPU where another task runs (the MCAP
@@ -43,7 +46,7 @@ from telemetry.scheduler import (
     set_timer_slack_ns,
 )
 
-MARGIN_QUANTILE = 0.75  # of the sleep overshoot the margin tracks
+MARGIN_QUANTILE = 0.5  # of the sleep overshoot the margin tracks: the median
 MARGIN_STEP_S = 4e-6  # up by this on an overshoot past the margin, down by 1/3 of it else
 MARGIN_FLOOR_S = 5e-6
 MARGIN_CAP_S = 1.5e-4  # and at most half a period: a stall must not turn into spinning

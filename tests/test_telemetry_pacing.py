@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 import pytest
 
 from telemetry.pacing import Pacer, parse_speed
@@ -152,6 +153,24 @@ def test_the_margin_tracks_the_overshoot_quantile_and_spins_only_that():
     assert tail[int(0.85 * len(tail))] < 1e-6  # most samples released on time
     assert max(tail) < 46e-6  # the slow wake-ups: late by their excess over the margin
     assert p.spun_s / 4000 < 10e-6  # spinning: the margin's excess, well under 0.3 ms
+
+
+def test_the_margin_tracks_the_median_overshoot_not_a_higher_quantile():
+    # Six wake-ups in ten late by 10 us, two by 30 us, two by 60 us: the median of the
+    # overshoot is 10 us (a 75th-percentile margin would settle at 30 us and spin 20 us
+    # more at most samples). A stochastic-approximation quantile on a 4 us step: the
+    # margin walks just above the quantile (up w.p. 0.4, down w.p. 0.6 above 10 us: a
+    # mean 2 steps above it, 18 us), in a seeded random order of the wake-ups.
+    rng = np.random.default_rng(7)
+    fc = LateSleeper(list(rng.permutation([10e-6] * 600 + [30e-6] * 200 + [60e-6] * 200)))
+    p = Pacer(1000.0, 1.0, clock=fc.clock, sleep=fc.sleep)
+    p.start()
+    margins = []
+    for k in range(4000):
+        p.wait(k)
+        if k >= 2000:
+            margins.append(p.margin_s)
+    assert 10e-6 < sum(margins) / len(margins) < 24e-6  # a 75th percentile: 30-37 us
 
 
 def test_the_margin_stays_bounded_when_wakeups_are_very_late():
