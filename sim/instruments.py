@@ -53,6 +53,11 @@ LOOKAHEAD = 32  # samples measured at once on the real-time path
 # Readings turned into plain-float samples per phase of a stepper's chunk (sim.lookahead):
 # about 1 us each.
 STAGE_PIECE = 64
+# What a consumer of an InstrumentedStepper computes ahead for each sample of a chunk, in
+# the chunk's phases (the real-time loop's slack) rather than at the sample's deadline:
+# (the chunk's Observation of (n,) arrays, its n readings oldest first) -> a generator
+# that yields between its phases and returns one result per sample, oldest first.
+Annotate = Callable[[Observation, "list[ImuSample]"], Generator[None, None, list]]
 
 
 # ----------------------------------------------------------------------------- kinematics
@@ -418,10 +423,14 @@ class InstrumentedStepper:
     """
 
     def __init__(self, stepper: Stepper, instruments: InstrumentSuite,
-                 lookahead: int = LOOKAHEAD) -> None:
+                 lookahead: int = LOOKAHEAD, annotate: Annotate | None = None) -> None:
         self.stepper = stepper
         self.instruments = instruments
         self.lookahead = lookahead
+        # What the consumer computes ahead for each sample (see `Annotate`); its result for
+        # the sample `advance` just gave, None where there is none (`first`, no stage).
+        self._annotate = annotate
+        self.annotation: object = None
         self._ahead: list[ImuSample] = []
         self._handed: list[Observation] = []  # this chunk's samples already handed out
         self._snapshot = instruments.state()
@@ -451,13 +460,17 @@ class InstrumentedStepper:
             out += Readings(readings.t_s[lo:hi], readings.gyro_rad_s[lo:hi],
                             readings.accel_m_s2[lo:hi], readings.yaw_gyro_rad[lo:hi],
                             readings.valid[lo:hi]).samples()
-        return out
+        if self._annotate is None:
+            return out
+        notes = yield from self._annotate(o, out)
+        return list(zip(out, notes, strict=True))
 
     def first(self) -> tuple[Observation, ImuSample]:
         """The sample at t = 0; call once, before the first `advance`."""
         obs = self.stepper.observe()
         self._snapshot = self.instruments.state()
         self._handed = [obs]
+        self.annotation = None
         return obs, self.instruments.measure(stack([obs])).samples()[0]
 
     def prime(self) -> None:
@@ -490,7 +503,10 @@ class InstrumentedStepper:
                 self._snapshot = snapshot
                 self._handed = []
             self._handed.append(obs)
-            return obs, self.stepper.extra  # type: ignore[return-value]
+            if self._annotate is None:
+                return obs, self.stepper.extra  # type: ignore[return-value]
+            rd, self.annotation = self.stepper.extra  # type: ignore[misc]
+            return obs, rd
         self._measure_ahead()
         obs = self.stepper.advance()
         self._handed.append(obs)

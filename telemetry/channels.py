@@ -246,16 +246,28 @@ def pack_flight(fs, site_alt_m: float) -> tuple:
             (b.updated, b.saturated), gps)
 
 
+def sample_head(values: tuple[float, ...], rd, att) -> tuple:
+    """What `pack_sample` packs of one sample besides its index, frames, log lines and
+    flight: the Observation's values (plain floats, in `names` order), the readings, the
+    attitude. Computed ahead for a chunk's samples where the loop can
+    (`telemetry.sample_prep`)."""
+    return (values, rd.gyro_rad_s, rd.accel_m_s2, rd.yaw_gyro_rad,
+            (att.roll_rad, att.pitch_rad, att.yaw_rad), att.q,
+            (*rd.gyro_valid, rd.yaw_gyro_valid, *rd.accel_valid))
+
+
 def pack_sample(index: int | None, names: tuple[str, ...], obs, rd, att,
-                frames: list, logs: list, flight: tuple | None = None) -> tuple:
+                frames: list, logs: list, flight: tuple | None = None,
+                head: tuple | None = None) -> tuple:
     """The plain tuple the real-time loop hands over for one sample (cheap: no encoding);
     index None carries only frames and log lines; `flight` from `pack_flight` (a whole
-    flight). `Encoder` turns it into JSON."""
+    flight); `head`: this sample's `sample_head`, if computed ahead. `Encoder` turns it
+    into JSON."""
     if index is None:
         return (None, None, None, None, None, None, None, None, frames, logs, None)
-    return (index, tuple([float(getattr(obs, n)) for n in names]), rd.gyro_rad_s,
-            rd.accel_m_s2, rd.yaw_gyro_rad, (att.roll_rad, att.pitch_rad, att.yaw_rad), att.q,
-            (*rd.gyro_valid, rd.yaw_gyro_valid, *rd.accel_valid), frames, logs, flight)
+    if head is None:
+        head = sample_head(tuple([float(getattr(obs, n)) for n in names]), rd, att)
+    return (index, *head, frames, logs, flight)
 
 
 def _tf_template(parent: str) -> bytes:

@@ -53,12 +53,13 @@ class LiveFeed(PendingEvents):
     def set_time_origin(self, origin_unix_ns: int, speed: float | None) -> None:
         self.clock = WallClock(int(origin_unix_ns), speed)
 
-    def sample(self, index: int, obs, rd, att, flight: tuple | None = None) -> None:
+    def sample(self, index: int, obs, rd, att, flight: tuple | None = None,
+               head: tuple | None = None) -> None:
         if len(self._deque) >= self._queue_size or self._closed:
             self.dropped += 1  # the viewers are behind: live only, the recording has it
         else:
             self._deque.append(pack_sample(index, self._names, obs, rd, att, self._frames,
-                                           self._logs, flight))
+                                           self._logs, flight, head))
         self._frames, self._logs = [], []
 
     def close(self) -> None:

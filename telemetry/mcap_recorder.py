@@ -216,9 +216,10 @@ class McapRecorder(PendingEvents):
         self._deque.append(("clock", self.clock))
 
     def sample(self, index: int, obs: Observation, rd: ImuSample, att: Attitude,
-               flight: tuple | None = None) -> None:
+               flight: tuple | None = None, head: tuple | None = None) -> None:
         """Queue one sample with the frames and log lines gathered since the last one;
-        `flight`: a whole flight's sample (`channels.pack_flight`) for its channels."""
+        `flight`: a whole flight's sample (`channels.pack_flight`) for its channels;
+        `head`: its `channels.sample_head`, if computed ahead (telemetry.sample_prep)."""
         if self._result is not None or self._closed:  # writer stopped (a full disk), or closed
             self.dropped += 1
             self._frames, self._logs = [], []
@@ -230,7 +231,7 @@ class McapRecorder(PendingEvents):
             self._frames, self._logs = [], []
             return
         self._deque.append(pack_sample(index, self._names, obs, rd, att, self._frames,
-                                       self._logs, flight))
+                                       self._logs, flight, head))
         self._frames, self._logs = [], []
 
     def close(self) -> RecorderStats:

@@ -188,6 +188,7 @@ class Runner:
         from sim.integrate import Stepper
         from sim.model import build_model
         from sim.vehicle import load_vehicle
+        from telemetry.sample_prep import prepare_chunks
 
         config, sc = self.config, self.config.scenario
         self.stepper: Stepper
@@ -221,9 +222,13 @@ class Runner:
             self.stepper.pace_phases(LOOKAHEAD_SAMPLES, LOOKAHEAD_SAMPLES)
         # The one instrument pipeline (sim.instruments): the scenario's sensor faults,
         # then the flag's, so that its `stuck` wins over the scenario's.
+        # The attitude and the recorder's values too, for the samples of the paper's window
+        # (a whole flight looks its attitudes up): in the chunk's phases, not at each
+        # sample's deadline (telemetry.sample_prep).
         self.instruments = InstrumentedStepper(self.stepper, build_instruments(
             self.vehicle_model, sc, config.sensors, extra_faults=self._extra_sensor_faults),
-            lookahead=LOOKAHEAD_SAMPLES)
+            lookahead=LOOKAHEAD_SAMPLES,
+            annotate=prepare_chunks() if self.flight is None else None)
 
     def _fault_specs(self, urls: list[str]):
         c = self.config
@@ -458,7 +463,9 @@ class Runner:
             for k in range(0 if interrupted else n + 1):
                 if k:
                     obs, rd = self.instruments.advance()
-                att = attitude_of(obs) if flight is None else flight.attitudes.at(k)
+                prep = self.instruments.annotation if k else None
+                att = (prep.attitude if prep is not None else attitude_of(obs)
+                       if flight is None else flight.attitudes.at(k))
                 self._t_link_s = float(obs.t_s)
                 late = pacer.wait(k, fds)
                 if lateness is not None:
@@ -484,10 +491,11 @@ class Runner:
                     ))
                 packed = (None if fs is None or flight is None
                           else pack_flight(fs, flight.site.altitude_m))
+                head = None if prep is None else prep.head
                 if self.recorder is not None:
-                    self.recorder.sample(k, obs, rd, att, packed)
+                    self.recorder.sample(k, obs, rd, att, packed, head)
                 if live is not None:
-                    live.sample(k, obs, rd, att, packed)
+                    live.sample(k, obs, rd, att, packed, head)
                 # The links are read only when something arrived (the pacer watched their
                 # sockets while it slept), frames are held, or parameters wait to go out.
                 if fds is None or pacer.input_ready or v.table.pending or self._held():
