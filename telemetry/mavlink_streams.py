@@ -300,6 +300,15 @@ class StreamEncoder:
         self.highres_baro_pending = False
         return (us, *accel, *gyro, *extra, fields | bits)
 
+    def fields_ahead(self, names: Sequence[str], t_s: float, rd: ImuSample, att: Attitude
+                     ) -> dict[str, bytes] | None:
+        """`fields` of each of `names` for a sample whose deadline has not come
+        (telemetry.sample_prep), where they depend on nothing but the sample: None in a
+        whole flight (the barometer's flags change as it goes) or with a dropout."""
+        if self.flight is not None or not rd.all_valid:
+            return None
+        return {name: self.fields(name, t_s, rd, att) for name in names}
+
     def fields(self, name: str, t_s: float, rd: ImuSample, att: Attitude) -> bytes:
         """A FIELD_STREAMS message's payload fields packed (the dialect's struct, wire
         order: telemetry.mavlink_frames.V2Frames), the values encode() gives it, for a

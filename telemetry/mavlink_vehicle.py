@@ -285,8 +285,21 @@ class MavlinkVehicle(RequestAnswers):
             self.t_s = fs.state.t_s
             self.heartbeat()
 
-    def on_sample(self, t_s: float, obs: Observation, rd: ImuSample, att: Attitude) -> None:
-        """Emit whatever streams are due at simulated time `t_s` (s since boot)."""
+    def fields_ahead(self, t_s: float, rd: ImuSample, att: Attitude, every_hz: float
+                     ) -> dict[str, bytes] | None:
+        """The payload fields of the streams sent at `every_hz` or faster (every sample,
+        or nearly), for a sample computed ahead of its deadline (telemetry.sample_prep,
+        handed back to `on_sample`); None where there is nothing to compute ahead."""
+        if self._fast is None:
+            return None
+        rates = self.schedule.rates
+        names = [n for n in self._fast if rates.get(n, 0.0) >= every_hz]
+        return self.streams.fields_ahead(names, t_s, rd, att) if names else None
+
+    def on_sample(self, t_s: float, obs: Observation, rd: ImuSample, att: Attitude,
+                  fields: dict[str, bytes] | None = None) -> None:
+        """Emit whatever streams are due at simulated time `t_s` (s since boot).
+        `fields`: payloads `fields_ahead` computed for this sample earlier."""
         self.t_s = t_s
         self._sample = (obs, rd, att)
         if self.health.faults:
@@ -303,7 +316,9 @@ class MavlinkVehicle(RequestAnswers):
         for name in due:
             fmt = None if fast is None else fast.get(name)
             if fmt is not None:
-                self._send_fields(fmt, self.streams.fields(name, t_s, rd, att))
+                payload = None if fields is None else fields.get(name)
+                self._send_fields(fmt, self.streams.fields(name, t_s, rd, att)
+                                  if payload is None else payload)
             else:
                 self._send_stream(name)
 

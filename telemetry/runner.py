@@ -228,7 +228,9 @@ class Runner:
         self.instruments = InstrumentedStepper(self.stepper, build_instruments(
             self.vehicle_model, sc, config.sensors, extra_faults=self._extra_sensor_faults),
             lookahead=LOOKAHEAD_SAMPLES,
-            annotate=prepare_chunks() if self.flight is None else None)
+            annotate=None if self.flight is not None else prepare_chunks(
+                lambda t_s, rd, att, hz=sc.rate_hz / 2: self.vehicle.fields_ahead(
+                    t_s, rd, att, hz)))
 
     def _fault_specs(self, urls: list[str]):
         c = self.config
@@ -479,7 +481,7 @@ class Runner:
                         self._event(flight_event_text(e, fs))
                 elif k == 0:
                     self._event("motor burnout: t = 0 s, free flight begins")
-                v.on_sample(t, obs, rd, att)
+                v.on_sample(t, obs, rd, att, None if prep is None else prep.fields)
                 if self.udp is not None:
                     flags = udp_plain.FLAG_IDEAL if self.config.sensors is None else 0
                     if not rd.all_valid:
