@@ -89,11 +89,12 @@ def hand_out(states: Array, observation: Observation) -> Generator[None, None, C
     the numpy scalars `Observation.take` indexes out (one zip over the fields instead of
     a getattr and an index per field and sample)."""
     cols = [getattr(observation, f) for f in Observation.names()]
+    of_values = Observation.of_values
     chunk: Chunk = []
     for hi in range(len(states), 0, -TAKE_PIECE):
         lo = max(0, hi - TAKE_PIECE)
         rows = zip(*[c[lo:hi][::-1] for c in cols], strict=True)
-        chunk += [(z, Observation(*r)) for z, r in zip(states[lo:hi][::-1], rows, strict=True)]
+        chunk += [(z, of_values(r)) for z, r in zip(states[lo:hi][::-1], rows, strict=True)]
         if lo:
             yield
     return chunk

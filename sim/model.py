@@ -15,7 +15,7 @@ x' = A(t) x + b(t), which the integrators in `sim.integrate` exploit.
 
 from __future__ import annotations
 
-from collections.abc import Generator
+from collections.abc import Generator, Iterable
 from dataclasses import dataclass, fields
 from typing import Protocol
 
@@ -107,10 +107,19 @@ class Observation:
         """Field names in output order (they carry their units)."""
         return _OBSERVATION_NAMES
 
+    @classmethod
+    def of_values(cls, values: Iterable[object]) -> Observation:
+        """An Observation of `values`, in `names()` order: what `Observation(*values)`
+        gives, without the frozen dataclass's per-field `object.__setattr__` (1 us instead
+        of 2.5 for one sample: the real-time path builds one per sample)."""
+        obs = object.__new__(cls)
+        obs.__dict__.update(zip(_OBSERVATION_NAMES, values, strict=True))
+        return obs
+
     def take(self, i: int) -> Observation:
         """The i-th sample as an Observation of numpy scalars."""
         # Positional, from the cached names: the real-time path calls this per sample.
-        return Observation(*[getattr(self, n)[i] for n in _OBSERVATION_NAMES])
+        return Observation.of_values([getattr(self, n)[i] for n in _OBSERVATION_NAMES])
 
     def columns(self) -> dict[str, Array]:
         """Field name -> array, in output order."""

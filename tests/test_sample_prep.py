@@ -76,3 +76,20 @@ def test_prepared_samples_equal_the_per_sample_calls(preset, faults, phased):
         got = pack_sample(k, names, obs, rd, prep.attitude, [], [], head=prep.head)
         assert _bits(got[1:8]) == _bits(want[1:8]), f"sample {k}: recorder values"
         assert got == want
+
+
+def test_observation_of_values_is_the_dataclass_constructor():
+    """The real-time path's constructor gives what `Observation(*values)` gives: equal,
+    same hash and repr, still frozen, and the length checked."""
+    import dataclasses
+
+    import numpy as np
+
+    vals = [np.float64(i) * 0.37 - 2.0 for i in range(len(Observation.names()))]
+    a, b = Observation(*vals), Observation.of_values(vals)
+    assert a == b and hash(a) == hash(b) and repr(a) == repr(b)
+    assert dataclasses.astuple(b) == tuple(vals)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        b.t_s = 1.0  # type: ignore[misc]
+    with pytest.raises(ValueError):
+        Observation.of_values(vals[:-1])
