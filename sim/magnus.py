@@ -85,10 +85,15 @@ def _taylor_paterson_stockmeyer(Y: Array, degree: int) -> Array:
     n_blocks = degree // s
     padded = np.zeros((n_blocks + 1) * s)
     padded[: degree + 1] = coeff[: (n_blocks + 1) * s]
-    blocks = padded.reshape(n_blocks + 1, s)  # blocks[j, i] = coeff[j s + i]
-    E = np.tensordot(blocks[n_blocks], powers[:s], axes=1)
+    blocks = padded.reshape(n_blocks + 1, s, 1)  # blocks[j, i, 0] = coeff[j s + i]
+    # np.tensordot(blocks[j], powers[:s], axes=1), as it computes it (the same dot of a
+    # (1, s) row and the (s, n n) powers: the same BLAS call, the same bits) without its
+    # Python-level shape work, a third of this function's time.
+    shape = Y.shape
+    flat = powers[:s].reshape(s, -1)
+    E = np.dot(blocks[n_blocks].T, flat).reshape(shape)
     for j in range(n_blocks - 1, -1, -1):
-        E = np.tensordot(blocks[j], powers[:s], axes=1) + powers[s] @ E
+        E = np.dot(blocks[j].T, flat).reshape(shape) + powers[s] @ E
     return E
 
 
