@@ -85,14 +85,15 @@ WRITER_NICE = 5
 # ms beside 2 ms bursts every 30 ms, 0.2-0.4 ms beside 70 us bursts every 1 ms.
 WRITER_BURST_S = 1e-4
 # The writer holds what it receives until the next flush (every flush_interval_s, so what
-# a flush puts on disk is still everything received) or this many bytes of it, whichever
-# comes first, and then encodes it in one stretch. Encoding 32 samples as each batch came
-# (every 32 ms at 1 kHz) cost the writer 8.2-8.8 % of a core at 1 kHz and 27.6-28 % at 4
-# kHz; half a second's worth at a time, 6.2-6.9 % and 22.2-23.6 % (bench_pacing.py in
-# turns, docs/benchmarks.md): the interpreter's code and data go cold between batches.
-# The cap bounds what is held when samples come faster than paced (0.5 s at 4 kHz is
-# about 0.9 MB).
-WRITER_BATCH_BYTES = 4 * 1024 * 1024
+# a flush puts on disk is still everything received) or this many bytes of it (about 250
+# samples, a quarter of a second at 1 kHz), whichever comes first, and then encodes it in
+# one stretch (yielding the CPU every WRITER_BURST_S). Encoding each batch of 32 samples as
+# it came (every 32 ms at 1 kHz) cost the writer 7.5-9.3 % of a core at 1 kHz, 25.7-28.2 %
+# at 4 kHz: the interpreter's code and data go cold between batches. With this cap, 6.1-8.1
+# % at 1 kHz (bench_pacing.py in turns, docs/benchmarks.md). Holding up to the flush (half
+# a second, 4 MiB cap) was cheaper still (5.8-7.5 %; 19.6-26 % at 4 kHz) but its 25 ms
+# stretches made the loop's p99 lateness worse (0.26-0.59 ms against 0.17-0.33 ms).
+WRITER_BATCH_BYTES = 128 * 1024
 
 
 @dataclass(frozen=True)
