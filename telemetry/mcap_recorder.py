@@ -34,6 +34,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import select
 import signal
 import socket
 import struct
@@ -342,10 +343,19 @@ class McapRecorder(PendingEvents):
             self._sock.close()
             self._sock = None
 
+    def _readable(self) -> bool:
+        """Whether the writer has said something: one select on the pipe's descriptor
+        (Connection.poll(0) builds and closes a selector each call, some 50 us from cold
+        caches: every message the loop hands over asks)."""
+        try:
+            return bool(select.select((self._conn.fileno(),), (), (), 0)[0])
+        except (OSError, ValueError):  # closed: recv() says so
+            return True
+
     def _check_writer(self) -> None:
         """The writer reports before the end only when it failed (a full disk): say so
         now; the run goes on without a recording."""
-        if self._result is None and self._conn.poll(0):
+        if self._result is None and self._readable():
             with contextlib.suppress(EOFError, OSError):
                 self._result = self._conn.recv()
             self._result = self._result or {"error": "writer process lost"}
