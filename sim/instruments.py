@@ -442,7 +442,7 @@ class InstrumentedStepper:
             stepper.set_stage(self._measure_chunk)
 
     def _measure_chunk(self, first_index: int, o: Observation
-                       ) -> Generator[None, None, list[ImuSample]]:
+                       ) -> Generator[None, None, list]:
         """The stepper's stage: the readings of one chunk of samples (oldest first), in
         phases: the instruments' snapshot, the whole chunk's `measure` in its phases
         (`InstrumentSuite.measure_phases`: by instrument, not by samples, as most of a
@@ -505,7 +505,8 @@ class InstrumentedStepper:
             self._handed.append(obs)
             if self._annotate is None:
                 return obs, self.stepper.extra  # type: ignore[return-value]
-            rd, self.annotation = self.stepper.extra  # type: ignore[misc]
+            pair: tuple[ImuSample, object] = self.stepper.extra  # type: ignore[assignment]
+            rd, self.annotation = pair
             return obs, rd
         self._measure_ahead()
         obs = self.stepper.advance()

@@ -21,7 +21,7 @@ import threading
 import time
 from array import array
 from collections.abc import Callable
-from typing import TYPE_CHECKING, TextIO
+from typing import TYPE_CHECKING, TextIO, cast
 
 from sim.errors import InputError
 from telemetry import udp_plain
@@ -52,9 +52,12 @@ from telemetry.run_status import (
 )
 
 if TYPE_CHECKING:
+    from sim.instruments import ImuSample
     from sim.integrate import Stepper
+    from telemetry.attitude import Attitude
     from telemetry.flight_feed import FlightFeed
     from telemetry.mavlink_vehicle import MavlinkVehicle
+    from telemetry.sample_prep import Prepared
 
 SWITCH_INTERVAL_S = 5e-5
 # Above this many samples per wall second a period leaves no slack that fits a chunk's
@@ -225,12 +228,15 @@ class Runner:
         # The attitude and the recorder's values too, for the samples of the paper's window
         # (a whole flight looks its attitudes up): in the chunk's phases, not at each
         # sample's deadline (telemetry.sample_prep).
+        every_hz = sc.rate_hz / 2  # the streams sent at every sample, or nearly
+
+        def fields_ahead(t_s: float, rd: ImuSample, att: Attitude) -> dict[str, bytes] | None:
+            return self.vehicle.fields_ahead(t_s, rd, att, every_hz)
+
         self.instruments = InstrumentedStepper(self.stepper, build_instruments(
             self.vehicle_model, sc, config.sensors, extra_faults=self._extra_sensor_faults),
             lookahead=LOOKAHEAD_SAMPLES,
-            annotate=None if self.flight is not None else prepare_chunks(
-                lambda t_s, rd, att, hz=sc.rate_hz / 2: self.vehicle.fields_ahead(
-                    t_s, rd, att, hz)))
+            annotate=None if self.flight is not None else prepare_chunks(fields_ahead))
 
     def _fault_specs(self, urls: list[str]):
         c = self.config
@@ -465,7 +471,7 @@ class Runner:
             for k in range(0 if interrupted else n + 1):
                 if k:
                     obs, rd = self.instruments.advance()
-                prep = self.instruments.annotation if k else None
+                prep = cast("Prepared | None", self.instruments.annotation if k else None)
                 att = (prep.attitude if prep is not None else attitude_of(obs)
                        if flight is None else flight.attitudes.at(k))
                 self._t_link_s = float(obs.t_s)
