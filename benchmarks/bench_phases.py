@@ -7,7 +7,8 @@ stepper's CPU per sample, at a high rate's policy (a chunk of lead, every phase 
 
 Each model is stepped as `burnout run` builds it (telemetry/runner.py: the Stepper or the
 TwoBodyStepper with prefetch, `pace_phases(128, 128)` above 1.5 kHz, the instruments as
-the chunk's stage, `LOOKAHEAD_SAMPLES` = 128), unpaced: after each sample one `work`
+the chunk's stage, then the prepared samples of telemetry.sample_prep without the
+stream payloads, `LOOKAHEAD_SAMPLES` = 128), unpaced: after each sample one `work`
 call with a slack too short for any phase, which (every phase urgent) runs exactly one
 phase, as the 4 kHz loop does each time it has caught up. Every such call is timed
 (`time.perf_counter` and process CPU time); per model: the longest, 99th percentile
@@ -72,8 +73,12 @@ def _build(name: str, rate_hz: float, sensors: str | None, faults: str):
         st = Stepper(build_model(veh, sc), 1.0 / sc.rate_hz, prefetch=True,
                      lookahead=LOOKAHEAD)
     st.pace_phases(LOOKAHEAD, LOOKAHEAD)
+    from telemetry.sample_prep import prepare_chunks
+
+    # With the runner's prepared samples (telemetry.sample_prep), their phases included;
+    # the stream payloads need a vehicle and are left out.
     ist = InstrumentedStepper(st, build_instruments(veh, sc, sensors, extra_faults=faults),
-                              lookahead=LOOKAHEAD)
+                              lookahead=LOOKAHEAD, annotate=prepare_chunks())
     return st, ist
 
 

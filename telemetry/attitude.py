@@ -65,9 +65,14 @@ class Attitude:
 
 def attitude_of(obs: Observation) -> Attitude:
     """The attitude MAVLink and MCAP report for an observation."""
-    roll = wrap_pi(float(obs.roll_angle_rad))
-    pitch, yaw = float(obs.pitch_rad), float(obs.yaw_rad)
-    return Attitude(roll, pitch, yaw, euler_to_quaternion(roll, pitch, yaw))
+    return attitude_from(float(obs.roll_angle_rad), float(obs.pitch_rad), float(obs.yaw_rad))
+
+
+def attitude_from(roll_angle_rad: float, pitch_rad: float, yaw_rad: float) -> Attitude:
+    """`attitude_of` from an observation's roll angle, pitch and yaw (rad, plain floats):
+    the roll wrapped to [-pi, pi), the quaternion of the three."""
+    roll = wrap_pi(roll_angle_rad)
+    return Attitude(roll, pitch_rad, yaw_rad, euler_to_quaternion(roll, pitch_rad, yaw_rad))
 
 
 @dataclass(frozen=True)

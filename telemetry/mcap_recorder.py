@@ -89,11 +89,11 @@ WRITER_BURST_S = 1e-4
 # a flush puts on disk is still everything received) or this many bytes of it (about 250
 # samples, a quarter of a second at 1 kHz), whichever comes first, and then encodes it in
 # one stretch (yielding the CPU every WRITER_BURST_S). Encoding each batch of 32 samples as
-# it came (every 32 ms at 1 kHz) cost the writer 7.5-9.3 % of a core at 1 kHz, 25.7-28.2 %
-# at 4 kHz: the interpreter's code and data go cold between batches. With this cap, 6.1-8.1
-# % at 1 kHz (bench_pacing.py in turns, docs/benchmarks.md). Holding up to the flush (half
-# a second, 4 MiB cap) was cheaper still (5.8-7.5 %; 19.6-26 % at 4 kHz) but its 25 ms
-# stretches made the loop's p99 lateness worse (0.26-0.59 ms against 0.17-0.33 ms).
+# it came (every 32 ms at 1 kHz) cost the writer 7.4-9.5 % of a core at 1 kHz: the
+# interpreter's code and data go cold between batches. With this cap, 6.2-7.1 % (ten runs
+# in turns, docs/benchmarks.md, "seventh round"). Holding up to the flush (half a second,
+# a 4 MiB cap) was cheaper still (5.8-7.5 %) but its 25 ms stretches made the loop's p99
+# lateness worse (0.26-0.59 ms against 0.17-0.33 ms with this cap).
 WRITER_BATCH_BYTES = 128 * 1024
 
 

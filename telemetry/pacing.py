@@ -19,8 +19,8 @@ host: median 26-31 us, 95th percentile 0.16-2 ms); covering it costs a spin at e
 sample and still misses the stalls that make the p99, while a wake-up past a median
 margin is late by only its excess over the median, tens of us, far under the quarter
 period that counts as late. The 75th percentile, used before, spun twice as long for the
-same p99 (1 kHz: 1.2-1.8 % of a core against 0.5-0.6 %; 4 kHz: 3.9-4.4 % against
-1.9-2.5 %; bench_pacing.py in turns, docs/benchmarks.md).
+same p99 (1 kHz: 1.3-1.9 % of a core against 0.4-0.7 %; 4 kHz: 3.1-3.6 % against
+1.6-2.3 %; bench_pacing.py in turns, docs/benchmarks.md, "seventh round").
 
 The loop's thread also asks the scheduler for a short slice (0.3 ms, Linux 6.12+:
 telemetry.scheduler): without it, a wake-up on a CPU where another task runs (the MCAP

@@ -223,16 +223,16 @@ class Runner:
                                    lookahead=LOOKAHEAD_SAMPLES)
         if high_rate and hasattr(self.stepper, "pace_phases"):
             self.stepper.pace_phases(LOOKAHEAD_SAMPLES, LOOKAHEAD_SAMPLES)
-        # The one instrument pipeline (sim.instruments): the scenario's sensor faults,
-        # then the flag's, so that its `stuck` wins over the scenario's.
-        # The attitude and the recorder's values too, for the samples of the paper's window
-        # (a whole flight looks its attitudes up): in the chunk's phases, not at each
-        # sample's deadline (telemetry.sample_prep).
         every_hz = sc.rate_hz / 2  # the streams sent at every sample, or nearly
 
         def fields_ahead(t_s: float, rd: ImuSample, att: Attitude) -> dict[str, bytes] | None:
             return self.vehicle.fields_ahead(t_s, rd, att, every_hz)
 
+        # The one instrument pipeline (sim.instruments): the scenario's sensor faults,
+        # then the flag's, so that its `stuck` wins over the scenario's. With it, for the
+        # paper's window (a whole flight looks its attitudes up), each sample's attitude,
+        # recorder values and stream payloads, computed in the chunk's phases rather than
+        # at the sample's deadline (telemetry.sample_prep).
         self.instruments = InstrumentedStepper(self.stepper, build_instruments(
             self.vehicle_model, sc, config.sensors, extra_faults=self._extra_sensor_faults),
             lookahead=LOOKAHEAD_SAMPLES,

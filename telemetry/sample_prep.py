@@ -9,7 +9,7 @@ the recorder's tuple 10-11 against 3 us). So these are computed for a whole chun
 the chunk's own phases, in the slack (`sim.instruments.InstrumentedStepper(annotate=)`,
 after the readings), where the same code runs for many samples in a row; the sample's
 deadline only picks them up. The numbers are the ones the per-sample calls give, bit for
-bit: the same scalar functions on the same float64 values (`attitude_of`, `float()`),
+bit: the same scalar functions on the same float64 values (`attitude_from`, `float()`),
 only earlier (tests/test_sample_prep.py).
 """
 
@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 from sim.instruments import Annotate, ImuSample
 from sim.model import Observation
-from telemetry.attitude import Attitude, euler_to_quaternion, wrap_pi
+from telemetry.attitude import Attitude, attitude_from
 from telemetry.channels import sample_head
 
 __all__ = ["PREP_PIECE", "FieldsAhead", "Prepared", "prepare_chunks"]
@@ -63,10 +63,7 @@ def prepare_chunks(fields_ahead: FieldsAhead | None = None) -> Annotate:
             yield
             for row, rd in zip(rows[lo:lo + PREP_PIECE], readings[lo:lo + PREP_PIECE],
                                strict=True):
-                # attitude_of's arithmetic, on the same values.
-                roll = wrap_pi(row[roll_i])
-                pitch, yaw = row[pitch_i], row[yaw_i]
-                att = Attitude(roll, pitch, yaw, euler_to_quaternion(roll, pitch, yaw))
+                att = attitude_from(row[roll_i], row[pitch_i], row[yaw_i])  # attitude_of's
                 out.append(Prepared(att, sample_head(row, rd, att), None if fields_ahead
                                     is None else fields_ahead(row[t_i], rd, att)))
         return out
