@@ -27,17 +27,21 @@ def _dump(o: dict) -> bytes:
     return json.dumps(o, separators=(",", ":")).encode()
 
 
-def _item(rng: np.random.Generator, index: int, *, bad: float | None = None):
+def _item(rng: np.random.Generator, index: int, *, bad: float | None = None,
+          spread: bool = False):
+    """A random sample; `spread`: every value (not only /truth's) over 1e-12..1e12, so
+    that each message's numbers meet repr's exponent notation (under 1e-4, from 1e16)."""
     scale = 10.0 ** rng.integers(-12, 12, size=len(NAMES))
     values = [float(v) for v in rng.standard_normal(len(NAMES)) * scale]
     values[NAMES.index("t_s")] = index * 1e-3
-    g = tuple(float(v) for v in rng.standard_normal(3))
-    a = tuple(float(v) for v in rng.standard_normal(3) * 9.8)
+    k = 10.0 ** rng.integers(-12, 12, size=14) if spread else np.ones(14)
+    g = tuple(float(v) for v in rng.standard_normal(3) * k[:3])
+    a = tuple(float(v) for v in rng.standard_normal(3) * 9.8 * k[3:6])
     if bad is not None:
         g = (g[0], bad, g[2])
-    euler = tuple(float(v) for v in rng.uniform(-3, 3, 3))
-    q = tuple(float(v) for v in rng.standard_normal(4))
-    return (index, tuple(values), g, a, float(rng.standard_normal()), euler, q,
+    euler = tuple(float(v) for v in rng.uniform(-3, 3, 3) * k[6:9])
+    q = tuple(float(v) for v in rng.standard_normal(4) * k[9:13])
+    return (index, tuple(values), g, a, float(rng.standard_normal() * k[13]), euler, q,
             (True,) * 7, [], [], None)
 
 
@@ -75,6 +79,28 @@ def test_sample_channels_are_json_dumps_text(bad):
         item = _item(rng, index, bad=bad)
         got = {topic: data for topic, _t, _seq, data in enc.encode(item, CLOCK)}
         assert got == _expected(item)
+
+
+def test_sample_channels_at_every_magnitude_are_json_dumps_text():
+    # The fast path's numbers come from orjson (telemetry.channels.float_reprs), whose
+    # text differs from repr's under 1e-4: every field here goes there.
+    rng = np.random.default_rng(29)
+    enc = Encoder(NAMES)
+    for index in range(500):
+        item = _item(rng, index, spread=True)
+        got = {topic: data for topic, _t, _seq, data in enc.encode(item, CLOCK)}
+        assert got == _expected(item)
+
+
+def test_numpy_scalar_values_are_written_as_json_numbers():
+    # A value that is not a Python float (orjson refuses numpy scalars): the general
+    # path's text, still json.dumps's of the float.
+    rng = np.random.default_rng(31)
+    item = _item(rng, 3)
+    values = tuple(np.float64(v) if i == 1 else v for i, v in enumerate(item[1]))
+    got = {topic: data for topic, _t, _seq, data in
+           Encoder(NAMES).encode((item[0], values, *item[2:]), CLOCK)}
+    assert got == _expected((item[0], tuple(float(v) for v in values), *item[2:]))
 
 
 def test_frame_messages_are_json_dumps_text():
