@@ -74,7 +74,8 @@ __all__ = [
     "BITS_PER_BYTE_8N1", "DEFAULT_RADIO_BUFFER_BYTES", "DEFAULT_REORDER_WINDOW", "FAULT_PARAMS",
     "JITTER_KINDS", "MAX_HELD_FRAMES", "FaultAssignment", "FaultCounts", "FaultEvent",
     "FaultParams", "FaultSpecError", "FaultyLink", "LinkFaults", "assign", "fault_rngs",
-    "flip_bits", "frame_ids", "lazy_fault_rngs", "parse_fault_option", "parse_link_faults",
+    "flip_bits", "frame_holders", "frame_ids", "holding", "lazy_fault_rngs",
+    "parse_fault_option", "parse_link_faults",
 ]
 
 BITS_PER_BYTE_8N1 = 10  # start + 8 data + stop
@@ -388,6 +389,11 @@ class FaultyLink(Link):
             self._drain(now)
 
     @property
+    def faults_active(self) -> bool:
+        """Whether a frame sent now may meet a fault (an outage forced or not included)."""
+        return self._active or self.forced_outage
+
+    @property
     def held_frames(self) -> int:
         return len(self._delayed) + len(self._held) + len(self._radio)
 
@@ -459,3 +465,17 @@ class FaultParams:
 
     def set(self, name: str, value: float) -> bool:
         return all([lk.set_param(name, value) for lk in self.links]) and bool(self.links)
+
+
+def frame_holders(links: Sequence[object]) -> list[FaultyLink]:
+    """Those of `links` that may hold frames (delayed, reordered, queued for a radio's
+    bandwidth) for their poll to release: faults on, or frames still held. Without
+    faults a frame goes out at once, so the run loop, which asks again after each
+    service (where a FLT_* parameter changes a link's faults), checks none per sample."""
+    return [lk for lk in links if isinstance(lk, FaultyLink)
+            and (lk.faults_active or lk.held_frames)]
+
+
+def holding(holders: Sequence[FaultyLink]) -> bool:
+    """Whether one of `holders` (`frame_holders`) holds frames now."""
+    return any(lk.held_frames for lk in holders)

@@ -32,6 +32,7 @@ task's slice (1.4 ms on the project's 2-core VM, up to 3 ms on more cores).
 
 from __future__ import annotations
 
+import gc
 import math
 import select
 import time
@@ -275,3 +276,50 @@ def parse_speed(text: str) -> float | None:
     if not (math.isfinite(v) and v > 0):
         raise ValueError(f"speed must be > 0, got {text!r}")
     return v
+
+
+# The collector while paced: its automatic passes fell on any sample (a young one took
+# 1-5 ms, a full one 12 ms at 1 kHz: each a late sample, and the worst of the p99). The
+# loop runs them itself instead, in the slack after a sample: the young generations once
+# a second (cycles made meanwhile wait at most that long), everything once a minute.
+GC_YOUNG_EVERY_S = 1.0
+GC_FULL_EVERY_S = 60.0
+
+
+class PacedCollector:
+    """Python's garbage collector during a run loop (`telemetry.runner`).
+
+    `start()` freezes what is alive (model, tables, modules: never garbage, so the full
+    passes stay short) and, paced, turns the automatic collection off; the loop then
+    calls `collect(now)` in its slack once `now` (monotonic s) reaches `next_s`: the
+    young generations every GC_YOUNG_EVERY_S, all of them every GC_FULL_EVERY_S.
+    Unpaced nothing changes but the freeze (`next_s` is infinite). `stop()` puts the
+    collector back as it was."""
+
+    def __init__(self, paced: bool, clock: Callable[[], float] = time.monotonic) -> None:
+        self.paced = paced
+        self._clock = clock
+        self.next_s = math.inf
+        self._next_full_s = math.inf
+        self._was_on = True
+
+    def start(self) -> None:
+        gc.freeze()
+        self._was_on = gc.isenabled()
+        if self.paced:
+            gc.disable()
+            now = self._clock()
+            self.next_s = now + GC_YOUNG_EVERY_S
+            self._next_full_s = now + GC_FULL_EVERY_S
+
+    def collect(self, now: float) -> None:
+        full = now >= self._next_full_s
+        gc.collect(2 if full else 1)
+        self.next_s = now + GC_YOUNG_EVERY_S
+        if full:
+            self._next_full_s = now + GC_FULL_EVERY_S
+
+    def stop(self) -> None:
+        if self._was_on:
+            gc.enable()
+        gc.unfreeze()

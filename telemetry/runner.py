@@ -15,7 +15,6 @@ ground station sees the vehicle at once.
 
 from __future__ import annotations
 
-import gc
 import sys
 import threading
 import time
@@ -32,10 +31,12 @@ from telemetry.faults import (
     FaultSpecError,
     FaultyLink,
     assign,
+    frame_holders,
+    holding,
     lazy_fault_rngs,
 )
-from telemetry.links import open_link, parse_endpoint
-from telemetry.pacing import Pacer
+from telemetry.links import open_link, parse_endpoint, wake_fds
+from telemetry.pacing import PacedCollector, Pacer
 from telemetry.run_config import (
     RunConfig,
     RunConfigError,
@@ -68,12 +69,6 @@ SWITCH_INTERVAL_S = 5e-5
 # 2 kHz 1.6 ms with the 1 kHz policy, 1.1-1.2 ms spread; 64-sample chunks no better and
 # 10 % more CPU.
 SLACK_PHASES_MAX_HZ = 1500.0
-# The collector while paced: its automatic passes fell on any sample (a young one took
-# 1-5 ms, a full one 12 ms at 1 kHz: each a late sample, and the worst of the p99). The
-# loop runs them itself instead, in the slack after a sample: the young generations once
-# a second (cycles made meanwhile wait at most that long), everything once a minute.
-GC_YOUNG_EVERY_S = 1.0
-GC_FULL_EVERY_S = 60.0
 # Of a sample period's slack, what the next sample's own work before its deadline (taking
 # the sample, its attitude) and a wake-up need: the chunk's phases keep out of it.
 NEXT_SAMPLE_GUARD_S = 1e-4
@@ -432,15 +427,9 @@ class Runner:
         next_status = time.monotonic() + status_every
         k = 0
         v = self.vehicle
-        # Objects alive now (model, tables, modules) never need collecting: freezing them
-        # keeps the collector's full passes short during the run.
-        gc.freeze()
-        gc_was_on = gc.isenabled()
         paced = self.config.speed is not None
-        if paced:
-            gc.disable()
-        next_gc = time.monotonic() + GC_YOUNG_EVERY_S
-        next_full_gc = time.monotonic() + GC_FULL_EVERY_S
+        collector = PacedCollector(paced)
+        collector.start()
         switch = sys.getswitchinterval()
         if self.config.speed is not None:
             # A paced run has no thread of its own beside the loop (the chunks and the
@@ -463,7 +452,8 @@ class Runner:
             live = self.live
             recorder = self.recorder
             pacer = self.pacer
-            fds = self._wake_fds()
+            fds = wake_fds(self.links)
+            holders = frame_holders(self.links)
             # The next chunk of samples is computed in phases in the slack after each
             # sample (sim.lookahead: no worker thread to wait for the GIL from).
             ahead = self.instruments if self.config.speed is not None else None
@@ -506,10 +496,12 @@ class Runner:
                     live.sample(k, obs, rd, att, packed, head)
                 # The links are read only when something arrived (the pacer watched their
                 # sockets while it slept), frames are held, or parameters wait to go out.
-                if fds is None or pacer.input_ready or v.table.pending or self._held():
+                if (fds is None or pacer.input_ready or v.table.pending
+                        or (holders and holding(holders))):
                     pacer.input_ready = False
-                    v.service()
-                    fds = self._wake_fds()
+                    v.service()  # (where a FLT_* parameter may turn a link's faults on)
+                    fds = wake_fds(self.links)
+                    holders = frame_holders(self.links)
                 if stop.is_set():
                     interrupted = True
                     break
@@ -517,12 +509,8 @@ class Runner:
                 if now >= next_status:
                     next_status = now + status_every
                     self._status(k)
-                if paced and now >= next_gc:
-                    full = now >= next_full_gc
-                    gc.collect(2 if full else 1)
-                    next_gc = now + GC_YOUNG_EVERY_S
-                    if full:
-                        next_full_gc = now + GC_FULL_EVERY_S
+                if now >= collector.next_s:
+                    collector.collect(now)
                 if paced:
                     slack_end = pacer.deadline(k + 1) - pacer.margin_s - NEXT_SAMPLE_GUARD_S
                     time_left = lambda end=slack_end: end - clock()  # noqa: E731
@@ -534,9 +522,7 @@ class Runner:
             interrupted = True
         finally:
             sys.setswitchinterval(switch)
-            if gc_was_on:
-                gc.enable()
-            gc.unfreeze()
+            collector.stop()
             self.pacer.stop()
         samples = self.pacer.samples
         try:
@@ -548,22 +534,6 @@ class Runner:
             interrupted = True
         self._status(k, final=True)
         return self._finish(samples, interrupted, lateness)
-
-    def _wake_fds(self) -> list[int] | None:
-        """Every link's descriptors to watch for input; None if a link must be polled
-        at every sample (telemetry.links.Link.wake_fds)."""
-        fds: list[int] = []
-        for lk in self.links:
-            own = getattr(lk, "inner", lk).wake_fds()
-            if own is None:
-                return None
-            fds += own
-        return fds
-
-    def _held(self) -> bool:
-        """Whether a faulty link holds frames (delayed, reordered, in the radio) that
-        its poll releases when due."""
-        return any(lk.held_frames for lk in self.links if isinstance(lk, FaultyLink))
 
     def _linger(self, stop: threading.Event) -> None:
         """Keep answering in STANDBY for linger_s (wall time), heartbeats at 1 Hz."""

@@ -21,7 +21,9 @@ from telemetry.faults import (
     assign,
     fault_rngs,
     flip_bits,
+    frame_holders,
     frame_ids,
+    holding,
     parse_fault_option,
     parse_link_faults,
 )
@@ -382,3 +384,23 @@ def test_runtime_parameters_change_the_spec() -> None:
     assert not link.set_param("FLT_LOSS", 2.0) and not link.set_param("FLT_NOPE", 0.0)
     run_frames(link, clock, 100, 0.001)
     assert len(inner.frames) == 100
+
+
+def test_frame_holders_are_the_links_with_faults_on_or_frames_held() -> None:
+    # The run loop polls only these for held frames (telemetry.runner): a link without
+    # faults sends at once and is not one; a latency makes it one (set as FLT_LATENCY_MS
+    # does); turned off with frames still held it stays one until they are out.
+    link, inner, clock, _ = make("")
+    plain = Capture()
+    assert frame_holders([link, plain]) == []
+    link.send(numbered(0))
+    assert indices(inner.frames) == [0]
+    assert link.set_param("FLT_LATENCY_MS", 50.0)
+    assert frame_holders([link, plain]) == [link] and not holding([link])
+    link.send(numbered(1))
+    assert holding([link]) and inner.frames[-1:] == [numbered(0)]
+    assert link.set_param("FLT_LATENCY_MS", 0.0)
+    assert frame_holders([link]) == [link]  # frame 1 is still held
+    clock.t = 1.0
+    link.pump()
+    assert indices(inner.frames) == [0, 1] and frame_holders([link]) == []

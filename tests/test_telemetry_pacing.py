@@ -208,3 +208,48 @@ def test_watched_descriptors_flag_input_during_the_sleep():
     finally:
         rx.close()
         tx.close()
+
+
+def test_paced_collector_runs_the_collector_on_its_schedule_and_puts_it_back(monkeypatch):
+    # Reference: the policy as stated (automatic collection off while paced; the young
+    # generations every GC_YOUNG_EVERY_S, all every GC_FULL_EVERY_S; the collector as
+    # it was afterwards), on a fake clock and a recording gc.collect.
+    import gc
+
+    from telemetry import pacing
+
+    calls: list[int] = []
+    monkeypatch.setattr(pacing.gc, "collect", lambda gen=2: calls.append(gen) or 0)
+    now = [100.0]
+    was_on = gc.isenabled()
+    c = pacing.PacedCollector(True, clock=lambda: now[0])
+    try:
+        c.start()
+        assert not gc.isenabled()
+        assert c.next_s == 100.0 + pacing.GC_YOUNG_EVERY_S
+        t = 100.0
+        while t < 100.0 + pacing.GC_FULL_EVERY_S + 0.5:
+            t += 0.25
+            if t >= c.next_s:
+                c.collect(t)
+    finally:
+        c.stop()
+    assert gc.isenabled() == was_on
+    young = pacing.GC_FULL_EVERY_S / pacing.GC_YOUNG_EVERY_S
+    assert calls.count(2) == 1 and calls[-1] == 2  # the full pass once, a minute in
+    assert abs(calls.count(1) - (young - 1)) <= 1
+
+
+def test_unpaced_collector_stays_automatic():
+    import gc
+
+    from telemetry.pacing import PacedCollector
+
+    was_on = gc.isenabled()
+    c = PacedCollector(False)
+    c.start()
+    try:
+        assert gc.isenabled() == was_on and c.next_s == float("inf")
+    finally:
+        c.stop()
+    assert gc.isenabled() == was_on

@@ -14,6 +14,8 @@ default to 127.0.0.1. No MAVLink here: the links carry bytes.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from telemetry.links.base import (
     DEFAULT_MAVLINK,
     LINK_KINDS,
@@ -30,7 +32,7 @@ __all__ = [
     "DEFAULT_MAVLINK", "LINK_KINDS", "MAX_TCP_CLIENTS", "SERIAL_BITS_PER_BYTE",
     "TCP_QUEUE_BYTES", "Endpoint",
     "Link", "SerialLink", "TcpInLink", "TcpLink", "UdpInLink", "UdpOutLink",
-    "local_address_for", "open_link", "parse_endpoint",
+    "local_address_for", "open_link", "parse_endpoint", "wake_fds",
 ]
 
 
@@ -47,3 +49,16 @@ def open_link(endpoint: Endpoint) -> Link:
         return cls(endpoint)
     except OSError as exc:
         raise ValueError(f"cannot open {endpoint.url}: {exc.strerror or exc}") from None
+
+
+def wake_fds(links: Sequence[Link]) -> list[int] | None:
+    """Every link's descriptors to watch for input (`Link.wake_fds`; a wrapped link's,
+    as `telemetry.faults.FaultyLink`, are its inner link's); None if one of the links
+    must be polled at every sample."""
+    fds: list[int] = []
+    for lk in links:
+        own = getattr(lk, "inner", lk).wake_fds()
+        if own is None:
+            return None
+        fds += own
+    return fds
