@@ -229,10 +229,15 @@ def float_reprs(values: tuple[float, ...]) -> list[bytes]:
     Raises TypeError on a value orjson does not write (a numpy scalar)."""
     raw = orjson.dumps(values)
     out = raw[1:-1].split(b",")
-    if b"e-" in raw or b"0.0000" in raw:  # (a false alarm, as 10.00001, only costs time)
-        for i, text in enumerate(out):
-            if b"e-" in text or text.startswith(_SMALL):
+    for mark in (b"e-", b"0.0000"):  # where orjson's text of a small value may be
+        at = raw.find(mark)
+        while at >= 0:  # (one or two a sample at most, usually none)
+            i = raw.count(b",", 0, at)  # the value's index
+            text = out[i]
+            if b"e-" in text or text.startswith(_SMALL):  # (not 10.00001, say)
                 out[i] = repr(values[i]).encode()
+            end = raw.find(b",", at)
+            at = raw.find(mark, end) if end >= 0 else -1
     return out
 
 
