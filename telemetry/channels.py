@@ -326,7 +326,7 @@ class Encoder:
         # The fast path (every value finite, every channel valid: nearly every sample):
         # the same text, from each float's repr (what json.dumps and `_num` write) made
         # once for the sample (`float_reprs`), the valid flags written in.
-        self.n_values = len(names)
+        self._n_values = len(names)
         self._gyro_s = (b'{"t_s":%s,"x_rad_s":%s,"y_rad_s":%s,"z_rad_s":%s,"yaw_gyro_rad":%s,'
                         b'"valid":{"x":true,"y":true,"z":true,"yaw_gyro":true}}')
         self._accel_s = (b'{"t_s":%s,"x_m_s2":%s,"y_m_s2":%s,"z_m_s2":%s,'
@@ -358,7 +358,7 @@ class Encoder:
             except TypeError:  # a value not a Python float: every number through _num
                 p = None
             if p is not None:
-                n = self.n_values
+                n = self._n_values
                 ts = p[self.t_index]
                 ns = clock.ns(t)
                 tf = self._tf if flight is None else self._tf_flight

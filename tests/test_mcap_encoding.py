@@ -71,23 +71,17 @@ def _expected(item) -> dict[str, bytes]:
     return out
 
 
-@pytest.mark.parametrize("bad", [None, math.nan, math.inf])
-def test_sample_channels_are_json_dumps_text(bad):
-    rng = np.random.default_rng(17)
-    enc = Encoder(NAMES)
-    for index in range(200):
-        item = _item(rng, index, bad=bad)
-        got = {topic: data for topic, _t, _seq, data in enc.encode(item, CLOCK)}
-        assert got == _expected(item)
-
-
-def test_sample_channels_at_every_magnitude_are_json_dumps_text():
+@pytest.mark.parametrize(("bad", "spread", "count"), [
+    (None, False, 200), (math.nan, False, 200), (math.inf, False, 200),
     # The fast path's numbers come from orjson (telemetry.channels.float_reprs), whose
-    # text differs from repr's under 1e-4: every field here goes there.
-    rng = np.random.default_rng(29)
+    # text differs from repr's under 1e-4: here every field goes there.
+    (None, True, 500),
+])
+def test_sample_channels_are_json_dumps_text(bad, spread, count):
+    rng = np.random.default_rng(29 if spread else 17)
     enc = Encoder(NAMES)
-    for index in range(500):
-        item = _item(rng, index, spread=True)
+    for index in range(count):
+        item = _item(rng, index, bad=bad, spread=spread)
         got = {topic: data for topic, _t, _seq, data in enc.encode(item, CLOCK)}
         assert got == _expected(item)
 
